@@ -1,0 +1,76 @@
+# Europa DRO -> lower DRO transfer, Jupiter-Europa CR3BP (paper: "Problem parameters for Europa DRO transfer"
+# and "Global search parameters for the Europa DRO transfer"). Natural units (NU) unless a key says otherwise.
+id: europa_dro
+version: 1
+description: Planar low-thrust transfer between two distant retrograde orbits at Europa
+
+system:
+  name: Jupiter-Europa
+  primary: Jupiter
+  secondary: Europa
+  primary_mass_kg: 1.89813e+27      # mu source masses (design.md): mu = M_Eu / (M_J + M_Eu)
+  secondary_mass_kg: 4.7998e+22
+  distance_unit_km: 670900.0        # paper table
+  time_unit_s: 48822.76
+  mass_unit_kg: 1.898e+27
+  # Impact radii (the paper gives none): a trajectory passing inside is infeasible.
+  primary_radius_km: 71492.0
+  secondary_radius_km: 1560.8
+
+spacecraft:
+  m0_kg: 25000.0
+  fuel_kg: 15000.0
+  dry_kg: 10000.0
+  isp_s: 7365.0
+  g0_mps2: 9.80665
+
+thrust:
+  # alpha = T_max / 4.984 N, alpha in [0.1, 1]  =>  T_max = t_at_alpha0 + t_per_alpha * alpha
+  alpha_range: [0.1, 1.0]
+  t_at_alpha0_n: 0.0
+  t_per_alpha_n: 4.984
+  tmax_range_n: [0.4984, 4.984]     # paper table; checked against the map above
+
+planar: true                         # ACT uses beta = beta_dot = 0; features are the planar costates
+
+initial:
+  # Start at the initial DRO's +x-axis crossing (farther from Jupiter). The 4-digit table state is corrected
+  # to a periodic orbit (x fixed, Newton on vy) before use.
+  table_state: [1.0752, 0.0, 0.0, 0.0, -0.1499, 0.0]
+  correct_to_periodic_orbit: true
+
+target:
+  kind: periodic_orbit
+  table_state: [1.0306, 0.0, 0.0, 0.0, -0.0727, 0.0]   # tau_f = 0: insertion at this +x-axis crossing
+  table_period: 4.1055                                 # from 4-digit data; the corrected period is used
+  # Target-set sampling density: points on the orbit in the k-d tree (design.md: 500 points miss 15%).
+  samples: 200000
+
+search:
+  delta: 1.0e-4                     # global search tolerance [NU]
+  feasibility_tolerance: 1.0e-4     # [NU]
+  solver_time_limit_s: 30.0         # paper: SNOPT runtime limit; used for the NLopt solver
+  solver_mode: optimal
+  path: lower                       # lower: screening at delta = feasibility tolerance gives solutions
+  horizon:
+    # tau_s,max(alpha) = dv_cap / (T_max / m0); the paper gives none (design.md default).
+    rule: dv_cap
+    dv_cap_mps: 700.0
+  grid_dt: 0.05                     # coarse trajectory grid for the nearest-neighbour scan [TU]
+
+act:
+  phi: [3.129592653589793, 3.151592653589793]   # [pi - 0.012, pi + 0.01] rad
+  phi_dot: [-0.02, 0.025]                       # rad/TU
+  beta: [0.0, 0.0]
+  beta_dot: [0.0, 0.0]
+  S: [0.0, 0.2]                                 # S0 [NU]
+  S_dot: [-0.0022, 0.004]
+
+uniform:
+  # Box for uniform costate sampling (US baseline): the image of the ACT box above, padded by 10%
+  # (the paper derives it from the training data of neighbouring levels; later issues may do so).
+  lambda_r: [[-0.09, 0.90], [-0.07, 0.08], [0.0, 0.0]]
+  lambda_v: [[-0.06, 0.06], [0.18, 0.41], [0.0, 0.0]]
+
+propagation:
+  tol: 1.0e-12                      # heyoka Taylor tolerance (fast propagator)

@@ -1,0 +1,1 @@
+"""Ray-free numerics: CR3BP dynamics, propagation, periodic orbits, target sets, ACT, samplers, screening."""

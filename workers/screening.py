@@ -1,0 +1,215 @@
+"""Preliminary screening (the paper's pseudo-code figure), made exact and fast.
+
+For each initial costate: propagate states and costates for tau_s,max under the bang-bang law; for every point of
+a coarse time grid query the k-d tree of the target set; every grid point whose distance could hide a match below
+delta (distance minus the grid's discretisation bound) starts a local refinement of (tau_s, tau_f) on the
+continuous trajectory and target arc. The result per sample: delta_c,min, tau_s, tau_f, terminal point, m_f, dv,
+impact flag; feasible if delta_c,min < delta.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+
+from . import cr3bp
+from .propagator import DONE, OptimalFlow
+from .scenario import Scenario
+
+RESULT_FIELDS = ("delta_min", "tau_s", "tau_f", "m_f", "dv_mps", "impact", "feasible")
+GRID_SAFETY = 1.5          # the bound uses rates at grid points; rates between them may be a little larger
+
+
+def _vertex_triples() -> np.ndarray:
+    return np.array(list(combinations(range(16), 3)))
+
+
+_TRIPLES = _vertex_triples()
+
+
+def minimax_step(c: np.ndarray, A: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """argmin_p max_k |c_k + (A p)_k| subject to |p_j| <= box_j, for c (6,), A (6, 2): a 3-variable LP
+    (p, t) solved exactly by enumerating its vertices (three active constraints)."""
+    rows = np.zeros((16, 3))
+    rhs = np.zeros(16)
+    rows[0:6, 0:2], rows[0:6, 2], rhs[0:6] = A, -1.0, -c          # c + A p <= t
+    rows[6:12, 0:2], rows[6:12, 2], rhs[6:12] = -A, -1.0, c       # -(c + A p) <= t
+    rows[12:16, 0:2] = [[1, 0], [-1, 0], [0, 1], [0, -1]]
+    rhs[12:16] = [box[0], box[0], box[1], box[1]]
+    M, b = rows[_TRIPLES], rhs[_TRIPLES]
+    ok = np.abs(np.linalg.det(M)) > 1e-14
+    sol = np.linalg.solve(M[ok], b[ok][..., None])[..., 0]
+    feasible = np.all(sol @ rows.T <= rhs + 1e-12 * (1 + np.abs(rhs)), axis=1)
+    if not feasible.any():
+        return np.zeros(2)
+    best = sol[feasible][np.argmin(sol[feasible, 2])]
+    return best[0:2]
+
+
+@dataclass
+class Match:
+    delta: float
+    tau_s: float
+    tau_f: float
+    y_tau_s: np.ndarray       # 14-D state+costate at tau_s
+    terminal: np.ndarray      # target point (r_f, v_f) used
+
+    def state_tuple(self):
+        return self.y_tau_s, self.terminal, self.y_tau_s[0:6] - self.terminal, self.tau_s, self.tau_f
+
+
+class Screener:
+    """Holds the compiled flow and the target set of one scenario; screens batches of initial costates."""
+
+    def __init__(self, scenario: Scenario, tol: float | None = None, grid_dt: float | None = None,
+                 exact: bool = False):
+        """exact=True refines every candidate run (no linearised pre-filter): the slow reference mode."""
+        self.scenario = scenario
+        self.exact = exact
+        self.problem = scenario.problem
+        self.flow = OptimalFlow(self.problem, tol)
+        self.grid_dt = grid_dt or self.problem.grid_dt
+
+    # -- one sample ------------------------------------------------------------------------------------------
+    def _rates(self, states: np.ndarray, tmax: float) -> np.ndarray:
+        return cr3bp.state_rate(states, self.problem.mu, tmax, self.problem.c)
+
+    def refine(self, y_lo: np.ndarray, t_lo: float, t_hi: float, tau_s: float, tau_f: float, tmax: float,
+               delta: float, iters: int = 6) -> Match:
+        """Local refinement of (tau_s, tau_f) from a coarse match; the trajectory restarts from y_lo at t_lo and
+        tau_s stays in [t_lo, t_hi]. Gauss-Newton on the 2-norm first (cheap); then, unless the linearised
+        bound min |.|_inf >= |residual|_2 / sqrt(6) already rules out delta, minimax steps on the inf-norm."""
+        target = self.scenario.target
+        box = np.array([t_hi - t_lo, self.grid_dt])
+
+        def evaluate(ts, tf):
+            y = self.flow.state_at(y_lo, t_lo, ts, tmax)
+            term = target.at(tf)[0]
+            return y, term, y[0:6] - term
+
+        best = [np.inf, None]
+
+        def keep_best(y, term, res, tau_s, tau_f):
+            d = float(np.max(np.abs(res)))
+            if d < best[0]:
+                best[:] = [d, Match(d, tau_s, tau_f, y, term)]
+
+        def iterate(step_fn, norm, y, term, res, tau_s, tau_f):
+            trust = box.copy()
+            for _ in range(iters):
+                A = np.stack([self._rates(y, tmax), -target.rate(tau_f)], axis=1)
+                step = np.clip(step_fn(res, A, trust), -trust, trust)
+                ts_new = float(np.clip(tau_s + step[0], t_lo, t_hi))
+                tf_new = target.wrap(tau_f + step[1])
+                y_new, term_new, res_new = evaluate(ts_new, tf_new)
+                keep_best(y_new, term_new, res_new, ts_new, tf_new)
+                if norm(res_new) < norm(res):
+                    small = abs(ts_new - tau_s) + abs(tf_new - tau_f) < 1e-11
+                    y, term, res, tau_s, tau_f = y_new, term_new, res_new, ts_new, tf_new
+                    if small:
+                        break
+                else:
+                    trust = trust / 4
+                    if trust[0] < 1e-12:
+                        break
+            return y, term, res, tau_s, tau_f
+
+        state = evaluate(tau_s, tau_f) + (tau_s, tau_f)
+        keep_best(*state)
+        state = iterate(lambda r, A, _: np.linalg.lstsq(A, -r, rcond=None)[0], np.linalg.norm, *state)
+        if np.linalg.norm(state[2]) / np.sqrt(6) < delta:
+            iterate(minimax_step, lambda r: np.max(np.abs(r)), *best[1].state_tuple())
+        return best[1]
+
+    def screen_one(self, lam0, tmax: float, tau_s_max: float, delta: float) -> tuple[Match | None, str, float]:
+        """Best match of one initial costate, the propagation status and the coarse minimum distance."""
+        target = self.scenario.target
+        dt = self.grid_dt
+        times = np.append(np.arange(0.0, tau_s_max, dt), tau_s_max)
+        states, t_stop, status, _ = self.flow.grid(self.scenario.initial_full_state(lam0), times, tmax)
+        if len(states) < 2:
+            return None, status, np.inf
+        rates = self._rates(states, tmax)
+        speed = np.max(np.abs(rates), axis=1)
+        # A match between grid points i-1/2 and i+1/2 is at most this much closer than grid point i.
+        bound = GRID_SAFETY * dt / 2 * np.maximum(speed[1:], speed[:-1]) + target.spacing_bound
+        pts = states[1:, 0:6]                                  # tau_s > 0
+        margin = delta + bound
+        near = np.flatnonzero(target.near_box(pts, margin))
+        if len(near) == 0:
+            return None, status, np.inf
+        d, j = target.query(pts[near], upper=float(margin[near].max()))
+        keep = d < margin[near]
+        if not keep.any():
+            return None, status, float(np.min(d))
+        coarse_min = float(np.min(d))
+        near, d, j = near[keep], d[keep], j[keep]
+        if not self.exact:
+            keep = self._linear_bound(pts[near], rates[near + 1], j, near, rates) < delta
+            near, d, j = near[keep], d[keep], j[keep]
+        # One refinement per run of consecutive candidate grid points, from its nearest point.
+        best = None
+        for run in np.split(np.arange(len(near)), np.flatnonzero(np.diff(near) > 1) + 1):
+            if len(run) == 0:
+                continue
+            k = run[np.argmin(d[run])]
+            # Refine over the whole run (plus a step each side): near tangency the valley is long and flat.
+            first, last = near[run[0]], near[run[-1]] + 2          # indices into `times`/`states`
+            lo, hi = times[first], min(times[min(last, len(times) - 1)], t_stop)
+            match = self.refine(states[first], lo, hi, float(times[near[k] + 1]), float(target.tau_f[j[k]]),
+                                tmax, delta)
+            if best is None or match.delta < best.delta:
+                best = match
+        return best, status, coarse_min
+
+    def _linear_bound(self, pts, point_rates, j, near, rates) -> np.ndarray:
+        """Lower bound on the inf-distance reachable near each candidate: the 2-norm least-squares residual of
+        the linearised match (trajectory and target arc both linear in their times) over sqrt(6), minus the
+        second-order terms over half a grid step in tau_s and the least-squares step in tau_f."""
+        target = self.scenario.target
+        c = pts - target.states[j]
+        A = np.stack([point_rates, -target.rates[j]], axis=2)             # (k, 6, 2)
+        N = np.einsum("kai,kaj->kij", A, A)
+        p = -np.linalg.solve(N, np.einsum("kai,ka->ki", A, c)[..., None])[..., 0]
+        r = c + np.einsum("kai,ki->ka", A, p)
+        # Trajectory curvature from the rate change across the grid step (both sides).
+        accel = np.max(np.abs(np.diff(rates, axis=0)), axis=1) / self.grid_dt
+        acc = np.maximum(accel[near], accel[np.minimum(near + 1, len(accel) - 1)])
+        e2 = 0.5 * GRID_SAFETY * (acc * (self.grid_dt / 2) ** 2 + target.curvature * (1.5 * p[:, 1]) ** 2)
+        return np.linalg.norm(r, axis=1) / np.sqrt(6) - e2
+
+    # -- batches ---------------------------------------------------------------------------------------------
+    def screen(self, lam0: np.ndarray, alpha: float, delta: float | None = None,
+               tau_s_max: float | None = None) -> dict:
+        """Screen initial costates lam0 (n, 7) at thrust level alpha; returns a dict of arrays."""
+        p = self.problem
+        delta = p.delta if delta is None else delta
+        tmax = p.tmax(alpha)
+        tau_s_max = p.tau_s_max(alpha) if tau_s_max is None else tau_s_max
+        lam0 = np.atleast_2d(np.asarray(lam0, dtype=float))
+        n = len(lam0)
+        out = {k: np.full(n, np.nan) for k in ("delta_min", "tau_s", "tau_f", "m_f", "dv_mps", "coarse_min")}
+        out["terminal"] = np.full((n, 6), np.nan)
+        out["impact"] = np.zeros(n, dtype=bool)
+        out["status"] = np.empty(n, dtype=object)
+        for k in range(n):
+            match, status, coarse = self.screen_one(lam0[k], tmax, tau_s_max, delta)
+            out["status"][k] = status
+            out["impact"][k] = status.startswith("impact")
+            out["coarse_min"][k] = coarse
+            if match is None:
+                out["delta_min"][k] = np.inf
+                continue
+            out["delta_min"][k] = match.delta
+            out["tau_s"][k] = match.tau_s
+            out["tau_f"][k] = match.tau_f
+            out["m_f"][k] = match.y_tau_s[6]
+            out["terminal"][k] = match.terminal
+        out["dv_mps"] = p.dv_mps(out["m_f"])
+        out["feasible"] = out["delta_min"] < delta
+        out["lam0"] = lam0
+        return out
+
+
+__all__ = ["Screener", "Match", "minimax_step", "DONE", "RESULT_FIELDS"]

@@ -1,0 +1,60 @@
+"""Target sets: dense samples of the target orbit or manifold arc, each with its final coast time tau_f, in a
+k-d tree (infinity norm over (r, v)), plus the continuous arc for local refinement.
+
+tau_f convention: the terminal point for a final coast tau_f is the reference state propagated backward by
+tau_f along the ballistic flow, so that coasting tau_f after insertion reaches the reference state.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from . import cr3bp
+from .propagator import CoastFlow
+
+
+class TargetSet:
+    def __init__(self, reference, tau_f_range: tuple[float, float], samples: int, mu: float,
+                 period: float | None = None):
+        self.reference = np.asarray(reference, dtype=float)
+        self.mu = mu
+        self.period = period                      # set for a periodic orbit: tau_f wraps modulo the period
+        self.tau_f_range = (0.0, period) if period is not None else tuple(tau_f_range)
+        lo, hi = self.tau_f_range
+        self._c_out = CoastFlow(mu).dense(self.reference, -hi)
+        self.tau_f = np.linspace(lo, hi, samples, endpoint=period is None)
+        self.states = self.at(self.tau_f)
+        self.tree = cKDTree(self.states)
+        self.lower = self.states.min(axis=0)
+        self.upper = self.states.max(axis=0)
+        # Largest inf-norm gap between a point of the arc and its nearest sample.
+        self.rates = -cr3bp.coast_rhs(self.states, mu)          # d(terminal point)/d(tau_f) at the samples
+        step = self.tau_f[1] - self.tau_f[0]
+        self.spacing_bound = float(np.max(np.abs(self.rates)) * step / 2)
+        # Bound on |d^2 (terminal point) / d tau_f^2|_inf, for the linearised screening bound.
+        self.curvature = float(np.max(np.abs(np.diff(self.rates, axis=0))) / step)
+
+    def wrap(self, tau_f: float) -> float:
+        if self.period is not None:
+            return float(np.mod(tau_f, self.period))
+        return float(np.clip(tau_f, *self.tau_f_range))
+
+    def at(self, tau_f) -> np.ndarray:
+        """Terminal point(s) for final coast tau_f."""
+        t = np.atleast_1d(np.asarray(tau_f, dtype=float))
+        if self.period is not None:
+            t = np.mod(t, self.period)
+        return np.asarray(self._c_out(-t)).copy()
+
+    def rate(self, tau_f: float) -> np.ndarray:
+        """d(terminal point)/d(tau_f) = -(ballistic flow) at that point."""
+        return -cr3bp.coast_rhs(self.at(tau_f)[0], self.mu)
+
+    def near_box(self, points: np.ndarray, margin: np.ndarray | float) -> np.ndarray:
+        """Mask of points whose inf-distance to the set's bounding box is below margin (exact pre-filter)."""
+        m = np.asarray(margin)[..., None] if np.ndim(margin) else margin
+        return np.all((points > self.lower - m) & (points < self.upper + m), axis=1)
+
+    def query(self, points: np.ndarray, upper: float = np.inf):
+        """Nearest samples in the inf-norm: (distance, sample index); distance is inf (index = n) beyond upper."""
+        return self.tree.query(points, p=np.inf, distance_upper_bound=upper)
