@@ -128,6 +128,7 @@ class Screener:
         dt = self.grid_dt
         times = np.append(np.arange(0.0, tau_s_max, dt), tau_s_max)
         states, t_stop, status, _ = self.flow.grid(self.scenario.initial_full_state(lam0), times, tmax)
+        times = times[:len(states)]
         if len(states) < 2:
             return None, status, np.inf
         rates = self._rates(states, tmax)
@@ -145,39 +146,53 @@ class Screener:
             return None, status, float(np.min(d))
         coarse_min = float(np.min(d))
         near, d, j = near[keep], d[keep], j[keep]
+        # One refinement per run of consecutive candidate grid points, over the whole run plus a step each
+        # side (near tangency the valley is long and flat), from the run's nearest point.
+        runs = np.split(np.arange(len(near)), np.flatnonzero(np.diff(near) > 1) + 1)
+        best_k = np.array([run[np.argmin(d[run])] for run in runs])
+        first = near[[run[0] for run in runs]]                          # indices into `times`/`states`
+        last = np.minimum(near[[run[-1] for run in runs]] + 2, len(times) - 1)
+        lo, hi = times[first], np.minimum(times[last], t_stop)
+        start_s, start_f = times[near[best_k] + 1], target.tau_f[j[best_k]]
         if not self.exact:
-            keep = self._linear_bound(pts[near], rates[near + 1], j, near, rates) < delta
-            near, d, j = near[keep], d[keep], j[keep]
-        # One refinement per run of consecutive candidate grid points, from its nearest point.
+            keep = self._interpolated_bound(times, states, rates, lo, hi, start_s, start_f) < delta
+            first, lo, hi, start_s, start_f = first[keep], lo[keep], hi[keep], start_s[keep], start_f[keep]
         best = None
-        for run in np.split(np.arange(len(near)), np.flatnonzero(np.diff(near) > 1) + 1):
-            if len(run) == 0:
-                continue
-            k = run[np.argmin(d[run])]
-            # Refine over the whole run (plus a step each side): near tangency the valley is long and flat.
-            first, last = near[run[0]], near[run[-1]] + 2          # indices into `times`/`states`
-            lo, hi = times[first], min(times[min(last, len(times) - 1)], t_stop)
-            match = self.refine(states[first], lo, hi, float(times[near[k] + 1]), float(target.tau_f[j[k]]),
-                                tmax, delta)
+        for q in range(len(first)):
+            match = self.refine(states[first[q]], lo[q], hi[q], float(start_s[q]), float(start_f[q]), tmax, delta)
             if best is None or match.delta < best.delta:
                 best = match
         return best, status, coarse_min
 
-    def _linear_bound(self, pts, point_rates, j, near, rates) -> np.ndarray:
-        """Lower bound on the inf-distance reachable near each candidate: the 2-norm least-squares residual of
-        the linearised match (trajectory and target arc both linear in their times) over sqrt(6), minus the
-        second-order terms over half a grid step in tau_s and the least-squares step in tau_f."""
+    def _interpolated_bound(self, times, states, rates, lo, hi, tau_s, tau_f, iters: int = 6) -> np.ndarray:
+        """Lower bound |r|_2 / sqrt(6) <= min |r|_inf on each run, from Gauss-Newton (Levenberg-damped, as a
+        trajectory running alongside the target orbit makes the problem nearly singular) on the cubic Hermite
+        interpolant of the grid states. The interpolant is within ~1e-7 of the trajectory, far below delta."""
         target = self.scenario.target
-        c = pts - target.states[j]
-        A = np.stack([point_rates, -target.rates[j]], axis=2)             # (k, 6, 2)
-        N = np.einsum("kai,kaj->kij", A, A)
-        p = -np.linalg.solve(N, np.einsum("kai,ka->ki", A, c)[..., None])[..., 0]
-        r = c + np.einsum("kai,ki->ka", A, p)
-        # Trajectory curvature from the rate change across the grid step (both sides).
-        accel = np.max(np.abs(np.diff(rates, axis=0)), axis=1) / self.grid_dt
-        acc = np.maximum(accel[near], accel[np.minimum(near + 1, len(accel) - 1)])
-        e2 = 0.5 * GRID_SAFETY * (acc * (self.grid_dt / 2) ** 2 + target.curvature * (1.5 * p[:, 1]) ** 2)
-        return np.linalg.norm(r, axis=1) / np.sqrt(6) - e2
+        X, F = states[:, 0:6], rates
+        for it in range(iters + 1):
+            k = np.clip(np.searchsorted(times, tau_s, side="right") - 1, 0, len(times) - 2)
+            h = times[k + 1] - times[k]
+            s = ((tau_s - times[k]) / h)[:, None]
+            s2, s3 = s * s, s * s * s
+            x = ((2 * s3 - 3 * s2 + 1) * X[k] + (s3 - 2 * s2 + s) * h[:, None] * F[k]
+                 + (3 * s2 - 2 * s3) * X[k + 1] + (s3 - s2) * h[:, None] * F[k + 1])
+            y = target.at(tau_f)
+            r = x - y
+            if it == iters:
+                break
+            xd = ((6 * s2 - 6 * s) * X[k] / h[:, None] + (3 * s2 - 4 * s + 1) * F[k]
+                  + (6 * s - 6 * s2) * X[k + 1] / h[:, None] + (3 * s2 - 2 * s) * F[k + 1])
+            yd = -cr3bp.coast_rhs(y, self.problem.mu)
+            a11, a12, a22 = np.sum(xd * xd, 1), -np.sum(xd * yd, 1), np.sum(yd * yd, 1)
+            b1, b2 = -np.sum(xd * r, 1), np.sum(yd * r, 1)
+            lam = 1e-6 * (a11 + a22)
+            det = (a11 + lam) * (a22 + lam) - a12 * a12
+            ds = ((a22 + lam) * b1 - a12 * b2) / det
+            df = ((a11 + lam) * b2 - a12 * b1) / det
+            tau_s = np.clip(tau_s + np.clip(ds, -self.grid_dt, self.grid_dt), lo, hi)
+            tau_f = np.array([target.wrap(t) for t in tau_f + np.clip(df, -self.grid_dt, self.grid_dt)])
+        return np.linalg.norm(r, axis=1) / np.sqrt(6)
 
     # -- batches ---------------------------------------------------------------------------------------------
     def screen(self, lam0: np.ndarray, alpha: float, delta: float | None = None,

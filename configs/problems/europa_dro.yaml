@@ -43,8 +43,10 @@ target:
   kind: periodic_orbit
   table_state: [1.0306, 0.0, 0.0, 0.0, -0.0727, 0.0]   # tau_f = 0: insertion at this +x-axis crossing
   table_period: 4.1055                                 # from 4-digit data; the corrected period is used
-  # Target-set sampling density: points on the orbit in the k-d tree (design.md: 500 points miss 15%).
-  samples: 200000
+  # Target-set sampling density: points on the orbit in the k-d tree. The screening refines tau_f on the
+  # continuous arc, so the tree only seeds it; its spacing bound (~1e-4 here) is added to the search margin
+  # (design.md: 500 points without refinement miss 15%).
+  samples: 2000
 
 search:
   delta: 1.0e-4                     # global search tolerance [NU]
@@ -73,4 +75,4 @@ uniform:
   lambda_v: [[-0.06, 0.06], [0.18, 0.41], [0.0, 0.0]]
 
 propagation:
-  tol: 1.0e-12                      # heyoka Taylor tolerance (fast propagator)
+  tol: 1.0e-10                      # heyoka Taylor tolerance (fast propagator)

@@ -46,7 +46,7 @@ target:
   # seed; the stable eigenvector is scaled to unit position norm with x-component < 0 (interior branch).
   epsilon: 1.0e-6                   # perturbation along the stable eigenvector [DU]
   branch: interior
-  samples: 200000
+  samples: 20000
 
 search:
   delta: 0.05
@@ -74,4 +74,4 @@ uniform:
   lambda_v: [[-0.4, 0.2], [-0.4, 0.2], [-0.5, 0.1]]
 
 propagation:
-  tol: 1.0e-12
+  tol: 1.0e-10                      # heyoka Taylor tolerance (fast propagator)

@@ -1,0 +1,89 @@
+"""Figures a person can look at: a transfer with its orbits, and dv against shooting time."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from workers import cr3bp  # noqa: E402
+from workers.propagator import CoastFlow, OptimalFlow  # noqa: E402
+from workers.scenario import Scenario  # noqa: E402
+from store.solution_csv import HEADER  # noqa: E402
+
+COL = {name: i for i, name in enumerate(HEADER)}
+
+
+def pareto_mask(tof: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    """Solutions no other solution beats in both dv and time of flight."""
+    order = np.lexsort((dv, tof))
+    mask = np.zeros(len(tof), dtype=bool)
+    best = np.inf
+    for i in order:
+        if dv[i] < best:
+            mask[i], best = True, dv[i]
+    return mask
+
+
+def plot_transfer(scenario: Scenario, alpha: float, row: np.ndarray, path: str | Path) -> Path:
+    """The transfer of one solution row: thrust arcs red, coast arcs blue, the final coast on the target in
+    green, the initial and target orbits and the secondary body."""
+    p = scenario.problem
+    lam0 = row[COL["lr1"]:COL["lm"] + 1]
+    tau_s, tau_f = row[COL["tau_s"]], row[COL["tau_f"]]
+    arc = OptimalFlow(p).propagate(scenario.initial_full_state(lam0), tau_s, p.tmax(alpha))
+    t = np.linspace(0.0, arc.t_end, 4000)
+    y = arc(t)
+    thrust = cr3bp.switching_function(y, p.c) > 0
+    terminal = row[COL["rf1"]:COL["vf3"] + 1]
+    coast = CoastFlow(p.mu).dense(terminal, tau_f)(np.linspace(0, tau_f, 400))
+    fig, ax = plt.subplots(figsize=(7, 7))
+    if scenario.initial_orbit is not None:
+        s, _ = scenario.initial_orbit.sample(600)
+        ax.plot(s[:, 0], s[:, 1], "k--", lw=1, label="initial orbit")
+    s, _ = scenario.target_orbit.sample(600)
+    ax.plot(s[:, 0], s[:, 1], "k:", lw=1.2, label="target orbit")
+    if scenario.manifold is not None:
+        ax.plot(scenario.target.states[:, 0], scenario.target.states[:, 1], color="0.7", lw=1,
+                label="stable manifold arc")
+    ax.plot(y[:, 0], y[:, 1], color="tab:blue", lw=0.8, label="coast")
+    yt = np.where(thrust[:, None], y[:, 0:2], np.nan)
+    ax.plot(yt[:, 0], yt[:, 1], color="tab:red", lw=1.2, label="thrust")
+    ax.plot(coast[:, 0], coast[:, 1], color="tab:green", lw=1.2, label="final coast")
+    ax.plot([1 - p.mu], [0], "o", color="tab:brown", ms=6, label=p.raw["system"]["secondary"])
+    ax.plot(*scenario.x0[0:2], "k^", label="start")
+    ax.plot(*terminal[0:2], "gs", label="insertion")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [DU]")
+    ax.set_ylabel("y [DU]")
+    ax.set_title(f"{p.id}, alpha = {alpha:g}: dv = {row[COL['dv_mps']]:.1f} m/s, "
+                 f"tau_s = {tau_s:.2f} TU, tau_f = {tau_f:.2f} TU")
+    ax.legend(loc="best", fontsize=8)
+    return _save(fig, path)
+
+
+def plot_dv_tau(rows: np.ndarray, title: str, path: str | Path) -> Path:
+    tof, dv = rows[:, COL["tau_s"]], rows[:, COL["dv_mps"]]
+    front = pareto_mask(tof, dv)
+    fig, ax = plt.subplots(figsize=(7, 5))
+    ax.scatter(tof, dv, s=10, alpha=0.6, label=f"feasible ({len(rows)})")
+    order = np.argsort(tof[front])
+    ax.plot(tof[front][order], dv[front][order], "r.-", label="Pareto front")
+    ax.set_xlabel("shooting time tau_s [TU]")
+    ax.set_ylabel("dv [m/s]")
+    ax.set_title(title)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

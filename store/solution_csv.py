@@ -1,0 +1,50 @@
+"""The solution CSV shared by `lowthrust screen`, `search` and `export`: one row per solution, lambda at t0,
+the terminal point used, m_f in kg; extra columns may follow the fixed header."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+HEADER = ("alpha", "lr1", "lr2", "lr3", "lv1", "lv2", "lv3", "lm", "tau_s", "tau_f",
+          "rf1", "rf2", "rf3", "vf1", "vf2", "vf3", "violation", "m_f", "dv_mps")
+
+
+def screen_rows(result: dict, alpha: float, m0_kg: float, mask=None) -> np.ndarray:
+    """Rows (k, len(HEADER)) of a screening result dict, for the samples selected by mask (default: feasible)."""
+    mask = result["feasible"] if mask is None else mask
+    k = int(np.sum(mask))
+    return np.column_stack([np.full(k, alpha), result["lam0"][mask], result["tau_s"][mask],
+                            result["tau_f"][mask], result["terminal"][mask], result["delta_min"][mask],
+                            result["m_f"][mask] * m0_kg, result["dv_mps"][mask]])
+
+
+def write_csv(path: str | Path, rows: np.ndarray, extra: dict[str, np.ndarray] | None = None) -> None:
+    extra = extra or {}
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(list(HEADER) + list(extra))
+        for i, row in enumerate(rows):
+            w.writerow([repr(float(v)) for v in row] + [extra[k][i] for k in extra])
+
+
+def read_csv(path: str | Path) -> tuple[np.ndarray, dict[str, list[str]]]:
+    """Rows in HEADER order and any extra columns as strings; a missing column is an error naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file")
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        missing = [c for c in HEADER if c not in (reader.fieldnames or [])]
+        if missing:
+            raise ValueError(f"{path}: missing columns: {', '.join(missing)}")
+        records = list(reader)
+    try:
+        rows = np.array([[float(r[c]) for c in HEADER] for r in records]).reshape(-1, len(HEADER))
+    except ValueError as exc:
+        raise ValueError(f"{path}: non-numeric value ({exc})") from None
+    extras = {c: [r[c] for r in records] for c in (reader.fieldnames or []) if c not in HEADER}
+    return rows, extras
