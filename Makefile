@@ -1,0 +1,25 @@
+# One virtualenv at .venv; every target creates or reuses it. Versions are pinned in pyproject.toml only.
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed-stamp
+
+.PHONY: setup demo test bench
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+# Main job on the embedded default: Europa DRO -> DRO screening at alpha = 1, CSV + PNGs under out/demo.
+demo: setup
+	$(VENV)/bin/lowthrust screen --problem europa_dro --alpha 1.0 --sampler act --samples 4000 --seed 0 \
+		--csv out/demo/europa_dro_alpha1.csv --plots out/demo
+
+test: setup
+	$(PY) -m pytest -q
+
+bench: setup
+	$(PY) benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000

@@ -1,0 +1,66 @@
+"""The fast heyoka flow against the independent DOP853 reference, and its stop events."""
+import numpy as np
+import pytest
+
+from workers import reference
+from workers.propagator import DRY_MASS, IMPACT_SECONDARY, OptimalFlow
+from workers.samplers import act_samples
+
+
+def _cross_check(scenario, alpha, n, horizon, rng):
+    p = scenario.problem
+    flow = OptimalFlow(p)
+    lam = act_samples(scenario, alpha, n, rng)
+    checked = 0
+    for l in lam:
+        y0 = scenario.initial_full_state(l)
+        arc = flow.propagate(y0, horizon, p.tmax(alpha))
+        if arc.status != "done":        # impacting arcs end at the surface at ~9 DU/TU: never solutions
+            continue
+        t = np.linspace(0.0, arc.t_end, 9)
+        ref, switches = reference.propagate(y0, arc.t_end, p.mu, p.tmax(alpha), p.c, t_eval=t)
+        assert np.max(np.abs(arc(t)[:, 0:6] - ref[:, 0:6])) <= 1e-7
+        assert len(switches) == len(arc.switch_times)
+        if len(switches):
+            assert np.max(np.abs(switches - arc.switch_times)) < 1e-7
+        checked += len(switches) > 0
+    return checked
+
+
+@pytest.mark.parametrize("alpha", [0.15, 0.55, 1.0])
+def test_fast_propagator_matches_dop853_europa(europa, rng, alpha):
+    assert _cross_check(europa, alpha, 3, 45.0, rng) >= 1
+
+
+def test_fast_propagator_matches_dop853_gto(gto, rng):
+    assert _cross_check(gto, 0.5, 6, 12.0, rng) >= 1
+
+
+def test_impacts_stop_at_the_surface(europa, rng):
+    p = europa.problem
+    flow = OptimalFlow(p)
+    hits = 0
+    for l in act_samples(europa, 1.0, 60, rng):
+        arc = flow.propagate(europa.initial_full_state(l), p.tau_s_max(1.0), p.tmax(1.0))
+        if arc.status == IMPACT_SECONDARY:
+            hits += 1
+            end = arc(arc.t_end)[0]
+            assert np.linalg.norm(end[0:3] - [1 - p.mu, 0, 0]) == pytest.approx(p.radii[1], rel=1e-9)
+    assert hits >= 1
+
+
+def test_dry_mass_stops_the_propagation(gto):
+    p = gto.problem
+    lam = np.r_[0.0, 0.0, 0.0, -10.0, 0.0, 0.0, -1.0]          # |lambda_v| = 10: thrust never switches off
+    arc = OptimalFlow(p).propagate(gto.initial_full_state(lam), 40.0, p.tmax(1.0))
+    assert arc.status in (DRY_MASS, "impact_primary", "impact_secondary")
+    if arc.status == DRY_MASS:
+        assert arc(arc.t_end)[0][6] == pytest.approx(p.dry_mass, abs=1e-12)
+        assert arc.t_end == pytest.approx((1 - p.dry_mass) * p.c / p.tmax(1.0), rel=1e-9)
+
+
+def test_bad_initial_vector_is_refused(europa):
+    flow = OptimalFlow(europa.problem)
+    y0 = europa.initial_full_state([np.nan, 0, 0, 0, -0.3, 0, -1])
+    with pytest.raises(ValueError, match="finite"):
+        flow.propagate(y0, 1.0, 1e-3)

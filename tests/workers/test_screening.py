@@ -1,0 +1,85 @@
+"""Preliminary screening: the refinement LP, agreement with a slow exact run, re-checks of every feasible
+sample by the reference propagator, and the feasible fractions design.md measured."""
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from workers import reference
+from workers.problem import load_problem
+from workers.propagator import CoastFlow
+from workers.samplers import draw
+from workers.scenario import build_scenario
+from workers.screening import Screener, minimax_step
+
+
+def test_minimax_step_matches_linprog(rng):
+    for _ in range(30):
+        c, A = rng.normal(size=6), rng.normal(size=(6, 2))
+        box = rng.uniform(0.1, 3.0, 2)
+        p = minimax_step(c, A, box)
+        # LP in (p1, p2, t): min t s.t. +-(c + A p) <= t, |p| <= box
+        A_ub = np.vstack([np.c_[A, -np.ones(6)], np.c_[-A, -np.ones(6)]])
+        res = linprog([0, 0, 1], A_ub=A_ub, b_ub=np.r_[-c, c],
+                      bounds=[(-box[0], box[0]), (-box[1], box[1]), (None, None)])
+        assert np.max(np.abs(c + A @ p)) == pytest.approx(res.fun, rel=1e-9, abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def europa_run(europa):
+    """3000 ACT samples at alpha = 1 screened by the fast screener."""
+    lam = draw("act", europa, 1.0, 3000, np.random.default_rng(0))
+    return lam, Screener(europa).screen(lam, 1.0)
+
+
+def test_fast_screening_agrees_with_slow_exact_run(europa_run):
+    lam, fast = europa_run
+    assert fast["feasible"].sum() >= 2
+    # The exact run (10x finer grid, 200k-point target set, tol 1e-12, every candidate refined) on all
+    # samples the fast run saw within 20 delta, which includes every feasible one.
+    p = load_problem("europa_dro")
+    near = np.flatnonzero(fast["coarse_min"] < 20 * p.delta)
+    exact = Screener(build_scenario(p, samples=200_000), tol=1e-12, grid_dt=p.grid_dt / 10,
+                     exact=True).screen(lam[near], 1.0)
+    assert set(near[exact["feasible"]]) == set(np.flatnonzero(fast["feasible"]))
+    both = exact["feasible"]
+    np.testing.assert_allclose(fast["delta_min"][near][both], exact["delta_min"][both], atol=2e-6)
+    np.testing.assert_allclose(fast["tau_s"][near][both], exact["tau_s"][both], atol=1e-2)
+
+
+def test_feasible_samples_recheck_with_reference(europa, europa_run):
+    """Every feasible sample: the DOP853 reference from lambda0 reaches the stored terminal point within delta,
+    and the terminal point coasts onto the reference state of the target orbit in tau_f."""
+    lam, fast = europa_run
+    p = europa.problem
+    flow = CoastFlow(p.mu)
+    for k in np.flatnonzero(fast["feasible"]):
+        y0 = europa.initial_full_state(lam[k])
+        ref, _ = reference.propagate(y0, fast["tau_s"][k], p.mu, p.tmax(1.0), p.c)
+        assert np.max(np.abs(ref[0, 0:6] - fast["terminal"][k])) < p.delta
+        assert ref[0, 6] == pytest.approx(fast["m_f"][k], abs=1e-9)
+        np.testing.assert_allclose(flow(fast["terminal"][k], fast["tau_f"][k]), europa.target.reference,
+                                   atol=1e-9)
+        assert 0 < fast["tau_s"][k] <= p.tau_s_max(1.0)
+        assert 0 <= fast["tau_f"][k] < europa.target_orbit.period
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("alpha", [1.0, 0.55])
+def test_europa_feasible_fraction_and_dv(alpha):
+    """10,000 ACT samples, delta = 1e-4: about 0.1% feasible, mean dv 360-370 m/s (design.md), ~10% impacts."""
+    from cluster.local_screen import screen_samples
+    r = screen_samples("europa_dro", alpha, "act", 10_000, 0, None, 2, progress=None).result
+    ratio = r["feasible"].mean()
+    assert 0.0003 <= ratio <= 0.003
+    assert 340 <= r["dv_mps"][r["feasible"]].mean() <= 390
+    assert 0.05 <= r["impact"].mean() <= 0.2
+
+
+def test_gto_screening_passes_and_impacts(gto):
+    lam = draw("act", gto, 0.5, 600, np.random.default_rng(0))
+    r = Screener(gto).screen(lam, 0.5)
+    assert r["feasible"].sum() >= 1
+    assert 0.25 <= r["impact"].mean() <= 0.5          # design.md: 30-43% hit the Earth
+    ok = r["feasible"]
+    assert np.all((r["tau_f"][ok] >= 5.0) & (r["tau_f"][ok] <= 11.0))
+    assert np.all(r["delta_min"][ok] < 0.05)
