@@ -58,6 +58,7 @@ class Problem:
     act_s_shifted: bool                     # act_box['S'] holds S0 - lambda_m0 m0 / c
     uniform_box: np.ndarray                 # (6, 2) bounds of lambda_r, lambda_v
     tol: float
+    fast_math: bool
     raw: dict = field(repr=False, default_factory=dict)
 
     # --- units -------------------------------------------------------------------------------------------
@@ -189,6 +190,7 @@ def load_problem(name_or_path: str) -> Problem:
 
     prop = top.section("propagation")
     tol = prop.number("tol", 1e-16, 1e-6)
+    fast_math = prop.boolean("fast_math")
 
     return Problem(
         id=pid, version=version, source=str(path), mu=mu, du_km=du_km, tu_s=tu_s, radii=radii, m0_kg=m0,
@@ -197,5 +199,5 @@ def load_problem(name_or_path: str) -> Problem:
         target_table_state=target_state, target_settings=settings, delta=delta, feasibility_tolerance=feas,
         solver_time_limit_s=time_limit, solver_mode=mode, path=path_kind, horizon_rule=rule,
         horizon_value=horizon_value, grid_dt=grid_dt, act_box=box, act_s_shifted=s_shifted,
-        uniform_box=np.array(ubox), tol=tol, raw=top.data,
+        uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, raw=top.data,
     )

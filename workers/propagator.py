@@ -66,7 +66,8 @@ class OptimalFlow:
     def __init__(self, problem: Problem, tol: float | None = None):
         self.problem = problem
         self.tol = problem.tol if tol is None else tol
-        self.ta = _optimal_integrator(problem.mu, problem.c, problem.radii, problem.dry_mass, self.tol)
+        self.ta = _optimal_integrator(problem.mu, problem.c, problem.radii, problem.dry_mass, self.tol,
+                                      problem.fast_math)
         self._events: dict = self.ta._lowthrust_events
 
     def _start(self, y0, tmax: float, t0: float) -> float:
@@ -112,7 +113,7 @@ class OptimalFlow:
 
 
 @lru_cache(maxsize=8)
-def _optimal_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float):
+def _optimal_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, fast_math: bool):
     x, y, z, vx, vy, vz, m, lrx, lry, lrz, lvx, lvy, lvz, lm = hy.make_vars(*STATE_NAMES)
     r, v, lr, lv = (x, y, z), (vx, vy, vz), (lrx, lry, lrz), (lvx, lvy, lvz)
     tmax, sigma = hy.par[0], hy.par[1]
@@ -147,7 +148,7 @@ def _optimal_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol:
         hy.t_event(m - dry_mass, callback=stopper(DRY_MASS), direction=hy.event_direction.negative),
     ]
     ta = hy.taylor_adaptive(list(zip(hy.make_vars(*STATE_NAMES), rhs)), [1.0] * 14, t_events=t_events,
-                            pars=[0.0, 0.0], tol=tol)
+                            pars=[0.0, 0.0], tol=tol, fast_math=fast_math)
     ta._lowthrust_events = events
     return ta
 

@@ -8,7 +8,7 @@ impact flag; feasible if delta_c,min < delta.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from itertools import combinations
 
 import numpy as np
@@ -70,6 +70,12 @@ class Screener:
         self.problem = scenario.problem
         self.flow = OptimalFlow(self.problem, tol)
         self.grid_dt = grid_dt or self.problem.grid_dt
+        self._grids: dict[float, np.ndarray] = {}
+
+    def _grid(self, tau_s_max: float) -> np.ndarray:
+        if tau_s_max not in self._grids:
+            self._grids[tau_s_max] = np.append(np.arange(0.0, tau_s_max, self.grid_dt), tau_s_max)
+        return self._grids[tau_s_max]
 
     # -- one sample ------------------------------------------------------------------------------------------
     def _rates(self, states: np.ndarray, tmax: float) -> np.ndarray:
@@ -101,7 +107,7 @@ class Screener:
                 A = np.stack([self._rates(y, tmax), -target.rate(tau_f)], axis=1)
                 step = np.clip(step_fn(res, A, trust), -trust, trust)
                 ts_new = float(np.clip(tau_s + step[0], t_lo, t_hi))
-                tf_new = target.wrap(tau_f + step[1])
+                tf_new = float(target.wrap(tau_f + step[1]))
                 y_new, term_new, res_new = evaluate(ts_new, tf_new)
                 keep_best(y_new, term_new, res_new, ts_new, tf_new)
                 if norm(res_new) < norm(res):
@@ -122,67 +128,69 @@ class Screener:
             iterate(minimax_step, lambda r: np.max(np.abs(r)), *best[1].state_tuple())
         return best[1]
 
-    def screen_one(self, lam0, tmax: float, tau_s_max: float, delta: float) -> tuple[Match | None, str, float]:
-        """Best match of one initial costate, the propagation status and the coarse minimum distance."""
+    def candidates(self, lam0, tmax: float, times: np.ndarray, delta: float) -> "Candidates":
+        """Propagate one initial costate on the grid and find its runs of grid points that could hide a
+        match below delta (coarse distance minus the grid's discretisation bound)."""
         target = self.scenario.target
-        dt = self.grid_dt
-        times = np.append(np.arange(0.0, tau_s_max, dt), tau_s_max)
         states, t_stop, status, _ = self.flow.grid(self.scenario.initial_full_state(lam0), times, tmax)
-        times = times[:len(states)]
+        cand = Candidates(status, np.inf, states)
         if len(states) < 2:
-            return None, status, np.inf
+            return cand
+        times = times[:len(states)]
         rates = self._rates(states, tmax)
+        cand.rates = rates
         speed = np.max(np.abs(rates), axis=1)
         # A match between grid points i-1/2 and i+1/2 is at most this much closer than grid point i.
-        bound = GRID_SAFETY * dt / 2 * np.maximum(speed[1:], speed[:-1]) + target.spacing_bound
+        bound = GRID_SAFETY * self.grid_dt / 2 * np.maximum(speed[1:], speed[:-1]) + target.spacing_bound
         pts = states[1:, 0:6]                                  # tau_s > 0
         margin = delta + bound
         near = np.flatnonzero(target.near_box(pts, margin))
         if len(near) == 0:
-            return None, status, np.inf
+            return cand
         d, j = target.query(pts[near], upper=float(margin[near].max()))
+        cand.coarse_min = float(np.min(d))
         keep = d < margin[near]
         if not keep.any():
-            return None, status, float(np.min(d))
-        coarse_min = float(np.min(d))
+            return cand
         near, d, j = near[keep], d[keep], j[keep]
         # One refinement per run of consecutive candidate grid points, over the whole run plus a step each
         # side (near tangency the valley is long and flat), from the run's nearest point.
         runs = np.split(np.arange(len(near)), np.flatnonzero(np.diff(near) > 1) + 1)
         best_k = np.array([run[np.argmin(d[run])] for run in runs])
-        first = near[[run[0] for run in runs]]                          # indices into `times`/`states`
+        cand.first = near[[run[0] for run in runs]]                     # indices into `times`/`states`
         last = np.minimum(near[[run[-1] for run in runs]] + 2, len(times) - 1)
-        lo, hi = times[first], np.minimum(times[last], t_stop)
-        start_s, start_f = times[near[best_k] + 1], target.tau_f[j[best_k]]
-        if not self.exact:
-            keep = self._interpolated_bound(times, states, rates, lo, hi, start_s, start_f) < delta
-            first, lo, hi, start_s, start_f = first[keep], lo[keep], hi[keep], start_s[keep], start_f[keep]
-        best = None
-        for q in range(len(first)):
-            match = self.refine(states[first[q]], lo[q], hi[q], float(start_s[q]), float(start_f[q]), tmax, delta)
-            if best is None or match.delta < best.delta:
-                best = match
-        return best, status, coarse_min
+        cand.lo, cand.hi = times[cand.first], np.minimum(times[last], t_stop)
+        cand.start_s, cand.start_f = times[near[best_k] + 1], target.tau_f[j[best_k]]
+        return cand
 
-    def _interpolated_bound(self, times, states, rates, lo, hi, tau_s, tau_f, iters: int = 6) -> np.ndarray:
-        """Lower bound |r|_2 / sqrt(6) <= min |r|_inf on each run, from Gauss-Newton (Levenberg-damped, as a
-        trajectory running alongside the target orbit makes the problem nearly singular) on the cubic Hermite
-        interpolant of the grid states. The interpolant is within ~1e-7 of the trajectory, far below delta."""
+    def interpolated_bound(self, times, cands: list["Candidates"], iters: int = 6) -> np.ndarray:
+        """Lower bound |r|_2 / sqrt(6) <= min |r|_inf for every run of every sample at once, from Gauss-Newton
+        (Levenberg-damped, as a trajectory running alongside the target orbit makes the problem nearly
+        singular) on the cubic Hermite interpolant of the grid states; the interpolant is within ~1e-7 of
+        the trajectory, far below delta. Vectorised over the whole batch so numpy overheads are paid once."""
         target = self.scenario.target
-        X, F = states[:, 0:6], rates
+        with_runs = [c for c in cands if c.nruns]
+        X = np.concatenate([c.states[:, 0:6] for c in with_runs])
+        F = np.concatenate([c.rates for c in with_runs])
+        offset = np.repeat(np.cumsum([0] + [len(c.states) for c in with_runs[:-1]]),
+                           [c.nruns for c in with_runs])
+        last_k = np.repeat([len(c.states) - 2 for c in with_runs], [c.nruns for c in with_runs])
+        lo, hi, tau_s, tau_f = (np.concatenate([getattr(c, a) for c in with_runs])
+                                for a in ("lo", "hi", "start_s", "start_f"))
         for it in range(iters + 1):
-            k = np.clip(np.searchsorted(times, tau_s, side="right") - 1, 0, len(times) - 2)
-            h = times[k + 1] - times[k]
-            s = ((tau_s - times[k]) / h)[:, None]
+            kl = np.clip(np.searchsorted(times, tau_s, side="right") - 1, 0, last_k)
+            k = offset + kl
+            h = (times[kl + 1] - times[kl])[:, None]
+            s = (tau_s[:, None] - times[kl][:, None]) / h
             s2, s3 = s * s, s * s * s
-            x = ((2 * s3 - 3 * s2 + 1) * X[k] + (s3 - 2 * s2 + s) * h[:, None] * F[k]
-                 + (3 * s2 - 2 * s3) * X[k + 1] + (s3 - s2) * h[:, None] * F[k + 1])
+            x = ((2 * s3 - 3 * s2 + 1) * X[k] + (s3 - 2 * s2 + s) * h * F[k]
+                 + (3 * s2 - 2 * s3) * X[k + 1] + (s3 - s2) * h * F[k + 1])
             y = target.at(tau_f)
             r = x - y
             if it == iters:
                 break
-            xd = ((6 * s2 - 6 * s) * X[k] / h[:, None] + (3 * s2 - 4 * s + 1) * F[k]
-                  + (6 * s - 6 * s2) * X[k + 1] / h[:, None] + (3 * s2 - 2 * s) * F[k + 1])
+            xd = ((6 * s2 - 6 * s) / h * (X[k] - X[k + 1]) + (3 * s2 - 4 * s + 1) * F[k]
+                  + (3 * s2 - 2 * s) * F[k + 1])
             yd = -cr3bp.coast_rhs(y, self.problem.mu)
             a11, a12, a22 = np.sum(xd * xd, 1), -np.sum(xd * yd, 1), np.sum(yd * yd, 1)
             b1, b2 = -np.sum(xd * r, 1), np.sum(yd * r, 1)
@@ -191,7 +199,7 @@ class Screener:
             ds = ((a22 + lam) * b1 - a12 * b2) / det
             df = ((a11 + lam) * b2 - a12 * b1) / det
             tau_s = np.clip(tau_s + np.clip(ds, -self.grid_dt, self.grid_dt), lo, hi)
-            tau_f = np.array([target.wrap(t) for t in tau_f + np.clip(df, -self.grid_dt, self.grid_dt)])
+            tau_f = target.wrap(tau_f + np.clip(df, -self.grid_dt, self.grid_dt))
         return np.linalg.norm(r, axis=1) / np.sqrt(6)
 
     # -- batches ---------------------------------------------------------------------------------------------
@@ -201,30 +209,50 @@ class Screener:
         p = self.problem
         delta = p.delta if delta is None else delta
         tmax = p.tmax(alpha)
-        tau_s_max = p.tau_s_max(alpha) if tau_s_max is None else tau_s_max
+        times = self._grid(p.tau_s_max(alpha) if tau_s_max is None else tau_s_max)
         lam0 = np.atleast_2d(np.asarray(lam0, dtype=float))
         n = len(lam0)
-        out = {k: np.full(n, np.nan) for k in ("delta_min", "tau_s", "tau_f", "m_f", "dv_mps", "coarse_min")}
+        cands = [self.candidates(lam0[k], tmax, times, delta) for k in range(n)]
+        runs = np.array([c.nruns for c in cands])
+        keep = np.ones(runs.sum(), dtype=bool)
+        if not self.exact and runs.sum():
+            keep = self.interpolated_bound(times, cands) < delta
+        out = {k: np.full(n, np.nan) for k in ("tau_s", "tau_f", "m_f")}
+        out["delta_min"] = np.full(n, np.inf)
+        out["coarse_min"] = np.array([c.coarse_min for c in cands])
         out["terminal"] = np.full((n, 6), np.nan)
-        out["impact"] = np.zeros(n, dtype=bool)
-        out["status"] = np.empty(n, dtype=object)
-        for k in range(n):
-            match, status, coarse = self.screen_one(lam0[k], tmax, tau_s_max, delta)
-            out["status"][k] = status
-            out["impact"][k] = status.startswith("impact")
-            out["coarse_min"][k] = coarse
-            if match is None:
-                out["delta_min"][k] = np.inf
-                continue
-            out["delta_min"][k] = match.delta
-            out["tau_s"][k] = match.tau_s
-            out["tau_f"][k] = match.tau_f
-            out["m_f"][k] = match.y_tau_s[6]
-            out["terminal"][k] = match.terminal
+        out["status"] = np.array([c.status for c in cands], dtype=object)
+        out["impact"] = np.array([c.status.startswith("impact") for c in cands])
+        for k, kept in zip(range(n), np.split(keep, np.cumsum(runs)[:-1])):
+            c = cands[k]
+            for q in np.flatnonzero(kept):
+                m = self.refine(c.states[c.first[q]], c.lo[q], c.hi[q], float(c.start_s[q]),
+                                float(c.start_f[q]), tmax, delta)
+                if m.delta < out["delta_min"][k]:
+                    out["delta_min"][k], out["tau_s"][k], out["tau_f"][k] = m.delta, m.tau_s, m.tau_f
+                    out["m_f"][k], out["terminal"][k] = m.y_tau_s[6], m.terminal
         out["dv_mps"] = p.dv_mps(out["m_f"])
         out["feasible"] = out["delta_min"] < delta
         out["lam0"] = lam0
         return out
 
 
-__all__ = ["Screener", "Match", "minimax_step", "DONE", "RESULT_FIELDS"]
+@dataclass
+class Candidates:
+    """Grid propagation of one sample and its runs of candidate grid points (arrays, one entry per run)."""
+    status: str
+    coarse_min: float
+    states: np.ndarray
+    rates: np.ndarray | None = None
+    first: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    start_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    start_f: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def nruns(self) -> int:
+        return len(self.first)
+
+
+__all__ = ["Screener", "Match", "Candidates", "minimax_step", "DONE", "RESULT_FIELDS"]

@@ -34,10 +34,11 @@ class TargetSet:
         # Bound on |d^2 (terminal point) / d tau_f^2|_inf, for the linearised screening bound.
         self.curvature = float(np.max(np.abs(np.diff(self.rates, axis=0))) / step)
 
-    def wrap(self, tau_f: float) -> float:
+    def wrap(self, tau_f):
+        """tau_f back into its range: modulo the period of a target orbit, clipped on a manifold arc."""
         if self.period is not None:
-            return float(np.mod(tau_f, self.period))
-        return float(np.clip(tau_f, *self.tau_f_range))
+            return np.mod(tau_f, self.period)
+        return np.clip(tau_f, *self.tau_f_range)
 
     def at(self, tau_f) -> np.ndarray:
         """Terminal point(s) for final coast tau_f."""

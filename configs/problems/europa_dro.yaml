@@ -58,7 +58,7 @@ search:
     # tau_s,max(alpha) = dv_cap / (T_max / m0); the paper gives none (design.md default).
     rule: dv_cap
     dv_cap_mps: 700.0
-  grid_dt: 0.05                     # coarse trajectory grid for the nearest-neighbour scan [TU]
+  grid_dt: 0.08                     # coarse trajectory grid for the nearest-neighbour scan [TU]
 
 act:
   phi: [3.129592653589793, 3.151592653589793]   # [pi - 0.012, pi + 0.01] rad
@@ -75,4 +75,5 @@ uniform:
   lambda_v: [[-0.06, 0.06], [0.18, 0.41], [0.0, 0.0]]
 
 propagation:
-  tol: 1.0e-10                      # heyoka Taylor tolerance (fast propagator)
+  tol: 1.0e-10                      # heyoka Taylor tolerance (fast propagator; vs DOP853 <= 1e-7 over 72-131 TU)
+  fast_math: true                   # LLVM fast-math in the compiled flow: ~1.5x faster, checked against DOP853

@@ -75,3 +75,4 @@ uniform:
 
 propagation:
   tol: 1.0e-10                      # heyoka Taylor tolerance (fast propagator)
+  fast_math: true                   # LLVM fast-math in the compiled flow: ~1.5x faster, checked against DOP853

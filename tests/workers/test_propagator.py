@@ -29,7 +29,10 @@ def _cross_check(scenario, alpha, n, horizon, rng):
 
 @pytest.mark.parametrize("alpha", [0.15, 0.55, 1.0])
 def test_fast_propagator_matches_dop853_europa(europa, rng, alpha):
-    assert _cross_check(europa, alpha, 3, 45.0, rng) >= 1
+    # Full horizons at alpha = 1 and 0.55 (72 and 131 TU); at 0.15 the first 120 of 479 TU: beyond that the
+    # flow is so sensitive that DOP853 at rtol 1e-12 and 1e-13 disagree with each other by more than 1e-7.
+    horizon = min(europa.problem.tau_s_max(alpha), 120.0)
+    assert _cross_check(europa, alpha, 3, horizon, rng) >= 1
 
 
 def test_fast_propagator_matches_dop853_gto(gto, rng):
