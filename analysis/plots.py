@@ -54,6 +54,9 @@ def plot_transfer(scenario: Scenario, alpha: float, row: np.ndarray, path: str |
     ax.plot(yt[:, 0], yt[:, 1], color="tab:red", lw=1.2, label="thrust")
     ax.plot(coast[:, 0], coast[:, 1], color="tab:green", lw=1.2, label="final coast")
     ax.plot([1 - p.mu], [0], "o", color="tab:brown", ms=6, label=p.raw["system"]["secondary"])
+    lo, hi = ax.get_xlim()
+    if lo < -p.mu < hi:
+        ax.plot([-p.mu], [0], "o", color="tab:cyan", ms=9, label=p.raw["system"]["primary"])
     ax.plot(*scenario.x0[0:2], "k^", label="start")
     ax.plot(*terminal[0:2], "gs", label="insertion")
     ax.set_aspect("equal")

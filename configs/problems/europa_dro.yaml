@@ -69,10 +69,10 @@ act:
   S_dot: [-0.0022, 0.004]
 
 uniform:
-  # Box for uniform costate sampling (US baseline): the image of the ACT box above, padded by 10%
-  # (the paper derives it from the training data of neighbouring levels; later issues may do so).
-  lambda_r: [[-0.09, 0.90], [-0.07, 0.08], [0.0, 0.0]]
-  lambda_v: [[-0.06, 0.06], [0.18, 0.41], [0.0, 0.0]]
+  # Box for uniform costate sampling (US baseline): the image of the ACT box over the alpha range, padded by
+  # 10% (the paper derives it from neighbouring levels' training data; a later issue does that from the store).
+  lambda_r: [[-0.571, -0.228], [-0.010, 0.011], [0.0, 0.0]]
+  lambda_v: [[-0.005, 0.005], [-0.410, -0.170], [0.0, 0.0]]
 
 propagation:
   tol: 1.0e-10                      # heyoka Taylor tolerance (fast propagator; vs DOP853 <= 1e-7 over 72-131 TU)

@@ -69,9 +69,10 @@ act:
   S_dot: [-0.5, 0.9]
 
 uniform:
-  # Box for uniform costate sampling (US baseline): around the paper's PCA mean of the training costates.
-  lambda_r: [[-0.6, 0.8], [0.2, 1.6], [-1.2, 0.3]]
-  lambda_v: [[-0.4, 0.2], [-0.4, 0.2], [-0.5, 0.1]]
+  # Box for uniform costate sampling (US baseline): the image of the ACT box over the alpha range, padded by
+  # 10% (the paper derives it from neighbouring levels' training data; a later issue does that from the store).
+  lambda_r: [[-3.932, 2.803], [-2.018, 3.646], [-3.223, 1.374]]
+  lambda_v: [[-0.385, 0.099], [-0.387, 0.027], [-0.416, 0.021]]
 
 propagation:
   tol: 1.0e-10                      # heyoka Taylor tolerance (fast propagator)

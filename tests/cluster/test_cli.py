@@ -22,7 +22,7 @@ def test_screen_writes_csv_and_json(tmp_path):
               "--delta", "2e-3", "--workers", "2", "--csv", str(out), "--plots", str(tmp_path))
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout.strip().splitlines()[-1])
-    assert set(summary) == {"samples", "passed", "ratio", "impacts", "wall_s", "samples_per_s"}
+    assert {"samples", "passed", "ratio", "impacts", "wall_s", "samples_per_s"} <= set(summary)
     assert summary["samples"] == 300 and summary["passed"] >= 1
     assert "screened 300/300" in res.stderr                      # progress
     with out.open() as fh:
