@@ -6,13 +6,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from workers import cr3bp  # noqa: E402
-from workers.propagator import CoastFlow, OptimalFlow  # noqa: E402
-from workers.scenario import Scenario  # noqa: E402
-from store.solution_csv import HEADER  # noqa: E402
+from store.solution_csv import HEADER
+from workers import cr3bp
+from workers.propagator import CoastFlow, OptimalFlow
+from workers.scenario import Scenario
 
 COL = {name: i for i, name in enumerate(HEADER)}
 

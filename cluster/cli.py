@@ -67,7 +67,7 @@ def cmd_screen(args) -> dict:
                                "sample": idx.tolist()})
     if args.plots:
         _screen_plots(args, problem, alpha, rows)
-    return {"samples": args.samples, "passed": int(len(idx)), "ratio": len(idx) / args.samples,
+    return {"samples": args.samples, "passed": len(idx), "ratio": len(idx) / args.samples,
             "impacts": int(r["impact"].sum()), "wall_s": round(run.wall_s, 3),
             "samples_per_s": round(args.samples / run.wall_s, 1),
             "dv_mean_mps": round(float(rows[:, -1].mean()), 2) if len(rows) else None}

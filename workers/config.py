@@ -36,7 +36,7 @@ class Section:
             return default
         return self.data[key]
 
-    def section(self, key: str) -> "Section":
+    def section(self, key: str) -> Section:
         return Section(self.raw(key), self.source, self._key(key))
 
     def number(self, key: str, lo: float = -math.inf, hi: float = math.inf, default: Any = ...,

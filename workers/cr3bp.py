@@ -68,7 +68,7 @@ def throttle(y: np.ndarray, c: float) -> np.ndarray:
 def optimal_rhs(y: np.ndarray, mu: float, tmax: float, c: float, sigma=None) -> np.ndarray:
     """d/dt of the 14-D state+costate under the bang-bang law; sigma (throttle) defaults to S > 0."""
     y = np.asarray(y, dtype=float)
-    r, v, m, lr, lv, lm = y[..., R], y[..., V], y[..., M], y[..., LR], y[..., LV], y[..., LM]
+    r, v, m, lr, lv = y[..., R], y[..., V], y[..., M], y[..., LR], y[..., LV]
     if sigma is None:
         sigma = throttle(y, c)
     T = sigma * tmax

@@ -115,7 +115,7 @@ class OptimalFlow:
 @lru_cache(maxsize=8)
 def _optimal_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, fast_math: bool):
     x, y, z, vx, vy, vz, m, lrx, lry, lrz, lvx, lvy, lvz, lm = hy.make_vars(*STATE_NAMES)
-    r, v, lr, lv = (x, y, z), (vx, vy, vz), (lrx, lry, lrz), (lvx, lvy, lvz)
+    r, v, lv = (x, y, z), (vx, vy, vz), (lvx, lvy, lvz)
     tmax, sigma = hy.par[0], hy.par[1]
     T = tmax * sigma
     g, rho1_2, rho2_2 = _gravity_exprs(r, v, mu)

@@ -21,7 +21,7 @@ def propagate(y0, t_end: float, mu: float, tmax: float, c: float, rtol: float = 
     switches = []
     while t < t_end:
         s = sigma
-        solver = DOP853(lambda _t, x: cr3bp.optimal_rhs(x, mu, tmax, c, s), t, y, t_end,
+        solver = DOP853(lambda _t, x, s=s: cr3bp.optimal_rhs(x, mu, tmax, c, s), t, y, t_end,
                         rtol=rtol, atol=atol)
         switched = False
         while solver.status == "running" and not switched:
@@ -35,8 +35,8 @@ def propagate(y0, t_end: float, mu: float, tmax: float, c: float, rtol: float = 
             t_stop = solver.t
             if len(hit):
                 k = hit[0]
-                f = lambda tt: cr3bp.switching_function(dense(tt), c)
-                t_stop = brentq(f, grid[k - 1], grid[k], xtol=1e-15, rtol=1e-15)
+                t_stop = brentq(lambda tt, dense=dense: cr3bp.switching_function(dense(tt), c),
+                                grid[k - 1], grid[k], xtol=1e-15, rtol=1e-15)
                 switched = True
             sel = (t_eval > solver.t_old) & (t_eval <= t_stop) | ((t_eval == 0.0) & (solver.t_old == 0.0))
             if sel.any():

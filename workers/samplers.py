@@ -8,6 +8,7 @@ from .act import ACT_NAMES, act_costates
 from .scenario import Scenario
 
 SAMPLERS = ("act", "us")
+LAMBDA_M0 = -1.0                                    # the free scale k of J = -k m_f
 
 
 def act_box_samples(box: dict, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -20,14 +21,14 @@ def act_samples(scenario: Scenario, alpha: float, n: int, rng: np.random.Generat
     p = scenario.problem
     controls = act_box_samples(p.act_box, n, rng)
     if p.act_s_shifted:
-        controls[:, 4] += -1.0 * 1.0 / p.c          # S0 = (S0 - lambda_m0 m0/c) + lambda_m0 m0/c
+        controls[:, 4] += LAMBDA_M0 / p.c           # S0 = (S0 - lambda_m0 m0/c) + lambda_m0 m0/c, m0 = 1
     return act_costates(controls, scenario.x0, p.tmax(alpha), p.c, p.mu)
 
 
 def uniform_costates(box: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """Uniform lambda_r0, lambda_v0 in box (6, 2); lambda_m0 = -1."""
     lam = box[:, 0] + (box[:, 1] - box[:, 0]) * rng.random((n, 6))
-    return np.concatenate([lam, -np.ones((n, 1))], axis=1)
+    return np.concatenate([lam, np.full((n, 1), LAMBDA_M0)], axis=1)
 
 
 def draw(sampler: str, scenario: Scenario, alpha: float, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -128,7 +128,7 @@ class Screener:
             iterate(minimax_step, lambda r: np.max(np.abs(r)), *best[1].state_tuple())
         return best[1]
 
-    def candidates(self, lam0, tmax: float, times: np.ndarray, delta: float) -> "Candidates":
+    def candidates(self, lam0, tmax: float, times: np.ndarray, delta: float) -> Candidates:
         """Propagate one initial costate on the grid and find its runs of grid points that could hide a
         match below delta (coarse distance minus the grid's discretisation bound)."""
         target = self.scenario.target
@@ -163,7 +163,7 @@ class Screener:
         cand.start_s, cand.start_f = times[near[best_k] + 1], target.tau_f[j[best_k]]
         return cand
 
-    def interpolated_bound(self, times, cands: list["Candidates"], iters: int = 6) -> np.ndarray:
+    def interpolated_bound(self, times, cands: list[Candidates], iters: int = 6) -> np.ndarray:
         """Lower bound |r|_2 / sqrt(6) <= min |r|_inf for every run of every sample at once, from Gauss-Newton
         (Levenberg-damped, as a trajectory running alongside the target orbit makes the problem nearly
         singular) on the cubic Hermite interpolant of the grid states; the interpolant is within ~1e-7 of
@@ -255,4 +255,4 @@ class Candidates:
         return len(self.first)
 
 
-__all__ = ["Screener", "Match", "Candidates", "minimax_step", "DONE", "RESULT_FIELDS"]
+__all__ = ["DONE", "RESULT_FIELDS", "Candidates", "Match", "Screener", "minimax_step"]

@@ -13,7 +13,8 @@ LOWTHRUST = [sys.executable, "-m", "cluster.cli"]
 
 
 def run(*args, cwd=None):
-    return subprocess.run(LOWTHRUST + list(args), capture_output=True, text=True, timeout=600, cwd=cwd)
+    return subprocess.run(LOWTHRUST + list(args), capture_output=True, text=True, timeout=600, cwd=cwd,
+                          check=False)
 
 
 def test_screen_writes_csv_and_json(tmp_path):

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from workers.act import act_costates, thrust_angles
-from workers.samplers import act_box_samples
 from workers.propagator import OptimalFlow
+from workers.samplers import act_box_samples
 
 
 def _round_trip(scenario, alpha, controls):

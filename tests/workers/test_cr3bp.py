@@ -1,4 +1,6 @@
 """Dynamics invariants and Jacobians."""
+import itertools
+
 import numpy as np
 import pytest
 
@@ -64,7 +66,7 @@ def test_jacobi_constant_on_coast_arcs_and_hamiltonian_along_optimal_arc(europa,
         assert np.ptp(H) < 1e-9 * max(1.0, np.abs(H).max())
         sw = np.r_[0.0, arc.switch_times, arc.t_end]
         sigma = arc.sigma0
-        for a, b in zip(sw[:-1], sw[1:]):
+        for a, b in itertools.pairwise(sw):
             if sigma == 0.0 and b - a > 0.05:
                 seg = arc(np.linspace(a + 1e-9, b - 1e-9, 50))
                 assert np.ptp(cr3bp.jacobi(seg, p.mu)) < 1e-10
