@@ -4,7 +4,9 @@ For each initial costate: propagate states and costates for tau_s,max under the 
 a coarse time grid query the k-d tree of the target set; every grid point whose distance could hide a match below
 delta (distance minus the grid's discretisation bound) starts a local refinement of (tau_s, tau_f) on the
 continuous trajectory and target arc. The result per sample: delta_c,min, tau_s, tau_f, terminal point, m_f, dv,
-impact flag; feasible if delta_c,min < delta.
+impact flag; feasible if delta_c,min < delta. delta_c,min is exact (to the refinement's precision) wherever it
+decides feasibility; for a sample ruled out early it is an upper estimate, and inf when no grid point came within
+the search margin of the target.
 """
 from __future__ import annotations
 
