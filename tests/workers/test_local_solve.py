@@ -1,0 +1,106 @@
+"""NLopt SLSQP refinement: recovery of known solutions, optimal vs feasible mode, gradients, bad input."""
+import numpy as np
+import pytest
+
+from workers.local_solve import STATUSES, LocalSolver
+from workers.samplers import draw
+from workers.screening import Screener
+
+
+@pytest.fixture(scope="module")
+def europa_solution(europa):
+    """A feasible Europa solution at alpha = 1 (sample 2027 of seed 0, see test_screening)."""
+    lam = draw("act", europa, 1.0, 3000, np.random.default_rng(0))[2027]
+    r = Screener(europa).screen(lam[None], 1.0)
+    assert r["feasible"][0]
+    return lam, r
+
+
+@pytest.fixture(scope="module")
+def solver(europa):
+    return LocalSolver(europa)
+
+
+def _perturbed(lam, scale, seed):
+    out = lam.copy()
+    out[[0, 1, 3, 4]] *= 1 + scale * np.random.default_rng(seed).normal(size=4)
+    return out
+
+
+def test_feasible_mode_recovers_a_perturbed_solution(europa, europa_solution, solver):
+    lam, r = europa_solution
+    start = _perturbed(lam, 3e-4, 1)
+    viol0 = np.max(np.abs(solver._state(r["tau_s"][0], start, europa.problem.tmax(1.0))[0:6] - r["terminal"][0]))
+    assert viol0 > 1e-4                                         # the start is not feasible
+    res = solver.solve(start, r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 1.0, mode="feasible")
+    assert res.status == "converged" and res.violation <= 1e-4
+    assert res.lam0[6] == -1.0 and res.lam0[2] == 0.0 and res.lam0[5] == 0.0
+    assert res.time_s < 10
+
+
+def test_optimal_mode_mass_at_least_the_feasible_one(europa_solution, solver):
+    lam, r = europa_solution
+    start = _perturbed(lam, 3e-4, 2)
+    args = (start, r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 1.0)
+    feas = solver.solve(*args, mode="feasible")
+    opt = solver.solve(*args, mode="optimal", time_limit=10.0, max_eval=150)
+    assert feas.status == "converged"
+    assert opt.violation <= 1e-4
+    assert opt.m_f >= feas.m_f - 1e-9
+
+
+def test_jacobian_matches_central_differences(europa, europa_solution, solver):
+    lam, r = europa_solution
+    tmax = europa.problem.tmax(1.0)
+    x = np.r_[r["tau_s"][0], r["tau_f"][0], lam[solver.lam_idx]]
+    for free in (False, True):
+        c, m_f, J, gm = solver.residuals(x, lam, r["terminal"][0], tmax, free)
+        for i in range(len(x)):
+            h = 1e-6 * max(1.0, abs(x[i]))
+            xp, xm = x.copy(), x.copy()
+            xp[i] += h
+            xm[i] -= h
+            cp, mp, _, _ = solver.residuals(xp, lam, r["terminal"][0], tmax, free)
+            cm, mm, _, _ = solver.residuals(xm, lam, r["terminal"][0], tmax, free)
+            if i == 1 and not free:
+                continue                                       # tau_f does not move a fixed terminal point
+            np.testing.assert_allclose(J[:, i], (cp - cm) / (2 * h), rtol=2e-4, atol=1e-6)
+            assert gm[i] == pytest.approx((mp - mm) / (2 * h), rel=2e-4, abs=1e-8)
+
+
+@pytest.mark.parametrize("field,value,status", [("lam", np.nan, "nan"), ("lam", np.inf, "nan"),
+                                                 ("tau_s", 0.0, "failed"), ("tau_s", -1.0, "failed")])
+def test_bad_starts_get_a_failed_status_not_an_exception(europa_solution, solver, field, value, status):
+    lam, r = europa_solution
+    lam = lam.copy()
+    tau_s = r["tau_s"][0]
+    if field == "lam":
+        lam[0] = value
+    else:
+        tau_s = value
+    res = solver.solve(lam, tau_s, r["tau_f"][0], r["terminal"][0], 1.0)
+    assert res.status == status and res.status in STATUSES
+    assert res.status != "converged"
+
+
+def test_hopeless_start_is_not_reported_converged(europa, solver):
+    lam = draw("act", europa, 1.0, 1, np.random.default_rng(99))[0]
+    res = solver.solve(lam, 30.0, 1.0, europa.target.at(1.0)[0], 1.0, time_limit=3.0, max_eval=60)
+    assert res.status in STATUSES
+    assert res.status != "converged" or res.violation <= 1e-4
+
+
+def test_gto_candidate_converges_and_perturbed_solution_is_recovered(gto):
+    """Screened at delta = 0.05 (sample 1077 of seed 0 at alpha 0.5), SLSQP drives it to 1e-3; a perturbed copy
+    of the solution is driven back."""
+    lam = draw("act", gto, 0.5, 2000, np.random.default_rng(0))[1077]
+    r = Screener(gto).screen(lam[None], 0.5)
+    assert r["feasible"][0] and r["delta_min"][0] > 1e-3
+    solver = LocalSolver(gto)
+    res = solver.solve(lam, r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 0.5)
+    assert res.status == "converged" and res.violation <= 1e-3
+    assert 800 < gto.problem.dv_mps(res.m_f) < 1200
+    start = res.lam0.copy()
+    start[:6] *= 1 + 1e-3 * np.random.default_rng(3).normal(size=6)
+    again = solver.solve(start, res.tau_s, res.tau_f, res.terminal, 0.5)
+    assert again.status == "converged" and again.violation <= 1e-3

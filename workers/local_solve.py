@@ -1,0 +1,192 @@
+"""Local optimisation of screened candidates with NLopt SLSQP on the paper's decision vector
+(tau_s, tau_i = 0, tau_f, lambda_r0, lambda_v0, lambda_m0 = -1).
+
+Modes: `feasible` drives r(tau_s) = r_f, v(tau_s) = v_f to the feasibility tolerance (inf-norm); `optimal`
+maximises m_f subject to the same constraints. The terminal point is fixed to the one the screening found (as
+the paper does) unless `free_tau_f`, which moves it along the target set with tau_f.
+
+Gradients: central finite differences of the exact-switch propagator (tight tolerance, no fast-math), except
+d/d tau_s, which is the state rate at tau_s. A solver failure never raises: the result carries a status.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+
+import nlopt
+import numpy as np
+
+from . import cr3bp
+from .propagator import OptimalFlow
+from .scenario import Scenario
+
+STATUSES = ("converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed")
+SOLVE_TOL = 1e-13            # integrator tolerance for solves: finite differences need a smooth, exact map
+FD_STEP = 1e-7
+
+
+@dataclass
+class SolveResult:
+    status: str
+    lam0: np.ndarray          # (7,)
+    tau_s: float
+    tau_f: float
+    terminal: np.ndarray      # (6,) terminal point used
+    violation: float          # inf-norm of r(tau_s) - r_f, v(tau_s) - v_f
+    m_f: float                # normalised by m0
+    iterations: int
+    evaluations: int
+    time_s: float
+
+
+class LocalSolver:
+    """SLSQP over (tau_s, [tau_f], lambda_r0, lambda_v0); one per process (nlopt objects are not picklable,
+    so the optimiser is built inside `solve`)."""
+
+    def __init__(self, scenario: Scenario, tol: float = SOLVE_TOL):
+        self.scenario = scenario
+        self.problem = scenario.problem
+        exact = dataclasses.replace(self.problem, fast_math=False)
+        self.flow = OptimalFlow(exact, tol)
+        # Planar problems keep the out-of-plane costates, position and velocity at zero.
+        self.lam_idx = np.array([0, 1, 3, 4] if self.problem.planar else [0, 1, 2, 3, 4, 5])
+        self.con_idx = np.array([0, 1, 3, 4] if self.problem.planar else [0, 1, 2, 3, 4, 5])
+
+    # -- the map decision vector -> constraint residuals, with its Jacobian -------------------------------------
+    def _unpack(self, x, lam_base):
+        lam = lam_base.copy()
+        lam[self.lam_idx] = x[2:]
+        return float(x[0]), float(x[1]), lam
+
+    def _state(self, tau_s, lam, tmax):
+        return self.flow.state_at(self.scenario.initial_full_state(lam), 0.0, tau_s, tmax)
+
+    def residuals(self, x, lam_base, terminal, tmax, free_tau_f):
+        """(constraint residuals, m_f, their Jacobians) at decision vector x."""
+        tau_s, tau_f, lam = self._unpack(x, lam_base)
+        y = self._state(tau_s, lam, tmax)
+        term = self.scenario.target.at(tau_f)[0] if free_tau_f else terminal
+        c = (y[0:6] - term)[self.con_idx]
+        J = np.zeros((len(self.con_idx), len(x)))
+        gm = np.zeros(len(x))
+        rate = cr3bp.optimal_rhs(y, self.problem.mu, tmax, self.problem.c)
+        J[:, 0], gm[0] = rate[0:6][self.con_idx], rate[6]
+        if free_tau_f:
+            J[:, 1] = -self.scenario.target.rate(tau_f)[self.con_idx]
+        for i in range(2, len(x)):
+            h = FD_STEP * max(1.0, abs(x[i]))
+            xp, xm = x.copy(), x.copy()
+            xp[i] += h
+            xm[i] -= h
+            yp = self._state(tau_s, self._unpack(xp, lam_base)[2], tmax)
+            ym = self._state(tau_s, self._unpack(xm, lam_base)[2], tmax)
+            J[:, i] = (yp[0:6] - ym[0:6])[self.con_idx] / (2 * h)
+            gm[i] = (yp[6] - ym[6]) / (2 * h)
+        return c, y[6], J, gm
+
+    # -- solve ----------------------------------------------------------------------------------------------------
+    def solve(self, lam0, tau_s: float, tau_f: float, terminal, alpha: float, mode: str = "feasible",
+              tolerance: float | None = None, time_limit: float | None = None,
+              free_tau_f: bool = False, max_eval: int = 2000) -> SolveResult:
+        p = self.problem
+        tolerance = p.feasibility_tolerance if tolerance is None else tolerance
+        time_limit = p.solver_time_limit_s if time_limit is None else time_limit
+        lam0 = np.asarray(lam0, dtype=float)
+        terminal = np.asarray(terminal, dtype=float)
+        t0 = time.perf_counter()
+        x0 = np.r_[tau_s, tau_f, lam0[self.lam_idx]]
+        bad = self._bad_start(x0, lam0, terminal, alpha, mode)
+        if bad:
+            return SolveResult(bad, lam0, tau_s, tau_f, terminal, math.inf, math.nan, 0, 0, 0.0)
+        tmax = p.tmax(alpha)
+        lo_f, hi_f = self.scenario.target.tau_f_range
+        lower = np.r_[1e-3, lo_f if free_tau_f else tau_f, x0[2:] - 10 * (1 + np.abs(x0[2:]))]
+        upper = np.r_[p.tau_s_max(alpha) * 1.5, hi_f if free_tau_f else tau_f, x0[2:] + 10 * (1 + np.abs(x0[2:]))]
+        cache: dict = {}
+        counts = {"eval": 0, "iter": 0}
+        # The best point seen: least violation until one meets the tolerance, then the largest m_f among those.
+        best = {"x": x0, "key": (1, math.inf)}
+
+        def evaluate(x):
+            key = x.tobytes()
+            if key not in cache:
+                cache.clear()
+                counts["eval"] += 1
+                try:
+                    value = self.residuals(x, lam0, terminal, tmax, free_tau_f)
+                except (ValueError, RuntimeError):
+                    value = None
+                if value is None or not (np.all(np.isfinite(value[2])) and np.all(np.isfinite(value[0]))):
+                    raise nlopt.ForcedStop("NaN in propagation")
+                cache[key] = value
+                viol = float(np.max(np.abs(value[0])))
+                rank = (0, -value[1]) if viol <= tolerance else (1, viol)
+                if rank < best["key"]:
+                    best.update(x=x.copy(), key=rank)
+            return cache[key]
+
+        def objective(x, grad):
+            counts["iter"] += 1
+            c, m_f, J, gm = evaluate(x)
+            if mode == "optimal":
+                if grad.size:
+                    grad[:] = -gm
+                return -m_f
+            if grad.size:
+                grad[:] = 0.0
+            return 0.0
+
+        def constraints(result, x, grad):
+            c, _, J, _ = evaluate(x)
+            result[:] = c
+            if grad.size:
+                grad[:] = J
+
+        opt = nlopt.opt(nlopt.LD_SLSQP, len(x0))
+        opt.set_lower_bounds(lower)
+        opt.set_upper_bounds(upper)
+        opt.set_min_objective(objective)
+        opt.add_equality_mconstraint(constraints, np.full(len(self.con_idx), tolerance * 0.5))
+        opt.set_maxtime(time_limit)
+        opt.set_maxeval(max_eval)
+        opt.set_xtol_rel(1e-12)
+        if mode == "optimal":
+            opt.set_ftol_rel(1e-10)
+        try:
+            opt.optimize(x0)
+            code = opt.last_optimize_result()
+            status = {nlopt.MAXTIME_REACHED: "time_limit", nlopt.MAXEVAL_REACHED: "eval_limit"}.get(code,
+                                                                                                   "converged")
+        except nlopt.RoundoffLimited:
+            status = "roundoff"
+        except nlopt.ForcedStop:
+            status = "nan"
+        except (RuntimeError, ValueError):
+            status = "failed"
+        tau_s_f, tau_f_f, lam_f = self._unpack(best["x"], lam0)
+        try:
+            y = self._state(tau_s_f, lam_f, tmax)
+            term = self.scenario.target.at(tau_f_f)[0] if free_tau_f else terminal
+            violation, m_f = float(np.max(np.abs(y[0:6] - term))), float(y[6])
+        except ValueError:
+            violation, m_f, term = math.inf, math.nan, terminal
+        if not math.isfinite(violation):
+            status = "nan"
+        elif status in ("converged", "roundoff"):
+            # NLopt's verdict is not trusted: RoundoffLimited also ends solves that did converge.
+            status = "converged" if violation <= tolerance else ("roundoff" if status == "roundoff"
+                                                                 else "infeasible")
+        return SolveResult(status, lam_f, tau_s_f, tau_f_f, np.asarray(term), violation, m_f, counts["iter"],
+                           counts["eval"], time.perf_counter() - t0)
+
+    def _bad_start(self, x0, lam0, terminal, alpha, mode) -> str | None:
+        if mode not in ("feasible", "optimal"):
+            raise ValueError(f"mode = {mode!r}: allowed values: feasible, optimal")
+        self.problem.check_alpha(alpha)
+        if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(lam0)) and np.all(np.isfinite(terminal))):
+            return "nan"
+        if x0[0] <= 0:
+            return "failed"
+        return None
