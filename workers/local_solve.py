@@ -129,7 +129,7 @@ class LocalSolver:
 
         def objective(x, grad):
             counts["iter"] += 1
-            c, m_f, J, gm = evaluate(x)
+            _, m_f, _, gm = evaluate(x)
             if mode == "optimal":
                 if grad.size:
                     grad[:] = -gm

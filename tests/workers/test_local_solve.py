@@ -54,7 +54,7 @@ def test_jacobian_matches_central_differences(europa, europa_solution, solver):
     tmax = europa.problem.tmax(1.0)
     x = np.r_[r["tau_s"][0], r["tau_f"][0], lam[solver.lam_idx]]
     for free in (False, True):
-        c, m_f, J, gm = solver.residuals(x, lam, r["terminal"][0], tmax, free)
+        _, _, J, gm = solver.residuals(x, lam, r["terminal"][0], tmax, free)
         for i in range(len(x)):
             h = 1e-6 * max(1.0, abs(x[i]))
             xp, xm = x.copy(), x.copy()
