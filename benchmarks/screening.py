@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from cluster.local_screen import screen_samples
+from cluster.local_search import run_search
 from workers.problem import load_problem
 from workers.scenario import build_scenario, scenario_for
 from workers.screening import Screener
@@ -56,9 +56,9 @@ def main() -> None:
     ap.add_argument("--breakdown", type=int, default=300, help="samples for the single-core time split (0: off)")
     ap.add_argument("--exact-check", action="store_true", help="compare the feasible set with a slow exact run")
     args = ap.parse_args()
-    run = screen_samples(args.problem, args.alpha, args.sampler, args.samples, args.seed, args.delta,
-                         args.workers, progress=None)
-    r = run.result
+    run = run_search(args.problem, args.alpha, args.sampler, args.samples, args.seed, args.delta, args.workers,
+                     progress=None)
+    r = run.screened
     out = {"problem": args.problem, "alpha": args.alpha, "samples": args.samples, "workers": args.workers,
            "wall_s": round(run.wall_s, 3), "cpu_s": round(run.cpu_s, 3),
            "ms_per_sample_per_core": round(run.cpu_s / args.samples * 1e3, 3),

@@ -39,6 +39,26 @@ def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="lowthrust", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("screen", help="draw initial costates and run the preliminary screening")
+    _search_args(s)
+    s.add_argument("--plots", default=None, help="folder for PNGs: best transfer, dv vs tau_s")
+    g = sub.add_parser("search", help="screen, then refine every candidate with NLopt SLSQP (upper path)")
+    _search_args(g)
+    g.add_argument("--path", choices=("lower", "upper"), default=None, help="default: the problem's")
+    g.add_argument("--mode", choices=("feasible", "optimal"), default=None, help="default: the problem's")
+    g.add_argument("--tolerance", type=float, default=None, help="feasibility tolerance [NU]")
+    g.add_argument("--time-limit", type=float, default=None, help="seconds per solve (default: problem's)")
+    g.add_argument("--free-tau-f", action="store_true", help="let tau_f move along the target set")
+    r = sub.add_parser("refine", help="re-solve solutions at tighter feasibility tolerances")
+    r.add_argument("--problem", required=True)
+    r.add_argument("--csv", required=True, help="solution CSV (lowthrust search/screen/export)")
+    r.add_argument("--tolerances", type=float, nargs="+", required=True)
+    r.add_argument("--time-limit", type=float, default=None, help="seconds per solve (default: problem's)")
+    r.add_argument("--mode", choices=("feasible", "optimal"), default=None, help="default: the problem's")
+    r.add_argument("--workers", type=_positive_int("--workers"), default=os.cpu_count() or 1)
+    return parser
+
+
+def _search_args(s) -> None:
     s.add_argument("--problem", required=True, help="problem id (configs/problems/<id>.yaml) or a YAML path")
     s.add_argument("--alpha", type=float, required=True, help="normalised thrust level")
     s.add_argument("--sampler", choices=SAMPLERS, default="act")
@@ -46,31 +66,99 @@ def _build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--delta", type=float, default=None, help="screening tolerance [NU] (default: problem's)")
     s.add_argument("--workers", type=_positive_int("--workers"), default=os.cpu_count() or 1)
-    s.add_argument("--csv", required=True, help="output CSV of feasible samples")
-    s.add_argument("--plots", default=None, help="folder for PNGs: best transfer, dv vs tau_s")
-    return parser
+    s.add_argument("--csv", required=True, help="output solution CSV")
+
+
+def _check_open_interval(name, value, lo, hi):
+    if value is not None and not (lo < value < hi):
+        raise CliError(f"{name} = {value}: allowed range ({lo}, {hi})")
+
+
+def _write_records(args, problem, records, mask) -> None:
+    from store.solution_csv import record_rows, write_csv
+
+    k = int(mask.sum())
+    extra = {"sampler": [args.sampler] * k, "seed": [args.seed] * k, "sample": records["sample"][mask].tolist(),
+             "status": records["status"][mask].tolist(),
+             "screen_violation": [repr(float(v)) for v in records["screen_violation"][mask]],
+             "solve_s": [f"{v:.3f}" for v in records["solve_s"][mask]],
+             "iterations": records["iterations"][mask].tolist()}
+    write_csv(args.csv, record_rows(records, problem.m0_kg, mask), extra)
 
 
 def cmd_screen(args) -> dict:
-    from cluster.local_screen import screen_samples
-    from store.solution_csv import screen_rows, write_csv
+    from cluster.local_search import run_search
 
     problem = load_problem(args.problem)
     alpha = problem.check_alpha(args.alpha)
-    if args.delta is not None and not (0 < args.delta < 1):
-        raise CliError(f"--delta = {args.delta}: allowed range (0, 1)")
-    run = screen_samples(args.problem, alpha, args.sampler, args.samples, args.seed, args.delta, args.workers)
-    r = run.result
-    rows = screen_rows(r, alpha, problem.m0_kg)
-    idx = np.flatnonzero(r["feasible"])
-    write_csv(args.csv, rows, {"sampler": [args.sampler] * len(idx), "seed": [args.seed] * len(idx),
-                               "sample": idx.tolist()})
+    _check_open_interval("--delta", args.delta, 0, 1)
+    run = run_search(args.problem, alpha, args.sampler, args.samples, args.seed, args.delta, args.workers)
+    rec = run.records
+    _write_records(args, problem, rec, np.ones(len(rec["status"]), dtype=bool))
     if args.plots:
-        _screen_plots(args, problem, alpha, rows)
-    return {"samples": args.samples, "passed": len(idx), "ratio": len(idx) / args.samples,
-            "impacts": int(r["impact"].sum()), "wall_s": round(run.wall_s, 3),
+        from store.solution_csv import record_rows
+        _screen_plots(args, problem, alpha, record_rows(rec, problem.m0_kg))
+    passed = len(rec["status"])
+    return {"samples": args.samples, "passed": passed, "ratio": passed / args.samples,
+            "impacts": int(run.screened["impact"].sum()), "wall_s": round(run.wall_s, 3),
             "samples_per_s": round(args.samples / run.wall_s, 1),
-            "dv_mean_mps": round(float(rows[:, -1].mean()), 2) if len(rows) else None}
+            "dv_mean_mps": round(float(rec["dv_mps"].mean()), 2) if passed else None}
+
+
+def cmd_search(args) -> dict:
+    from cluster.local_search import run_search
+    from workers.search import SolveSettings, search_stats
+
+    problem = load_problem(args.problem)
+    alpha = problem.check_alpha(args.alpha)
+    _check_open_interval("--delta", args.delta, 0, 1)
+    _check_open_interval("--tolerance", args.tolerance, 0, 1)
+    _check_open_interval("--time-limit", args.time_limit, 0, 3600)
+    path = args.path or problem.path
+    solve = None
+    if path == "upper":
+        solve = SolveSettings(mode=args.mode or problem.solver_mode,
+                              tolerance=args.tolerance or problem.feasibility_tolerance,
+                              time_limit=args.time_limit or problem.solver_time_limit_s,
+                              free_tau_f=args.free_tau_f)
+    delta = args.delta if args.delta is not None else (problem.delta if path == "upper"
+                                                       else problem.feasibility_tolerance)
+    run = run_search(args.problem, alpha, args.sampler, args.samples, args.seed, delta, args.workers, solve)
+    rec = run.records
+    stats = search_stats(args.samples, rec, solve is not None)
+    _write_records(args, problem, rec, rec["status"] == ("converged" if solve else "screened"))
+    out = {"samples": args.samples, "path": path, "local_over_global": stats["local_over_global"],
+           "converged_over_local": stats["converged_over_local"], "feasibility_ratio": stats["feasibility_ratio"],
+           "solve_s_median": stats["solve_s_median"], "wall_s": round(run.wall_s, 3), "dv_mean": stats["dv_mean"],
+           "local": stats["local"], "converged": stats["converged"]}
+    if solve:
+        out["statuses"] = {s: int(np.sum(rec["status"] == s)) for s in sorted(set(rec["status"]))}
+    return out
+
+
+def cmd_refine(args) -> dict:
+    from cluster.local_refine import refine
+    from store.solution_csv import read_csv
+
+    problem = load_problem(args.problem)
+    for tol in args.tolerances:
+        _check_open_interval("--tolerances", tol, 0, 1)
+    _check_open_interval("--time-limit", args.time_limit, 0, 3600)
+    rows, _ = read_csv(args.csv)
+    if len(rows) == 0:
+        raise CliError(f"{args.csv}: no solutions")
+    bad = ~np.all(np.isfinite(rows), axis=1)
+    if bad.any():
+        raise CliError(f"{args.csv}: row {int(np.flatnonzero(bad)[0]) + 1} has NaN or infinite values")
+    for a in np.unique(rows[:, 0]):
+        problem.check_alpha(float(a))
+    summary = refine(problem, rows, args.tolerances, args.mode or problem.solver_mode,
+                     args.time_limit or problem.solver_time_limit_s, args.workers)
+    for tol, rate, dr, dv in zip(summary["tolerances"], summary["convergence_rate"],
+                                 summary["max_position_error_m"], summary["max_velocity_error_mps"]):
+        print(f"tolerance {tol:.0e} NU: converged {100 * rate:5.1f}%  (max error {dr:.4g} m, {dv:.4g} m/s)",
+              file=sys.stderr)
+    return summary
 
 
 def _screen_plots(args, problem, alpha, rows) -> None:
@@ -88,7 +176,7 @@ def _screen_plots(args, problem, alpha, rows) -> None:
     print(f"wrote {a} and {b}", file=sys.stderr)
 
 
-COMMANDS = {"screen": cmd_screen}
+COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine}
 
 
 def main(argv=None) -> int:

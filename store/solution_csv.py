@@ -11,13 +11,13 @@ HEADER = ("alpha", "lr1", "lr2", "lr3", "lv1", "lv2", "lv3", "lm", "tau_s", "tau
           "rf1", "rf2", "rf3", "vf1", "vf2", "vf3", "violation", "m_f", "dv_mps")
 
 
-def screen_rows(result: dict, alpha: float, m0_kg: float, mask=None) -> np.ndarray:
-    """Rows (k, len(HEADER)) of a screening result dict, for the samples selected by mask (default: feasible)."""
-    mask = result["feasible"] if mask is None else mask
+def record_rows(records: dict, m0_kg: float, mask=None) -> np.ndarray:
+    """Rows (k, len(HEADER)) of search records (workers.search), for those selected by mask (default all)."""
+    mask = np.ones(len(records["status"]), dtype=bool) if mask is None else mask
     k = int(np.sum(mask))
-    return np.column_stack([np.full(k, alpha), result["lam0"][mask], result["tau_s"][mask],
-                            result["tau_f"][mask], result["terminal"][mask], result["delta_min"][mask],
-                            result["m_f"][mask] * m0_kg, result["dv_mps"][mask]])
+    return np.column_stack([records["alpha"][mask], records["lam0"][mask], records["tau_s"][mask],
+                            records["tau_f"][mask], records["terminal"][mask], records["violation"][mask],
+                            records["m_f"][mask] * m0_kg, records["dv_mps"][mask]]).reshape(k, len(HEADER))
 
 
 def write_csv(path: str | Path, rows: np.ndarray, extra: dict[str, np.ndarray] | None = None) -> None:

@@ -25,7 +25,7 @@ def test_screen_writes_csv_and_json(tmp_path):
     summary = json.loads(res.stdout.strip().splitlines()[-1])
     assert {"samples", "passed", "ratio", "impacts", "wall_s", "samples_per_s"} <= set(summary)
     assert summary["samples"] == 300 and summary["passed"] >= 1
-    assert "screened 300/300" in res.stderr                      # progress
+    assert "samples 300/300" in res.stderr                      # progress
     with out.open() as fh:
         rows = list(csv.reader(fh))
     assert tuple(rows[0][:len(HEADER)]) == HEADER

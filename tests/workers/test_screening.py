@@ -67,8 +67,8 @@ def test_feasible_samples_recheck_with_reference(europa, europa_run):
 @pytest.mark.parametrize("alpha", [1.0, 0.55])
 def test_europa_feasible_fraction_and_dv(alpha):
     """10,000 ACT samples, delta = 1e-4: about 0.1% feasible, mean dv 360-370 m/s (design.md), ~10% impacts."""
-    from cluster.local_screen import screen_samples
-    r = screen_samples("europa_dro", alpha, "act", 10_000, 0, None, 2, progress=None).result
+    from cluster.local_search import run_search
+    r = run_search("europa_dro", alpha, "act", 10_000, 0, None, 2, progress=None).screened
     ratio = r["feasible"].mean()
     assert 0.0003 <= ratio <= 0.003
     assert 340 <= r["dv_mps"][r["feasible"]].mean() <= 390

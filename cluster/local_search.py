@@ -1,0 +1,62 @@
+"""The search over all local cores with a process pool (no Ray): the `lowthrust screen` and `lowthrust search`
+jobs. Costates are drawn in the parent from one seeded generator and screened in fixed chunks, so the result
+does not depend on the number of workers; each worker process builds its scenario, compiled flows and solver
+once (cluster.pool)."""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from cluster.pool import process_map
+from workers.samplers import draw
+from workers.scenario import scenario_for
+from workers.search import Searcher, SolveSettings, concat_records
+
+CHUNK = 100
+
+
+def _run_chunk(searcher: Searcher, args):
+    offset, lam, alpha, delta, solve = args
+    t0 = time.process_time()
+    screened, records = searcher.run(lam, alpha, delta, solve)
+    records["sample"] = records["sample"] + offset
+    return screened, records, time.process_time() - t0
+
+
+@dataclass
+class SearchRun:
+    screened: dict          # the screening result of every sample (see Screener.screen)
+    records: dict           # every sample that passed: as screened, or its solver attempt
+    wall_s: float
+    cpu_s: float
+    workers: int
+
+
+def run_search(problem: str, alpha: float, sampler: str, samples: int, seed: int, delta: float | None,
+               workers: int, solve: SolveSettings | None = None, progress=sys.stderr) -> SearchRun:
+    scenario = scenario_for(problem)
+    delta = scenario.problem.delta if delta is None else delta
+    lam = draw(sampler, scenario, alpha, samples, np.random.default_rng(seed))
+    chunks = [(i, lam[i:i + CHUNK], alpha, delta, solve) for i in range(0, samples, CHUNK)]
+    t0 = time.perf_counter()
+    screened, records, cpu, done, passed, good, last = [], [], 0.0, 0, 0, 0, 0.0
+    for s, r, cpu_s in process_map(problem, _run_chunk, chunks, workers):
+        screened.append(s)
+        records.append(r)
+        cpu += cpu_s
+        done += len(s["feasible"])
+        passed += len(r["status"])
+        good += int(np.sum(r["status"] == ("converged" if solve else "screened")))
+        now = time.perf_counter() - t0
+        if progress is not None and (now - last > 2.0 or done == samples):
+            last = now
+            rate = done / now
+            solved = f", converged {good}" if solve else ""
+            print(f"samples {done}/{samples} ({100 * done / samples:.0f}%), passed screening {passed}"
+                  f"{solved}, {rate:.0f} samples/s, eta {(samples - done) / rate:.0f} s",
+                  file=progress, flush=True)
+    all_screened = {k: np.concatenate([s[k] for s in screened]) for k in screened[0]}
+    return SearchRun(all_screened, concat_records(records), time.perf_counter() - t0, cpu, workers)

@@ -1,0 +1,88 @@
+"""One batch of the global search: screen initial costates at delta, then (upper path) refine every sample that
+passed with the local solver; records every attempt. The lower path takes the screened samples as solutions
+(delta is then the feasibility tolerance)."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .local_solve import LocalSolver
+from .scenario import Scenario
+from .screening import Screener
+
+RECORD_FIELDS = ("alpha", "lam0", "tau_s", "tau_f", "terminal", "violation", "m_f", "dv_mps", "status",
+                 "sample", "screen_violation", "solve_s", "iterations")
+
+
+@dataclass(frozen=True)
+class SolveSettings:
+    mode: str                 # feasible | optimal
+    tolerance: float
+    time_limit: float
+    free_tau_f: bool = False
+
+
+def records_from_screen(screened: dict, alpha: float, idx: np.ndarray) -> dict:
+    """Records of the screened samples idx, taken as they are (lower path / screening only)."""
+    n = len(idx)
+    return {"alpha": np.full(n, alpha), "lam0": screened["lam0"][idx], "tau_s": screened["tau_s"][idx],
+            "tau_f": screened["tau_f"][idx], "terminal": screened["terminal"][idx],
+            "violation": screened["delta_min"][idx], "m_f": screened["m_f"][idx],
+            "dv_mps": screened["dv_mps"][idx], "status": np.full(n, "screened", dtype=object),
+            "sample": np.asarray(idx), "screen_violation": screened["delta_min"][idx],
+            "solve_s": np.zeros(n), "iterations": np.zeros(n, dtype=int)}
+
+
+def concat_records(parts: list[dict]) -> dict:
+    return {k: np.concatenate([p[k] for p in parts]) for k in RECORD_FIELDS}
+
+
+class Searcher:
+    """Holds the screener and (built on first use) the local solver of one scenario."""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.screener = Screener(scenario)
+        self._solver: LocalSolver | None = None
+
+    @property
+    def solver(self) -> LocalSolver:
+        if self._solver is None:
+            self._solver = LocalSolver(self.scenario)
+        return self._solver
+
+    def run(self, lam0: np.ndarray, alpha: float, delta: float, solve: SolveSettings | None) -> tuple[dict, dict]:
+        """Screen lam0 (n, 7); with `solve`, refine every sample that passed. Returns (screening result,
+        records of every sample that passed: screened as is, or one solver attempt each)."""
+        screened = self.screener.screen(lam0, alpha, delta)
+        idx = np.flatnonzero(screened["feasible"])
+        records = records_from_screen(screened, alpha, idx)
+        if solve is None or len(idx) == 0:
+            return screened, records
+        p = self.scenario.problem
+        for j, k in enumerate(idx):
+            t0 = time.perf_counter()
+            res = self.solver.solve(screened["lam0"][k], screened["tau_s"][k], screened["tau_f"][k],
+                                    screened["terminal"][k], alpha, mode=solve.mode, tolerance=solve.tolerance,
+                                    time_limit=solve.time_limit, free_tau_f=solve.free_tau_f)
+            records["lam0"][j], records["tau_s"][j], records["tau_f"][j] = res.lam0, res.tau_s, res.tau_f
+            records["terminal"][j], records["violation"][j], records["m_f"][j] = res.terminal, res.violation, res.m_f
+            records["status"][j], records["iterations"][j] = res.status, res.iterations
+            records["solve_s"][j] = time.perf_counter() - t0
+        records["dv_mps"] = p.dv_mps(records["m_f"])
+        return screened, records
+
+
+def search_stats(samples: int, records: dict, solved: bool) -> dict:
+    """The paper's metrics: local/global attempts, converged/local, feasibility ratio, solve time, mean dv."""
+    local = len(records["status"])
+    good = records["status"] == ("converged" if solved else "screened")
+    converged = int(good.sum())
+    return {"samples": samples, "local": local, "converged": converged,
+            "local_over_global": local / samples,
+            "converged_over_local": converged / local if local else None,
+            "feasibility_ratio": converged / samples,
+            "solve_s_median": float(np.median(records["solve_s"])) if solved and local else None,
+            "dv_mean": float(records["dv_mps"][good].mean()) if converged else None}
