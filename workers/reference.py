@@ -48,3 +48,11 @@ def propagate(y0, t_end: float, mu: float, tmax: float, c: float, rtol: float = 
         if not switched:
             t = t_end
     return out, np.array(switches)
+
+
+def terminal_violation(scenario, alpha: float, lam0, tau_s: float, terminal) -> float:
+    """Re-check of a stored solution: inf-norm distance between the reference propagation of lam0 to tau_s
+    and the terminal point the solution claims."""
+    p = scenario.problem
+    ref, _ = propagate(scenario.initial_full_state(lam0), tau_s, p.mu, p.tmax(alpha), p.c)
+    return float(np.max(np.abs(ref[0, 0:6] - np.asarray(terminal))))

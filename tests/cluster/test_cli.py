@@ -78,3 +78,39 @@ def test_malformed_or_incomplete_yaml(tmp_path, text, message):
     assert res.returncode == 2
     assert len(res.stderr.strip().splitlines()) == 1 and message in res.stderr and "broken.yaml" in res.stderr
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_search_and_refine_gto(tmp_path):
+    out = tmp_path / "gto.csv"
+    res = run("search", "--problem", "gto_halo", "--alpha", "0.5", "--samples", "200", "--seed", "0",
+              "--mode", "feasible", "--workers", "2", "--csv", str(out))
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout.strip().splitlines()[-1])
+    for key in ("samples", "local_over_global", "converged_over_local", "feasibility_ratio", "solve_s_median",
+                "wall_s", "dv_mean"):
+        assert key in summary
+    assert summary["local_over_global"] > 0 and summary["converged"] >= 1
+    with out.open() as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0][:len(HEADER)]) == HEADER and "status" in rows[0]
+    assert len(rows) - 1 == summary["converged"]
+    assert all(dict(zip(rows[0], r))["status"] == "converged" for r in rows[1:])
+    res = run("refine", "--problem", "gto_halo", "--csv", str(out), "--tolerances", "1e-4", "--time-limit", "20",
+              "--mode", "feasible", "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    ref = json.loads(res.stdout.strip().splitlines()[-1])
+    assert ref["tolerances"] == [1e-4] and 0 <= ref["convergence_rate"][0] <= 1
+    assert ref["max_position_error_m"][0] == pytest.approx(38440.0)
+    assert "tolerance 1e-04 NU: converged" in res.stderr
+
+
+@pytest.mark.parametrize("text,message", [
+    ("alpha,lr1\n0.5,0.1\n", "missing columns: lr2"),
+    (",".join(HEADER) + "\n" + ",".join(["nan"] * len(HEADER)) + "\n", "NaN or infinite"),
+    (",".join(HEADER) + "\n" + ",".join(["0.5"] + ["inf"] * (len(HEADER) - 1)) + "\n", "NaN or infinite"),
+])
+def test_refine_rejects_bad_csv(tmp_path, text, message):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    res = run("refine", "--problem", "gto_halo", "--csv", str(path), "--tolerances", "1e-4")
+    assert res.returncode == 2 and message in res.stderr and len(res.stderr.strip().splitlines()) == 1

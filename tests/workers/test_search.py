@@ -1,0 +1,47 @@
+"""One search batch: the upper path refines what passed screening; the lower path keeps it."""
+import numpy as np
+import pytest
+
+from workers.reference import terminal_violation
+from workers.samplers import draw
+from workers.search import Searcher, SolveSettings, search_stats
+
+
+@pytest.fixture(scope="module")
+def gto_batch(gto):
+    """Known GTO candidates at alpha 0.5 (samples 482 and 1077 of seed 0) among two that fail screening."""
+    lam = draw("act", gto, 0.5, 2000, np.random.default_rng(0))[[482, 5, 1077, 6]]
+    solve = SolveSettings(mode="feasible", tolerance=1e-3, time_limit=30.0)
+    searcher = Searcher(gto)
+    screened, records = searcher.run(lam, 0.5, 0.05, solve)
+    return lam, screened, records
+
+
+def test_upper_path_solves_every_candidate(gto_batch):
+    lam, screened, records = gto_batch
+    assert list(records["sample"]) == list(np.flatnonzero(screened["feasible"])) == [0, 2]
+    assert set(records["status"]) <= {"converged", "infeasible", "roundoff", "time_limit", "eval_limit", "nan"}
+    assert (records["status"] == "converged").sum() >= 1
+    ok = records["status"] == "converged"
+    assert np.all(records["violation"][ok] <= 1e-3)
+    assert np.all(records["screen_violation"] < 0.05)
+    stats = search_stats(4, records, solved=True)
+    assert stats["local_over_global"] == 0.5 and stats["feasibility_ratio"] == ok.sum() / 4
+    assert stats["converged_over_local"] == ok.sum() / 2
+
+
+def test_converged_solutions_recheck_with_reference(gto, gto_batch):
+    _, _, records = gto_batch
+    for k in np.flatnonzero(records["status"] == "converged"):
+        v = terminal_violation(gto, 0.5, records["lam0"][k], records["tau_s"][k], records["terminal"][k])
+        assert v <= 1e-3
+
+
+def test_lower_path_keeps_screened_samples(europa):
+    lam = draw("act", europa, 1.0, 3000, np.random.default_rng(0))[[2027, 0, 2308]]
+    screened, records = Searcher(europa).run(lam, 1.0, 1e-4, None)
+    assert list(records["sample"]) == [0, 2]
+    assert list(records["status"]) == ["screened", "screened"]
+    stats = search_stats(3, records, solved=False)
+    assert stats["converged"] == 2 and stats["solve_s_median"] is None
+    assert 300 < stats["dv_mean"] < 400
