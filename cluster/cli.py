@@ -55,6 +55,10 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("--time-limit", type=float, default=None, help="seconds per solve (default: problem's)")
     r.add_argument("--mode", choices=("feasible", "optimal"), default=None, help="default: the problem's")
     r.add_argument("--workers", type=_positive_int("--workers"), default=os.cpu_count() or 1)
+    v = sub.add_parser("verify", help="re-propagate solutions with the independent DOP853 reference")
+    v.add_argument("--problem", required=True)
+    v.add_argument("--csv", required=True)
+    v.add_argument("--tolerance", type=float, default=None, help="default: the problem's feasibility tolerance")
     return parser
 
 
@@ -136,22 +140,44 @@ def cmd_search(args) -> dict:
     return out
 
 
+def _read_solutions(path: str, problem) -> np.ndarray:
+    from store.solution_csv import read_csv
+
+    rows, _ = read_csv(path)
+    if len(rows) == 0:
+        raise CliError(f"{path}: no solutions")
+    bad = ~np.all(np.isfinite(rows), axis=1)
+    if bad.any():
+        raise CliError(f"{path}: row {int(np.flatnonzero(bad)[0]) + 1} has NaN or infinite values")
+    for a in np.unique(rows[:, 0]):
+        problem.check_alpha(float(a))
+    return rows
+
+
+def cmd_verify(args) -> dict:
+    from analysis.plots import COL
+    from workers.reference import terminal_violation
+    from workers.scenario import scenario_for
+
+    problem = load_problem(args.problem)
+    _check_open_interval("--tolerance", args.tolerance, 0, 1)
+    tol = args.tolerance or problem.feasibility_tolerance
+    rows = _read_solutions(args.csv, problem)
+    scenario = scenario_for(args.problem)
+    v = np.array([terminal_violation(scenario, row[COL["alpha"]], row[COL["lr1"]:COL["lm"] + 1],
+                                     row[COL["tau_s"]], row[COL["rf1"]:COL["vf3"] + 1]) for row in rows])
+    return {"solutions": len(rows), "tolerance": tol, "meet_tolerance": int(np.sum(v <= tol)),
+            "violation_max": float(v.max()), "violation_median": float(np.median(v))}
+
+
 def cmd_refine(args) -> dict:
     from cluster.local_refine import refine
-    from store.solution_csv import read_csv
 
     problem = load_problem(args.problem)
     for tol in args.tolerances:
         _check_open_interval("--tolerances", tol, 0, 1)
     _check_open_interval("--time-limit", args.time_limit, 0, 3600)
-    rows, _ = read_csv(args.csv)
-    if len(rows) == 0:
-        raise CliError(f"{args.csv}: no solutions")
-    bad = ~np.all(np.isfinite(rows), axis=1)
-    if bad.any():
-        raise CliError(f"{args.csv}: row {int(np.flatnonzero(bad)[0]) + 1} has NaN or infinite values")
-    for a in np.unique(rows[:, 0]):
-        problem.check_alpha(float(a))
+    rows = _read_solutions(args.csv, problem)
     summary = refine(problem, rows, args.tolerances, args.mode or problem.solver_mode,
                      args.time_limit or problem.solver_time_limit_s, args.workers)
     for tol, rate, dr, dv in zip(summary["tolerances"], summary["convergence_rate"],
@@ -176,7 +202,7 @@ def _screen_plots(args, problem, alpha, rows) -> None:
     print(f"wrote {a} and {b}", file=sys.stderr)
 
 
-COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine}
+COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine, "verify": cmd_verify}
 
 
 def main(argv=None) -> int:

@@ -102,6 +102,10 @@ def test_search_and_refine_gto(tmp_path):
     assert ref["tolerances"] == [1e-4] and 0 <= ref["convergence_rate"][0] <= 1
     assert ref["max_position_error_m"][0] == pytest.approx(38440.0)
     assert "tolerance 1e-04 NU: converged" in res.stderr
+    res = run("verify", "--problem", "gto_halo", "--csv", str(out))
+    assert res.returncode == 0, res.stderr
+    check = json.loads(res.stdout.strip().splitlines()[-1])
+    assert check["meet_tolerance"] == check["solutions"] == summary["converged"]
 
 
 @pytest.mark.parametrize("text,message", [

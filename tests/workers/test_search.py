@@ -18,7 +18,7 @@ def gto_batch(gto):
 
 
 def test_upper_path_solves_every_candidate(gto_batch):
-    lam, screened, records = gto_batch
+    _, screened, records = gto_batch
     assert list(records["sample"]) == list(np.flatnonzero(screened["feasible"])) == [0, 2]
     assert set(records["status"]) <= {"converged", "infeasible", "roundoff", "time_limit", "eval_limit", "nan"}
     assert (records["status"] == "converged").sum() >= 1
@@ -39,7 +39,7 @@ def test_converged_solutions_recheck_with_reference(gto, gto_batch):
 
 def test_lower_path_keeps_screened_samples(europa):
     lam = draw("act", europa, 1.0, 3000, np.random.default_rng(0))[[2027, 0, 2308]]
-    screened, records = Searcher(europa).run(lam, 1.0, 1e-4, None)
+    _, records = Searcher(europa).run(lam, 1.0, 1e-4, None)
     assert list(records["sample"]) == [0, 2]
     assert list(records["status"]) == ["screened", "screened"]
     stats = search_stats(3, records, solved=False)
