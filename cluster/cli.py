@@ -86,7 +86,8 @@ def _write_records(args, problem, records, mask) -> None:
              "status": records["status"][mask].tolist(),
              "screen_violation": [repr(float(v)) for v in records["screen_violation"][mask]],
              "solve_s": [f"{v:.3f}" for v in records["solve_s"][mask]],
-             "iterations": records["iterations"][mask].tolist()}
+             "iterations": records["iterations"][mask].tolist(),
+             "optimal": [int(v) for v in records["optimal"][mask]]}
     write_csv(args.csv, record_rows(records, problem.m0_kg, mask), extra)
 
 

@@ -39,6 +39,7 @@ class SolveResult:
     iterations: int
     evaluations: int
     time_s: float
+    optimal: bool = False     # optimal mode: the m_f maximisation ended with NLopt's success (KKT) verdict
 
 
 class LocalSolver:
@@ -127,44 +128,53 @@ class LocalSolver:
                     best.update(x=x.copy(), key=rank)
             return cache[key]
 
-        def objective(x, grad):
-            counts["iter"] += 1
-            _, m_f, _, gm = evaluate(x)
-            if mode == "optimal":
-                if grad.size:
-                    grad[:] = -gm
-                return -m_f
-            if grad.size:
-                grad[:] = 0.0
-            return 0.0
-
         def constraints(result, x, grad):
             c, _, J, _ = evaluate(x)
             result[:] = c
             if grad.size:
                 grad[:] = J
 
-        opt = nlopt.opt(nlopt.LD_SLSQP, len(x0))
-        opt.set_lower_bounds(lower)
-        opt.set_upper_bounds(upper)
-        opt.set_min_objective(objective)
-        opt.add_equality_mconstraint(constraints, np.full(len(self.con_idx), tolerance * 0.5))
-        opt.set_maxtime(time_limit)
-        opt.set_maxeval(max_eval)
-        opt.set_xtol_rel(1e-12)
-        if mode == "optimal":
-            opt.set_ftol_rel(1e-10)
-        try:
-            opt.optimize(x0)
-            code = opt.last_optimize_result()
-            status = {nlopt.MAXTIME_REACHED: "time_limit", nlopt.MAXEVAL_REACHED: "eval_limit"}.get(code,
-                                                                                                   "converged")
-        except nlopt.RoundoffLimited:
-            status = "roundoff"
-        except nlopt.ForcedStop:
-            status = "nan"
-        except (RuntimeError, ValueError):
-            status = "failed"
+        def run_phase(phase: str, x_start: np.ndarray, seconds: float) -> str:
+            def objective(x, grad):
+                counts["iter"] += 1
+                _, m_f, _, gm = evaluate(x)
+                if phase == "optimal":
+                    if grad.size:
+                        grad[:] = -gm
+                    return -m_f
+                if grad.size:
+                    grad[:] = 0.0
+                return 0.0
+
+            opt = nlopt.opt(nlopt.LD_SLSQP, len(x0))
+            opt.set_lower_bounds(lower)
+            opt.set_upper_bounds(upper)
+            opt.set_min_objective(objective)
+            opt.add_equality_mconstraint(constraints, np.full(len(self.con_idx), tolerance * 0.5))
+            opt.set_maxtime(max(seconds, 1e-3))
+            opt.set_maxeval(max_eval)
+            opt.set_xtol_rel(1e-12)
+            if phase == "optimal":
+                opt.set_ftol_rel(1e-10)
+            try:
+                opt.optimize(np.clip(x_start, lower, upper))
+                code = opt.last_optimize_result()
+                return {nlopt.MAXTIME_REACHED: "time_limit", nlopt.MAXEVAL_REACHED: "eval_limit"}.get(code,
+                                                                                                    "converged")
+            except nlopt.RoundoffLimited:
+                return "roundoff"
+            except nlopt.ForcedStop:
+                return "nan"
+            except (RuntimeError, ValueError):
+                return "failed"
+
+        # Optimal mode first finds a feasible point, then maximises m_f from it with the time that is left: the
+        # best point is kept, so optimal mode is never worse than feasible mode from the same start.
+        status = run_phase("feasible", x0, time_limit)
+        optimal = False
+        if mode == "optimal" and best["key"][0] == 0 and status != "nan":
+            left = time_limit - (time.perf_counter() - t0)
+            optimal = left > 0 and run_phase("optimal", best["x"], left) == "converged"
         tau_s_f, tau_f_f, lam_f = self._unpack(best["x"], lam0)
         try:
             y = self._state(tau_s_f, lam_f, tmax)
@@ -174,12 +184,12 @@ class LocalSolver:
             violation, m_f, term = math.inf, math.nan, terminal
         if not math.isfinite(violation):
             status = "nan"
-        elif status in ("converged", "roundoff"):
-            # NLopt's verdict is not trusted: RoundoffLimited also ends solves that did converge.
-            status = "converged" if violation <= tolerance else ("roundoff" if status == "roundoff"
-                                                                 else "infeasible")
+        elif violation <= tolerance:
+            status = "converged"        # NLopt's verdict is not trusted: RoundoffLimited also ends good solves
+        elif status == "converged":
+            status = "infeasible"
         return SolveResult(status, lam_f, tau_s_f, tau_f_f, np.asarray(term), violation, m_f, counts["iter"],
-                           counts["eval"], time.perf_counter() - t0)
+                           counts["eval"], time.perf_counter() - t0, optimal)
 
     def _bad_start(self, x0, lam0, terminal, alpha, mode) -> str | None:
         if mode not in ("feasible", "optimal"):

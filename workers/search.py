@@ -13,7 +13,7 @@ from .scenario import Scenario
 from .screening import Screener
 
 RECORD_FIELDS = ("alpha", "lam0", "tau_s", "tau_f", "terminal", "violation", "m_f", "dv_mps", "status",
-                 "sample", "screen_violation", "solve_s", "iterations")
+                 "sample", "screen_violation", "solve_s", "iterations", "optimal")
 
 
 @dataclass(frozen=True)
@@ -32,7 +32,7 @@ def records_from_screen(screened: dict, alpha: float, idx: np.ndarray) -> dict:
             "violation": screened["delta_min"][idx], "m_f": screened["m_f"][idx],
             "dv_mps": screened["dv_mps"][idx], "status": np.full(n, "screened", dtype=object),
             "sample": np.asarray(idx), "screen_violation": screened["delta_min"][idx],
-            "solve_s": np.zeros(n), "iterations": np.zeros(n, dtype=int)}
+            "solve_s": np.zeros(n), "iterations": np.zeros(n, dtype=int), "optimal": np.zeros(n, dtype=bool)}
 
 
 def concat_records(parts: list[dict]) -> dict:
@@ -70,6 +70,7 @@ class Searcher:
             records["lam0"][j], records["tau_s"][j], records["tau_f"][j] = res.lam0, res.tau_s, res.tau_f
             records["terminal"][j], records["violation"][j], records["m_f"][j] = res.terminal, res.violation, res.m_f
             records["status"][j], records["iterations"][j] = res.status, res.iterations
+            records["optimal"][j] = res.optimal
             records["solve_s"][j] = time.perf_counter() - t0
         records["dv_mps"] = p.dv_mps(records["m_f"])
         return screened, records

@@ -45,3 +45,14 @@ def test_lower_path_keeps_screened_samples(europa):
     stats = search_stats(3, records, solved=False)
     assert stats["converged"] == 2 and stats["solve_s_median"] is None
     assert 300 < stats["dv_mean"] < 400
+
+
+def test_europa_upper_path_with_a_looser_delta(europa):
+    """Screened at delta = 2e-3, the solver drives candidates to the 1e-4 tolerance."""
+    lam = draw("act", europa, 1.0, 150, np.random.default_rng(1))[[6, 7, 20, 23, 24, 25]]
+    solve = SolveSettings(mode="feasible", tolerance=1e-4, time_limit=20.0)
+    screened, records = Searcher(europa).run(lam, 1.0, 2e-3, solve)
+    assert len(records["status"]) >= 1
+    ok = records["status"] == "converged"
+    assert ok.sum() >= 1 and np.all(records["violation"][ok] <= 1e-4)
+    assert screened["feasible"].sum() == len(records["status"])
