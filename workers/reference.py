@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.integrate import DOP853
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize_scalar
 
 from . import cr3bp
 
 
 def propagate(y0, t_end: float, mu: float, tmax: float, c: float, rtol: float = 1e-12, atol: float = 1e-13,
-              scan: int = 32, t_eval=None):
+              scan: int = 64, t_eval=None):
     """Propagate the 14-D state+costate to t_end; returns (states at t_eval or [t_end], switch times)."""
     y = np.asarray(y0, dtype=float).copy()
     t = 0.0
@@ -27,17 +27,10 @@ def propagate(y0, t_end: float, mu: float, tmax: float, c: float, rtol: float = 
         while solver.status == "running" and not switched:
             solver.step()
             dense = solver.dense_output()
-            grid = np.linspace(solver.t_old, solver.t, scan + 1)
-            S = cr3bp.switching_function(dense(grid).T, c)
-            wrong = (S <= 0) if sigma == 1.0 else (S > 0)
-            wrong[0] = False
-            hit = np.flatnonzero(wrong)
             t_stop = solver.t
-            if len(hit):
-                k = hit[0]
-                t_stop = brentq(lambda tt, dense=dense: cr3bp.switching_function(dense(tt), c),
-                                grid[k - 1], grid[k], xtol=1e-15, rtol=1e-15)
-                switched = True
+            root = _first_root(dense, solver.t_old, solver.t, sigma, c, scan, skip_until=t + RESTART_GUARD)
+            if root is not None:
+                t_stop, switched = root, True
             sel = (t_eval > solver.t_old) & (t_eval <= t_stop) | ((t_eval == 0.0) & (solver.t_old == 0.0))
             if sel.any():
                 out[sel] = dense(t_eval[sel]).T
@@ -48,6 +41,42 @@ def propagate(y0, t_end: float, mu: float, tmax: float, c: float, rtol: float = 
         if not switched:
             t = t_end
     return out, np.array(switches)
+
+
+RESTART_GUARD = 1e-9     # [TU] after a switch S is ~0: sign noise there is not a new switch
+
+
+def _first_root(dense, t0: float, t1: float, sigma: float, c: float, scan: int, skip_until: float):
+    """First time in (t0, t1] where S leaves the sign the throttle sigma assumes, from the step's dense output:
+    sign changes on a scan grid, plus a bounded search of every interior extremum of S on the grid that comes
+    close to zero (a dip between two scan points that a sign check misses)."""
+    def S(tt):
+        return cr3bp.switching_function(dense(tt).T, c)       # dense() gives (14,) or (14, n)
+
+    grid = np.linspace(max(t0, skip_until), t1, scan + 1)
+    if grid[0] >= t1:
+        return None
+    vals = S(grid)
+
+    def bad(v):
+        return v <= 0 if sigma == 1.0 else v > 0
+
+    wrong = bad(vals)
+    wrong[0] = False
+    hit = np.flatnonzero(wrong)
+    last = hit[0] if len(hit) else len(grid) - 1
+    # Interior extrema before the first sign change where S turns back toward zero and comes close to it.
+    toward = -1.0 if sigma == 1.0 else 1.0          # the direction of a dip that would switch the engine
+    d = np.diff(vals[:last + 1])
+    for i in np.flatnonzero(toward * d[:-1] > 0) + 1:
+        if toward * d[i] < 0 and abs(vals[i]) < 4 * max(abs(d[i - 1]), abs(d[i])) and not bad(vals[i - 1]):
+            res = minimize_scalar(lambda tt: -toward * S(tt), bounds=(grid[i - 1], grid[i + 1]),
+                                  method="bounded", options={"xatol": 1e-13})
+            if bad(S(res.x)):
+                return brentq(S, grid[i - 1], res.x, xtol=1e-15, rtol=1e-15)
+    if len(hit):
+        return brentq(S, grid[hit[0] - 1], grid[hit[0]], xtol=1e-15, rtol=1e-15)
+    return None
 
 
 def terminal_violation(scenario, alpha: float, lam0, tau_s: float, terminal) -> float:

@@ -67,3 +67,21 @@ def test_bad_initial_vector_is_refused(europa):
     y0 = europa.initial_full_state([np.nan, 0, 0, 0, -0.3, 0, -1])
     with pytest.raises(ValueError, match="finite"):
         flow.propagate(y0, 1.0, 1e-3)
+
+
+# A converged GTO solution (alpha = 1) whose S dips below zero for 2.1e-4 TU right after the start: a scan of
+# S at step ends, or too coarse a scan of the dense output, misses or mislocates that pair of switches.
+SHORT_DIP = ([0.6443762337056405, -0.28435302282298813, -0.590589707667892, 0.058151743647161816,
+              -0.0564418423050421, -0.16704863374270726, -1.0], 3.2121828441317684)
+
+
+def test_short_switch_pair_found_by_both_propagators(gto):
+    p = gto.problem
+    lam, tau_s = SHORT_DIP
+    y0 = gto.initial_full_state(lam)
+    arc = OptimalFlow(p).propagate(y0, tau_s, p.tmax(1.0))
+    assert arc.switch_times[1] - arc.switch_times[0] < 3e-4
+    for scan in (16, 64):
+        ref, switches = reference.propagate(y0, tau_s, p.mu, p.tmax(1.0), p.c, scan=scan)
+        np.testing.assert_allclose(switches, arc.switch_times, atol=1e-8)
+        assert np.max(np.abs(ref[0, 0:6] - arc(tau_s)[0, 0:6])) < 1e-7
