@@ -103,8 +103,11 @@ class LocalSolver:
             return SolveResult(bad, lam0, tau_s, tau_f, terminal, math.inf, math.nan, 0, 0, 0.0)
         tmax = p.tmax(alpha)
         lo_f, hi_f = self.scenario.target.tau_f_range
-        lower = np.r_[1e-3, lo_f if free_tau_f else tau_f, x0[2:] - 10 * (1 + np.abs(x0[2:]))]
-        upper = np.r_[p.tau_s_max(alpha) * 1.5, hi_f if free_tau_f else tau_f, x0[2:] + 10 * (1 + np.abs(x0[2:]))]
+        # tau_s is bounded by the flight-time cap tau_s,max (the paper's upper bound on the time of flight);
+        # the costates get a wide box around the start only to keep SLSQP's line search finite.
+        wide = 10 * (1 + np.abs(x0[2:]))
+        lower = np.r_[1e-3, lo_f if free_tau_f else tau_f, x0[2:] - wide]
+        upper = np.r_[max(p.tau_s_max(alpha), tau_s), hi_f if free_tau_f else tau_f, x0[2:] + wide]
         cache: dict = {}
         counts = {"eval": 0, "iter": 0}
         # The best point seen: least violation until one meets the tolerance, then the largest m_f among those.
