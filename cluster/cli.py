@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from store.zarr_store import StoreError
 from workers.config import ConfigError
 from workers.problem import load_problem
 from workers.samplers import SAMPLERS
@@ -55,6 +56,15 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("--time-limit", type=float, default=None, help="seconds per solve (default: problem's)")
     r.add_argument("--mode", choices=("feasible", "optimal"), default=None, help="default: the problem's")
     r.add_argument("--workers", type=_positive_int("--workers"), default=os.cpu_count() or 1)
+    j = sub.add_parser("generate", help="run (or resume) a data-generation config on Ray")
+    j.add_argument("--config", required=True, help="configs/runs/*.yaml")
+    j.add_argument("--store", default=None, help="override the config's store URL")
+    j.add_argument("--address", default=None, help="Ray address; default: start a local Ray")
+    e = sub.add_parser("export", help="write a store's solutions as a solution CSV")
+    e.add_argument("store")
+    e.add_argument("--alpha", type=float, default=None)
+    e.add_argument("--sampler", choices=("act", "us", "dm"), default=None)
+    e.add_argument("--csv", required=True)
     v = sub.add_parser("verify", help="re-propagate solutions with the independent DOP853 reference")
     v.add_argument("--problem", required=True)
     v.add_argument("--csv", required=True)
@@ -141,6 +151,27 @@ def cmd_search(args) -> dict:
     return out
 
 
+def cmd_generate(args) -> dict:
+    import ray
+
+    from cluster.job import prepare
+    from cluster.pipeline import run_pipeline
+    cfg = prepare(args.config, args.store)
+    if args.address:
+        ray.init(address=args.address)
+    else:
+        ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1))
+    try:
+        return run_pipeline(cfg)
+    finally:
+        ray.shutdown()
+
+
+def cmd_export(args) -> dict:
+    from store.export import export_csv
+    return export_csv(args.store, args.csv, alpha=args.alpha, sampler=args.sampler)
+
+
 def _read_solutions(path: str, problem) -> np.ndarray:
     from store.solution_csv import read_csv
 
@@ -203,14 +234,15 @@ def _screen_plots(args, problem, alpha, rows) -> None:
     print(f"wrote {a} and {b}", file=sys.stderr)
 
 
-COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine, "verify": cmd_verify}
+COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine, "verify": cmd_verify,
+            "generate": cmd_generate, "export": cmd_export}
 
 
 def main(argv=None) -> int:
     try:
         args = _build_parser().parse_args(argv)
         summary = COMMANDS[args.command](args)
-    except (CliError, ConfigError, ValueError) as exc:
+    except (CliError, ConfigError, StoreError, ValueError) as exc:
         print(f"lowthrust: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

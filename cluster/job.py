@@ -1,0 +1,43 @@
+"""Job entrypoint for `ray job submit --working-dir . -- python -m cluster.job --config F [--store URL]`:
+connects to the cluster the job runs on and runs (or resumes) the data-generation pipeline."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import ray
+
+from cluster.pipeline import run_pipeline
+from cluster.run_config import load_run_config
+from store.zarr_store import SolutionStore, StoreError
+from workers.config import ConfigError
+from workers.problem import load_problem
+
+
+def prepare(config: str, store: str | None):
+    """Validate config and store before any work starts (nothing is written here)."""
+    cfg = load_run_config(config, store)
+    problem = load_problem(cfg.problem)
+    SolutionStore.check(cfg.store, problem.id, problem.version)
+    return cfg
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m cluster.job", description=__doc__)
+    ap.add_argument("--config", required=True)
+    ap.add_argument("--store", default=None, help="override the config's store URL")
+    ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
+    args = ap.parse_args(argv)
+    try:
+        cfg = prepare(args.config, args.store)
+    except (ConfigError, StoreError, ValueError) as exc:
+        print(f"lowthrust job: error: {exc}", file=sys.stderr)
+        return 2
+    ray.init(address=args.address)
+    print(json.dumps(run_pipeline(cfg)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

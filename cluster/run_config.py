@@ -1,0 +1,73 @@
+"""Run configuration (configs/runs/*.yaml), validated on load with file, key, value and allowed range."""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+
+from workers.config import ConfigError, read_yaml
+from workers.problem import known_problems, load_problem
+from workers.samplers import SAMPLERS
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    source: str
+    problem: str
+    alphas: tuple[float, ...]
+    sampler: str
+    workers: int
+    solutions_per_level: int
+    sample_budget_per_level: int
+    batch_size: int
+    max_inflight: int
+    store: str
+    seed: int
+    path: str | None = None
+    mode: str | None = None
+
+    @property
+    def run_id(self) -> str:
+        """Same config (store aside) => same run id: rerunning it resumes."""
+        d = asdict(self)
+        d.pop("source")
+        d.pop("store")
+        d.pop("workers")
+        d.pop("max_inflight")
+        return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def load_run_config(path: str, store: str | None = None) -> RunConfig:
+    top = read_yaml(path)
+    problem = top.string("problem")
+    if problem not in known_problems():
+        raise top.fail("problem", problem, f"known problems: {', '.join(known_problems())}")
+    p = load_problem(problem)
+    raw = top.raw("alphas")
+    if not isinstance(raw, list) or not raw:
+        raise top.fail("alphas", raw, "must be a non-empty list of thrust levels")
+    lo, hi = p.alpha_range
+    alphas = []
+    for i, a in enumerate(raw):
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not lo <= a <= hi:
+            raise top.fail(f"alphas[{i}]", a, f"allowed range [{lo}, {hi}] for {problem}")
+        alphas.append(float(a))
+    if len(set(alphas)) != len(alphas):
+        raise top.fail("alphas", raw, "levels must be distinct")
+    cfg = RunConfig(
+        source=str(path), problem=problem, alphas=tuple(alphas),
+        sampler=top.string("sampler", SAMPLERS, default="act"),
+        workers=top.integer("workers", 1, 10_000),
+        solutions_per_level=top.integer("solutions_per_level", 1),
+        sample_budget_per_level=top.integer("sample_budget_per_level", 1),
+        batch_size=top.integer("batch_size", 1, 1_000_000),
+        max_inflight=top.integer("max_inflight", 1, 100_000),
+        store=store or top.string("store"),
+        seed=top.integer("seed", 0, 2**63 - 1),
+        path=top.string("path", ("lower", "upper"), default=None) if top.has("path") else None,
+        mode=top.string("mode", ("feasible", "optimal"), default=None) if top.has("mode") else None,
+    )
+    unknown = set(top.data) - {f for f in RunConfig.__dataclass_fields__ if f != "source"}
+    if unknown:
+        raise ConfigError(f"{path}: unknown key(s): {', '.join(sorted(unknown))}")
+    return cfg

@@ -1,0 +1,11 @@
+# The paper's GTO training set: eleven levels alpha = 0.0 ... 1.0, 27,000 solutions each (upper path).
+problem: gto_halo
+alphas: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
+sampler: act
+workers: 64
+solutions_per_level: 27000
+sample_budget_per_level: 50000000
+batch_size: 1000
+max_inflight: 128
+store: out/runs/gto_training.zarr
+seed: 0

@@ -1,0 +1,41 @@
+"""StoreWriter: the only process that writes the store. A thin actor shell around SolutionStore; restartable
+(reopening cuts any uncommitted rows) and idempotent per batch id, so Ray may retry a commit after a crash."""
+from __future__ import annotations
+
+import numpy as np
+
+from .zarr_store import BATCH_COLUMNS, SolutionStore, batch_key
+
+_COL = {n: i for i, n in enumerate(BATCH_COLUMNS)}
+
+
+class StoreWriter:
+    def __init__(self, url: str, problem_id: str, problem_version: int, metadata: dict, run_id: str):
+        self.store = SolutionStore.create_or_open(url, problem_id, problem_version, metadata)
+        self.run = self.store.register_run(run_id, metadata)
+        self.done = self.store.committed_batches()
+
+    def state(self) -> dict:
+        """Committed batch ids and per-(alpha, sampler) totals: what a resumed run needs."""
+        levels: dict = {}
+        b = self.store.batches()
+        for row in b:
+            key = batch_key(row[_COL["alpha"]], row[_COL["sampler"]], 0)[:2]
+            lvl = levels.setdefault(key, {"batches": [], "solutions": 0, "samples": 0})
+            lvl["batches"].append(int(row[_COL["batch"]]))
+            lvl["solutions"] += int(row[_COL["feasible"]])
+            lvl["samples"] += int(row[_COL["samples"]])
+        return {"run": self.run, "levels": levels}
+
+    def commit(self, solutions: np.ndarray, batch: np.ndarray) -> bool:
+        """Commit one batch; a batch id already committed is acknowledged and dropped (returns False)."""
+        key = batch_key(batch[_COL["alpha"]], batch[_COL["sampler"]], batch[_COL["batch"]])
+        if key in self.done:
+            return False
+        self.store.append_batch(solutions, batch)
+        self.done.add(key)
+        return True
+
+    def pid(self) -> int:
+        import os
+        return os.getpid()

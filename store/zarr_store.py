@@ -1,0 +1,207 @@
+"""The solution store: a Zarr 3 group (a local directory by default, or any fsspec URL) with two tables and
+the run metadata. One process writes (the StoreWriter actor); any number read.
+
+Tables (2-D float64 arrays, column names in attributes, strings as integer codes):
+  solutions  every column of the solution CSV plus sampler, batch index, seed, solver status, sample, ...
+  batches    per batch: alpha, sampler, path, samples drawn, passed screening, solver attempts, converged,
+             feasible, wall and CPU seconds, worker id, seed
+Consistency: rows are appended first, then the group attribute `committed` = {solutions: n, batches: m} is
+written; readers read only committed rows, and a writer that reopens the store cuts rows beyond the committed
+counts (what a crash mid-append left). A batch id (alpha, sampler, index) is committed at most once.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import zarr
+
+from .solution_csv import HEADER, record_rows
+
+SCHEMA_VERSION = 1
+SAMPLERS = ("act", "us", "dm")
+STATUSES = ("screened", "converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed")
+PATHS = ("lower", "upper")
+SOLUTION_COLUMNS = HEADER + ("sampler", "batch", "seed", "status", "sample", "screen_violation", "solve_s",
+                             "iterations", "optimal", "run")
+BATCH_COLUMNS = ("alpha", "sampler", "batch", "path", "seed", "samples", "passed", "attempts", "converged",
+                 "feasible", "wall_s", "cpu_s", "worker")
+CHUNK_ROWS = 4096
+
+
+class StoreError(ValueError):
+    """The store cannot be used for this run: message names the URL and why."""
+
+
+def batch_key(alpha: float, sampler_code: int, index: int) -> tuple[float, int, int]:
+    """The id of a batch: (alpha, sampler code, batch index)."""
+    return (round(float(alpha), 9), int(sampler_code), int(index))
+
+
+@dataclass
+class Committed:
+    solutions: int
+    batches: int
+
+
+class SolutionStore:
+    def __init__(self, group: zarr.Group, url: str):
+        self.group, self.url = group, url
+
+    # -- opening ----------------------------------------------------------------------------------------------
+    @classmethod
+    def open(cls, url: str, mode: str = "r") -> SolutionStore:
+        try:
+            group = zarr.open_group(url, mode=mode)
+        except (FileNotFoundError, zarr.errors.GroupNotFoundError):
+            raise StoreError(f"store {url}: not found") from None
+        except (ImportError, OSError, ValueError) as exc:
+            raise StoreError(f"store {url}: unreachable ({exc})") from None
+        store = cls(group, url)
+        if group.attrs.get("schema_version") != SCHEMA_VERSION:
+            raise StoreError(f"store {url}: schema version {group.attrs.get('schema_version')!r}, "
+                             f"this code reads {SCHEMA_VERSION}")
+        return store
+
+    @staticmethod
+    def check(url: str, problem_id: str, problem_version: int) -> None:
+        """Before any work: an existing store must be for this problem and schema; a new one must be creatable.
+        Reads only; raises StoreError."""
+        try:
+            group = zarr.open_group(url, mode="r")
+        except (FileNotFoundError, zarr.errors.GroupNotFoundError):
+            group = None
+        except (ImportError, OSError, ValueError) as exc:
+            raise StoreError(f"store {url}: unreachable ({exc})") from None
+        if group is None:
+            _check_creatable(url)
+            return
+        attrs = group.attrs
+        if attrs.get("schema_version") != SCHEMA_VERSION:
+            raise StoreError(f"store {url}: schema version {attrs.get('schema_version')!r}, this code writes "
+                             f"{SCHEMA_VERSION}")
+        if (attrs.get("problem_id"), attrs.get("problem_version")) != (problem_id, problem_version):
+            raise StoreError(f"store {url}: made for problem {attrs.get('problem_id')} version "
+                             f"{attrs.get('problem_version')}, not {problem_id} version {problem_version}")
+
+    @classmethod
+    def create_or_open(cls, url: str, problem_id: str, problem_version: int, metadata: dict) -> SolutionStore:
+        """Open the store for writing, creating it with `metadata` if it does not exist; refuse a store made
+        for another problem, problem version or schema. Rows past the committed counts are cut."""
+        try:
+            group = zarr.open_group(url, mode="a")
+        except (ImportError, OSError, ValueError) as exc:
+            raise StoreError(f"store {url}: unreachable ({exc})") from None
+        if "schema_version" not in group.attrs:
+            group.create_array("solutions", shape=(0, len(SOLUTION_COLUMNS)), chunks=(CHUNK_ROWS,
+                               len(SOLUTION_COLUMNS)), dtype="float64", fill_value=np.nan)
+            group.create_array("batches", shape=(0, len(BATCH_COLUMNS)), chunks=(CHUNK_ROWS, len(BATCH_COLUMNS)),
+                               dtype="float64", fill_value=np.nan)
+            group.attrs.update({"schema_version": SCHEMA_VERSION, "problem_id": problem_id,
+                                "problem_version": problem_version, "solution_columns": list(SOLUTION_COLUMNS),
+                                "batch_columns": list(BATCH_COLUMNS), "samplers": list(SAMPLERS),
+                                "statuses": list(STATUSES), "paths": list(PATHS),
+                                "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                                "metadata": json.loads(json.dumps(metadata, default=str)),
+                                "committed": {"solutions": 0, "batches": 0}})
+        store = cls(group, url)
+        attrs = group.attrs
+        if attrs.get("schema_version") != SCHEMA_VERSION:
+            raise StoreError(f"store {url}: schema version {attrs.get('schema_version')!r}, this code writes "
+                             f"{SCHEMA_VERSION}")
+        if (attrs.get("problem_id"), attrs.get("problem_version")) != (problem_id, problem_version):
+            raise StoreError(f"store {url}: made for problem {attrs.get('problem_id')} version "
+                             f"{attrs.get('problem_version')}, not {problem_id} version {problem_version}")
+        store._cut_to_committed()
+        return store
+
+    def _cut_to_committed(self) -> None:
+        c = self.committed()
+        for name, n in (("solutions", c.solutions), ("batches", c.batches)):
+            arr = self.group[name]
+            if arr.shape[0] != n:
+                arr.resize((n, arr.shape[1]))
+
+    # -- reading ----------------------------------------------------------------------------------------------
+    @property
+    def problem_id(self) -> str:
+        return self.group.attrs["problem_id"]
+
+    @property
+    def metadata(self) -> dict:
+        return self.group.attrs["metadata"]
+
+    def committed(self) -> Committed:
+        c = self.group.attrs["committed"]
+        return Committed(int(c["solutions"]), int(c["batches"]))
+
+    def solutions(self) -> np.ndarray:
+        """Committed solution rows (n, len(SOLUTION_COLUMNS))."""
+        c = self.committed()
+        return self.group["solutions"][:c.solutions]
+
+    def batches(self) -> np.ndarray:
+        c = self.committed()
+        return self.group["batches"][:c.batches]
+
+    def committed_batches(self) -> set[tuple[float, int, int]]:
+        b = self.batches()
+        col = {n: i for i, n in enumerate(BATCH_COLUMNS)}
+        return {batch_key(r[col["alpha"]], r[col["sampler"]], r[col["batch"]]) for r in b}
+
+    # -- writing (one writer) ---------------------------------------------------------------------------------
+    def register_run(self, run_id: str, config: dict) -> int:
+        """Index of run_id in the store's run list (added with its config on first use)."""
+        runs = dict(self.group.attrs.get("runs", {}))
+        if run_id not in runs:
+            runs[run_id] = {"index": len(runs), "config": json.loads(json.dumps(config, default=str)),
+                            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+            self.group.attrs["runs"] = runs
+        return int(runs[run_id]["index"])
+
+    def append_batch(self, solutions: np.ndarray, batch: np.ndarray) -> Committed:
+        """Append one batch's solution rows and its batches row, then commit both counts."""
+        c = self.committed()
+        if len(solutions):
+            self.group["solutions"].append(np.asarray(solutions, dtype=float), axis=0)
+        self.group["batches"].append(np.asarray(batch, dtype=float)[None, :], axis=0)
+        new = Committed(c.solutions + len(solutions), c.batches + 1)
+        self.group.attrs["committed"] = {"solutions": new.solutions, "batches": new.batches}
+        return new
+
+
+def _check_creatable(url: str) -> None:
+    import os
+
+    import fsspec
+    try:
+        fs, path = fsspec.core.url_to_fs(url)
+    except (ImportError, ValueError) as exc:
+        raise StoreError(f"store {url}: unreachable ({exc})") from None
+    if fs.protocol in ("file", ("file", "local")) or "file" in fs.protocol:
+        if os.path.exists(path):
+            raise StoreError(f"store {url}: exists and is not a lowthrust store")
+        parent = os.path.dirname(os.path.abspath(path)) or "."
+        while not os.path.exists(parent):
+            parent = os.path.dirname(parent)
+        if not os.access(parent, os.W_OK):
+            raise StoreError(f"store {url}: cannot create it ({parent} is not writable)")
+        return
+    try:
+        fs.ls(os.path.dirname(path.rstrip("/")) or path)
+    except Exception as exc:                        # noqa: BLE001 - any backend error means unreachable
+        raise StoreError(f"store {url}: unreachable ({exc})") from None
+
+
+def solution_rows(records: dict, m0_kg: float, sampler: str, batch: int, seed: int, run: int,
+                  mask) -> np.ndarray:
+    """Store rows of search records (workers.search) selected by mask."""
+    k = int(np.sum(mask))
+    base = record_rows(records, m0_kg, mask)
+    extra = np.column_stack([np.full(k, SAMPLERS.index(sampler)), np.full(k, batch), np.full(k, seed),
+                             [STATUSES.index(s) for s in records["status"][mask]], records["sample"][mask],
+                             records["screen_violation"][mask], records["solve_s"][mask],
+                             records["iterations"][mask], records["optimal"][mask], np.full(k, run)])
+    return np.hstack([base, extra.reshape(k, 10)])
