@@ -63,6 +63,8 @@ class SolutionStore:
         if group.attrs.get("schema_version") != SCHEMA_VERSION:
             raise StoreError(f"store {url}: schema version {group.attrs.get('schema_version')!r}, "
                              f"this code reads {SCHEMA_VERSION}")
+        if "committed" not in group.attrs:
+            raise StoreError(f"store {url}: being created (no commit yet)")
         return store
 
     @staticmethod
@@ -134,6 +136,7 @@ class SolutionStore:
         return self.group.attrs["metadata"]
 
     def committed(self) -> Committed:
+        """Committed row counts as of opening (a reader reopens to see newer commits)."""
         c = self.group.attrs["committed"]
         return Committed(int(c["solutions"]), int(c["batches"]))
 

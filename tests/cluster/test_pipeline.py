@@ -1,0 +1,189 @@
+"""The Ray service end to end on a real local Ray and a real Zarr directory: targets, exact-once commits
+through worker and writer crashes, resume, readers during writes, and bad input."""
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import ray
+
+from cluster.pipeline import _actors, run_pipeline
+from cluster.run_config import load_run_config
+from store.export import export_csv
+from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore
+from workers.problem import load_problem
+
+SMOKE = "configs/runs/smoke.yaml"
+KEY_COLUMNS = [SOLUTION_COLUMNS.index(c) for c in SOLUTION_COLUMNS if c not in ("solve_s", "run")]
+B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
+
+
+def _cfg(tmp_path, name, **over):
+    cfg = load_run_config(SMOKE, str(tmp_path / f"{name}.zarr"))
+    return replace(cfg, **{"solutions_per_level": 2, "batch_size": 300, **over})
+
+
+def _solution_set(url):
+    rows = SolutionStore.open(url).solutions()
+    return sorted(map(tuple, np.round(rows[:, KEY_COLUMNS], 12)))
+
+
+@pytest.fixture(scope="module")
+def reference_run(ray_local, tmp_path_factory):
+    """An uninterrupted run of the small config: the set every interrupted run must reproduce."""
+    tmp = tmp_path_factory.mktemp("ref")
+    cfg = _cfg(tmp, "reference")
+    summary = run_pipeline(cfg, progress=None)
+    return cfg, summary, _solution_set(cfg.store)
+
+
+def test_run_reaches_targets_and_counts_match(reference_run, tmp_path):
+    cfg, summary, solutions = reference_run
+    assert all(lv["solutions"] >= cfg.solutions_per_level for lv in summary["levels"])
+    store = SolutionStore.open(cfg.store)
+    batches = store.batches()
+    assert store.committed().solutions == len(solutions) == int(batches[:, B["feasible"]].sum())
+    keys = [(r[B["alpha"]], r[B["batch"]]) for r in batches]
+    assert len(keys) == len(set(keys))                                   # no duplicated batch ids
+    for alpha in cfg.alphas:                                             # each level: batches 0..K-1
+        idx = sorted(r[B["batch"]] for r in batches if r[B["alpha"]] == alpha)
+        assert idx == list(range(len(idx)))
+    csv = tmp_path / "all.csv"
+    assert export_csv(cfg.store, str(csv))["rows"] == len(solutions)
+    res = subprocess.run([sys.executable, "-m", "cluster.cli", "verify", "--problem", "europa_dro", "--csv",
+                          str(csv)], capture_output=True, text=True, timeout=300, check=False)
+    assert res.returncode == 0, res.stderr
+    assert f'"meet_tolerance": {len(solutions)}' in res.stdout
+
+
+def _kill_after_first_commit(url, get_pid, done):
+    while not done.is_set():
+        try:
+            if SolutionStore.open(url).committed().batches >= 1:
+                os.kill(get_pid(), signal.SIGKILL)
+                return
+        except Exception:                                                # noqa: BLE001 - store not there yet
+            pass
+        time.sleep(0.05)
+
+
+@pytest.mark.parametrize("victim", ["worker", "writer"])
+def test_kill_minus_9_loses_and_duplicates_nothing(reference_run, tmp_path, victim):
+    cfg0, _, expected = reference_run
+    cfg = replace(cfg0, store=str(tmp_path / f"{victim}.zarr"))
+    problem = load_problem(cfg.problem)
+    writer, workers = _actors(cfg, problem, cfg.run_id)
+    target = workers[0] if victim == "worker" else writer
+    done = threading.Event()
+    killer = threading.Thread(target=_kill_after_first_commit,
+                              args=(cfg.store, lambda: ray.get(target.pid.remote()), done))
+    before = ray.get(target.pid.remote())
+    killer.start()
+    try:
+        run_pipeline(cfg, progress=None, actors=(writer, workers))
+    finally:
+        done.set()
+        killer.join()
+    assert ray.get(target.pid.remote()) != before                       # it was killed and replaced
+    assert _solution_set(cfg.store) == expected
+    store = SolutionStore.open(cfg.store)
+    assert store.committed().solutions == int(store.batches()[:, B["feasible"]].sum())
+
+
+def test_stop_and_rerun_resumes_without_duplicates(reference_run, tmp_path):
+    cfg0, _, expected = reference_run
+    url = str(tmp_path / "resume.zarr")
+    cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", SMOKE, "--store", url]
+    small = tmp_path / "small.yaml"
+    small.write_text(open(SMOKE).read().replace("solutions_per_level: 3", "solutions_per_level: 2")
+                     .replace("batch_size: 400", "batch_size: 300"))
+    cmd[cmd.index(SMOKE)] = str(small)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        try:
+            if SolutionStore.open(url).committed().batches >= 2:
+                break
+        except Exception:                                                # noqa: BLE001
+            pass
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGKILL)                                     # stop the job hard
+    proc.wait(timeout=60)
+    first = SolutionStore.open(url).committed().batches
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
+    assert res.returncode == 0, res.stderr
+    store = SolutionStore.open(url)
+    batches = store.batches()
+    keys = [(r[B["alpha"]], r[B["batch"]]) for r in batches]
+    assert len(keys) == len(set(keys)) and len(keys) >= first
+    assert _solution_set(url) == expected
+
+
+def test_reader_never_sees_uncommitted_rows(ray_local, tmp_path):
+    cfg = _cfg(tmp_path, "reader", solutions_per_level=4, batch_size=200)
+    seen, stop = [], threading.Event()
+
+    def poll():
+        while not stop.is_set():
+            try:
+                store = SolutionStore.open(cfg.store)
+            except Exception:                                            # noqa: BLE001 - not created yet
+                time.sleep(0.02)
+                continue
+            c = store.committed()
+            rows, batches = store.solutions(), store.batches()
+            seen.append((c.solutions, len(rows), bool(np.isnan(rows).any()), c.batches, len(batches),
+                         bool(np.isnan(batches).any())))
+            time.sleep(0.01)
+
+    reader = threading.Thread(target=poll)
+    reader.start()
+    try:
+        run_pipeline(cfg, progress=None)
+    finally:
+        stop.set()
+        reader.join()
+    assert len(seen) > 10
+    for n_sol, rows, nan_rows, n_b, brows, nan_b in seen:
+        assert rows == n_sol and brows == n_b and not nan_rows and not nan_b
+
+
+def _generate(*args):
+    return subprocess.run([sys.executable, "-m", "cluster.cli", "generate", *args], capture_output=True, text=True,
+                          timeout=300, check=False)
+
+
+def _listing(path):
+    return sorted((p, os.path.getmtime(os.path.join(r, p))) for r, _, fs in os.walk(path) for p in fs)
+
+
+@pytest.mark.parametrize("text,message", [
+    ("problem: europa_dro\nalphas: [1.0\n", "malformed YAML"),
+    ("problem: mars\nalphas: [1.0]\n", "known problems"),
+    (open(SMOKE).read().replace("alphas: [0.95, 1.0]", "alphas: [0.95, 2.0]"), "alphas[1]"),
+    (open(SMOKE).read().replace("workers: 2", "workers: 0"), "key 'workers' = 0"),
+])
+def test_bad_run_config_fails_before_work(tmp_path, text, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    res = _generate("--config", str(path), "--store", str(tmp_path / "s.zarr"))
+    assert res.returncode == 2 and message in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "s.zarr").exists()
+
+
+def test_store_of_another_problem_or_unreachable_is_refused_untouched(reference_run, tmp_path):
+    cfg, _, _ = reference_run
+    gto = tmp_path / "gto.yaml"
+    gto.write_text("problem: gto_halo\nalphas: [0.5]\nsampler: act\nworkers: 1\nsolutions_per_level: 1\n"
+                   "sample_budget_per_level: 100\nbatch_size: 50\nmax_inflight: 1\nstore: x\nseed: 0\n")
+    before = _listing(cfg.store)
+    res = _generate("--config", str(gto), "--store", cfg.store)
+    assert res.returncode == 2 and "made for problem europa_dro" in res.stderr
+    assert _listing(cfg.store) == before
+    res = _generate("--config", SMOKE, "--store", "s3://lowthrust-no-such-bucket/run.zarr")
+    assert res.returncode == 2 and "unreachable" in res.stderr
