@@ -7,6 +7,7 @@ import sys
 import threading
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore
 from workers.problem import load_problem
 
 SMOKE = "configs/runs/smoke.yaml"
+SMOKE_TEXT = Path(SMOKE).read_text()
 KEY_COLUMNS = [SOLUTION_COLUMNS.index(c) for c in SOLUTION_COLUMNS if c not in ("solve_s", "run")]
 B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 
@@ -61,14 +63,18 @@ def test_run_reaches_targets_and_counts_match(reference_run, tmp_path):
     assert f'"meet_tolerance": {len(solutions)}' in res.stdout
 
 
+def _committed_batches(url) -> int:
+    try:
+        return SolutionStore.open(url).committed().batches
+    except Exception:                                                    # noqa: BLE001 - not created yet
+        return 0
+
+
 def _kill_after_first_commit(url, get_pid, done):
     while not done.is_set():
-        try:
-            if SolutionStore.open(url).committed().batches >= 1:
-                os.kill(get_pid(), signal.SIGKILL)
-                return
-        except Exception:                                                # noqa: BLE001 - store not there yet
-            pass
+        if _committed_batches(url) >= 1:
+            os.kill(get_pid(), signal.SIGKILL)
+            return
         time.sleep(0.05)
 
 
@@ -96,21 +102,16 @@ def test_kill_minus_9_loses_and_duplicates_nothing(reference_run, tmp_path, vict
 
 
 def test_stop_and_rerun_resumes_without_duplicates(reference_run, tmp_path):
-    cfg0, _, expected = reference_run
+    _, _, expected = reference_run
     url = str(tmp_path / "resume.zarr")
     cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", SMOKE, "--store", url]
     small = tmp_path / "small.yaml"
-    small.write_text(open(SMOKE).read().replace("solutions_per_level: 3", "solutions_per_level: 2")
+    small.write_text(SMOKE_TEXT.replace("solutions_per_level: 3", "solutions_per_level: 2")
                      .replace("batch_size: 400", "batch_size: 300"))
     cmd[cmd.index(SMOKE)] = str(small)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
-    while time.time() < deadline:
-        try:
-            if SolutionStore.open(url).committed().batches >= 2:
-                break
-        except Exception:                                                # noqa: BLE001
-            pass
+    while time.time() < deadline and _committed_batches(url) < 2:
         time.sleep(0.1)
     proc.send_signal(signal.SIGKILL)                                     # stop the job hard
     proc.wait(timeout=60)
@@ -165,8 +166,8 @@ def _listing(path):
 @pytest.mark.parametrize("text,message", [
     ("problem: europa_dro\nalphas: [1.0\n", "malformed YAML"),
     ("problem: mars\nalphas: [1.0]\n", "known problems"),
-    (open(SMOKE).read().replace("alphas: [0.95, 1.0]", "alphas: [0.95, 2.0]"), "alphas[1]"),
-    (open(SMOKE).read().replace("workers: 2", "workers: 0"), "key 'workers' = 0"),
+    (SMOKE_TEXT.replace("alphas: [0.95, 1.0]", "alphas: [0.95, 2.0]"), "alphas[1]"),
+    (SMOKE_TEXT.replace("workers: 2", "workers: 0"), "key 'workers' = 0"),
 ])
 def test_bad_run_config_fails_before_work(tmp_path, text, message):
     path = tmp_path / "bad.yaml"
