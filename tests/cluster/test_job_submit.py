@@ -1,0 +1,69 @@
+"""`ray start --head` on 127.0.0.1 and `ray job submit` of a tiny config, end to end (Ray 2.61 token auth:
+`ray start` writes ~/.ray/auth_token and the job CLI sends it)."""
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from store.zarr_store import SolutionStore
+
+BIN = Path(sys.executable).parent
+TINY = """problem: europa_dro
+alphas: [1.0]
+sampler: act
+workers: 1
+solutions_per_level: 1
+sample_budget_per_level: 4000
+batch_size: 400
+max_inflight: 2
+store: unused.zarr
+seed: 0
+"""
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_ray_job_submit_end_to_end(tmp_path):
+    gcs, dash = _free_port(), _free_port()
+    # The entrypoint runs `python` from PATH on the head node: this virtualenv.
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "PATH": f"{BIN}:{os.environ['PATH']}"}
+    temp = tempfile.mkdtemp(prefix="rt", dir="/tmp")        # short: Ray's unix socket paths have a length limit
+    head = subprocess.Popen([str(BIN / "ray"), "start", "--head", "--block", "--node-ip-address=127.0.0.1",
+                             f"--port={gcs}", "--dashboard-host=127.0.0.1", f"--dashboard-port={dash}",
+                             "--num-cpus=1", "--include-dashboard=true", f"--temp-dir={temp}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+    config = Path("configs/runs") / f"_test_job_{os.getpid()}.yaml"
+    store = tmp_path / "job.zarr"
+    try:
+        config.write_text(TINY)
+        deadline = time.time() + 120
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", dash), timeout=1).close()
+                break
+            except OSError:
+                assert time.time() < deadline, "dashboard did not come up"
+                time.sleep(1)
+        res = subprocess.run([str(BIN / "ray"), "job", "submit", "--address", f"http://127.0.0.1:{dash}",
+                              "--working-dir", ".", "--", "python", "-m", "cluster.job", "--config", str(config),
+                              "--store", str(store)], capture_output=True, text=True, timeout=600, env=env,
+                             check=False)
+        assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+        assert "succeeded" in res.stdout + res.stderr
+        s = SolutionStore.open(str(store))
+        assert s.committed().solutions >= 1 and s.committed().batches >= 1
+    finally:
+        config.unlink(missing_ok=True)
+        os.killpg(head.pid, signal.SIGTERM)
+        try:
+            head.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(head.pid, signal.SIGKILL)
