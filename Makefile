@@ -13,8 +13,11 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-# Main job on the embedded default: Europa DRO -> DRO screening at alpha = 1, CSV + PNGs under out/demo.
+# Main job on the embedded default: the data-generation service on local Ray with a local Zarr store
+# (configs/runs/smoke.yaml), its export, and a screening at alpha = 1 with PNGs, all under out/.
 demo: setup
+	$(VENV)/bin/lowthrust generate --config configs/runs/smoke.yaml
+	$(VENV)/bin/lowthrust export out/runs/smoke.zarr --csv out/demo/smoke_solutions.csv
 	$(VENV)/bin/lowthrust screen --problem europa_dro --alpha 1.0 --sampler act --samples 4000 --seed 0 \
 		--csv out/demo/europa_dro_alpha1.csv --plots out/demo
 
@@ -23,3 +26,5 @@ test: setup
 
 bench: setup
 	$(PY) benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000
+	$(PY) benchmarks/local_solve.py --alpha 0.5 --candidates 20 --mode feasible
+	$(PY) benchmarks/service.py
