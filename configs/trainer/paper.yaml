@@ -1,0 +1,21 @@
+# The paper's hyperparameter table.
+encoder_input_dim: 64
+encoder_dims: [256, 256, 512]
+class_embedding_dims: [128, 256]
+time_embedding_dim: 256
+diffusion_steps: 1000
+batch_size: 1024
+epochs: 200
+learning_rate: 1.0e-3
+weight_decay: 1.0e-4
+ema_decay: 0.0
+p_uncond: 0.1
+guidance: 1.0
+sample_steps: null             # DDPM over all 1000 steps, as the paper
+eta: 0.0
+normalization_percentile: 0.1
+normalization_margin: 0.05
+validation_fraction: 0.1
+seed: 0
+device: auto
+threads: 0

@@ -1,0 +1,90 @@
+"""The denoiser and the fit / sample / save / load API on a tiny configuration."""
+import numpy as np
+import pytest
+import torch
+
+import trainer
+from trainer.unet1d import UNet1D
+from workers.config import ConfigError
+
+TINY = {"encoder_input_dim": 8, "encoder_dims": [8, 8, 16], "class_embedding_dims": [8, 8],
+        "time_embedding_dim": 8, "diffusion_steps": 50, "epochs": 2, "batch_size": 256, "sample_steps": 10}
+
+
+@pytest.mark.parametrize("length", [6, 7, 5])
+def test_unet_keeps_any_length(length):
+    net = UNet1D(length, 1, 8, (8, 8, 16), (8, 8), 8)
+    z = torch.randn(3, 1, length)
+    out = net(z, torch.tensor([1, 20, 50]), torch.rand(3), torch.tensor([True, False, True]))
+    assert out.shape == z.shape
+
+
+def test_paper_config_matches_the_table():
+    cfg = trainer.load_config("paper")
+    assert (cfg.encoder_input_dim, cfg.encoder_dims, cfg.class_embedding_dims, cfg.time_embedding_dim) == (
+        64, (256, 256, 512), (128, 256), 256)
+    assert (cfg.diffusion_steps, cfg.batch_size, cfg.epochs, cfg.guidance, cfg.p_uncond) == (1000, 1024, 200,
+                                                                                          1.0, 0.1)
+
+
+def test_bad_trainer_config():
+    with pytest.raises(ConfigError, match="known configs: paper, small"):
+        trainer.load_config("huge")
+    with pytest.raises(ConfigError, match="key 'epochs' = 0"):
+        trainer.load_config({"epochs": 0})
+    with pytest.raises(ConfigError, match="unknown key"):
+        trainer.load_config({"epoch": 3})
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory):
+    rng = np.random.default_rng(0)
+    alphas = np.repeat([0.2, 0.6, 1.0], 300)
+    feats = np.c_[alphas[:, None] * np.ones((900, 3)) + 0.05 * rng.normal(size=(900, 3)), rng.normal(size=(900, 3))]
+    ckpt = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    model = trainer.fit(feats, alphas, TINY, alpha_range=(0.1, 1.0), problem="europa_dro",
+                        feature_names=list("abcdef"), checkpoint=ckpt, progress=None)
+    return model, ckpt, feats
+
+
+def test_fit_records_history_and_normalisation(tiny_model):
+    model, ckpt, feats = tiny_model
+    assert len(model.history["val_loss"]) == 2 and len(model.history["val_loss_ma50"]) == 2
+    assert model.alpha_range == (0.1, 1.0) and model.meta["problem"] == "europa_dro"
+    assert np.all(model.normalizer.lower <= np.percentile(feats, 0.1, axis=0))
+    assert ckpt.is_file()
+
+
+def test_save_load_sample_is_bit_identical(tiny_model, tmp_path):
+    model, _, feats = tiny_model
+    path = model.save(tmp_path / "m.pt")
+    again = trainer.load(path, problem="europa_dro", features=list("abcdef"))
+    a = model.sample(0.5, 300, seed=7)
+    b = again.sample(0.5, 300, seed=7)
+    assert a.shape == (300, 6) and np.array_equal(a, b)
+    assert not np.array_equal(a, model.sample(0.5, 300, seed=8))
+    lo, hi = model.normalizer.lower, model.normalizer.upper
+    assert np.all((a >= lo - 1e-9) & (a <= hi + 1e-9))                  # clipped to the feature bounds
+    ddpm = model.sample(0.5, 50, steps=None, seed=1)                   # all N ancestral steps
+    assert ddpm.shape == (50, 6) and np.all(np.isfinite(ddpm))
+
+
+def test_checkpoint_for_another_problem_or_layout_is_refused(tiny_model, tmp_path):
+    model, _, _ = tiny_model
+    path = model.save(tmp_path / "m.pt")
+    with pytest.raises(ConfigError, match="for problem 'europa_dro', not 'gto_halo'"):
+        trainer.load(path, problem="gto_halo")
+    with pytest.raises(ConfigError, match="features"):
+        trainer.load(path, features=["lr1", "lr2"])
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(ConfigError, match="not a lowthrust checkpoint"):
+        trainer.load(tmp_path / "junk.pt")
+
+
+def test_training_resumes_from_its_checkpoint(tiny_model):
+    model, ckpt, feats = tiny_model
+    alphas = np.repeat([0.2, 0.6, 1.0], 300)
+    more = trainer.fit(feats, alphas, {**TINY, "epochs": 3}, alpha_range=(0.1, 1.0), problem="europa_dro",
+                       feature_names=list("abcdef"), checkpoint=ckpt, resume=True, progress=None)
+    assert len(more.history["val_loss"]) == 3
+    assert more.history["val_loss"][:2] == model.history["val_loss"]

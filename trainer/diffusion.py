@@ -1,0 +1,66 @@
+"""Conditional DDPM around a denoiser: the eps-prediction loss with the condition dropped with probability
+p_uncond (classifier-free guidance training), and guided sampling
+    eps_bar = (w + 1) eps(z, n, alpha) - w eps(z, n, empty)
+by DDPM ancestral steps (all N) or DDIM (any number of steps, eta), with the final samples clipped to the
+feature bounds ([-1, 1] in normalised units)."""
+from __future__ import annotations
+
+import torch
+from torch.nn import functional as F
+
+from .schedule import CosineSchedule
+
+
+class Diffusion:
+    def __init__(self, net: torch.nn.Module, schedule: CosineSchedule, p_uncond: float = 0.1):
+        self.net, self.schedule, self.p_uncond = net, schedule, p_uncond
+
+    def loss(self, z0: torch.Tensor, alpha: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Mean squared error of the predicted noise; z0 (B, L) normalised features, alpha (B,) condition."""
+        b = z0.shape[0]
+        dev = z0.device
+        n = torch.randint(1, self.schedule.N + 1, (b,), generator=generator, device="cpu").to(dev)
+        eps = torch.randn(z0.shape, generator=generator, device="cpu").to(dev)
+        drop = (torch.rand(b, generator=generator, device="cpu") < self.p_uncond).to(dev)
+        zn = self.schedule.q_sample(z0, n, eps)
+        return F.mse_loss(self.net(zn[:, None, :], n, alpha, drop)[:, 0, :], eps)
+
+    def _eps(self, z: torch.Tensor, n: int, alpha: torch.Tensor, guidance: float) -> torch.Tensor:
+        b = z.shape[0]
+        nn_ = torch.full((b,), n, dtype=torch.long, device=z.device)
+        if guidance == 0:
+            return self.net(z[:, None, :], nn_, alpha, torch.zeros(b, dtype=torch.bool, device=z.device))[:, 0, :]
+        both = self.net(torch.cat([z, z])[:, None, :], torch.cat([nn_, nn_]), torch.cat([alpha, alpha]),
+                        torch.cat([torch.zeros(b, dtype=torch.bool), torch.ones(b, dtype=torch.bool)]).to(z.device))
+        cond, uncond = both[:b, 0, :], both[b:, 0, :]
+        return (guidance + 1) * cond - guidance * uncond
+
+    @torch.no_grad()
+    def sample(self, alpha: torch.Tensor, length: int, steps: int | None = None, guidance: float = 0.0,
+               eta: float = 0.0, generator: torch.Generator | None = None, unconditional: bool = False,
+               clip: bool = True) -> torch.Tensor:
+        """Samples (B, L) for conditions alpha (B,): DDPM over all N steps when steps is None or N, else DDIM.
+        Noise comes from `generator` on the CPU, so a seed gives the same samples on any device."""
+        dev = next(self.net.parameters()).device
+        b = alpha.shape[0]
+        alpha = alpha.to(dev)
+
+        def noise():
+            return torch.randn((b, length), generator=generator).to(dev)
+
+        z = noise()
+        if unconditional:
+            def eps_fn(z, n):
+                return self.net(z[:, None, :], torch.full((b,), n, dtype=torch.long, device=dev), alpha,
+                                torch.ones(b, dtype=torch.bool, device=dev))[:, 0, :]
+        else:
+            def eps_fn(z, n):
+                return self._eps(z, n, alpha, guidance)
+        if steps is None or steps >= self.schedule.N:
+            for n in range(self.schedule.N, 0, -1):
+                z = self.schedule.ddpm_step(z, n, eps_fn(z, n), noise() if n > 1 else torch.zeros_like(z))
+        else:
+            seq = self.schedule.ddim_steps(steps)
+            for n, n_prev in zip(seq, seq[1:] + [0]):
+                z = self.schedule.ddim_step(z, n, n_prev, eps_fn(z, n), noise() if n_prev > 0 else 0.0, eta)
+        return z.clamp(-1.0, 1.0) if clip else z

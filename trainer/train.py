@@ -1,0 +1,287 @@
+"""Training and the stable API: fit(features, alphas, config) -> Model; Model.sample / save; load(path).
+
+Features are an (n, L) array in original units, normalised to [-1, 1] by robust per-feature bounds stored with
+the model; alpha is normalised by alpha_range (else the training alphas' min/max). AdamW, optional EMA weights,
+a seeded 9:1 train/validation split, the validation loss per epoch (with its 50-epoch moving average) kept in
+the checkpoint, resumable checkpoints."""
+from __future__ import annotations
+
+import copy
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from workers.config import ConfigError, Section, read_yaml
+
+from .diffusion import Diffusion
+from .schedule import CosineSchedule
+from .unet1d import UNet1D
+
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs" / "trainer"
+CHECKPOINT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    encoder_input_dim: int
+    encoder_dims: tuple
+    class_embedding_dims: tuple
+    time_embedding_dim: int
+    diffusion_steps: int
+    batch_size: int
+    epochs: int
+    learning_rate: float
+    weight_decay: float
+    ema_decay: float
+    p_uncond: float
+    guidance: float
+    sample_steps: int | None
+    eta: float
+    normalization_percentile: float
+    normalization_margin: float
+    validation_fraction: float
+    seed: int
+    device: str
+    threads: int
+
+
+def _parse(sec: Section) -> TrainConfig:
+    def dims(key, n):
+        v = sec.raw(key)
+        if not isinstance(v, list) or len(v) != n or not all(isinstance(x, int) and x > 0 for x in v):
+            raise sec.fail(key, v, f"must be a list of {n} positive integers")
+        return tuple(v)
+
+    steps = sec.raw("sample_steps")
+    if steps is not None:
+        steps = sec.integer("sample_steps", 1, 100_000)
+    unknown = set(sec.data) - {f.name for f in fields(TrainConfig)}
+    if unknown:
+        raise ConfigError(f"{sec.source}: unknown key(s): {', '.join(sorted(unknown))}")
+    return TrainConfig(
+        encoder_input_dim=sec.integer("encoder_input_dim", 1, 4096), encoder_dims=dims("encoder_dims", 3),
+        class_embedding_dims=dims("class_embedding_dims", 2), time_embedding_dim=sec.integer("time_embedding_dim", 2),
+        diffusion_steps=sec.integer("diffusion_steps", 2, 100_000), batch_size=sec.integer("batch_size", 1),
+        epochs=sec.integer("epochs", 1), learning_rate=sec.number("learning_rate", 0, 1, lo_open=True),
+        weight_decay=sec.number("weight_decay", 0, 1), ema_decay=sec.number("ema_decay", 0, 0.99999),
+        p_uncond=sec.number("p_uncond", 0, 1), guidance=sec.number("guidance", 0, 100), sample_steps=steps,
+        eta=sec.number("eta", 0, 1), normalization_percentile=sec.number("normalization_percentile", 0, 10),
+        normalization_margin=sec.number("normalization_margin", 0, 1),
+        validation_fraction=sec.number("validation_fraction", 0, 0.5), seed=sec.integer("seed", 0),
+        device=sec.string("device", ("auto", "cpu", "cuda")), threads=sec.integer("threads", 0, 1024))
+
+
+def load_config(config: str | dict | TrainConfig) -> TrainConfig:
+    """A config name (configs/trainer/<name>.yaml), a path, a TrainConfig, or a mapping of overrides on small."""
+    if isinstance(config, TrainConfig):
+        return config
+    if isinstance(config, dict):
+        base = read_yaml(CONFIG_DIR / "small.yaml")
+        return _parse(Section({**base.data, **config}, "config overrides on small"))
+    path = Path(config) if str(config).endswith((".yaml", ".yml")) else CONFIG_DIR / f"{config}.yaml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in CONFIG_DIR.glob("*.yaml")))
+        raise ConfigError(f"unknown trainer config '{config}'; known configs: {known}")
+    return _parse(read_yaml(path))
+
+
+def pick_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("device 'cuda' requested but no CUDA device is available")
+    return torch.device(name)
+
+
+@dataclass
+class Normalizer:
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @classmethod
+    def fit(cls, x: np.ndarray, percentile: float, margin: float) -> Normalizer:
+        lo, hi = np.percentile(x, percentile, axis=0), np.percentile(x, 100 - percentile, axis=0)
+        span = np.where(hi > lo, hi - lo, 1.0)
+        return cls(lo - margin * span, hi + margin * span)
+
+    def inside(self, x: np.ndarray) -> np.ndarray:
+        return np.all((x >= self.lower) & (x <= self.upper), axis=1)
+
+    def to_unit(self, x: np.ndarray) -> np.ndarray:
+        return 2 * (x - self.lower) / (self.upper - self.lower) - 1
+
+    def from_unit(self, z: np.ndarray) -> np.ndarray:
+        return self.lower + (z + 1) / 2 * (self.upper - self.lower)
+
+
+def _net(cfg: TrainConfig, length: int) -> UNet1D:
+    return UNet1D(length, 1, cfg.encoder_input_dim, cfg.encoder_dims, cfg.class_embedding_dims,
+                  cfg.time_embedding_dim)
+
+
+class Model:
+    """A trained conditional diffusion model with its normalisation, alpha range and identity."""
+
+    def __init__(self, net: UNet1D, cfg: TrainConfig, normalizer: Normalizer, alpha_range: tuple[float, float],
+                 meta: dict, history: dict):
+        self.net, self.config, self.normalizer = net, cfg, normalizer
+        self.alpha_range, self.meta, self.history = alpha_range, meta, history
+        self.diffusion = Diffusion(net, CosineSchedule(cfg.diffusion_steps), cfg.p_uncond)
+
+    @property
+    def length(self) -> int:
+        return len(self.normalizer.lower)
+
+    def alpha_unit(self, alpha) -> np.ndarray:
+        lo, hi = self.alpha_range
+        return (np.asarray(alpha, dtype=float) - lo) / (hi - lo if hi > lo else 1.0)
+
+    def sample(self, alpha: float, n: int, steps: int | None = ..., guidance: float | None = None,
+               seed: int | None = None, eta: float | None = None, unconditional: bool = False,
+               batch: int = 50_000) -> np.ndarray:
+        """n samples (n, L) in original units for thrust level alpha; steps: DDIM steps (None: DDPM, all N;
+        default: the config's), guidance w (default: the config's)."""
+        steps = self.config.sample_steps if steps is ... else steps
+        guidance = self.config.guidance if guidance is None else guidance
+        eta = self.config.eta if eta is None else eta
+        gen = torch.Generator().manual_seed(int(seed if seed is not None else torch.seed() % 2**63))
+        self.net.eval()
+        out = []
+        for start in range(0, n, batch):
+            b = min(batch, n - start)
+            a = torch.full((b,), float(self.alpha_unit(alpha)), dtype=torch.float32)
+            z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional)
+            out.append(z.cpu().double().numpy())
+        return self.normalizer.from_unit(np.concatenate(out)) if out else np.zeros((0, self.length))
+
+    def state(self) -> dict:
+        return {"version": CHECKPOINT_VERSION, "weights": self.net.state_dict(), "config": asdict(self.config),
+                "normalizer": {"lower": self.normalizer.lower.tolist(), "upper": self.normalizer.upper.tolist()},
+                "alpha_range": list(self.alpha_range), "meta": self.meta, "history": self.history}
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        torch.save(self.state(), tmp)
+        tmp.replace(path)                    # a crash never leaves half a checkpoint
+        return path
+
+
+def load(path: str | Path, problem: str | None = None, features: list[str] | None = None,
+         device: str = "auto") -> Model:
+    """Load a checkpoint; with problem/features given, refuse one made for another problem or feature layout."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such checkpoint")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:                        # noqa: BLE001 - any unreadable file is not a checkpoint
+        raise ConfigError(f"{path}: not a lowthrust checkpoint ({type(exc).__name__})") from None
+    if not isinstance(state, dict) or state.get("version") != CHECKPOINT_VERSION:
+        raise ConfigError(f"{path}: not a lowthrust checkpoint of version {CHECKPOINT_VERSION}")
+    meta = state["meta"]
+    if problem is not None and meta.get("problem") != problem:
+        raise ConfigError(f"{path}: checkpoint is for problem {meta.get('problem')!r}, not {problem!r}")
+    if features is not None and list(meta.get("features") or []) != list(features):
+        raise ConfigError(f"{path}: checkpoint features {meta.get('features')} do not match {list(features)}")
+    cfg = TrainConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in state["config"].items()})
+    norm = Normalizer(np.array(state["normalizer"]["lower"]), np.array(state["normalizer"]["upper"]))
+    net = _net(cfg, len(norm.lower))
+    net.load_state_dict(state["weights"])
+    net.to(pick_device(device))
+    return Model(net, cfg, norm, tuple(state["alpha_range"]), meta, state["history"])
+
+
+def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=None, problem: str | None = None,
+        feature_names: list[str] | None = None, checkpoint: str | Path | None = None, resume: bool = False,
+        progress=sys.stderr, epochs: int | None = None) -> Model:
+    """Train on features (n, L) in original units at conditions alphas (n,)."""
+    cfg = load_config(config)
+    features = np.asarray(features, dtype=float)
+    alphas = np.asarray(alphas, dtype=float)
+    if features.ndim != 2 or len(features) != len(alphas) or len(features) < 10:
+        raise ValueError(f"features must be (n, L) with n = len(alphas) >= 10, got {features.shape}, "
+                         f"{alphas.shape}")
+    if not np.all(np.isfinite(features)) or not np.all(np.isfinite(alphas)):
+        raise ValueError("features and alphas must be finite")
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    device = pick_device(cfg.device)
+    norm = Normalizer.fit(features, cfg.normalization_percentile, cfg.normalization_margin)
+    keep = norm.inside(features)
+    alpha_range = tuple(alpha_range) if alpha_range is not None else (float(alphas.min()), float(alphas.max()))
+    meta = {"problem": problem, "features": feature_names, "dropped_outliers": int((~keep).sum()),
+            "samples": len(features), "levels": sorted(set(np.round(alphas, 9).tolist()))}
+    z = torch.tensor(norm.to_unit(features[keep]), dtype=torch.float32)
+    a = torch.tensor((alphas[keep] - alpha_range[0]) / (alpha_range[1] - alpha_range[0]
+                     if alpha_range[1] > alpha_range[0] else 1.0), dtype=torch.float32)
+    perm = rng.permutation(len(z))
+    n_val = max(1, round(cfg.validation_fraction * len(z)))
+    val, tr = perm[:n_val], perm[n_val:]
+    net = _net(cfg, features.shape[1]).to(device)
+    ema = copy.deepcopy(net) if cfg.ema_decay > 0 else None
+    opt = torch.optim.AdamW(net.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay)
+    history = {"train_loss": [], "val_loss": [], "val_loss_ma50": [], "epoch_s": []}
+    start = 0
+    if resume and checkpoint and Path(checkpoint).is_file():
+        state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+        net.load_state_dict(state["train"]["net"])
+        opt.load_state_dict(state["train"]["opt"])
+        if ema is not None:
+            ema.load_state_dict(state["weights"])
+        history, start = state["history"], state["train"]["epoch"]
+        torch.set_rng_state(state["train"]["torch_rng"])
+    diffusion = Diffusion(net, CosineSchedule(cfg.diffusion_steps), cfg.p_uncond)
+    zt, at = z[tr].to(device), a[tr].to(device)
+    zv, av = z[val].to(device), a[val].to(device)
+    total = epochs or cfg.epochs
+    for epoch in range(start, total):
+        t0 = time.perf_counter()
+        net.train()
+        order = torch.randperm(len(zt), device="cpu").to(device)
+        losses = []
+        for i in range(0, len(zt), cfg.batch_size):
+            idx = order[i:i + cfg.batch_size]
+            loss = diffusion.loss(zt[idx], at[idx])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            losses.append(loss.item())
+            if ema is not None:
+                with torch.no_grad():
+                    for pe, p in zip(ema.parameters(), net.parameters()):
+                        pe.lerp_(p, 1 - cfg.ema_decay)
+        eval_net = ema if ema is not None else net
+        eval_net.eval()
+        with torch.no_grad():                    # fixed noise: comparable from epoch to epoch
+            vl = Diffusion(eval_net, diffusion.schedule, cfg.p_uncond).loss(
+                zv, av, torch.Generator().manual_seed(cfg.seed + 1)).item()
+        history["train_loss"].append(float(np.mean(losses)))
+        history["val_loss"].append(vl)
+        history["val_loss_ma50"].append(float(np.mean(history["val_loss"][-50:])))
+        history["epoch_s"].append(time.perf_counter() - t0)
+        if progress is not None:
+            print(f"epoch {epoch + 1}/{total}: train {history['train_loss'][-1]:.4f} val {vl:.4f} "
+                  f"(ma50 {history['val_loss_ma50'][-1]:.4f}), {history['epoch_s'][-1]:.1f} s", file=progress,
+                  flush=True)
+        if checkpoint:
+            model = Model(ema if ema is not None else net, cfg, norm, alpha_range, meta, history)
+            state = model.state()
+            state["train"] = {"net": net.state_dict(), "opt": opt.state_dict(), "epoch": epoch + 1,
+                              "torch_rng": torch.get_rng_state()}
+            path = Path(checkpoint)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            torch.save(state, path.with_suffix(".tmp"))
+            path.with_suffix(".tmp").replace(path)
+    final = ema if ema is not None else net
+    if math.isnan(history["val_loss"][-1] if history["val_loss"] else 0.0):
+        raise RuntimeError("training diverged (NaN validation loss)")
+    return Model(final, cfg, norm, alpha_range, meta, history)
