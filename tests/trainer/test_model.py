@@ -56,7 +56,7 @@ def test_fit_records_history_and_normalisation(tiny_model):
 
 
 def test_save_load_sample_is_bit_identical(tiny_model, tmp_path):
-    model, _, feats = tiny_model
+    model, _, _ = tiny_model
     path = model.save(tmp_path / "m.pt")
     again = trainer.load(path, problem="europa_dro", features=list("abcdef"))
     a = model.sample(0.5, 300, seed=7)

@@ -9,7 +9,9 @@ from trainer.schedule import CosineSchedule
 def test_alpha_bar_matches_the_cosine_formula():
     N, s = 1000, 0.008
     sch = CosineSchedule(N, s)
-    f = lambda n: math.cos(((n / N + s) / (1 + s)) * math.pi / 2) ** 2  # noqa: E731
+    def f(n):
+        return math.cos(((n / N + s) / (1 + s)) * math.pi / 2) ** 2
+
     for n in (1, 10, 500, 900):
         assert abs(sch.alpha_bars[n - 1].item() - f(n) / f(0)) < 1e-12
     assert torch.all(sch.betas > 0) and torch.all(sch.betas <= 0.999)
@@ -30,7 +32,7 @@ def test_q_sample_moments():
 def test_posterior_variance_is_beta_tilde():
     sch = CosineSchedule(200)
     for n in (2, 50, 199):
-        ab, ab_prev, beta = sch.alpha_bars[n - 1], sch.alpha_bars[n - 2], sch.betas[n - 1]
+        ab_prev, beta = sch.alpha_bars[n - 2], sch.betas[n - 1]
         # q(z_{n-1} | z_n, z_0) variance from the Gaussian product rule
         var = 1 / (1 / (1 - ab_prev) + (1 - beta) / beta)
         assert abs(sch.posterior_variance[n - 1].item() - var.item()) < 1e-12
