@@ -90,3 +90,17 @@ def _save(fig, path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def plot_loss(history: dict, path: str | Path) -> Path:
+    """Validation loss per epoch and its 50-epoch moving average (the paper's training figure)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    epochs = np.arange(1, len(history["val_loss"]) + 1)
+    ax.plot(epochs, history["train_loss"], color="0.6", lw=1, label="training loss")
+    ax.plot(epochs, history["val_loss"], color="tab:blue", lw=1, label="validation loss")
+    ax.plot(epochs, history["val_loss_ma50"], color="tab:red", lw=2, label="50-epoch moving average")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("eps-prediction MSE")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    return _save(fig, path)

@@ -65,6 +65,22 @@ def _build_parser() -> argparse.ArgumentParser:
     e.add_argument("--alpha", type=float, default=None)
     e.add_argument("--sampler", choices=("act", "us", "dm"), default=None)
     e.add_argument("--csv", required=True)
+    t = sub.add_parser("train", help="train the conditional diffusion model on a store's solutions")
+    t.add_argument("--store", required=True)
+    t.add_argument("--config", default="small", help="configs/trainer/<name>.yaml or a path")
+    t.add_argument("--out", required=True, help="checkpoint path")
+    t.add_argument("--samplers", nargs="+", default=["act"], choices=("act", "us", "dm"))
+    t.add_argument("--epochs", type=_positive_int("--epochs"), default=None, help="override the config's")
+    t.add_argument("--resume", action="store_true", help="continue from --out if it exists")
+    t.add_argument("--loss-plot", default=None, help="PNG of the validation loss")
+    m = sub.add_parser("sample", help="draw initial costates from a trained model")
+    m.add_argument("--model", required=True)
+    m.add_argument("--alpha", type=float, required=True)
+    m.add_argument("-n", type=_positive_int("-n"), required=True)
+    m.add_argument("--steps", type=int, default=None, help="DDIM steps (default: the model config's; 0: DDPM)")
+    m.add_argument("--guidance", type=float, default=None)
+    m.add_argument("--seed", type=int, default=0)
+    m.add_argument("--out", required=True, help=".npz with features, lam0 and alpha")
     v = sub.add_parser("verify", help="re-propagate solutions with the independent DOP853 reference")
     v.add_argument("--problem", required=True)
     v.add_argument("--csv", required=True)
@@ -172,6 +188,45 @@ def cmd_export(args) -> dict:
     return export_csv(args.store, args.csv, alpha=args.alpha, sampler=args.sampler)
 
 
+def cmd_train(args) -> dict:
+    import trainer
+    from trainer.data import training_data
+
+    features, alphas, problem = training_data(args.store, tuple(args.samplers))
+    model = trainer.fit(features, alphas, args.config, alpha_range=problem.alpha_range, problem=problem.id,
+                        feature_names=list(problem.features), checkpoint=args.out, resume=args.resume,
+                        epochs=args.epochs)
+    model.save(args.out)
+    if args.loss_plot:
+        from analysis.plots import plot_loss
+        plot_loss(model.history, args.loss_plot)
+    h = model.history
+    return {"model": args.out, "problem": problem.id, "samples": len(features),
+            "dropped_outliers": model.meta["dropped_outliers"], "epochs": len(h["val_loss"]),
+            "val_loss": h["val_loss"][-1], "val_loss_ma50": h["val_loss_ma50"][-1],
+            "train_s": round(float(sum(h["epoch_s"])), 1)}
+
+
+def cmd_sample(args) -> dict:
+    import time
+
+    import trainer
+    from trainer.data import costates_from_features
+
+    model = trainer.load(args.model)
+    problem = load_problem(model.meta["problem"])
+    alpha = problem.check_alpha(args.alpha)
+    steps = ... if args.steps is None else (None if args.steps == 0 else args.steps)
+    t0 = time.perf_counter()
+    x = model.sample(alpha, args.n, steps=steps, guidance=args.guidance, seed=args.seed)
+    wall = time.perf_counter() - t0
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(out, features=x, feature_names=np.array(problem.features), alpha=alpha,
+             lam0=costates_from_features(problem, x))
+    return {"out": str(out), "samples": args.n, "alpha": alpha, "wall_s": round(wall, 2)}
+
+
 def _read_solutions(path: str, problem) -> np.ndarray:
     from store.solution_csv import read_csv
 
@@ -235,7 +290,7 @@ def _screen_plots(args, problem, alpha, rows) -> None:
 
 
 COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine, "verify": cmd_verify,
-            "generate": cmd_generate, "export": cmd_export}
+            "generate": cmd_generate, "export": cmd_export, "train": cmd_train, "sample": cmd_sample}
 
 
 def main(argv=None) -> int:

@@ -59,6 +59,7 @@ class Problem:
     uniform_box: np.ndarray                 # (6, 2) bounds of lambda_r, lambda_v
     tol: float
     fast_math: bool
+    features: tuple[str, ...]               # diffusion-model features (solution-table columns)
     raw: dict = field(repr=False, default_factory=dict)
 
     # --- units -------------------------------------------------------------------------------------------
@@ -188,6 +189,12 @@ def load_problem(name_or_path: str) -> Problem:
             lo_hi = Section({"pair": row}, str(path), f"uniform.{key}[{i}]").interval("pair")
             ubox.append(lo_hi)
 
+    model = top.section("model")
+    features = model.raw("features")
+    allowed = ("tau_s", "tau_f", "lr1", "lr2", "lr3", "lv1", "lv2", "lv3")
+    if not isinstance(features, list) or not features or any(f not in allowed for f in features):
+        raise model.fail("features", features, f"must be a list of: {', '.join(allowed)}")
+
     prop = top.section("propagation")
     tol = prop.number("tol", 1e-16, 1e-6)
     fast_math = prop.boolean("fast_math")
@@ -199,5 +206,5 @@ def load_problem(name_or_path: str) -> Problem:
         target_table_state=target_state, target_settings=settings, delta=delta, feasibility_tolerance=feas,
         solver_time_limit_s=time_limit, solver_mode=mode, path=path_kind, horizon_rule=rule,
         horizon_value=horizon_value, grid_dt=grid_dt, act_box=box, act_s_shifted=s_shifted,
-        uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, raw=top.data,
+        uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, features=tuple(features), raw=top.data,
     )

@@ -74,6 +74,10 @@ uniform:
   lambda_r: [[-0.571, -0.228], [-0.010, 0.011], [0.0, 0.0]]
   lambda_v: [[-0.005, 0.005], [-0.410, -0.170], [0.0, 0.0]]
 
+model:
+  # Diffusion-model features, columns of the solution table (planar: tau_s, tau_f and the in-plane costates (the paper)).
+  features: [tau_s, tau_f, lr1, lr2, lv1, lv2]
+
 propagation:
   tol: 1.0e-10                      # heyoka Taylor tolerance (fast propagator; vs DOP853 <= 1e-7 over 72-131 TU)
   fast_math: true                   # LLVM fast-math in the compiled flow: ~1.5x faster, checked against DOP853

@@ -74,6 +74,10 @@ uniform:
   lambda_r: [[-3.932, 2.803], [-2.018, 3.646], [-3.223, 1.374]]
   lambda_v: [[-0.385, 0.099], [-0.387, 0.027], [-0.416, 0.021]]
 
+model:
+  # Diffusion-model features, columns of the solution table (lambda_r0 and lambda_v0 (the paper)).
+  features: [lr1, lr2, lr3, lv1, lv2, lv3]
+
 propagation:
   tol: 1.0e-10                      # heyoka Taylor tolerance (fast propagator)
   fast_math: true                   # LLVM fast-math in the compiled flow: ~1.5x faster, checked against DOP853
