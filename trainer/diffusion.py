@@ -2,7 +2,8 @@
 p_uncond (classifier-free guidance training), and guided sampling
     eps_bar = (w + 1) eps(z, n, alpha) - w eps(z, n, empty)
 by DDPM ancestral steps (all N) or DDIM (any number of steps, eta), with the final samples clipped to the
-feature bounds ([-1, 1] in normalised units)."""
+feature bounds ([-1, 1] in normalised units) and, by default, each step's z0 estimate clipped too (as diffusers'
+clip_sample)."""
 from __future__ import annotations
 
 import torch
@@ -38,7 +39,7 @@ class Diffusion:
     @torch.no_grad()
     def sample(self, alpha: torch.Tensor, length: int, steps: int | None = None, guidance: float = 0.0,
                eta: float = 0.0, generator: torch.Generator | None = None, unconditional: bool = False,
-               clip: bool = True) -> torch.Tensor:
+               clip: bool = True, clip_denoised: bool = True) -> torch.Tensor:
         """Samples (B, L) for conditions alpha (B,): DDPM over all N steps when steps is None or N, else DDIM.
         Noise comes from `generator` on the CPU, so a seed gives the same samples on any device."""
         dev = next(self.net.parameters()).device
@@ -49,6 +50,7 @@ class Diffusion:
             return torch.randn((b, length), generator=generator).to(dev)
 
         z = noise()
+        cd = 1.0 if clip_denoised else None          # clip each step's z0 estimate to the feature bounds
         if unconditional:
             def eps_fn(z, n):
                 return self.net(z[:, None, :], torch.full((b,), n, dtype=torch.long, device=dev), alpha,
@@ -58,9 +60,9 @@ class Diffusion:
                 return self._eps(z, n, alpha, guidance)
         if steps is None or steps >= self.schedule.N:
             for n in range(self.schedule.N, 0, -1):
-                z = self.schedule.ddpm_step(z, n, eps_fn(z, n), noise() if n > 1 else torch.zeros_like(z))
+                z = self.schedule.ddpm_step(z, n, eps_fn(z, n), noise() if n > 1 else torch.zeros_like(z), cd)
         else:
             seq = self.schedule.ddim_steps(steps)
             for n, n_prev in zip(seq, seq[1:] + [0]):
-                z = self.schedule.ddim_step(z, n, n_prev, eps_fn(z, n), noise() if n_prev > 0 else 0.0, eta)
+                z = self.schedule.ddim_step(z, n, n_prev, eps_fn(z, n), noise() if n_prev > 0 else 0.0, eta, cd)
         return z.clamp(-1.0, 1.0) if clip else z

@@ -43,11 +43,19 @@ class CosineSchedule:
         ab = self._at(self.alpha_bars, n, z)
         return (z - (1 - ab).sqrt() * eps) / ab.sqrt()
 
-    def ddpm_step(self, z: torch.Tensor, n: int, eps: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+    def ddpm_step(self, z: torch.Tensor, n: int, eps: torch.Tensor, noise: torch.Tensor,
+                  clip: float | None = None) -> torch.Tensor:
+        """Ancestral step n -> n-1. With `clip`, the implied z0 is clipped to [-clip, clip] first and the
+        posterior mean is formed from it (without clipping this is the same mean, written with eps)."""
         nn = torch.full((z.shape[0],), n, dtype=torch.long)
         beta, alpha = self._at(self.betas, nn, z), self._at(self.alphas, nn, z)
         ab = self._at(self.alpha_bars, nn, z)
-        mean = (z - beta / (1 - ab).sqrt() * eps) / alpha.sqrt()
+        if clip is None:
+            mean = (z - beta / (1 - ab).sqrt() * eps) / alpha.sqrt()
+        else:
+            ab_prev = self._at(self.alpha_bars_prev, nn, z)
+            x0 = self.predict_z0(z, nn, eps).clamp(-clip, clip)
+            mean = (ab_prev.sqrt() * beta * x0 + alpha.sqrt() * (1 - ab_prev) * z) / (1 - ab)
         if n == 1:
             return mean
         return mean + self._at(self.posterior_variance, nn, z).sqrt() * noise
@@ -58,13 +66,17 @@ class CosineSchedule:
         return sorted({round(x) for x in torch.linspace(self.N, 1, count).tolist()}, reverse=True)
 
     def ddim_step(self, z: torch.Tensor, n: int, n_prev: int, eps: torch.Tensor, noise: torch.Tensor,
-                  eta: float = 0.0) -> torch.Tensor:
-        """From step n to n_prev < n (n_prev = 0: the final sample)."""
+                  eta: float = 0.0, clip: float | None = None) -> torch.Tensor:
+        """From step n to n_prev < n (n_prev = 0: the final sample). With `clip`, the implied z0 is clipped
+        and eps recomputed from it (near n = N, alpha_bar ~ 1e-9 makes the unclipped z0 estimate explode)."""
         nn = torch.full((z.shape[0],), n, dtype=torch.long)
         ab = self._at(self.alpha_bars, nn, z)
         ab_prev = (self._at(self.alpha_bars, torch.full_like(nn, n_prev), z) if n_prev > 0
                    else torch.ones_like(ab))
         x0 = self.predict_z0(z, nn, eps)
+        if clip is not None:
+            x0 = x0.clamp(-clip, clip)
+            eps = (z - ab.sqrt() * x0) / (1 - ab).sqrt()
         sigma = eta * ((1 - ab_prev) / (1 - ab)).sqrt() * (1 - ab / ab_prev).sqrt()
         direction = (1 - ab_prev - sigma**2).clamp(min=0).sqrt() * eps
         out = ab_prev.sqrt() * x0 + direction

@@ -1,8 +1,8 @@
 # A denoiser that trains on a 2-core CPU in minutes (same architecture as `paper`, narrower).
-encoder_input_dim: 32
-encoder_dims: [64, 64, 128]
-class_embedding_dims: [64, 128]
-time_embedding_dim: 64
+encoder_input_dim: 16
+encoder_dims: [16, 32, 32]
+class_embedding_dims: [32, 32]
+time_embedding_dim: 32
 diffusion_steps: 1000          # N
 batch_size: 1024
 epochs: 60
