@@ -37,8 +37,9 @@ def step_time(cfg, batch: int = 1024, reps: int = 3) -> float:
     return (time.perf_counter() - t0) / reps
 
 
-def eval_time(cfg, batch: int = 50_000, guidance: float = 0.0) -> float:
-    """Seconds per sampling step at this batch (two denoiser passes when guided)."""
+def eval_time(cfg, batch: int = 5_000, guidance: float = 0.0) -> float:
+    """Seconds per sampling step for 50,000 vectors, timed at `batch` and scaled (time is linear in the batch
+    here); two denoiser passes when guided."""
     net = _net(cfg, 6).eval()
     b = batch * (2 if guidance else 1)
     z, n, a, d = torch.randn(b, 1, 6), torch.full((b,), 10), torch.rand(b), torch.zeros(b, dtype=torch.bool)
@@ -46,7 +47,7 @@ def eval_time(cfg, batch: int = 50_000, guidance: float = 0.0) -> float:
         net(z[:8], n[:8], a[:8], d[:8])
         t0 = time.perf_counter()
         net(z, n, a, d)
-    return time.perf_counter() - t0
+    return (time.perf_counter() - t0) * 50_000 / batch
 
 
 def main() -> None:

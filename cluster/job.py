@@ -20,6 +20,9 @@ def prepare(config: str, store: str | None):
     cfg = load_run_config(config, store)
     problem = load_problem(cfg.problem)
     SolutionStore.check(cfg.store, problem.id, problem.version)
+    if cfg.model is not None:
+        import trainer
+        trainer.load(cfg.model, problem=problem.id, features=list(problem.features), device="cpu")
     return cfg
 
 

@@ -45,6 +45,12 @@ def _actors(cfg: RunConfig, problem, run_id: str):
         cfg.store, problem.id, problem.version, metadata, run_id)
     workers = [ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(SearchWorker).remote(cfg.problem, i)
                for i in range(cfg.workers)]
+    if cfg.sampler == "dm":
+        from trainer.actors import SamplerActor
+        gpu = 1 if ray.cluster_resources().get("GPU", 0) >= 1 else 0
+        sampler = ray.remote(num_cpus=0, num_gpus=gpu, max_restarts=-1, max_task_retries=-1)(SamplerActor).remote(
+            cfg.model, ... if cfg.dm_steps is None else cfg.dm_steps, cfg.dm_guidance)
+        return writer, workers, sampler
     return writer, workers
 
 
@@ -65,7 +71,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None) -> dict:
         solve = SolveSettings(cfg.mode or problem.solver_mode, problem.feasibility_tolerance,
                               problem.solver_time_limit_s)
     delta = problem.delta if path == "upper" else problem.feasibility_tolerance
-    writer, workers = actors or _actors(cfg, problem, cfg.run_id)
+    writer, workers, *sampler = actors or _actors(cfg, problem, cfg.run_id)
     state = ray.get(writer.state.remote())
     run = state["run"]
     levels = []
@@ -90,7 +96,9 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None) -> dict:
         lv = open_levels[turn % len(open_levels)]
         spec = BatchSpec(cfg.problem, lv.alpha, cfg.sampler, lv.next_submit, cfg.batch_size,
                          batch_seed(cfg.seed, lv.alpha, cfg.sampler, lv.next_submit), run, path, delta, solve)
-        ref = workers[turn % len(workers)].run_batch.remote(spec)
+        # DM batches: the SamplerActor generates the costates, the worker gets them as a resolved argument.
+        lam = sampler[0].costates.remote(lv.alpha, cfg.batch_size, spec.seed) if sampler else None
+        ref = workers[turn % len(workers)].run_batch.remote(spec, lam)
         pending[ref] = (lv, lv.next_submit)
         lv.next_submit += 1
         turn += 1

@@ -5,9 +5,9 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass
 
+from store.zarr_store import SAMPLERS
 from workers.config import ConfigError, read_yaml
 from workers.problem import known_problems, load_problem
-from workers.samplers import SAMPLERS
 
 
 @dataclass(frozen=True)
@@ -25,6 +25,9 @@ class RunConfig:
     seed: int
     path: str | None = None
     mode: str | None = None
+    model: str | None = None            # checkpoint for sampler dm
+    dm_steps: int | None = None         # DDIM steps (None: the model config's)
+    dm_guidance: float | None = None
 
     @property
     def run_id(self) -> str:
@@ -66,7 +69,12 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
         seed=top.integer("seed", 0, 2**63 - 1),
         path=top.string("path", ("lower", "upper"), default=None) if top.has("path") else None,
         mode=top.string("mode", ("feasible", "optimal"), default=None) if top.has("mode") else None,
+        model=top.string("model") if top.has("model") else None,
+        dm_steps=top.integer("dm_steps", 1, 100_000) if top.has("dm_steps") else None,
+        dm_guidance=top.number("dm_guidance", 0, 100) if top.has("dm_guidance") else None,
     )
+    if cfg.sampler == "dm" and cfg.model is None:
+        raise ConfigError(f"{path}: sampler 'dm' needs key 'model' (a checkpoint from `lowthrust train`)")
     unknown = set(top.data) - {f for f in RunConfig.__dataclass_fields__ if f != "source"}
     if unknown:
         raise ConfigError(f"{path}: unknown key(s): {', '.join(sorted(unknown))}")

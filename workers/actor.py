@@ -34,11 +34,16 @@ def batch_seed(run_seed: int, alpha: float, sampler: str, index: int) -> int:
                                        index]).generate_state(1)[0])
 
 
-def run_batch(searcher: Searcher, spec: BatchSpec, worker: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """(solution rows, batches row) of one batch; pure apart from timing."""
+def run_batch(searcher: Searcher, spec: BatchSpec, worker: int = 0,
+              lam0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(solution rows, batches row) of one batch; pure apart from timing. lam0: costates from the diffusion
+    model (sampler dm), else drawn from the spec's sampler and seed."""
     t0, c0 = time.perf_counter(), time.process_time()
     scenario = searcher.scenario
-    lam = draw(spec.sampler, scenario, spec.alpha, spec.size, np.random.default_rng(spec.seed))
+    if lam0 is None:
+        lam = draw(spec.sampler, scenario, spec.alpha, spec.size, np.random.default_rng(spec.seed))
+    else:
+        lam = np.asarray(lam0, dtype=float)
     screened, records = searcher.run(lam, spec.alpha, spec.delta, spec.solve)
     good = records["status"] == ("converged" if spec.solve else "screened")
     rows = solution_rows(records, scenario.problem.m0_kg, spec.sampler, spec.index, spec.seed, spec.run, good)
@@ -55,8 +60,8 @@ class SearchWorker:
         self.searcher = Searcher(scenario_for(problem))
         self.worker = worker
 
-    def run_batch(self, spec: BatchSpec) -> tuple[np.ndarray, np.ndarray]:
-        return run_batch(self.searcher, spec, self.worker)
+    def run_batch(self, spec: BatchSpec, lam0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        return run_batch(self.searcher, spec, self.worker, lam0)
 
     def pid(self) -> int:
         return os.getpid()

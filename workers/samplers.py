@@ -36,4 +36,6 @@ def draw(sampler: str, scenario: Scenario, alpha: float, n: int, rng: np.random.
         return act_samples(scenario, alpha, n, rng)
     if sampler == "us":
         return uniform_costates(scenario.problem.uniform_box, n, rng)
+    if sampler == "dm":
+        raise ValueError("sampler 'dm' draws from a trained model: run it through the pipeline with `model:`")
     raise ValueError(f"unknown sampler '{sampler}'; known samplers: {', '.join(SAMPLERS)}")

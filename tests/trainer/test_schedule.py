@@ -60,3 +60,16 @@ def test_ddim_eta_zero_is_deterministic_and_inverts_q_sample():
     torch.testing.assert_close(a, z0)                      # with the true noise, one jump recovers z0
     seq = sch.ddim_steps(50)
     assert seq[0] == 1000 and seq[-1] == 1 and len(seq) == 50 and seq == sorted(seq, reverse=True)
+
+
+def test_clipped_steps_equal_the_eps_form_when_nothing_is_clipped():
+    sch = CosineSchedule(100)
+    g = torch.Generator().manual_seed(3)
+    z, eps, noise = (torch.randn(32, 6, generator=g, dtype=torch.float64) for _ in range(3))
+    for n in (90, 10, 1):
+        torch.testing.assert_close(sch.ddpm_step(z, n, eps, noise, clip=1e9), sch.ddpm_step(z, n, eps, noise))
+        torch.testing.assert_close(sch.ddim_step(z, n, n - 1, eps, noise, 0.3, clip=1e9),
+                                   sch.ddim_step(z, n, n - 1, eps, noise, 0.3))
+    # at n = N the implied z0 is huge; clipping bounds it
+    big = sch.ddim_step(z, 100, 0, eps, noise, 0.0, clip=1.0)
+    assert big.abs().max() <= 1.0 + 1e-12

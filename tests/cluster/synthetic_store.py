@@ -1,0 +1,34 @@
+"""A Europa store of solution-like rows (values spread like the ACT image) for training tests, and a tiny
+trainer configuration."""
+import numpy as np
+
+from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore
+
+COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
+TINY = {"encoder_input_dim": 8, "encoder_dims": [8, 8, 16], "class_embedding_dims": [8, 8], "time_embedding_dim": 8,
+        "diffusion_steps": 50, "batch_size": 256, "epochs": 2, "learning_rate": 1e-3, "weight_decay": 0.0,
+        "ema_decay": 0.0, "p_uncond": 0.1, "guidance": 0.0, "sample_steps": 10, "eta": 0.0,
+        "normalization_percentile": 0.1, "normalization_margin": 0.05, "validation_fraction": 0.1, "seed": 0,
+        "device": "auto", "threads": 1}
+
+
+def make_store(path, n=400):
+    """A Europa store holding n solution rows (values spread like the ACT image) at two levels."""
+    store = SolutionStore.create_or_open(str(path), "europa_dro", 1, {"test": True})
+    rng = np.random.default_rng(0)
+    for b, alpha in enumerate((0.5, 1.0)):
+        rows = np.zeros((n // 2, len(SOLUTION_COLUMNS)))
+        rows[:, COL["alpha"]] = alpha
+        rows[:, COL["lr1"]] = rng.uniform(-0.55, -0.25, n // 2)
+        rows[:, COL["lr2"]] = rng.uniform(-0.01, 0.01, n // 2)
+        rows[:, COL["lv1"]] = rng.uniform(-0.005, 0.005, n // 2)
+        rows[:, COL["lv2"]] = rows[:, COL["lr1"]] / 1.3692
+        rows[:, COL["lm"]] = -1.0
+        rows[:, COL["tau_s"]] = rng.uniform(30, 70, n // 2) / alpha
+        rows[:, COL["tau_f"]] = rng.uniform(0, 4.1, n // 2)
+        batch = np.zeros(len(BATCH_COLUMNS))
+        batch[[BATCH_COLUMNS.index("alpha"), BATCH_COLUMNS.index("batch"), BATCH_COLUMNS.index("feasible")]] = (
+            alpha, b, n // 2)
+        store.append_batch(rows, batch)
+
+

@@ -1,0 +1,43 @@
+"""The closed loop on Ray: a TrainerActor fits the model on a store, a SamplerActor feeds its costates to the
+SearchWorkers as sampler dm, and the batches land in the store recorded as dm."""
+from dataclasses import replace
+
+import numpy as np
+import ray
+import yaml
+
+from cluster.pipeline import run_pipeline
+from cluster.run_config import load_run_config
+from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore
+from tests.cluster.synthetic_store import TINY, make_store
+from trainer.actors import TrainerActor
+
+B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
+
+
+def test_trainer_and_sampler_actors_close_the_loop(ray_local, tmp_path):
+    make_store(tmp_path / "train.zarr")
+    cfg_path = tmp_path / "tiny.yaml"
+    cfg_path.write_text(yaml.safe_dump(TINY))
+    model = str(tmp_path / "m.pt")
+    actor = ray.remote(num_cpus=1)(TrainerActor).remote(str(tmp_path / "train.zarr"), str(cfg_path), model)
+    summary = ray.get(actor.train.remote())
+    assert summary["epochs"] == 2 and summary["samples"] == 400
+    lines = ray.get(actor.progress.remote())
+    assert len(lines) == 2 and lines[-1].startswith("epoch 2/2")
+    ray.kill(actor)
+    run = tmp_path / "dm.yaml"
+    run.write_text(yaml.safe_dump({"problem": "europa_dro", "alphas": [0.75], "sampler": "dm", "workers": 1,
+                                   "solutions_per_level": 1000, "sample_budget_per_level": 100, "batch_size": 50,
+                                   "max_inflight": 2, "store": str(tmp_path / "dm.zarr"), "seed": 0,
+                                   "model": model, "dm_steps": 5}))
+    cfg = load_run_config(str(run))
+    out = run_pipeline(cfg, progress=None)
+    assert out["levels"][0]["samples"] == 100 and out["levels"][0]["batches"] == 2
+    store = SolutionStore.open(cfg.store)
+    batches = store.batches()
+    assert np.all(batches[:, B["sampler"]] == SAMPLERS.index("dm"))
+    assert np.all(store.solutions()[:, SOLUTION_COLUMNS.index("sampler")] == SAMPLERS.index("dm"))
+    # the same config again resumes: nothing is redone
+    again = run_pipeline(replace(cfg), progress=None)
+    assert again["levels"][0]["batches"] == 2 and len(SolutionStore.open(cfg.store).batches()) == 2

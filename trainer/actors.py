@@ -1,0 +1,53 @@
+"""Thin Ray actor shells: TrainerActor fits the model on a store and writes the checkpoint; SamplerActor loads a
+checkpoint and generates initial costates for the SearchWorkers (sampler `dm`). Both use the GPU when the node
+has one (device auto)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .data import costates_from_features, training_data
+from .train import fit, load
+
+
+class _LossReport:
+    """Collects the per-epoch lines of fit(); the driver polls them in batches, not per step."""
+
+    def __init__(self):
+        self.lines: list[str] = []
+
+    def write(self, text: str) -> None:
+        if text.strip():
+            self.lines.append(text.strip())
+
+    def flush(self) -> None:
+        pass
+
+
+class TrainerActor:
+    def __init__(self, store_url: str, config="small", out: str = "model.pt"):
+        self.store_url, self.config, self.out = store_url, config, out
+        self.report = _LossReport()
+
+    def train(self, samplers=("act",), epochs: int | None = None) -> dict:
+        features, alphas, problem = training_data(self.store_url, tuple(samplers))
+        model = fit(features, alphas, self.config, alpha_range=problem.alpha_range, problem=problem.id,
+                    feature_names=list(problem.features), checkpoint=self.out, resume=True, progress=self.report,
+                    epochs=epochs)
+        model.save(self.out)
+        return {"model": self.out, "samples": len(features), "epochs": len(model.history["val_loss"]),
+                "val_loss": model.history["val_loss"][-1]}
+
+    def progress(self, since: int = 0) -> list[str]:
+        return self.report.lines[since:]
+
+
+class SamplerActor:
+    def __init__(self, model_path: str, steps=..., guidance: float | None = None):
+        self.model = load(model_path)
+        from workers.problem import load_problem
+        self.problem = load_problem(self.model.meta["problem"])
+        self.steps, self.guidance = steps, guidance
+
+    def costates(self, alpha: float, n: int, seed: int) -> np.ndarray:
+        x = self.model.sample(alpha, n, steps=self.steps, guidance=self.guidance, seed=seed)
+        return costates_from_features(self.problem, x)
