@@ -80,13 +80,7 @@ class SolutionStore:
         if group is None:
             _check_creatable(url)
             return
-        attrs = group.attrs
-        if attrs.get("schema_version") != SCHEMA_VERSION:
-            raise StoreError(f"store {url}: schema version {attrs.get('schema_version')!r}, this code writes "
-                             f"{SCHEMA_VERSION}")
-        if (attrs.get("problem_id"), attrs.get("problem_version")) != (problem_id, problem_version):
-            raise StoreError(f"store {url}: made for problem {attrs.get('problem_id')} version "
-                             f"{attrs.get('problem_version')}, not {problem_id} version {problem_version}")
+        _check_identity(group, url, problem_id, problem_version)
 
     @classmethod
     def create_or_open(cls, url: str, problem_id: str, problem_version: int, metadata: dict) -> SolutionStore:
@@ -109,13 +103,7 @@ class SolutionStore:
                                 "metadata": json.loads(json.dumps(metadata, default=str)),
                                 "committed": {"solutions": 0, "batches": 0}})
         store = cls(group, url)
-        attrs = group.attrs
-        if attrs.get("schema_version") != SCHEMA_VERSION:
-            raise StoreError(f"store {url}: schema version {attrs.get('schema_version')!r}, this code writes "
-                             f"{SCHEMA_VERSION}")
-        if (attrs.get("problem_id"), attrs.get("problem_version")) != (problem_id, problem_version):
-            raise StoreError(f"store {url}: made for problem {attrs.get('problem_id')} version "
-                             f"{attrs.get('problem_version')}, not {problem_id} version {problem_version}")
+        _check_identity(group, url, problem_id, problem_version)
         store._cut_to_committed()
         return store
 
@@ -173,6 +161,17 @@ class SolutionStore:
         new = Committed(c.solutions + len(solutions), c.batches + 1)
         self.group.attrs["committed"] = {"solutions": new.solutions, "batches": new.batches}
         return new
+
+
+def _check_identity(group: zarr.Group, url: str, problem_id: str, problem_version: int) -> None:
+    """A store is usable for a run only if it has this schema and was made for this problem and version."""
+    attrs = group.attrs
+    if attrs.get("schema_version") != SCHEMA_VERSION:
+        raise StoreError(f"store {url}: schema version {attrs.get('schema_version')!r}, this code writes "
+                         f"{SCHEMA_VERSION}")
+    if (attrs.get("problem_id"), attrs.get("problem_version")) != (problem_id, problem_version):
+        raise StoreError(f"store {url}: made for problem {attrs.get('problem_id')} version "
+                         f"{attrs.get('problem_version')}, not {problem_id} version {problem_version}")
 
 
 def _check_creatable(url: str) -> None:

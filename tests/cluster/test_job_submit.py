@@ -52,10 +52,13 @@ def test_ray_job_submit_end_to_end(tmp_path):
             except OSError:
                 assert time.time() < deadline, "dashboard did not come up"
                 time.sleep(1)
-        res = subprocess.run([str(BIN / "ray"), "job", "submit", "--address", f"http://127.0.0.1:{dash}",
-                              "--working-dir", ".", "--", "python", "-m", "cluster.job", "--config", str(config),
-                              "--store", str(store)], capture_output=True, text=True, timeout=600, env=env,
-                             check=False)
+        submit = [str(BIN / "ray"), "job", "submit", "--address", f"http://127.0.0.1:{dash}", "--working-dir", ".",
+                  "--", "python", "-m", "cluster.job", "--config", str(config), "--store", str(store)]
+        for _ in range(12):          # the dashboard answers before its job agent has registered
+            res = subprocess.run(submit, capture_output=True, text=True, timeout=600, env=env, check=False)
+            if "No available agent" not in res.stdout + res.stderr:
+                break
+            time.sleep(5)
         assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
         assert "succeeded" in res.stdout + res.stderr
         s = SolutionStore.open(str(store))
