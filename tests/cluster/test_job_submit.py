@@ -32,13 +32,16 @@ def _free_port() -> int:
 
 
 def test_ray_job_submit_end_to_end(tmp_path):
-    gcs, dash = _free_port(), _free_port()
+    gcs, dash, agent, agent_grpc, metrics = (_free_port() for _ in range(5))
     # The entrypoint runs `python` from PATH on the head node: this virtualenv.
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "PATH": f"{BIN}:{os.environ['PATH']}"}
     temp = tempfile.mkdtemp(prefix="rt", dir="/tmp")        # short: Ray's unix socket paths have a length limit
     head = subprocess.Popen([str(BIN / "ray"), "start", "--head", "--block", "--node-ip-address=127.0.0.1",
                              f"--port={gcs}", "--dashboard-host=127.0.0.1", f"--dashboard-port={dash}",
-                             "--num-cpus=1", "--include-dashboard=true", f"--temp-dir={temp}"],
+                             "--num-cpus=1", "--include-dashboard=true", f"--temp-dir={temp}",
+                             # own agent/metrics ports: the session's local Ray already holds the defaults
+                             f"--dashboard-agent-listen-port={agent}", f"--dashboard-agent-grpc-port={agent_grpc}",
+                             f"--metrics-export-port={metrics}"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
     config = Path("configs/runs") / f"_test_job_{os.getpid()}.yaml"
     store = tmp_path / "job.zarr"
