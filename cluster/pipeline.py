@@ -16,15 +16,14 @@ from dataclasses import asdict, dataclass, field
 import ray
 
 from store.writer import StoreWriter
-from store.zarr_store import SAMPLERS, batch_key
+from store.zarr_store import BATCH_COLUMNS, SAMPLERS, batch_key
 from workers.actor import BatchSpec, SearchWorker, batch_seed
 from workers.problem import load_problem
 from workers.search import SolveSettings
 
 from .run_config import RunConfig
 
-_BATCH = {n: i for i, n in enumerate(("alpha", "sampler", "batch", "path", "seed", "samples", "passed",
-                                      "attempts", "converged", "feasible", "wall_s", "cpu_s", "worker"))}
+_BATCH = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 
 
 @dataclass
