@@ -1,4 +1,5 @@
-"""Figures a person can look at: a transfer with its orbits, and dv against shooting time."""
+"""Figures a person can look at: a transfer with its orbits, dv against shooting time, solutions of several
+samplers side by side, and the training loss."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -80,6 +81,25 @@ def plot_dv_tau(rows: np.ndarray, title: str, path: str | Path) -> Path:
     ax.set_title(title)
     ax.legend()
     ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_samplers(groups: dict, title: str, path: str | Path) -> Path:
+    """Solution rows (HEADER columns first) of several samplers, e.g. {"ACT": rows, "DM": rows}: dv against
+    shooting time, and the initial velocity costate lambda_v0 (the part of the costate that sets the first thrust
+    direction)."""
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    for label, rows in groups.items():
+        a1.scatter(rows[:, COL["tau_s"]], rows[:, COL["dv_mps"]], s=8, alpha=0.6, label=f"{label} ({len(rows)})")
+        a2.scatter(rows[:, COL["lv1"]], rows[:, COL["lv2"]], s=8, alpha=0.6, label=f"{label} ({len(rows)})")
+    a1.set_xlabel("shooting time tau_s [TU]")
+    a1.set_ylabel("dv [m/s]")
+    a2.set_xlabel("lambda_v1(0)")
+    a2.set_ylabel("lambda_v2(0)")
+    for ax in (a1, a2):
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.suptitle(title)
     return _save(fig, path)
 
 

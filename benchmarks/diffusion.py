@@ -1,8 +1,9 @@
 """Diffusion-model costs on this machine, one JSON line: training step time (batch 1024) for `small` and
-`paper`; time to sample 50,000 vectors with 50 DDIM steps and with 1000 DDPM steps (measured per denoiser
-evaluation at batch 50,000 and multiplied by the step count; `--full` runs the small-config DDIM sampling end to
-end); and sample quality of both samplers on the synthetic conditional distribution (trainer/synthetic.py) at an
-unseen alpha (energy distance to the true distribution, beside that of an independent true sample).
+`paper`; time to sample 50,000 vectors with 50 DDIM steps and with 1000 DDPM steps (one denoiser evaluation timed
+at batch 5,000, scaled to 50,000 and multiplied by the step count; `--full` also times the small config's DDIM
+sampling of 50,000 end to end with 10, 20 and 50 steps); and sample quality on the synthetic conditional
+distribution (trainer/synthetic.py) at an unseen alpha (energy distance to the true distribution, beside that of
+an independent true sample) for DDIM with 10, 20 and 50 steps and DDPM with all 1000.
 
     .venv/bin/python benchmarks/diffusion.py [--threads 2] [--quality-epochs 60] [--full]
 """
@@ -20,6 +21,8 @@ from trainer import synthetic
 from trainer.diffusion import Diffusion
 from trainer.schedule import CosineSchedule
 from trainer.train import _net, load_config
+
+DDIM_STEPS = (10, 20, 50)          # how much quality fewer DDIM steps cost, beside their time
 
 
 def step_time(cfg, batch: int = 1024, reps: int = 3) -> float:
@@ -73,13 +76,14 @@ def main() -> None:
                         progress=None)
     out["small_fit_15k_s"] = round(time.perf_counter() - t0, 1)
     if args.full:
-        t0 = time.perf_counter()
-        model.sample(0.6, 50_000, steps=50, seed=0)
-        out["small_sample_50k_ddim50_s"] = round(time.perf_counter() - t0, 1)
+        for steps in DDIM_STEPS:
+            t0 = time.perf_counter()
+            model.sample(0.6, 50_000, steps=steps, seed=0)
+            out[f"small_sample_50k_ddim{steps}_s"] = round(time.perf_counter() - t0, 1)
     truth = synthetic.sample(0.6, 4000, rng)
     out["energy_distance_true_vs_true"] = round(synthetic.energy_distance(synthetic.sample(0.6, 4000, rng), truth,
                                                                           rng), 4)
-    for label, steps in (("ddim50", 50), ("ddpm1000", None)):
+    for label, steps in [(f"ddim{k}", k) for k in DDIM_STEPS] + [("ddpm1000", None)]:
         s = model.sample(0.6, 4000, steps=steps, seed=1)
         out[f"energy_distance_{label}"] = round(synthetic.energy_distance(s, truth, rng), 4)
         w, _, _ = synthetic.cluster_stats(s, 0.6)

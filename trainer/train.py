@@ -35,6 +35,7 @@ class TrainConfig:
     diffusion_steps: int
     batch_size: int
     epochs: int
+    min_steps: int
     learning_rate: float
     weight_decay: float
     ema_decay: float
@@ -67,7 +68,7 @@ def _parse(sec: Section) -> TrainConfig:
         encoder_input_dim=sec.integer("encoder_input_dim", 1, 4096), encoder_dims=dims("encoder_dims", 3),
         class_embedding_dims=dims("class_embedding_dims", 2), time_embedding_dim=sec.integer("time_embedding_dim", 2),
         diffusion_steps=sec.integer("diffusion_steps", 2, 100_000), batch_size=sec.integer("batch_size", 1),
-        epochs=sec.integer("epochs", 1), learning_rate=sec.number("learning_rate", 0, 1, lo_open=True),
+        epochs=sec.integer("epochs", 1), min_steps=sec.integer("min_steps", 0), learning_rate=sec.number("learning_rate", 0, 1, lo_open=True),
         weight_decay=sec.number("weight_decay", 0, 1), ema_decay=sec.number("ema_decay", 0, 0.99999),
         p_uncond=sec.number("p_uncond", 0, 1), guidance=sec.number("guidance", 0, 100), sample_steps=steps,
         eta=sec.number("eta", 0, 1), normalization_percentile=sec.number("normalization_percentile", 0, 10),
@@ -242,7 +243,8 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     diffusion = Diffusion(net, CosineSchedule(cfg.diffusion_steps), cfg.p_uncond)
     zt, at = z[tr].to(device), a[tr].to(device)
     zv, av = z[val].to(device), a[val].to(device)
-    total = epochs or cfg.epochs
+    # a small training set gets more epochs, so that it still sees min_steps optimiser steps
+    total = epochs or max(cfg.epochs, math.ceil(cfg.min_steps / math.ceil(len(zt) / cfg.batch_size)))
     for epoch in range(start, total):
         t0 = time.perf_counter()
         net.train()

@@ -39,14 +39,26 @@ class ResBlock(nn.Module):
 
 
 class Attention(nn.Module):
+    """Multi-head self-attention over the L positions. Written out rather than nn.MultiheadAttention: at L <= 6
+    torch's fused kernel and softmax cost more than the convolutions (softmax over one key is the identity, so
+    L = 1 reduces exactly to the value and output projections)."""
+
     def __init__(self, channels: int, heads: int = 4):
         super().__init__()
+        self.heads = heads if channels % heads == 0 else 1
         self.norm = nn.GroupNorm(_groups(channels), channels)
-        self.attn = nn.MultiheadAttention(channels, heads if channels % heads == 0 else 1, batch_first=True)
+        self.qkv, self.proj = nn.Conv1d(channels, 3 * channels, 1), nn.Conv1d(channels, channels, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        h = self.norm(x).transpose(1, 2)                        # (B, L, C)
-        return x + self.attn(h, h, h, need_weights=False)[0].transpose(1, 2)
+        b, c, length = x.shape
+        q, k, v = self.qkv(self.norm(x)).chunk(3, dim=1)
+        if length == 1:
+            return x + self.proj(v)
+        q, k, v = (t.reshape(b, self.heads, c // self.heads, length) for t in (q, k, v))
+        s = torch.einsum("bhcl,bhcm->bhlm", q, k) * (c // self.heads) ** -0.5
+        w = (s - s.amax(-1, keepdim=True)).exp()
+        h = torch.einsum("bhlm,bhcm->bhcl", w / w.sum(-1, keepdim=True), v)
+        return x + self.proj(h.reshape(b, c, length))
 
 
 class UNet1D(nn.Module):

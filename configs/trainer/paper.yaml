@@ -6,6 +6,7 @@ time_embedding_dim: 256
 diffusion_steps: 1000
 batch_size: 1024
 epochs: 200
+min_steps: 0              # epochs alone decide, as the paper
 learning_rate: 1.0e-3
 weight_decay: 1.0e-4
 ema_decay: 0.0

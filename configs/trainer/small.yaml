@@ -6,12 +6,13 @@ time_embedding_dim: 32
 diffusion_steps: 1000          # N
 batch_size: 1024
 epochs: 60
+min_steps: 900            # at least this many optimiser steps: a small data set gets more epochs
 learning_rate: 2.0e-3
 weight_decay: 1.0e-4
 ema_decay: 0.995               # 0 disables the exponential moving average of the weights
 p_uncond: 0.1                  # condition dropped with this probability in training
 guidance: 0.0                  # w at sampling (design.md: sweep it; w = 0 was best in the lab test)
-sample_steps: 50               # DDIM steps by default; null = DDPM over all N steps
+sample_steps: 20               # DDIM steps by default (synthetic test: energy distance 0.0022 at 20, 0.0016 at 50); null = DDPM
 eta: 0.0
 normalization_percentile: 0.1  # per-feature bounds at the 0.1 / 99.9 percentiles ...
 normalization_margin: 0.05     # ... widened by 5% of their range; rows outside are dropped (and counted)

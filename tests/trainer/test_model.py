@@ -8,7 +8,8 @@ from trainer.unet1d import UNet1D
 from workers.config import ConfigError
 
 TINY = {"encoder_input_dim": 8, "encoder_dims": [8, 8, 16], "class_embedding_dims": [8, 8],
-        "time_embedding_dim": 8, "diffusion_steps": 50, "epochs": 2, "batch_size": 256, "sample_steps": 10}
+        "time_embedding_dim": 8, "diffusion_steps": 50, "epochs": 2, "min_steps": 0, "batch_size": 256,
+        "sample_steps": 10}
 
 
 @pytest.mark.parametrize("length", [6, 7, 5])
@@ -53,6 +54,15 @@ def test_fit_records_history_and_normalisation(tiny_model):
     assert model.alpha_range == (0.1, 1.0) and model.meta["problem"] == "europa_dro"
     assert np.all(model.normalizer.lower <= np.percentile(feats, 0.1, axis=0))
     assert ckpt.is_file()
+
+
+def test_a_small_data_set_gets_min_steps_optimiser_steps():
+    rng = np.random.default_rng(0)
+    feats, alphas = rng.normal(size=(300, 6)), np.repeat([0.2, 1.0], 150)
+    # 270 training rows in batches of 256: 2 steps an epoch, so 7 steps take 4 epochs (more than the 2 asked)
+    model = trainer.fit(feats, alphas, {**TINY, "min_steps": 7}, progress=None)
+    assert len(model.history["val_loss"]) == 4
+    assert len(trainer.fit(feats, alphas, {**TINY, "min_steps": 7}, progress=None, epochs=1).history["val_loss"]) == 1
 
 
 def test_save_load_sample_is_bit_identical(tiny_model, tmp_path):
