@@ -73,6 +73,8 @@ def _build_parser() -> argparse.ArgumentParser:
     t.add_argument("--epochs", type=_positive_int("--epochs"), default=None, help="override the config's")
     t.add_argument("--resume", action="store_true", help="continue from --out if it exists")
     t.add_argument("--loss-plot", default=None, help="PNG of the validation loss")
+    t.add_argument("--address", default=None,
+                   help="train in a TrainerActor on this Ray cluster ('auto' inside `ray job submit`)")
     m = sub.add_parser("sample", help="draw initial costates from a trained model")
     m.add_argument("--model", required=True)
     m.add_argument("--alpha", type=float, required=True)
@@ -189,22 +191,39 @@ def cmd_export(args) -> dict:
 
 
 def cmd_train(args) -> dict:
-    import trainer
-    from trainer.data import training_data
-
-    features, alphas, problem = training_data(args.store, tuple(args.samplers))
-    model = trainer.fit(features, alphas, args.config, alpha_range=problem.alpha_range, problem=problem.id,
-                        feature_names=list(problem.features), checkpoint=args.out, resume=args.resume,
-                        epochs=args.epochs)
-    model.save(args.out)
+    if args.address:
+        summary = _train_on_ray(args)
+        history = summary.pop("history")
+    else:
+        from trainer.data import fit_store
+        model, summary = fit_store(args.store, args.config, args.out, tuple(args.samplers), args.resume, args.epochs)
+        history = model.history
     if args.loss_plot:
         from analysis.plots import plot_loss
-        plot_loss(model.history, args.loss_plot)
-    h = model.history
-    return {"model": args.out, "problem": problem.id, "samples": len(features),
-            "dropped_outliers": model.meta["dropped_outliers"], "epochs": len(h["val_loss"]),
-            "val_loss": h["val_loss"][-1], "val_loss_ma50": h["val_loss_ma50"][-1],
-            "train_s": round(float(sum(h["epoch_s"])), 1)}
+        plot_loss(history, args.loss_plot)
+    return summary
+
+
+def _train_on_ray(args) -> dict:
+    """Fit inside a TrainerActor on the cluster at args.address (on a GPU node when there is one), relaying
+    its per-epoch lines; the checkpoint path or URL must be reachable from that node."""
+    import ray
+
+    from trainer.actors import TrainerActor, gpu_request
+    ray.init(address=args.address)
+    try:
+        actor = ray.remote(num_cpus=1, num_gpus=gpu_request(), max_concurrency=2)(TrainerActor).remote(
+            args.store, args.config, args.out)
+        ref = actor.train.remote(tuple(args.samplers), args.epochs, args.resume)
+        seen, done = 0, []
+        while not done:
+            done, _ = ray.wait([ref], timeout=2.0)
+            for line in ray.get(actor.progress.remote(seen)):
+                print(line, file=sys.stderr, flush=True)
+                seen += 1
+        return ray.get(ref)
+    finally:
+        ray.shutdown()
 
 
 def cmd_sample(args) -> dict:

@@ -45,9 +45,8 @@ def _actors(cfg: RunConfig, problem, run_id: str):
     workers = [ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(SearchWorker).remote(cfg.problem, i)
                for i in range(cfg.workers)]
     if cfg.sampler == "dm":
-        from trainer.actors import SamplerActor
-        gpu = 1 if ray.cluster_resources().get("GPU", 0) >= 1 else 0
-        sampler = ray.remote(num_cpus=0, num_gpus=gpu, max_restarts=-1, max_task_retries=-1)(SamplerActor).remote(
+        from trainer.actors import SamplerActor, gpu_request
+        sampler = ray.remote(num_cpus=0, num_gpus=gpu_request(), max_restarts=-1, max_task_retries=-1)(SamplerActor).remote(
             cfg.model, ... if cfg.dm_steps is None else cfg.dm_steps, cfg.dm_guidance)
         return writer, workers, sampler
     return writer, workers

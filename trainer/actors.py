@@ -5,8 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .data import costates_from_features, training_data
-from .train import fit, load
+from .data import costates_from_features, fit_store
+from .train import load
+
+
+def gpu_request() -> int:
+    """1 when the connected Ray cluster has a GPU (an actor then lands on a GPU node), else 0."""
+    import ray
+    return 1 if ray.cluster_resources().get("GPU", 0) >= 1 else 0
 
 
 class _LossReport:
@@ -24,18 +30,17 @@ class _LossReport:
 
 
 class TrainerActor:
+    """Create with max_concurrency=2, so that progress() answers while train() runs."""
+
     def __init__(self, store_url: str, config="small", out: str = "model.pt"):
         self.store_url, self.config, self.out = store_url, config, out
         self.report = _LossReport()
 
-    def train(self, samplers=("act",), epochs: int | None = None) -> dict:
-        features, alphas, problem = training_data(self.store_url, tuple(samplers))
-        model = fit(features, alphas, self.config, alpha_range=problem.alpha_range, problem=problem.id,
-                    feature_names=list(problem.features), checkpoint=self.out, resume=True, progress=self.report,
-                    epochs=epochs)
-        model.save(self.out)
-        return {"model": self.out, "samples": len(features), "epochs": len(model.history["val_loss"]),
-                "val_loss": model.history["val_loss"][-1]}
+    def train(self, samplers=("act",), epochs: int | None = None, resume: bool = True) -> dict:
+        """Fit and write the checkpoint; a restarted actor resumes from the last epoch's checkpoint."""
+        model, summary = fit_store(self.store_url, self.config, self.out, tuple(samplers), resume, epochs,
+                                   progress=self.report)
+        return {**summary, "history": model.history}
 
     def progress(self, since: int = 0) -> list[str]:
         return self.report.lines[since:]

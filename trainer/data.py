@@ -1,6 +1,9 @@
 """Training data from the store: the problem's features (configs/problems/*.yaml `model.features`) of the
-solutions of chosen samplers, with their alpha; and the way back from features to initial costates."""
+solutions of chosen samplers, with their alpha; training on a store; and the way back from features to initial
+costates."""
 from __future__ import annotations
+
+import sys
 
 import numpy as np
 
@@ -23,6 +26,22 @@ def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation:
     if len(rows) == 0:
         raise ValueError(f"store {url}: no solutions from samplers {', '.join(samplers)}")
     return rows[:, [_COL[f] for f in problem.features]], rows[:, _COL["alpha"]], problem
+
+
+def fit_store(url: str, config="small", out: str | None = None, samplers: tuple[str, ...] = ("act",),
+              resume: bool = False, epochs: int | None = None, progress=sys.stderr):
+    """Train on a store's solutions, checkpointing to `out` (path or URL) each epoch; (model, summary)."""
+    from .train import fit
+    features, alphas, problem = training_data(url, tuple(samplers))
+    model = fit(features, alphas, config, alpha_range=problem.alpha_range, problem=problem.id,
+                feature_names=list(problem.features), checkpoint=out, resume=resume, progress=progress,
+                epochs=epochs)
+    h = model.history
+    return model, {"model": model.save(out) if out else None, "problem": problem.id, "samples": len(features),
+                   "dropped_outliers": model.meta["dropped_outliers"], "epochs": len(h["val_loss"]),
+                   "val_loss": h["val_loss"][-1], "val_loss_ma50": h["val_loss_ma50"][-1],
+                   "train_s": round(float(sum(h["epoch_s"])), 1),
+                   "device": str(next(model.net.parameters()).device)}
 
 
 def costates_from_features(problem: Problem, x: np.ndarray) -> np.ndarray:

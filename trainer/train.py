@@ -23,7 +23,42 @@ from .schedule import CosineSchedule
 from .unet1d import UNet1D
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs" / "trainer"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2              # 2: attention weights as qkv / proj 1x1 convolutions
+
+
+def _is_url(location) -> bool:
+    return "://" in str(location) and not str(location).startswith("file://")
+
+
+def write_checkpoint(state: dict, location: str | Path) -> str:
+    """torch.save state to a local path (through a temporary file, so a crash never leaves half a checkpoint)
+    or to any fsspec URL (s3://, gs://, memory://: one whole-object write)."""
+    if _is_url(location):
+        import fsspec
+        with fsspec.open(str(location), "wb") as f:
+            torch.save(state, f)
+        return str(location)
+    path = Path(str(location).removeprefix("file://"))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save(state, tmp)
+    tmp.replace(path)
+    return str(path)
+
+
+def read_checkpoint(location: str | Path):
+    """The saved object at a local path or fsspec URL, or None if there is none."""
+    if _is_url(location):
+        import io
+
+        import fsspec
+        fs, path = fsspec.core.url_to_fs(str(location))
+        if not fs.exists(path):
+            return None
+        with fs.open(path, "rb") as f:
+            return torch.load(io.BytesIO(f.read()), map_location="cpu", weights_only=False)
+    path = Path(str(location).removeprefix("file://"))
+    return torch.load(path, map_location="cpu", weights_only=False) if path.is_file() else None
 
 
 @dataclass(frozen=True)
@@ -165,25 +200,21 @@ class Model:
                 "normalizer": {"lower": self.normalizer.lower.tolist(), "upper": self.normalizer.upper.tolist()},
                 "alpha_range": list(self.alpha_range), "meta": self.meta, "history": self.history}
 
-    def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        torch.save(self.state(), tmp)
-        tmp.replace(path)                    # a crash never leaves half a checkpoint
-        return path
+    def save(self, location: str | Path) -> str:
+        """Write the checkpoint to a local path or fsspec URL; returns where it went."""
+        return write_checkpoint(self.state(), location)
 
 
 def load(path: str | Path, problem: str | None = None, features: list[str] | None = None,
          device: str = "auto") -> Model:
-    """Load a checkpoint; with problem/features given, refuse one made for another problem or feature layout."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such checkpoint")
+    """Load a checkpoint (local path or fsspec URL); with problem/features given, refuse one made for another
+    problem or feature layout."""
     try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
+        state = read_checkpoint(path)
     except Exception as exc:                        # noqa: BLE001 - any unreadable file is not a checkpoint
-        raise ConfigError(f"{path}: not a lowthrust checkpoint ({type(exc).__name__})") from None
+        raise ConfigError(f"{path}: not a lowthrust checkpoint ({type(exc).__name__}: {exc})") from None
+    if state is None:
+        raise ConfigError(f"{path}: no such checkpoint")
     if not isinstance(state, dict) or state.get("version") != CHECKPOINT_VERSION:
         raise ConfigError(f"{path}: not a lowthrust checkpoint of version {CHECKPOINT_VERSION}")
     meta = state["meta"]
@@ -232,8 +263,8 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay)
     history = {"train_loss": [], "val_loss": [], "val_loss_ma50": [], "epoch_s": []}
     start = 0
-    if resume and checkpoint and Path(checkpoint).is_file():
-        state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    state = read_checkpoint(checkpoint) if resume and checkpoint else None
+    if state is not None:
         net.load_state_dict(state["train"]["net"])
         opt.load_state_dict(state["train"]["opt"])
         if ema is not None:
@@ -279,10 +310,7 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
             state = model.state()
             state["train"] = {"net": net.state_dict(), "opt": opt.state_dict(), "epoch": epoch + 1,
                               "torch_rng": torch.get_rng_state()}
-            path = Path(checkpoint)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            torch.save(state, path.with_suffix(".tmp"))
-            path.with_suffix(".tmp").replace(path)
+            write_checkpoint(state, checkpoint)
     final = ema if ema is not None else net
     if math.isnan(history["val_loss"][-1] if history["val_loss"] else 0.0):
         raise RuntimeError("training diverged (NaN validation loss)")

@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import numpy as np
+import ray
 import yaml
 
 from store.zarr_store import SolutionStore
@@ -38,6 +39,20 @@ def test_train_then_sample(tmp_path):
     assert np.allclose(lam[:, 0], out["features"][:, 2])
     res = _cli("sample", "--model", str(model), "--alpha", "1.5", "-n", "5", "--out", str(tmp_path / "y.npz"))
     assert res.returncode == 2 and "outside its range" in res.stderr
+
+
+def test_train_in_a_trainer_actor_on_a_ray_cluster(ray_local, tmp_path):
+    """--address: the fit runs in a TrainerActor on the session's Ray; its epoch lines reach the caller."""
+    _store(tmp_path / "s.zarr")
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(TINY))
+    res = _cli("train", "--store", str(tmp_path / "s.zarr"), "--config", str(cfg), "--out", str(tmp_path / "m.pt"),
+               "--address", ray.get_runtime_context().gcs_address, "--loss-plot", str(tmp_path / "loss.png"))
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout.strip().splitlines()[-1])
+    assert summary["samples"] == 400 and summary["epochs"] == 2 and summary["device"] == "cpu"
+    assert "epoch 1/2" in res.stderr and "epoch 2/2" in res.stderr
+    assert (tmp_path / "m.pt").is_file() and (tmp_path / "loss.png").stat().st_size > 1000
 
 
 def test_train_refuses_an_empty_store(tmp_path):

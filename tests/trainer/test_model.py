@@ -98,3 +98,19 @@ def test_training_resumes_from_its_checkpoint(tiny_model):
                        feature_names=list("abcdef"), checkpoint=ckpt, resume=True, progress=None)
     assert len(more.history["val_loss"]) == 3
     assert more.history["val_loss"][:2] == model.history["val_loss"]
+
+
+def test_checkpoints_go_to_urls_too(tiny_model):
+    """fsspec URLs (here the in-process memory:// filesystem; s3:// and gs:// go the same way) for the model and
+    for fit's per-epoch, resumable checkpoint."""
+    model, _, feats = tiny_model
+    url = model.save("memory://lowthrust-test/m.pt")
+    assert url == "memory://lowthrust-test/m.pt"
+    assert np.array_equal(trainer.load(url).sample(0.5, 100, seed=2), model.sample(0.5, 100, seed=2))
+    with pytest.raises(ConfigError, match="no such checkpoint"):
+        trainer.load("memory://lowthrust-test/missing.pt")
+    alphas = np.repeat([0.2, 0.6, 1.0], 300)
+    first = trainer.fit(feats, alphas, TINY, checkpoint="memory://lowthrust-test/run.pt", progress=None)
+    more = trainer.fit(feats, alphas, {**TINY, "epochs": 3}, checkpoint="memory://lowthrust-test/run.pt",
+                       resume=True, progress=None)
+    assert more.history["val_loss"][:2] == first.history["val_loss"] and len(more.history["val_loss"]) == 3
