@@ -10,6 +10,8 @@ import numpy as np
 from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS, SolutionStore
 from workers.problem import Problem, load_problem
 
+from .train import fit
+
 _COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 LAMBDA = ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3")
 
@@ -31,7 +33,6 @@ def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation:
 def fit_store(url: str, config="small", out: str | None = None, samplers: tuple[str, ...] = ("act",),
               resume: bool = False, epochs: int | None = None, progress=sys.stderr):
     """Train on a store's solutions, checkpointing to `out` (path or URL) each epoch; (model, summary)."""
-    from .train import fit
     features, alphas, problem = training_data(url, tuple(samplers))
     model = fit(features, alphas, config, alpha_range=problem.alpha_range, problem=problem.id,
                 feature_names=list(problem.features), checkpoint=out, resume=resume, progress=progress,
