@@ -60,7 +60,7 @@ def main() -> None:
     if args.plots:
         rows = {k: SolutionStore.open(str(tmp / f"{k}.zarr")).solutions() for k in ("act", "dm")}
         out["plots"] = [str(plot_samplers({k.upper(): r[np.isclose(r[:, _COL["alpha"]], a)] for k, r in rows.items()},
-                                          f"unseen alpha = {a:g}", Path(args.plots) / f"alpha_{a:g}.png"))
+                                          f"unseen alpha = {a:g}", Path(args.plots) / f"dm_vs_act_alpha_{a:g}.png"))
                         for a in act["levels"]]
     print(json.dumps(out))
 

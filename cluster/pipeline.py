@@ -46,8 +46,9 @@ def _actors(cfg: RunConfig, problem, run_id: str):
                for i in range(cfg.workers)]
     if cfg.sampler == "dm":
         from trainer.actors import SamplerActor, gpu_request
-        sampler = ray.remote(num_cpus=0, num_gpus=gpu_request(), max_restarts=-1, max_task_retries=-1)(SamplerActor).remote(
-            cfg.model, ... if cfg.dm_steps is None else cfg.dm_steps, cfg.dm_guidance)
+        steps = ... if cfg.dm_steps is None else cfg.dm_steps         # ...: the model config's
+        sampler = ray.remote(num_cpus=0, num_gpus=gpu_request(), max_restarts=-1, max_task_retries=-1)(
+            SamplerActor).remote(cfg.model, steps, cfg.dm_guidance)
         return writer, workers, sampler
     return writer, workers
 
