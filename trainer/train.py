@@ -81,6 +81,7 @@ class TrainConfig:
     normalization_percentile: float
     normalization_margin: float
     validation_fraction: float
+    checkpoint_every: int
     seed: int
     device: str
     threads: int
@@ -109,7 +110,8 @@ def _parse(sec: Section) -> TrainConfig:
         p_uncond=sec.number("p_uncond", 0, 1), guidance=sec.number("guidance", 0, 100), sample_steps=steps,
         eta=sec.number("eta", 0, 1), normalization_percentile=sec.number("normalization_percentile", 0, 10),
         normalization_margin=sec.number("normalization_margin", 0, 1),
-        validation_fraction=sec.number("validation_fraction", 0, 0.5), seed=sec.integer("seed", 0),
+        validation_fraction=sec.number("validation_fraction", 0, 0.5),
+        checkpoint_every=sec.integer("checkpoint_every", 1), seed=sec.integer("seed", 0),
         device=sec.string("device", ("auto", "cpu", "cuda")), threads=sec.integer("threads", 0, 1024))
 
 
@@ -306,7 +308,7 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
             print(f"epoch {epoch + 1}/{total}: train {history['train_loss'][-1]:.4f} val {vl:.4f} "
                   f"(ma50 {history['val_loss_ma50'][-1]:.4f}), {history['epoch_s'][-1]:.1f} s", file=progress,
                   flush=True)
-        if checkpoint:
+        if checkpoint and ((epoch + 1) % cfg.checkpoint_every == 0 or epoch + 1 == total):
             model = Model(ema if ema is not None else net, cfg, norm, alpha_range, meta, history)
             state = model.state()
             state["train"] = {"net": net.state_dict(), "opt": opt.state_dict(), "epoch": epoch + 1,

@@ -17,6 +17,7 @@ eta: 0.0
 normalization_percentile: 0.1
 normalization_margin: 0.05
 validation_fraction: 0.1
+checkpoint_every: 1       # every epoch
 seed: 0
 device: auto
 threads: 0

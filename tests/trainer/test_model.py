@@ -114,3 +114,18 @@ def test_checkpoints_go_to_urls_too(tiny_model):
     more = trainer.fit(feats, alphas, {**TINY, "epochs": 3}, checkpoint="memory://lowthrust-test/run.pt",
                        resume=True, progress=None)
     assert more.history["val_loss"][:2] == first.history["val_loss"] and len(more.history["val_loss"]) == 3
+
+
+def test_checkpoints_every_k_epochs_and_at_the_end(monkeypatch):
+    from trainer import train
+    written, real = [], train.write_checkpoint
+
+    def counting(state, location):
+        written.append(state["train"]["epoch"])
+        return real(state, location)
+
+    monkeypatch.setattr(train, "write_checkpoint", counting)
+    rng = np.random.default_rng(0)
+    trainer.fit(rng.normal(size=(300, 6)), np.repeat([0.2, 1.0], 150), {**TINY, "epochs": 5, "checkpoint_every": 2},
+                checkpoint="memory://lowthrust-test/every.pt", progress=None)
+    assert written == [2, 4, 5]
