@@ -25,7 +25,8 @@ from store.zarr_store import SOLUTION_COLUMNS, SolutionStore
 _COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 
 
-def run(config: str, store: str) -> dict:
+def run(config: str, store: str) -> tuple[dict, np.ndarray]:
+    """(figures, stored solution rows) of one run config."""
     summary = run_pipeline(prepare(config, store), progress=None)
     rows = SolutionStore.open(store).solutions()
     levels = {}
@@ -36,7 +37,7 @@ def run(config: str, store: str) -> dict:
                                "dv_mean_mps": round(float(dv.mean()), 1) if len(dv) else None}
     total = sum(lv["solutions"] for lv in levels.values())
     return {"wall_s": summary["wall_s"], "solutions_per_min": round(60 * total / summary["wall_s"], 1),
-            "levels": levels}
+            "levels": levels}, rows
 
 
 def main() -> None:
@@ -49,16 +50,16 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp())
     ray.init(num_cpus=args.cpus, include_dashboard=False, log_to_driver=False)
     try:
-        out = {"act": run(args.act, str(tmp / "act.zarr")), "dm": run(args.dm, str(tmp / "dm.zarr"))}
+        (act, act_rows), (dm, dm_rows) = run(args.act, str(tmp / "act.zarr")), run(args.dm, str(tmp / "dm.zarr"))
     finally:
         ray.shutdown()
-    act, dm = out["act"], out["dm"]
+    out = {"act": act, "dm": dm}
     out["dm_over_act_per_sample"] = {a: round(dm["levels"][a]["yield_pct"] / act["levels"][a]["yield_pct"], 1)
                                      if act["levels"][a]["yield_pct"] else None for a in act["levels"]}
     out["dm_over_act_per_minute"] = round(dm["solutions_per_min"] / act["solutions_per_min"], 1) \
         if act["solutions_per_min"] else None
     if args.plots:
-        rows = {k: SolutionStore.open(str(tmp / f"{k}.zarr")).solutions() for k in ("act", "dm")}
+        rows = {"act": act_rows, "dm": dm_rows}
         out["plots"] = [str(plot_samplers({k.upper(): r[np.isclose(r[:, _COL["alpha"]], a)] for k, r in rows.items()},
                                           f"unseen alpha = {a:g}", Path(args.plots) / f"dm_vs_act_alpha_{a:g}.png"))
                         for a in act["levels"]]

@@ -8,12 +8,12 @@ import sys
 import numpy as np
 
 from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS, SolutionStore
-from workers.problem import Problem, load_problem
+from workers.problem import MODEL_FEATURES, Problem, load_problem
 
 from .train import fit
 
 _COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
-LAMBDA = ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3")
+LAMBDA = MODEL_FEATURES[2:]                      # lambda_r0, lambda_v0
 
 
 def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation: float | None = None):

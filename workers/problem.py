@@ -19,6 +19,8 @@ from .config import ConfigError, Section, read_yaml
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 PROBLEM_DIR = CONFIG_DIR / "problems"
+# columns of the solution table a diffusion model may learn (configs/problems/*.yaml `model.features`)
+MODEL_FEATURES = ("tau_s", "tau_f", "lr1", "lr2", "lr3", "lv1", "lv2", "lv3")
 
 
 def known_problems() -> list[str]:
@@ -191,9 +193,8 @@ def load_problem(name_or_path: str) -> Problem:
 
     model = top.section("model")
     features = model.raw("features")
-    allowed = ("tau_s", "tau_f", "lr1", "lr2", "lr3", "lv1", "lv2", "lv3")
-    if not isinstance(features, list) or not features or any(f not in allowed for f in features):
-        raise model.fail("features", features, f"must be a list of: {', '.join(allowed)}")
+    if not isinstance(features, list) or not features or any(f not in MODEL_FEATURES for f in features):
+        raise model.fail("features", features, f"must be a list of: {', '.join(MODEL_FEATURES)}")
 
     prop = top.section("propagation")
     tol = prop.number("tol", 1e-16, 1e-6)
