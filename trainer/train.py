@@ -48,17 +48,14 @@ def write_checkpoint(state: dict, location: str | Path) -> str:
 
 def read_checkpoint(location: str | Path):
     """The saved object at a local path or fsspec URL, or None if there is none."""
-    if _is_url(location):
-        import io
+    import io
 
-        import fsspec
-        fs, path = fsspec.core.url_to_fs(str(location))
-        if not fs.exists(path):
-            return None
-        with fs.open(path, "rb") as f:
-            return torch.load(io.BytesIO(f.read()), map_location="cpu", weights_only=False)
-    path = Path(str(location).removeprefix("file://"))
-    return torch.load(path, map_location="cpu", weights_only=False) if path.is_file() else None
+    import fsspec
+    fs, path = fsspec.core.url_to_fs(str(location))
+    if not fs.isfile(path):
+        return None
+    with fs.open(path, "rb") as f:
+        return torch.load(io.BytesIO(f.read()), map_location="cpu", weights_only=False)
 
 
 @dataclass(frozen=True)
@@ -225,6 +222,10 @@ def load(path: str | Path, problem: str | None = None, features: list[str] | Non
         raise ConfigError(f"{path}: checkpoint is for problem {meta.get('problem')!r}, not {problem!r}")
     if features is not None and list(meta.get("features") or []) != list(features):
         raise ConfigError(f"{path}: checkpoint features {meta.get('features')} do not match {list(features)}")
+    missing = {f.name for f in fields(TrainConfig)} - set(state["config"])
+    if missing:
+        raise ConfigError(f"{path}: checkpoint config lacks {', '.join(sorted(missing))} (written by older code; "
+                          f"retrain it)")
     cfg = TrainConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in state["config"].items()})
     norm = Normalizer(np.array(state["normalizer"]["lower"]), np.array(state["normalizer"]["upper"]))
     net = _net(cfg, len(norm.lower))

@@ -129,3 +129,12 @@ def test_checkpoints_every_k_epochs_and_at_the_end(monkeypatch):
     trainer.fit(rng.normal(size=(300, 6)), np.repeat([0.2, 1.0], 150), {**TINY, "epochs": 5, "checkpoint_every": 2},
                 checkpoint="memory://lowthrust-test/every.pt", progress=None)
     assert written == [2, 4, 5]
+
+
+def test_checkpoint_from_older_code_is_refused_clearly(tiny_model, tmp_path):
+    model, _, _ = tiny_model
+    state = model.state()
+    del state["config"]["checkpoint_every"]
+    torch.save(state, tmp_path / "old.pt")
+    with pytest.raises(ConfigError, match="lacks checkpoint_every"):
+        trainer.load(tmp_path / "old.pt")
