@@ -10,23 +10,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from analysis.metrics import pareto_mask
 from store.solution_csv import HEADER
 from workers import cr3bp
 from workers.propagator import CoastFlow, OptimalFlow
 from workers.scenario import Scenario
 
 COL = {name: i for i, name in enumerate(HEADER)}
-
-
-def pareto_mask(tof: np.ndarray, dv: np.ndarray) -> np.ndarray:
-    """Solutions no other solution beats in both dv and time of flight."""
-    order = np.lexsort((dv, tof))
-    mask = np.zeros(len(tof), dtype=bool)
-    best = np.inf
-    for i in order:
-        if dv[i] < best:
-            mask[i], best = True, dv[i]
-    return mask
 
 
 def plot_transfer(scenario: Scenario, alpha: float, row: np.ndarray, path: str | Path) -> Path:

@@ -49,7 +49,7 @@ def main() -> None:
     try:
         for workers in (1, 2):
             cfg = replace(base, workers=workers, max_inflight=2 * workers, store=f"{tmp}/w{workers}.zarr")
-            actors = _actors(cfg, problem, cfg.run_id)
+            actors = _actors(cfg, problem)
             ray.get([w.pid.remote() for w in actors[1]] + [actors[0].pid.remote()])   # compiled and ready
             t0 = time.perf_counter()
             summary = run_pipeline(cfg, progress=None, actors=actors)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from store.zarr_store import SAMPLERS as STORED_SAMPLERS
 from store.zarr_store import StoreError
 from workers.config import ConfigError
 from workers.problem import load_problem
@@ -63,13 +64,13 @@ def _build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("export", help="write a store's solutions as a solution CSV")
     e.add_argument("store")
     e.add_argument("--alpha", type=float, default=None)
-    e.add_argument("--sampler", choices=("act", "us", "dm"), default=None)
+    e.add_argument("--sampler", choices=STORED_SAMPLERS, default=None)
     e.add_argument("--csv", required=True)
     t = sub.add_parser("train", help="train the conditional diffusion model on a store's solutions")
     t.add_argument("--store", required=True)
     t.add_argument("--config", default="small", help="configs/trainer/<name>.yaml or a path")
     t.add_argument("--out", required=True, help="checkpoint path")
-    t.add_argument("--samplers", nargs="+", default=["act"], choices=("act", "us", "dm"))
+    t.add_argument("--samplers", nargs="+", default=["act"], choices=STORED_SAMPLERS)
     t.add_argument("--epochs", type=_positive_int("--epochs"), default=None, help="override the config's")
     t.add_argument("--resume", action="store_true", help="continue from --out if it exists")
     t.add_argument("--loss-plot", default=None, help="PNG of the validation loss")
@@ -83,6 +84,14 @@ def _build_parser() -> argparse.ArgumentParser:
     m.add_argument("--guidance", type=float, default=None)
     m.add_argument("--seed", type=int, default=0)
     m.add_argument("--out", required=True, help=".npz with features, lam0 and alpha")
+    ev = sub.add_parser("evaluate", help="compare every method at unseen thrust levels (configs/evaluations/)")
+    ev.add_argument("--config", required=True, help="configs/evaluations/*.yaml")
+    ev.add_argument("--store", default=None, help="override the config's evaluation store URL")
+    ev.add_argument("--address", default=None, help="Ray address; default: start a local Ray")
+    ev.add_argument("--no-report", action="store_true", help="skip report.md and the figures")
+    rp = sub.add_parser("report", help="report.md, CSVs and figures of an evaluation store")
+    rp.add_argument("--store", required=True, help="an evaluation store (lowthrust evaluate)")
+    rp.add_argument("--out", required=True, help="folder for report.md, CSVs and PNGs")
     v = sub.add_parser("verify", help="re-propagate solutions with the independent DOP853 reference")
     v.add_argument("--problem", required=True)
     v.add_argument("--csv", required=True)
@@ -185,6 +194,35 @@ def cmd_generate(args) -> dict:
         ray.shutdown()
 
 
+def cmd_evaluate(args) -> dict:
+    import ray
+
+    from cluster.evaluation import Evaluation
+    from cluster.evaluation_config import check_inputs, load_evaluation_config
+    cfg = load_evaluation_config(args.config, args.store)
+    check_inputs(cfg)
+    if args.address:
+        ray.init(address=args.address)
+    else:
+        ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1), include_dashboard=False)
+    try:
+        tables = Evaluation(cfg).run_all()
+    finally:
+        ray.shutdown()
+    out = {"store": cfg.store, "levels": {a: {m: {k: t[k] for k in ("initializations", "feasible", "distinct",
+                                                                    "novel_distinct", "distinct_per_min")}
+                                               for m, t in lv.items()} for a, lv in tables["levels"].items()}}
+    if not args.no_report:
+        from analysis.report import write_report
+        out["report"] = str(write_report(cfg.store, cfg.report))
+    return out
+
+
+def cmd_report(args) -> dict:
+    from analysis.report import write_report
+    return {"report": str(write_report(args.store, args.out))}
+
+
 def cmd_export(args) -> dict:
     from store.export import export_csv
     return export_csv(args.store, args.csv, alpha=args.alpha, sampler=args.sampler)
@@ -261,17 +299,14 @@ def _read_solutions(path: str, problem) -> np.ndarray:
 
 
 def cmd_verify(args) -> dict:
-    from analysis.plots import COL
-    from workers.reference import terminal_violation
+    from workers.actor import reference_violations
     from workers.scenario import scenario_for
 
     problem = load_problem(args.problem)
     _check_open_interval("--tolerance", args.tolerance, 0, 1)
     tol = args.tolerance or problem.feasibility_tolerance
     rows = _read_solutions(args.csv, problem)
-    scenario = scenario_for(args.problem)
-    v = np.array([terminal_violation(scenario, row[COL["alpha"]], row[COL["lr1"]:COL["lm"] + 1],
-                                     row[COL["tau_s"]], row[COL["rf1"]:COL["vf3"] + 1]) for row in rows])
+    v = reference_violations(scenario_for(args.problem), rows)     # the CSV's columns start as the store's
     return {"solutions": len(rows), "tolerance": tol, "meet_tolerance": int(np.sum(v <= tol)),
             "violation_max": float(v.max()), "violation_median": float(np.median(v))}
 
@@ -309,7 +344,8 @@ def _screen_plots(args, problem, alpha, rows) -> None:
 
 
 COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine, "verify": cmd_verify,
-            "generate": cmd_generate, "export": cmd_export, "train": cmd_train, "sample": cmd_sample}
+            "generate": cmd_generate, "evaluate": cmd_evaluate,
+            "report": cmd_report, "export": cmd_export, "train": cmd_train, "sample": cmd_sample}
 
 
 def main(argv=None) -> int:

@@ -38,19 +38,39 @@ class Level:
     done: dict = field(default_factory=dict)      # index -> (rows, batch row) waiting for its turn
 
 
-def _actors(cfg: RunConfig, problem, run_id: str):
-    metadata = {"problem": problem.raw, "run_config": asdict(cfg), "code_version": _code_version()}
-    writer = ray.remote(num_cpus=0, max_restarts=-1, max_task_retries=-1)(StoreWriter).remote(
-        cfg.store, problem.id, problem.version, metadata, run_id)
-    workers = [ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(SearchWorker).remote(cfg.problem, i)
-               for i in range(cfg.workers)]
+def store_writer(cfg: RunConfig, problem, extra: dict | None = None):
+    """The StoreWriter actor of cfg's store (restartable; the only writer)."""
+    metadata = {"problem": problem.raw, "run_config": asdict(cfg), "code_version": _code_version(), **(extra or {})}
+    return ray.remote(num_cpus=0, max_restarts=-1, max_task_retries=-1)(StoreWriter).remote(
+        cfg.store, problem.id, problem.version, metadata, cfg.run_id)
+
+
+def search_workers(problem_id: str, count: int) -> list:
+    return [ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(SearchWorker).remote(problem_id, i)
+            for i in range(count)]
+
+
+def _actors(cfg: RunConfig, problem):
+    writer, workers = store_writer(cfg, problem), search_workers(cfg.problem, cfg.workers)
     if cfg.sampler == "dm":
-        from trainer.actors import SamplerActor, gpu_request
-        steps = ... if cfg.dm_steps is None else cfg.dm_steps         # ...: the model config's
-        sampler = ray.remote(num_cpus=0, num_gpus=gpu_request(), max_restarts=-1, max_task_retries=-1)(
-            SamplerActor).remote(cfg.model, steps, cfg.dm_guidance)
-        return writer, workers, sampler
+        return writer, workers, sampler_actor(cfg.model, cfg.dm_steps, cfg.dm_guidance)
     return writer, workers
+
+
+def sampler_actor(model: str, steps: int | None = None, guidance: float | None = None):
+    """A SamplerActor for the checkpoint at `model` (on a GPU when the cluster has one); steps None: the model
+    config's."""
+    from trainer.actors import SamplerActor, gpu_request
+    return ray.remote(num_cpus=0, num_gpus=gpu_request(), max_restarts=-1, max_task_retries=-1)(
+        SamplerActor).remote(model, ... if steps is None else steps, guidance)
+
+
+def model_source(sampler):
+    """A costate source (see run_pipeline) drawing from a SamplerActor: the costates go to the worker and the
+    sampling seconds to the writer, both as object refs."""
+    def source(alpha: float, index: int, size: int, seed: int):
+        return sampler.costates_timed.options(num_returns=2).remote(alpha, size, seed)
+    return source
 
 
 def _code_version() -> str:
@@ -61,8 +81,12 @@ def _code_version() -> str:
         return "unknown"
 
 
-def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None) -> dict:
-    """Run (or resume) cfg to completion on the connected Ray cluster; returns a summary per level."""
+def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) -> dict:
+    """Run (or resume) cfg to completion on the connected Ray cluster; returns a summary per level.
+
+    source(alpha, index, size, seed) -> (costates, sampling seconds or None), values or object refs: the
+    initial costates of a batch when they do not come from the worker's own sampler (the diffusion model, or
+    stored solutions for the evaluation's baselines); sampler dm defaults to its SamplerActor."""
     problem = load_problem(cfg.problem)
     path = cfg.path or problem.path
     solve = None
@@ -70,7 +94,9 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None) -> dict:
         solve = SolveSettings(cfg.mode or problem.solver_mode, problem.feasibility_tolerance,
                               problem.solver_time_limit_s)
     delta = problem.delta if path == "upper" else problem.feasibility_tolerance
-    writer, workers, *sampler = actors or _actors(cfg, problem, cfg.run_id)
+    writer, workers, *sampler = actors or _actors(cfg, problem)
+    if source is None and sampler:
+        source = model_source(sampler[0])
     state = ray.get(writer.state.remote())
     run = state["run"]
     levels = []
@@ -93,12 +119,13 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None) -> dict:
         if not open_levels:
             return False
         lv = open_levels[turn % len(open_levels)]
-        spec = BatchSpec(cfg.problem, lv.alpha, cfg.sampler, lv.next_submit, cfg.batch_size,
+        size = min(cfg.batch_size, cfg.sample_budget_per_level - lv.next_submit * cfg.batch_size)
+        spec = BatchSpec(cfg.problem, lv.alpha, cfg.sampler, lv.next_submit, size,
                          batch_seed(cfg.seed, lv.alpha, cfg.sampler, lv.next_submit), run, path, delta, solve)
-        # DM batches: the SamplerActor generates the costates, the worker gets them as a resolved argument.
-        lam = sampler[0].costates.remote(lv.alpha, cfg.batch_size, spec.seed) if sampler else None
+        # Costates from a source (e.g. the SamplerActor) reach the worker as a resolved argument.
+        lam, sampling_s = source(lv.alpha, lv.next_submit, size, spec.seed) if source else (None, None)
         ref = workers[turn % len(workers)].run_batch.remote(spec, lam)
-        pending[ref] = (lv, lv.next_submit)
+        pending[ref] = (lv, lv.next_submit, sampling_s)
         lv.next_submit += 1
         turn += 1
         return True
@@ -109,12 +136,12 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None) -> dict:
         if not pending:
             break
         ready, _ = ray.wait(list(pending), num_returns=1)
-        lv, index = pending.pop(ready[0])
-        lv.done[index] = ray.get(ready[0])
+        lv, index, sampling_s = pending.pop(ready[0])
+        lv.done[index] = (*ray.get(ready[0]), sampling_s)
         while lv.next_commit in lv.done:
-            rows, batch = lv.done.pop(lv.next_commit)
+            rows, batch, sampling_s = lv.done.pop(lv.next_commit)
             if not lv.finished:
-                ray.get(writer.commit.remote(rows, batch))
+                ray.get(writer.commit.remote(rows, batch, sampling_s))
                 lv.solutions += len(rows)
                 lv.samples += int(batch[_BATCH["samples"]])
                 lv.batches += 1

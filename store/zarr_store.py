@@ -21,7 +21,7 @@ import zarr
 from .solution_csv import HEADER, record_rows
 
 SCHEMA_VERSION = 1
-SAMPLERS = ("act", "us", "dm")
+SAMPLERS = ("act", "us", "dm", "reuse", "jitter", "continuation")   # codes are indices: append only
 STATUSES = ("screened", "converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed")
 PATHS = ("lower", "upper")
 SOLUTION_COLUMNS = HEADER + ("sampler", "batch", "seed", "status", "sample", "screen_violation", "solve_s",
@@ -152,14 +152,26 @@ class SolutionStore:
             self.group.attrs["runs"] = runs
         return int(runs[run_id]["index"])
 
-    def append_batch(self, solutions: np.ndarray, batch: np.ndarray) -> Committed:
-        """Append one batch's solution rows and its batches row, then commit both counts."""
+    def sampling_seconds(self) -> dict[tuple[float, int, int], float]:
+        """Seconds spent generating the costates of committed batches that came from a model, by batch id."""
+        return {batch_key(*map(float, k.split(":"))): float(v)
+                for k, v in self.group.attrs.get("sampling_s", {}).items()}
+
+    def append_batch(self, solutions: np.ndarray, batch: np.ndarray, sampling_s: float | None = None) -> Committed:
+        """Append one batch's solution rows and its batches row, then commit both counts (and, for costates
+        from a model, the seconds spent sampling them) in one attribute write."""
         c = self.committed()
         if len(solutions):
             self.group["solutions"].append(np.asarray(solutions, dtype=float), axis=0)
         self.group["batches"].append(np.asarray(batch, dtype=float)[None, :], axis=0)
         new = Committed(c.solutions + len(solutions), c.batches + 1)
-        self.group.attrs["committed"] = {"solutions": new.solutions, "batches": new.batches}
+        update = {"committed": {"solutions": new.solutions, "batches": new.batches}}
+        if sampling_s is not None:
+            col = {n: i for i, n in enumerate(BATCH_COLUMNS)}
+            key = batch_key(batch[col["alpha"]], batch[col["sampler"]], batch[col["batch"]])
+            update["sampling_s"] = {**self.group.attrs.get("sampling_s", {}),
+                                    f"{key[0]!r}:{key[1]}:{key[2]}": float(sampling_s)}
+        self.group.attrs.update(update)
         return new
 
 

@@ -3,6 +3,8 @@ checkpoint and generates initial costates for the SearchWorkers (sampler `dm`). 
 has one (device auto)."""
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from .data import costates_from_features, fit_store
@@ -56,3 +58,9 @@ class SamplerActor:
     def costates(self, alpha: float, n: int, seed: int) -> np.ndarray:
         x = self.model.sample(alpha, n, steps=self.steps, guidance=self.guidance, seed=seed)
         return costates_from_features(self.problem, x)
+
+    def costates_timed(self, alpha: float, n: int, seed: int) -> tuple[np.ndarray, float]:
+        """(costates, seconds spent sampling them): call with num_returns=2."""
+        t0 = time.perf_counter()
+        lam = self.costates(alpha, n, seed)
+        return lam, time.perf_counter() - t0

@@ -39,9 +39,10 @@ class Diffusion:
     @torch.no_grad()
     def sample(self, alpha: torch.Tensor, length: int, steps: int | None = None, guidance: float = 0.0,
                eta: float = 0.0, generator: torch.Generator | None = None, unconditional: bool = False,
-               clip: bool = True, clip_denoised: bool = True) -> torch.Tensor:
+               clip: bool = True, clip_denoised: bool = True, trace: dict | None = None) -> torch.Tensor:
         """Samples (B, L) for conditions alpha (B,): DDPM over all N steps when steps is None or N, else DDIM.
-        Noise comes from `generator` on the CPU, so a seed gives the same samples on any device."""
+        Noise comes from `generator` on the CPU, so a seed gives the same samples on any device. trace: a dict
+        that receives the predicted z0 at every step n (the reverse process, for figures)."""
         dev = next(self.net.parameters()).device
         b = alpha.shape[0]
         alpha = alpha.to(dev)
@@ -58,11 +59,18 @@ class Diffusion:
         else:
             def eps_fn(z, n):
                 return self._eps(z, n, alpha, guidance)
+        def eps_traced(z, n):
+            eps = eps_fn(z, n)
+            if trace is not None:
+                trace[n] = self.schedule.predict_z0(z, torch.full((b,), n, dtype=torch.long), eps).clamp(-1, 1).cpu()
+            return eps
+
         if steps is None or steps >= self.schedule.N:
             for n in range(self.schedule.N, 0, -1):
-                z = self.schedule.ddpm_step(z, n, eps_fn(z, n), noise() if n > 1 else torch.zeros_like(z), cd)
+                z = self.schedule.ddpm_step(z, n, eps_traced(z, n), noise() if n > 1 else torch.zeros_like(z), cd)
         else:
             seq = self.schedule.ddim_steps(steps)
             for n, n_prev in zip(seq, seq[1:] + [0]):
-                z = self.schedule.ddim_step(z, n, n_prev, eps_fn(z, n), noise() if n_prev > 0 else 0.0, eta, cd)
+                z = self.schedule.ddim_step(z, n, n_prev, eps_traced(z, n), noise() if n_prev > 0 else 0.0, eta,
+                                            cd)
         return z.clamp(-1.0, 1.0) if clip else z

@@ -19,11 +19,14 @@ import torch
 from workers.config import ConfigError, Section, read_yaml
 
 from .diffusion import Diffusion
+from .mlp import MLPDenoiser
 from .schedule import CosineSchedule
 from .unet1d import UNet1D
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs" / "trainer"
-CHECKPOINT_VERSION = 2              # 2: attention weights as qkv / proj 1x1 convolutions
+CHECKPOINT_VERSION = 3              # 3: arch (unet | mlp) and the learning-rate schedule in the config
+ARCHS = ("unet", "mlp")
+LR_SCHEDULES = ("constant", "cosine")
 
 
 def _is_url(location) -> bool:
@@ -60,6 +63,9 @@ def read_checkpoint(location: str | Path):
 
 @dataclass(frozen=True)
 class TrainConfig:
+    arch: str                       # unet: the paper's 1-D U-Net; mlp: trainer/mlp.py
+    mlp_width: int
+    mlp_depth: int
     encoder_input_dim: int
     encoder_dims: tuple
     class_embedding_dims: tuple
@@ -69,6 +75,7 @@ class TrainConfig:
     epochs: int
     min_steps: int
     learning_rate: float
+    lr_schedule: str                # constant, or cosine decay to 5 % over all optimiser steps
     weight_decay: float
     ema_decay: float
     p_uncond: float
@@ -98,11 +105,14 @@ def _parse(sec: Section) -> TrainConfig:
     if unknown:
         raise ConfigError(f"{sec.source}: unknown key(s): {', '.join(sorted(unknown))}")
     return TrainConfig(
+        arch=sec.string("arch", ARCHS), mlp_width=sec.integer("mlp_width", 1, 65_536),
+        mlp_depth=sec.integer("mlp_depth", 1, 256),
         encoder_input_dim=sec.integer("encoder_input_dim", 1, 4096), encoder_dims=dims("encoder_dims", 3),
         class_embedding_dims=dims("class_embedding_dims", 2), time_embedding_dim=sec.integer("time_embedding_dim", 2),
         diffusion_steps=sec.integer("diffusion_steps", 2, 100_000), batch_size=sec.integer("batch_size", 1),
         epochs=sec.integer("epochs", 1), min_steps=sec.integer("min_steps", 0),
         learning_rate=sec.number("learning_rate", 0, 1, lo_open=True),
+        lr_schedule=sec.string("lr_schedule", LR_SCHEDULES),
         weight_decay=sec.number("weight_decay", 0, 1), ema_decay=sec.number("ema_decay", 0, 0.99999),
         p_uncond=sec.number("p_uncond", 0, 1), guidance=sec.number("guidance", 0, 100), sample_steps=steps,
         eta=sec.number("eta", 0, 1), normalization_percentile=sec.number("normalization_percentile", 0, 10),
@@ -155,7 +165,9 @@ class Normalizer:
         return self.lower + (z + 1) / 2 * (self.upper - self.lower)
 
 
-def _net(cfg: TrainConfig, length: int) -> UNet1D:
+def _net(cfg: TrainConfig, length: int) -> torch.nn.Module:
+    if cfg.arch == "mlp":
+        return MLPDenoiser(length, cfg.mlp_width, cfg.mlp_depth, cfg.class_embedding_dims, cfg.time_embedding_dim)
     return UNet1D(length, 1, cfg.encoder_input_dim, cfg.encoder_dims, cfg.class_embedding_dims,
                   cfg.time_embedding_dim)
 
@@ -163,7 +175,7 @@ def _net(cfg: TrainConfig, length: int) -> UNet1D:
 class Model:
     """A trained conditional diffusion model with its normalisation, alpha range and identity."""
 
-    def __init__(self, net: UNet1D, cfg: TrainConfig, normalizer: Normalizer, alpha_range: tuple[float, float],
+    def __init__(self, net: torch.nn.Module, cfg: TrainConfig, normalizer: Normalizer, alpha_range: tuple[float, float],
                  meta: dict, history: dict):
         self.net, self.config, self.normalizer = net, cfg, normalizer
         self.alpha_range, self.meta, self.history = alpha_range, meta, history
@@ -179,9 +191,10 @@ class Model:
 
     def sample(self, alpha: float, n: int, steps: int | None = ..., guidance: float | None = None,
                seed: int | None = None, eta: float | None = None, unconditional: bool = False,
-               batch: int = 50_000) -> np.ndarray:
+               batch: int = 50_000, trace: dict | None = None) -> np.ndarray:
         """n samples (n, L) in original units for thrust level alpha; steps: DDIM steps (None: DDPM, all N;
-        default: the config's), guidance w (default: the config's)."""
+        default: the config's), guidance w (default: the config's); trace: a dict that receives the predicted
+        z0 at every diffusion step n, in original units (n <= batch)."""
         steps = self.config.sample_steps if steps is ... else steps
         guidance = self.config.guidance if guidance is None else guidance
         eta = self.config.eta if eta is None else eta
@@ -191,8 +204,11 @@ class Model:
         for start in range(0, n, batch):
             b = min(batch, n - start)
             a = torch.full((b,), float(self.alpha_unit(alpha)), dtype=torch.float32)
-            z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional)
+            steps_z0: dict | None = {} if trace is not None else None
+            z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional, trace=steps_z0)
             out.append(z.cpu().double().numpy())
+            if trace is not None:
+                trace.update({k: self.normalizer.from_unit(v.double().numpy()) for k, v in steps_z0.items()})
         return self.normalizer.from_unit(np.concatenate(out)) if out else np.zeros((0, self.length))
 
     def state(self) -> dict:
@@ -280,6 +296,14 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     zv, av = z[val].to(device), a[val].to(device)
     # a small training set gets more epochs, so that it still sees min_steps optimiser steps
     total = epochs or max(cfg.epochs, math.ceil(cfg.min_steps / math.ceil(len(zt) / cfg.batch_size)))
+    steps_total = total * math.ceil(len(zt) / cfg.batch_size)
+    if cfg.lr_schedule == "cosine":
+        sched = torch.optim.lr_scheduler.LambdaLR(
+            opt, lambda k: 0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(k, steps_total) / steps_total)))
+    else:
+        sched = None
+    if state is not None and sched is not None:
+        sched.load_state_dict(state["train"]["sched"])
     for epoch in range(start, total):
         t0 = time.perf_counter()
         net.train()
@@ -291,6 +315,8 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
+            if sched is not None:
+                sched.step()
             losses.append(loss.item())
             if ema is not None:
                 with torch.no_grad():
@@ -313,7 +339,8 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
             model = Model(ema if ema is not None else net, cfg, norm, alpha_range, meta, history)
             state = model.state()
             state["train"] = {"net": net.state_dict(), "opt": opt.state_dict(), "epoch": epoch + 1,
-                              "torch_rng": torch.get_rng_state()}
+                              "torch_rng": torch.get_rng_state(),
+                              "sched": sched.state_dict() if sched is not None else None}
             write_checkpoint(state, checkpoint)
     final = ema if ema is not None else net
     if math.isnan(history["val_loss"][-1] if history["val_loss"] else 0.0):

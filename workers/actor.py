@@ -8,8 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from store.zarr_store import BATCH_COLUMNS, PATHS, SAMPLERS, solution_rows
+from store.zarr_store import BATCH_COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS, solution_rows
 
+from .reference import terminal_violation
 from .samplers import draw
 from .scenario import scenario_for
 from .search import Searcher, SolveSettings
@@ -36,23 +37,37 @@ def batch_seed(run_seed: int, alpha: float, sampler: str, index: int) -> int:
 
 def run_batch(searcher: Searcher, spec: BatchSpec, worker: int = 0,
               lam0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(solution rows, batches row) of one batch; pure apart from timing. lam0: costates from the diffusion
-    model (sampler dm), else drawn from the spec's sampler and seed."""
+    """(solution rows, batches row) of one batch; pure apart from timing. lam0: costates given by the driver
+    (the diffusion model, or stored solutions for the evaluation's baselines), else drawn from the spec's
+    sampler and seed; for sampler continuation, the starts (n, 15) of Searcher.continue_from."""
     t0, c0 = time.perf_counter(), time.process_time()
     scenario = searcher.scenario
-    if lam0 is None:
-        lam = draw(spec.sampler, scenario, spec.alpha, spec.size, np.random.default_rng(spec.seed))
+    if spec.sampler == "continuation":
+        records = searcher.continue_from(lam0, spec.alpha, spec.solve)
+        passed = len(records["status"])
     else:
-        lam = np.asarray(lam0, dtype=float)
-    screened, records = searcher.run(lam, spec.alpha, spec.delta, spec.solve)
+        if lam0 is None:
+            lam = draw(spec.sampler, scenario, spec.alpha, spec.size, np.random.default_rng(spec.seed))
+        else:
+            lam = np.asarray(lam0, dtype=float)
+        screened, records = searcher.run(lam, spec.alpha, spec.delta, spec.solve)
+        passed = int(screened["feasible"].sum())
     good = records["status"] == ("converged" if spec.solve else "screened")
     rows = solution_rows(records, scenario.problem.m0_kg, spec.sampler, spec.index, spec.seed, spec.run, good)
     values = {"alpha": spec.alpha, "sampler": SAMPLERS.index(spec.sampler), "batch": spec.index,
               "path": PATHS.index(spec.path), "seed": spec.seed, "samples": spec.size,
-              "passed": int(screened["feasible"].sum()), "attempts": len(records["status"]) if spec.solve else 0,
+              "passed": passed, "attempts": len(records["status"]) if spec.solve else 0,
               "converged": int(good.sum()) if spec.solve else 0, "feasible": int(good.sum()),
               "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0, "worker": worker}
     return rows, np.array([values[c] for c in BATCH_COLUMNS], dtype=float)
+
+
+def reference_violations(scenario, rows: np.ndarray) -> np.ndarray:
+    """Terminal violation of solution rows (SOLUTION_COLUMNS) re-propagated with the independent DOP853
+    reference (workers.reference)."""
+    c = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
+    return np.array([terminal_violation(scenario, r[c["alpha"]], r[c["lr1"]:c["lm"] + 1], r[c["tau_s"]],
+                                        r[c["rf1"]:c["vf3"] + 1]) for r in np.atleast_2d(rows)])
 
 
 class SearchWorker:
@@ -62,6 +77,10 @@ class SearchWorker:
 
     def run_batch(self, spec: BatchSpec, lam0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         return run_batch(self.searcher, spec, self.worker, lam0)
+
+    def verify(self, rows: np.ndarray) -> np.ndarray:
+        """Terminal violation of each solution row (SOLUTION_COLUMNS) re-propagated with the DOP853 reference."""
+        return reference_violations(self.searcher.scenario, rows)
 
     def pid(self) -> int:
         return os.getpid()

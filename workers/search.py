@@ -61,19 +61,35 @@ class Searcher:
         records = records_from_screen(screened, alpha, idx)
         if solve is None or len(idx) == 0:
             return screened, records
-        p = self.scenario.problem
-        for j, k in enumerate(idx):
+        return screened, self.solve_records(records, alpha, solve)
+
+    def continue_from(self, starts: np.ndarray, alpha: float, solve: SolveSettings) -> dict:
+        """Continuation in thrust: every start (n, 15) = (lambda0 (7), tau_s, tau_f, terminal (6)), a solution
+        at another thrust level, is the initial guess of one solve at alpha (no screening)."""
+        starts = np.atleast_2d(np.asarray(starts, dtype=float))
+        n = len(starts)
+        records = {"alpha": np.full(n, alpha), "lam0": starts[:, 0:7].copy(), "tau_s": starts[:, 7].copy(),
+                   "tau_f": starts[:, 8].copy(), "terminal": starts[:, 9:15].copy(), "violation": np.full(n, np.inf),
+                   "m_f": np.full(n, np.nan), "dv_mps": np.full(n, np.nan),
+                   "status": np.full(n, "failed", dtype=object), "sample": np.arange(n),
+                   "screen_violation": np.full(n, np.nan), "solve_s": np.zeros(n),
+                   "iterations": np.zeros(n, dtype=int), "optimal": np.zeros(n, dtype=bool)}
+        return self.solve_records(records, alpha, solve)
+
+    def solve_records(self, records: dict, alpha: float, solve: SolveSettings) -> dict:
+        """One solver attempt from each record's (lambda0, tau_s, tau_f, terminal); records updated in place."""
+        for j in range(len(records["status"])):
             t0 = time.perf_counter()
-            res = self.solver.solve(screened["lam0"][k], screened["tau_s"][k], screened["tau_f"][k],
-                                    screened["terminal"][k], alpha, mode=solve.mode, tolerance=solve.tolerance,
+            res = self.solver.solve(records["lam0"][j], records["tau_s"][j], records["tau_f"][j],
+                                    records["terminal"][j], alpha, mode=solve.mode, tolerance=solve.tolerance,
                                     time_limit=solve.time_limit, free_tau_f=solve.free_tau_f)
             records["lam0"][j], records["tau_s"][j], records["tau_f"][j] = res.lam0, res.tau_s, res.tau_f
             records["terminal"][j], records["violation"][j], records["m_f"][j] = res.terminal, res.violation, res.m_f
             records["status"][j], records["iterations"][j] = res.status, res.iterations
             records["optimal"][j] = res.optimal
             records["solve_s"][j] = time.perf_counter() - t0
-        records["dv_mps"] = p.dv_mps(records["m_f"])
-        return screened, records
+        records["dv_mps"] = self.scenario.problem.dv_mps(records["m_f"])
+        return records
 
 
 def search_stats(samples: int, records: dict, solved: bool) -> dict:

@@ -1,4 +1,7 @@
 # The paper's hyperparameter table.
+arch: unet                     # unet: the paper's 1-D U-Net; mlp: trainer/mlp.py
+mlp_width: 256                 # mlp only: hidden width ...
+mlp_depth: 4                   # ... and residual blocks
 encoder_input_dim: 64
 encoder_dims: [256, 256, 512]
 class_embedding_dims: [128, 256]
@@ -8,6 +11,7 @@ batch_size: 1024
 epochs: 200
 min_steps: 0              # epochs alone decide, as the paper
 learning_rate: 1.0e-3
+lr_schedule: constant          # or cosine: decay to 5 % over all optimiser steps
 weight_decay: 1.0e-4
 ema_decay: 0.0
 p_uncond: 0.1

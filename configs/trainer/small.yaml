@@ -1,4 +1,7 @@
 # A denoiser that trains on a 2-core CPU in minutes (same architecture as `paper`, narrower).
+arch: unet                     # unet: the paper's 1-D U-Net; mlp: trainer/mlp.py
+mlp_width: 256                 # mlp only: hidden width ...
+mlp_depth: 4                   # ... and residual blocks
 encoder_input_dim: 16
 encoder_dims: [16, 32, 32]
 class_embedding_dims: [32, 32]
@@ -8,6 +11,7 @@ batch_size: 1024
 epochs: 60
 min_steps: 900            # at least this many optimiser steps: a small data set gets more epochs
 learning_rate: 2.0e-3
+lr_schedule: constant          # or cosine: decay to 5 % over all optimiser steps
 weight_decay: 1.0e-4
 ema_decay: 0.995               # 0 disables the exponential moving average of the weights
 p_uncond: 0.1                  # condition dropped with this probability in training

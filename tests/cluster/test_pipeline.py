@@ -83,7 +83,7 @@ def test_kill_minus_9_loses_and_duplicates_nothing(reference_run, tmp_path, vict
     cfg0, _, expected = reference_run
     cfg = replace(cfg0, store=str(tmp_path / f"{victim}.zarr"))
     problem = load_problem(cfg.problem)
-    writer, workers = _actors(cfg, problem, cfg.run_id)
+    writer, workers = _actors(cfg, problem)
     target = workers[0] if victim == "worker" else writer
     done = threading.Event()
     killer = threading.Thread(target=_kill_after_first_commit,

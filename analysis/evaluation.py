@@ -1,0 +1,76 @@
+"""The evaluation's tables from its store (Ray-free): per test level and method, the paper's metrics (local/global,
+converged/local, feasibility ratio with a 95 % Poisson interval, runtime, sampling time, solutions per minute)
+and distinct solutions, novelty against the training set, mean and best dv, the Pareto front's hypervolume, and
+solutions per minute with the amortised cost of the training data and the model.
+
+Costs are core-seconds: the sum of the batches' worker wall times plus the model's sampling seconds, so a
+figure does not depend on how many workers ran. "Distinct" merges solutions closer than `fraction` of the
+ranges of the training solutions' free costates (1st-99th percentile span, inf-norm); "novel" solutions are
+farther than that from every training solution."""
+from __future__ import annotations
+
+import numpy as np
+
+from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore
+
+from .metrics import distinct_mask, hypervolume, novel_mask, poisson_interval
+
+SOL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
+BAT = {n: i for i, n in enumerate(BATCH_COLUMNS)}
+LAM = [SOL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3")]
+
+
+def costate_space(training: np.ndarray) -> tuple[list[int], np.ndarray]:
+    """Columns of the costates that vary in the training set, and their ranges (1st-99th percentile span)."""
+    lam = training[:, LAM]
+    free = [c for c, j in zip(LAM, range(6)) if np.ptp(lam[:, j]) > 0]
+    x = training[:, free]
+    return free, np.percentile(x, 99, axis=0) - np.percentile(x, 1, axis=0)
+
+
+def method_metrics(rows: np.ndarray, batches: np.ndarray, sampling_s: float, training: np.ndarray,
+                   fraction: float, hv_reference: tuple[float, float], amortized_s: float = 0.0) -> dict:
+    """Metrics of one method at one level: its committed solution rows and batches rows (that level only)."""
+    samples = int(batches[:, BAT["samples"]].sum())
+    passed = int(batches[:, BAT["passed"]].sum())
+    attempts = int(batches[:, BAT["attempts"]].sum())
+    k = len(rows)
+    upper = attempts > 0
+    search_s = float(batches[:, BAT["wall_s"]].sum())
+    cost_s = search_s + sampling_s
+    free, ranges = costate_space(training)
+    distinct = distinct_mask(rows[:, free], ranges, fraction)
+    novel = novel_mask(rows[:, free], training[:, free], ranges, fraction)
+    lo, hi = poisson_interval(k)
+    tof, dv = rows[:, SOL["tau_s"]], rows[:, SOL["dv_mps"]]
+
+    def per_min(count, seconds):
+        return 60.0 * count / seconds if seconds > 0 else None
+
+    return {"initializations": samples, "local_over_global_pct": 100 * passed / samples if samples else None,
+            "converged_over_local_pct": 100 * k / attempts if upper and attempts else None,
+            "feasible": k, "feasibility_pct": 100 * k / samples if samples else None,
+            "feasibility_ci95_pct": [100 * lo / samples, 100 * hi / samples] if samples else None,
+            "runtime_min": search_s / 60, "sampling_min": sampling_s / 60,
+            "solutions_per_min": per_min(k, cost_s),
+            "distinct": int(distinct.sum()), "novel_distinct": int((distinct & novel).sum()),
+            "novel_pct": 100 * float(novel.mean()) if k else None,
+            "distinct_per_min": per_min(int(distinct.sum()), cost_s),
+            "novel_per_min": per_min(int((distinct & novel).sum()), cost_s),
+            "distinct_per_min_amortized": per_min(int(distinct.sum()), cost_s + amortized_s),
+            "dv_mean_mps": float(dv.mean()) if k else None, "dv_best_mps": float(dv.min()) if k else None,
+            "hypervolume": hypervolume(tof, dv, hv_reference)}
+
+
+def level_rows(store: SolutionStore, alpha: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """(solution rows, batches rows, sampling seconds) of one level of a method's store."""
+    rows, batches = store.solutions(), store.batches()
+    rows = rows[np.isclose(rows[:, SOL["alpha"]], alpha)]
+    at = np.isclose(batches[:, BAT["alpha"]], alpha)
+    keys = {(round(float(alpha), 9), int(b[BAT["sampler"]]), int(b[BAT["batch"]])) for b in batches[at]}
+    sampling = sum(v for key, v in store.sampling_seconds().items() if key in keys)
+    return rows, batches[at], float(sampling)
+
+
+def sampler_of(batches: np.ndarray) -> str | None:
+    return SAMPLERS[int(batches[0, BAT["sampler"]])] if len(batches) else None

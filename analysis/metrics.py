@@ -1,0 +1,77 @@
+"""Metrics of a solution set, as the paper's result tables and beyond: distinct solutions (duplicates merged at a
+fraction of the feature ranges, inf-norm), novelty against a reference set, the 95 % Poisson interval of a
+yield, the Pareto front in the (tau_s, dv) plane and its hypervolume against a fixed reference point.
+
+Distances are measured in features scaled by `ranges` (one number per feature, e.g. the span of the training
+solutions), so "closer than f" means closer than f times every feature's range."""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+from scipy.stats import chi2
+
+
+def _scaled(x: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    r = np.where(np.asarray(ranges, dtype=float) > 0, ranges, 1.0)
+    return x / r
+
+
+def distinct_mask(x: np.ndarray, ranges: np.ndarray, fraction: float) -> np.ndarray:
+    """A greedy representative set: row i is kept unless an earlier kept row lies within `fraction` of the
+    ranges (inf-norm). The count of kept rows is the number of distinct solutions."""
+    z = _scaled(x, ranges)
+    keep = np.zeros(len(z), dtype=bool)
+    if len(z) == 0:
+        return keep
+    tree = cKDTree(z)
+    covered = np.zeros(len(z), dtype=bool)
+    for i in range(len(z)):
+        if covered[i]:
+            continue
+        keep[i] = True
+        covered[tree.query_ball_point(z[i], fraction, p=np.inf)] = True
+    return keep
+
+
+def novel_mask(x: np.ndarray, reference: np.ndarray, ranges: np.ndarray, fraction: float) -> np.ndarray:
+    """Rows of x farther than `fraction` of the ranges (inf-norm) from every row of `reference`."""
+    z = _scaled(x, ranges)
+    if len(z) == 0 or len(reference) == 0:
+        return np.ones(len(z), dtype=bool)
+    d, _ = cKDTree(_scaled(reference, ranges)).query(z, k=1, p=np.inf)
+    return d > fraction
+
+
+def poisson_interval(k: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Exact (Garwood) interval of a Poisson count k."""
+    a = 1.0 - confidence
+    lo = 0.0 if k == 0 else chi2.ppf(a / 2, 2 * k) / 2
+    hi = chi2.ppf(1 - a / 2, 2 * (k + 1)) / 2
+    return float(lo), float(hi)
+
+
+def pareto_mask(tof: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    """Solutions no other solution beats in both dv and time of flight."""
+    order = np.lexsort((dv, tof))
+    mask = np.zeros(len(tof), dtype=bool)
+    best = np.inf
+    for i in order:
+        if dv[i] < best:
+            mask[i], best = True, dv[i]
+    return mask
+
+
+def hypervolume(tof: np.ndarray, dv: np.ndarray, reference: tuple[float, float]) -> float:
+    """Area dominated by the (tof, dv) points and bounded by the reference point (both minimised); points
+    beyond the reference in either coordinate add nothing."""
+    tof, dv = np.asarray(tof, float), np.asarray(dv, float)
+    inside = (tof < reference[0]) & (dv < reference[1])
+    if not inside.any():
+        return 0.0
+    t, v = tof[inside], dv[inside]
+    front = pareto_mask(t, v)
+    order = np.argsort(t[front])
+    t, v = t[front][order], v[front][order]
+    right = np.append(t[1:], reference[0])
+    return float(np.sum((right - t) * (reference[1] - v)))

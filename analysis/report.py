@@ -1,0 +1,257 @@
+"""`lowthrust report --store S --out DIR`: report.md, one CSV per test level and the paper's figures (PNG) of an
+evaluation store (cluster.evaluation): dv-tau_s scatter with Pareto fronts per level; costate hypersurfaces
+(Europa: lambda_r0,1 vs lambda_v0,2 and the paper's lambda' against lambda_r0,2; GTO: principal components);
+the validation loss; the reverse diffusion process; example transfers. Reads the stores, never writes them."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import zarr
+
+from store.zarr_store import SolutionStore
+
+from .evaluation import SOL
+from .metrics import pareto_mask
+from .plots import _save, plot_loss, plot_transfer
+
+COLUMNS = (("initializations", "initializations", "{:d}"), ("local_over_global_pct", "local/global [%]", "{:.3g}"),
+           ("converged_over_local_pct", "converged/local [%]", "{:.3g}"),
+           ("feasibility_pct", "feasibility [%]", "{:.3g}"), ("feasibility_ci95_pct", "95 % interval [%]", None),
+           ("runtime_min", "runtime [core-min]", "{:.2f}"), ("sampling_min", "sampling [min]", "{:.2f}"),
+           ("solutions_per_min", "solutions/min", "{:.1f}"), ("distinct", "distinct", "{:d}"),
+           ("novel_distinct", "novel distinct", "{:d}"), ("distinct_per_min", "distinct/min", "{:.1f}"),
+           ("novel_per_min", "novel/min", "{:.1f}"),
+           ("distinct_per_min_amortized", "distinct/min amortized", "{:.1f}"),
+           ("dv_mean_mps", "mean dv [m/s]", "{:.1f}"), ("dv_best_mps", "best dv [m/s]", "{:.1f}"),
+           ("hypervolume", "hypervolume", "{:.0f}"))
+LAMBDA_PRIME = (0.5895, 0.8075)        # the paper's lambda' = 0.5895 lambda_r0,1 + 0.8075 lambda_v0,2
+
+
+def _cell(value, fmt) -> str:
+    if value is None:
+        return "-"
+    if fmt is None:
+        return f"{value[0]:.3g}-{value[1]:.3g}"
+    return fmt.format(int(value) if fmt == "{:d}" else value)
+
+
+def _rows(url: str, label: str, alpha: float | None = None) -> np.ndarray:
+    rows = SolutionStore.open(f"{url.rstrip('/')}/methods/{label}").solutions()
+    return rows if alpha is None else rows[np.isclose(rows[:, SOL["alpha"]], alpha)]
+
+
+def _best_dm(table: dict) -> str | None:
+    dms = [m for m in table if m.startswith("dm")]
+    return max(dms, key=lambda m: table[m]["distinct_per_min"] or 0) if dms else None
+
+
+def comparisons(table: dict) -> dict:
+    """Ratios of the best DM row against ACT and against the best baseline built on stored solutions."""
+    dm = _best_dm(table)
+    if dm is None:
+        return {}
+    d = table[dm]
+    out = {"dm": dm}
+    for key in ("distinct_per_min", "novel_per_min"):
+        others = {m: t[key] or 0 for m, t in table.items() if m in ("reuse", "jitter", "continuation")}
+        if "act" in table and table["act"][key]:
+            out[f"{key}_over_act"] = (d[key] or 0) / table["act"][key]
+        if others:
+            best = max(others, key=others.get)
+            out[f"{key}_best_baseline"] = best
+            out[f"{key}_over_best_baseline"] = (d[key] or 0) / others[best] if others[best] else None
+    if "act" in table and table["act"]["dv_mean_mps"] and d["dv_mean_mps"]:
+        out["dv_mean_vs_act_pct"] = 100 * (d["dv_mean_mps"] / table["act"]["dv_mean_mps"] - 1)
+    return out
+
+
+def write_report(url: str, out: str | Path) -> Path:
+    from cluster.evaluation import evaluation_tables
+    group = zarr.open_group(url, mode="r")
+    if group.attrs.get("kind") != "evaluation":
+        raise ValueError(f"store {url}: not a lowthrust evaluation store")
+    cfg = group.attrs["config"]
+    tables = evaluation_tables(url)
+    verification = group.attrs.get("verification", {})
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    lines = [f"# Evaluation: {cfg['problem']} at unseen thrust levels", "",
+             f"Config `{cfg['source']}`; training store `{cfg['training_store']}` "
+             f"({tables['training']['solutions']} solutions at alpha {tables['training']['levels']}); model "
+             f"`{cfg['model']}`; evaluation store `{url}`.", "",
+             f"Every method had {cfg['samples']} initializations per level (REUSE: every solution of the two "
+             f"neighbouring training levels once; CONTINUATION: {cfg['continuation_starts']} of them), through the "
+             f"same screening ({cfg['path']} path) and store. Costs are core-minutes (the batches' worker wall "
+             f"time) plus the model's sampling time. Distinct: duplicates merged at {cfg['distinct_fraction']:g} of "
+             f"the training costates' ranges (inf-norm); novel: farther than that from every training solution. "
+             f"Amortized: plus (training data {tables['training']['generation_core_min']:.1f} core-min + training "
+             f"{tables['training']['training_min']:.1f} min) / {cfg['amortize_levels']} new levels for the model, the "
+             f"data alone for the baselines that reuse it. Jitter bandwidth "
+             f"{tables['training']['jitter_bandwidth']} of the ranges, chosen at the training level "
+             f"{cfg['jitter_holdout']:g} held out. Hypervolume in the (tau_s [TU], dv [m/s]) plane against "
+             f"{cfg['hypervolume_reference']}.", ""]
+    figures = []
+    for alpha_s, table in tables["levels"].items():
+        alpha = float(alpha_s)
+        header = ["method"] + [c[1] for c in COLUMNS] + ["verified (DOP853)"]
+        body = []
+        for label, t in table.items():
+            v = verification.get(label)
+            body.append([label] + [_cell(t[k], f) for k, _, f in COLUMNS]
+                        + [f"{v['meet_tolerance']}/{v['solutions']}" if v else "-"])
+        with (out / f"table_alpha_{alpha_s}.csv").open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["method"] + [c[0] for c in COLUMNS])
+            for label, t in table.items():
+                w.writerow([label] + [t[k] for k, _, _ in COLUMNS])
+        lines += [f"## alpha = {alpha_s}", "", "| " + " | ".join(header) + " |",
+                  "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in body] + [""]
+        cmp_ = comparisons(table)
+        if cmp_:
+            lines.append("Best DM row " + f"`{cmp_['dm']}`: " + "; ".join(
+                f"{k.replace('_', ' ')} = {v:.2f}" if isinstance(v, float) else f"{k.replace('_', ' ')} = {v}"
+                for k, v in cmp_.items() if k != "dm") + ".")
+            lines.append("")
+        figures += _level_figures(url, cfg, alpha, alpha_s, table, out)
+    figures += _model_figures(cfg, out)
+    lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures] + [""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def _training_neighbours(cfg: dict, alpha: float) -> np.ndarray:
+    from workers.warm_starts import neighbour_pool
+    return neighbour_pool(SolutionStore.open(cfg["training_store"]).solutions(), alpha)
+
+
+def _level_figures(url: str, cfg: dict, alpha: float, alpha_s: str, table: dict, out: Path) -> list[Path]:
+    dm = _best_dm(table)
+    groups = {"training (neighbour levels)": _training_neighbours(cfg, alpha)}
+    for label in (dm, "act", "us", "reuse", "jitter", "continuation"):
+        if label and label in table:
+            groups[label.upper() if not label.startswith("dm") else f"DM ({label})"] = _rows(url, label, alpha)
+    figs = [_plot_dv_tau(groups, f"{cfg['problem']}, unseen alpha = {alpha_s}: feasible solutions",
+                         out / f"dv_tau_alpha_{alpha_s}.png"),
+            _plot_costates(cfg["problem"], {k: v for k, v in groups.items() if k.startswith(("training", "DM", "ACT"))},
+                           f"{cfg['problem']}, alpha = {alpha_s}: costate structure", out / f"costates_alpha_{alpha_s}.png")]
+    if dm and len(groups[f"DM ({dm})"]):
+        from workers.scenario import scenario_for
+        rows = groups[f"DM ({dm})"]
+        best = rows[np.argmin(rows[:, SOL["dv_mps"]])]
+        figs.append(plot_transfer(scenario_for(cfg["problem"]), alpha, best, out / f"transfer_alpha_{alpha_s}.png"))
+        figs.append(_plot_reverse_process(cfg, alpha, float(dm[4:]), out / f"reverse_process_alpha_{alpha_s}.png"))
+    return figs
+
+
+def _plot_dv_tau(groups: dict, title: str, path: Path) -> Path:
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    for (label, rows), color in zip(groups.items(), plt.cm.tab10.colors):
+        if not len(rows):
+            continue
+        tof, dv = rows[:, SOL["tau_s"]], rows[:, SOL["dv_mps"]]
+        ax.scatter(tof, dv, s=6, alpha=0.45, color=color, label=f"{label} ({len(rows)})")
+        front = pareto_mask(tof, dv)
+        order = np.argsort(tof[front])
+        ax.plot(tof[front][order], dv[front][order], "-", color=color, lw=1.5)
+    ax.set_xlabel("shooting time tau_s [TU]")
+    ax.set_ylabel("dv [m/s]")
+    ax.set_title(title + " (lines: Pareto fronts)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def _plot_costates(problem: str, groups: dict, title: str, path: Path) -> Path:
+    """Europa: lambda_r0,1 vs lambda_v0,2 (the ACT's linear relation) and lambda' vs lambda_r0,2 coloured by
+    tau_s (the paper's hypersurfaces); GTO: PC1-PC2 and PC1-PC3 of the six costates, coloured by tau_s."""
+    n = len(groups)
+    fig, axes = plt.subplots(n, 2, figsize=(11, 3.6 * n), squeeze=False)
+    lam_cols = [SOL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3")]
+    basis = None
+    if problem != "europa_dro":
+        ref = next(iter(groups.values()))[:, lam_cols]
+        mean = ref.mean(axis=0)
+        _, s, vt = np.linalg.svd(ref - mean, full_matrices=False)
+        basis, explained = (mean, vt[:3]), s**2 / np.sum(s**2)
+    for (label, rows), (a1, a2) in zip(groups.items(), axes):
+        if not len(rows):
+            a1.set_title(f"{label}: none")
+            continue
+        tau = rows[:, SOL["tau_s"]]
+        if basis is None:
+            lr1, lr2, lv2 = rows[:, SOL["lr1"]], rows[:, SOL["lr2"]], rows[:, SOL["lv2"]]
+            a1.scatter(lv2, lr1, s=4, c=tau, cmap="viridis")
+            a1.set_xlabel("lambda_v0,2")
+            a1.set_ylabel("lambda_r0,1")
+            sc = a2.scatter(LAMBDA_PRIME[0] * lr1 + LAMBDA_PRIME[1] * lv2, lr2, s=4, c=tau, cmap="viridis")
+            a2.set_xlabel("lambda' = 0.5895 lambda_r0,1 + 0.8075 lambda_v0,2")
+            a2.set_ylabel("lambda_r0,2")
+        else:
+            pcs = (rows[:, lam_cols] - basis[0]) @ basis[1].T
+            a1.scatter(pcs[:, 0], pcs[:, 1], s=4, c=tau, cmap="viridis")
+            a1.set_xlabel(f"PC1 ({100 * explained[0]:.1f} %)")
+            a1.set_ylabel(f"PC2 ({100 * explained[1]:.1f} %)")
+            sc = a2.scatter(pcs[:, 0], pcs[:, 2], s=4, c=tau, cmap="viridis")
+            a2.set_xlabel(f"PC1 ({100 * explained[0]:.1f} %)")
+            a2.set_ylabel(f"PC3 ({100 * explained[2]:.1f} %)")
+        fig.colorbar(sc, ax=a2, label="tau_s [TU]")
+        a1.set_title(f"{label} ({len(rows)})")
+        for ax in (a1, a2):
+            ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, path: Path,
+                          steps_shown: tuple[int, ...] = (1000, 600, 300, 100, 30, 0)) -> Path:
+    """The model's predicted z0 (in costate space) at selected diffusion steps n, as the paper's figure: 3,000
+    samples at alpha, one of them followed (red) with its propagated trajectory in the last row."""
+    import trainer
+    from trainer.data import costates_from_features
+    from workers.propagator import OptimalFlow
+    from workers.scenario import scenario_for
+    model = trainer.load(cfg["model"], device="cpu")
+    scenario = scenario_for(cfg["problem"])
+    p = scenario.problem
+    trace: dict = {}
+    x = model.sample(alpha, 3000, steps=None, guidance=guidance, seed=0, trace=trace)
+    shown = [n for n in steps_shown if n in trace or n == 0]
+    fig, axes = plt.subplots(2, len(shown), figsize=(3.2 * len(shown), 6.4), squeeze=False)
+    for j, n in enumerate(shown):
+        feats = x if n == 0 else trace[n]
+        lam = costates_from_features(p, feats)
+        ax = axes[0, j]
+        ax.scatter(lam[:, 4], lam[:, 0], s=2, color="0.4")
+        ax.scatter(lam[:1, 4], lam[:1, 0], s=30, color="red")
+        ax.set_title(f"n = {n}" if n else "n = 0 (sample)")
+        ax.set_xlabel("lambda_v0,2")
+        ax.set_ylabel("lambda_r0,1")
+        ax.grid(alpha=0.3)
+        tau = float(feats[0, list(p.features).index("tau_s")]) if "tau_s" in p.features else p.tau_s_max(alpha)
+        tau = float(np.clip(tau, 1e-3, p.tau_s_max(alpha)))
+        try:
+            arc = OptimalFlow(p).propagate(scenario.initial_full_state(lam[0]), tau, p.tmax(alpha))
+            y = arc(np.linspace(0, arc.t_end, 1500))
+            axes[1, j].plot(y[:, 0], y[:, 1], color="red", lw=0.8)
+        except (ValueError, RuntimeError):
+            pass
+        s, _ = scenario.target_orbit.sample(400)
+        axes[1, j].plot(s[:, 0], s[:, 1], "k:", lw=1)
+        axes[1, j].set_aspect("equal")
+        axes[1, j].set_xlabel("x [DU]")
+    fig.suptitle(f"reverse diffusion at alpha = {alpha:g} (DDPM, {model.config.diffusion_steps} steps, w = "
+                 f"{guidance:g}): predicted z0 and the followed sample's trajectory")
+    return _save(fig, path)
+
+
+def _model_figures(cfg: dict, out: Path) -> list[Path]:
+    from trainer.train import read_checkpoint
+    state = read_checkpoint(cfg["model"])
+    return [plot_loss(state["history"], out / "validation_loss.png")] if state else []

@@ -1,0 +1,270 @@
+"""The evaluation at unseen thrust levels: every method gets its initializations at each test level and goes
+through the same SearchWorker screening / solver / StoreWriter path, into one evaluation store:
+
+    STORE/                 a Zarr group: the evaluation config, problem and (at the end) the result tables
+    STORE/methods/LABEL    one solution store per method (us, act, reuse, jitter, continuation, dm_w<w>)
+    STORE/selection/LABEL  the runs that chose the jitter bandwidth on a training level held out
+
+Stages, each resumable (a rerun continues where it stopped, finished batches are never redone): the training
+store (generated or resumed from its run config), the model (trained in a TrainerActor when its checkpoint does
+not exist), the jitter bandwidth on the holdout level, the methods, the tables and the report.
+
+    ray job submit --working-dir . -- python -m cluster.evaluation --config configs/evaluations/NAME.yaml
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict
+
+import numpy as np
+import ray
+import zarr
+
+from analysis.evaluation import level_rows, method_metrics
+from analysis.metrics import distinct_mask, novel_mask
+from store.zarr_store import SolutionStore, StoreError
+from workers.config import ConfigError
+from workers.problem import load_problem
+from workers.samplers import uniform_costates
+from workers.warm_starts import (continuation_starts, jitter_costates, neighbour_pool, reuse_costates,
+                                 us_box)
+
+from .evaluation_config import EvaluationConfig, check_inputs, load_evaluation_config
+from .pipeline import model_source, run_pipeline, sampler_actor, search_workers, store_writer
+from .run_config import RunConfig
+
+UNBOUNDED = 10**12          # a method's run is bound by its initializations, never by a solution target
+
+
+def method_labels(methods, dm_guidance) -> list[str]:
+    """Store group names of the methods in config order (the DM once per guidance w)."""
+    out = []
+    for m in methods:
+        out += [f"dm_w{w:g}" for w in dm_guidance] if m == "dm" else [m]
+    return out
+
+
+def _open_group(cfg: EvaluationConfig, problem) -> zarr.Group:
+    group = zarr.open_group(cfg.store, mode="a")
+    if "kind" not in group.attrs:
+        group.attrs.update({"kind": "evaluation", "problem_id": problem.id, "problem_version": problem.version,
+                            "training_store": cfg.training_store, "model": cfg.model})
+    group.attrs["config"] = json.loads(json.dumps(asdict(cfg), default=str))
+    for name in ("methods", "selection"):
+        group.require_group(name)
+    return group
+
+
+def _train(cfg: EvaluationConfig, progress) -> None:
+    from trainer.actors import TrainerActor, gpu_request
+    actor = ray.remote(num_cpus=1, num_gpus=gpu_request(), max_concurrency=2)(TrainerActor).remote(
+        cfg.training_store, cfg.trainer, cfg.model)
+    ref = actor.train.remote(("act", "us"), None, True)
+    seen, done = 0, []
+    while not done:
+        done, _ = ray.wait([ref], timeout=5.0)
+        lines = ray.get(actor.progress.remote(seen))
+        seen += len(lines)
+        if lines and progress is not None:
+            print(f"train: {lines[-1]}", file=progress, flush=True)
+    ray.get(ref)
+    ray.kill(actor)
+
+
+class Evaluation:
+    """Runs the stages of one evaluation config on the connected Ray cluster."""
+
+    def __init__(self, cfg: EvaluationConfig, progress=sys.stderr):
+        self.cfg, self.progress = cfg, progress
+        self.problem = load_problem(cfg.problem)
+        self.workers = None
+
+    def say(self, text: str) -> None:
+        if self.progress is not None:
+            print(f"evaluate: {text}", file=self.progress, flush=True)
+
+    # -- running one method at one level ----------------------------------------------------------------------
+    def run(self, group: str, label: str, sampler: str, alpha: float, budget: int, source, guidance=None) -> None:
+        cfg = self.cfg
+        rc = RunConfig(source=cfg.source, problem=cfg.problem, alphas=(alpha,), sampler=sampler,
+                       workers=cfg.workers, solutions_per_level=UNBOUNDED, sample_budget_per_level=budget,
+                       batch_size=cfg.batch_size, max_inflight=cfg.max_inflight,
+                       store=f"{cfg.store.rstrip('/')}/{group}/{label}", seed=cfg.seed, path=cfg.path,
+                       model=cfg.model if sampler == "dm" else None, dm_steps=cfg.dm_steps, dm_guidance=guidance)
+        writer = store_writer(rc, self.problem, {"method": label, "evaluation": cfg.source})
+        t0 = time.perf_counter()
+        summary = run_pipeline(rc, progress=None, actors=(writer, self.workers), source=source)
+        ray.kill(writer)
+        lv = summary["levels"][0]
+        self.say(f"{group}/{label} at alpha {alpha:g}: {lv['solutions']} solutions from {lv['samples']} "
+                 f"initializations [{time.perf_counter() - t0:.0f} s]")
+
+    def method(self, label: str, alpha: float, pool: np.ndarray, bandwidth: float, group: str = "methods") -> None:
+        cfg, rng_seed = self.cfg, cfg_seed(self.cfg.seed, alpha, label)
+        if label == "act":
+            return self.run(group, label, "act", alpha, cfg.samples, None)
+        if label == "us":
+            box = us_box(pool)
+            return self.run(group, label, "us", alpha, cfg.samples,
+                            lambda a, i, size, seed: (uniform_costates(box, size, np.random.default_rng(seed)), None))
+        if label == "reuse":
+            lam = reuse_costates(pool)
+            return self.run(group, label, "reuse", alpha, len(lam), _slices(lam, cfg.batch_size))
+        if label.startswith("jitter"):
+            return self.run(group, label, "jitter", alpha, cfg.samples if group == "methods"
+                            else cfg.jitter_selection_samples,
+                            lambda a, i, size, seed: (jitter_costates(pool, bandwidth, size,
+                                                                      np.random.default_rng(seed)), None))
+        if label == "continuation":
+            starts = continuation_starts(pool)
+            pick = np.random.default_rng(rng_seed).permutation(len(starts))[:cfg.continuation_starts]
+            return self.run(group, label, "continuation", alpha, len(pick), _slices(starts[pick], cfg.batch_size))
+        if label.startswith("dm_w"):
+            w = float(label[4:])
+            sampler = sampler_actor(cfg.model, cfg.dm_steps, w)
+            try:
+                return self.run(group, label, "dm", alpha, cfg.samples, model_source(sampler), guidance=w)
+            finally:
+                ray.kill(sampler)
+        raise ValueError(f"unknown method {label!r}")
+
+    # -- stages -----------------------------------------------------------------------------------------------
+    def choose_bandwidth(self, training: np.ndarray) -> float:
+        """The jitter bandwidth giving the most novel distinct solutions at the holdout training level, from the
+        other levels' solutions (never from the test levels)."""
+        cfg, h = self.cfg, self.cfg.jitter_holdout
+        pool = neighbour_pool(training, h, exclude=(h,))
+        from analysis.evaluation import costate_space
+        free, ranges = costate_space(training)
+        scores = {}
+        for bw in cfg.jitter_bandwidths:
+            label = f"jitter_bw{bw:g}"
+            self.method(label, h, pool, bw, group="selection")
+            rows, _, _ = level_rows(SolutionStore.open(f"{cfg.store.rstrip('/')}/selection/{label}"), h)
+            keep = distinct_mask(rows[:, free], ranges, cfg.distinct_fraction) & novel_mask(
+                rows[:, free], pool[:, free], ranges, cfg.distinct_fraction)
+            scores[bw] = int(keep.sum())
+        best = max(cfg.jitter_bandwidths, key=lambda b: (scores[b], -b))
+        self.say(f"jitter bandwidth {best:g} of the ranges (novel distinct at the holdout alpha {h:g}: "
+                 f"{', '.join(f'{b:g}: {n}' for b, n in scores.items())})")
+        return best
+
+    def verify(self, group: zarr.Group, labels: list[str]) -> None:
+        """Re-propagate every stored solution of every method with the DOP853 reference, on the workers; the
+        counts land in the group's `verification` attribute (a rerun skips what is recorded)."""
+        done = dict(group.attrs.get("verification", {}))
+        tol = self.problem.feasibility_tolerance
+        for label in labels:
+            rows = SolutionStore.open(f"{self.cfg.store.rstrip('/')}/methods/{label}").solutions()
+            if label in done and done[label]["solutions"] == len(rows):
+                continue
+            t0 = time.perf_counter()
+            chunks = np.array_split(rows, max(1, min(len(rows), 8 * len(self.workers))))
+            refs = [self.workers[i % len(self.workers)].verify.remote(c) for i, c in enumerate(chunks) if len(c)]
+            v = np.concatenate(ray.get(refs)) if refs else np.zeros(0)
+            done[label] = {"solutions": len(rows), "meet_tolerance": int(np.sum(v <= tol)), "tolerance": tol,
+                           "violation_max": float(v.max()) if len(v) else None}
+            group.attrs["verification"] = done
+            self.say(f"verify {label}: {done[label]['meet_tolerance']} of {len(rows)} meet {tol:g} with the "
+                     f"DOP853 reference [{time.perf_counter() - t0:.0f} s]")
+
+    def run_all(self) -> dict:
+        cfg = self.cfg
+        if cfg.training is not None:
+            self.say(f"training data: {cfg.training.source}")
+            run_pipeline(cfg.training, progress=self.progress)
+        from trainer.train import read_checkpoint
+        if read_checkpoint(cfg.model) is None:
+            self.say(f"training the model ({cfg.trainer}) on {cfg.training_store}")
+            _train(cfg, self.progress)
+        group = _open_group(cfg, self.problem)
+        training = SolutionStore.open(cfg.training_store).solutions()
+        self.workers = search_workers(cfg.problem, cfg.workers)
+        labels = method_labels(cfg.methods, cfg.dm_guidance)
+        bandwidth = self.choose_bandwidth(training) if "jitter" in labels else None
+        group.attrs["jitter_bandwidth"] = bandwidth
+        for alpha in cfg.test_alphas:
+            pool = neighbour_pool(training, alpha)
+            for label in labels:
+                self.method(label, alpha, pool, bandwidth)
+        self.verify(group, labels)
+        for w in self.workers:
+            ray.kill(w)
+        tables = evaluation_tables(cfg.store)
+        group.attrs["results"] = tables
+        return tables
+
+
+def cfg_seed(seed: int, alpha: float, label: str) -> int:
+    return int(np.random.SeedSequence([seed, round(alpha * 1e9), *label.encode()]).generate_state(1)[0])
+
+
+def _slices(arr: np.ndarray, batch_size: int):
+    """A costate source that hands out consecutive rows of arr, batch by batch."""
+    def source(alpha, index, size, seed):
+        return arr[index * batch_size:index * batch_size + size], None
+    return source
+
+
+def training_cost_s(training_store: str, model: str) -> tuple[float, float]:
+    """(core-seconds that generated the training store, seconds that trained the model)."""
+    from analysis.evaluation import BAT
+    from trainer.train import read_checkpoint
+    gen = float(SolutionStore.open(training_store).batches()[:, BAT["wall_s"]].sum())
+    state = read_checkpoint(model)
+    train = float(sum(state["history"]["epoch_s"])) if state else 0.0
+    return gen, train
+
+
+def evaluation_tables(url: str) -> dict:
+    """Per test level, the metrics of every method in the evaluation store at url."""
+    group = zarr.open_group(url, mode="r")
+    cfg = group.attrs["config"]
+    training = SolutionStore.open(cfg["training_store"]).solutions()
+    gen_s, train_s = training_cost_s(cfg["training_store"], cfg["model"])
+    share = (gen_s + train_s) / cfg["amortize_levels"]
+    out = {"training": {"solutions": len(training), "levels": sorted({round(float(a), 9) for a in training[:, 0]}),
+                        "generation_core_min": gen_s / 60, "training_min": train_s / 60,
+                        "amortize_levels": cfg["amortize_levels"], "jitter_bandwidth": group.attrs.get(
+                            "jitter_bandwidth")},
+           "levels": {}}
+    for alpha in cfg["test_alphas"]:
+        table = {}
+        for label in method_labels(cfg["methods"], cfg["dm_guidance"]):
+            if label not in group["methods"]:
+                continue
+            store = SolutionStore.open(f"{url.rstrip('/')}/methods/{label}")
+            rows, batches, sampling = level_rows(store, alpha)
+            if not len(batches):
+                continue
+            # the model pays for data and training; the baselines that reuse stored solutions pay for the data
+            amortized = share if label.startswith("dm") else (gen_s / cfg["amortize_levels"]
+                                                              if label != "act" else 0.0)
+            table[label] = method_metrics(rows, batches, sampling, training, cfg["distinct_fraction"],
+                                          tuple(cfg["hypervolume_reference"]), amortized)
+        out["levels"][f"{alpha:g}"] = table
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m cluster.evaluation", description=__doc__)
+    ap.add_argument("--config", required=True)
+    ap.add_argument("--store", default=None, help="override the config's evaluation store URL")
+    ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
+    args = ap.parse_args(argv)
+    try:
+        cfg = load_evaluation_config(args.config, args.store)
+        check_inputs(cfg)
+    except (ConfigError, StoreError, ValueError) as exc:
+        print(f"lowthrust evaluate: error: {exc}", file=sys.stderr)
+        return 2
+    ray.init(address=args.address)
+    print(json.dumps(Evaluation(cfg).run_all()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,154 @@
+"""Evaluation configuration (configs/evaluations/*.yaml), validated on load with file, key, value and the allowed
+range. Nothing is written here: a bad config fails before any store is touched."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from store.zarr_store import SolutionStore, StoreError
+from workers.config import ConfigError, read_yaml
+from workers.problem import known_problems, load_problem
+
+from .run_config import RunConfig, load_run_config
+
+METHODS = ("us", "act", "reuse", "jitter", "continuation", "dm")
+
+
+@dataclass(frozen=True)
+class EvaluationConfig:
+    source: str
+    problem: str
+    training: RunConfig | None          # generates (or resumes) the training store first
+    training_store: str
+    model: str
+    trainer: str | None                 # trains `model` on the training store when it does not exist
+    test_alphas: tuple[float, ...]
+    samples: int                        # initializations per method and level
+    methods: tuple[str, ...]
+    dm_guidance: tuple[float, ...]
+    dm_steps: int | None
+    jitter_bandwidths: tuple[float, ...]
+    jitter_holdout: float
+    jitter_selection_samples: int
+    continuation_starts: int
+    path: str
+    distinct_fraction: float
+    amortize_levels: int
+    hypervolume_reference: tuple[float, float]
+    batch_size: int
+    workers: int
+    max_inflight: int
+    store: str
+    report: str
+    seed: int
+
+
+def _floats(sec, key, lo, hi, min_len=1) -> tuple[float, ...]:
+    raw = sec.raw(key)
+    if not isinstance(raw, list) or len(raw) < min_len:
+        raise sec.fail(key, raw, f"must be a list of at least {min_len} numbers")
+    out = []
+    for i, v in enumerate(raw):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+            raise sec.fail(f"{key}[{i}]", v, f"allowed range [{lo}, {hi}]")
+        out.append(float(v))
+    if len(set(out)) != len(out):
+        raise sec.fail(key, raw, "values must be distinct")
+    return tuple(out)
+
+
+def load_evaluation_config(path: str | Path, store: str | None = None) -> EvaluationConfig:
+    top = read_yaml(path)
+    problem_id = top.string("problem")
+    if problem_id not in known_problems():
+        raise top.fail("problem", problem_id, f"known problems: {', '.join(known_problems())}")
+    problem = load_problem(problem_id)
+    lo, hi = problem.alpha_range
+    training = load_run_config(top.string("training_run")) if top.has("training_run") else None
+    if training is not None and training.problem != problem_id:
+        raise top.fail("training_run", top.raw("training_run"), f"is a run of {training.problem}, not {problem_id}")
+    if training is not None and top.has("training_store"):
+        raise ConfigError(f"{path}: give either 'training_run' (its store is the training store) or "
+                          f"'training_store', not both")
+    training_store = training.store if training is not None else top.string("training_store")
+    methods = top.raw("methods")
+    if not isinstance(methods, list) or not methods:
+        raise top.fail("methods", methods, f"must be a non-empty list of: {', '.join(METHODS)}")
+    for i, m in enumerate(methods):
+        if m not in METHODS:
+            raise top.fail(f"methods[{i}]", m, f"allowed values: {', '.join(METHODS)}")
+    path_kind = top.string("path", ("lower", "upper"), default=problem.path)
+    cfg = EvaluationConfig(
+        source=str(path), problem=problem_id, training=training, training_store=training_store,
+        model=top.string("model"), trainer=top.string("trainer") if top.has("trainer") else None,
+        test_alphas=_floats(top, "test_alphas", lo, hi), samples=top.integer("samples", 1, 10**9),
+        methods=tuple(dict.fromkeys(methods)),
+        dm_guidance=_floats(top, "dm_guidance", 0, 100) if top.has("dm_guidance") else (0.0,),
+        dm_steps=top.integer("dm_steps", 1, 100_000) if top.has("dm_steps") else None,
+        jitter_bandwidths=_floats(top, "jitter_bandwidths", 1e-9, 1.0) if top.has("jitter_bandwidths") else (1e-3,),
+        jitter_holdout=top.number("jitter_holdout", lo, hi),
+        jitter_selection_samples=top.integer("jitter_selection_samples", 1, 10**9),
+        continuation_starts=top.integer("continuation_starts", 1, 10**9, default=100),
+        path=path_kind, distinct_fraction=top.number("distinct_fraction", 0, 0.5, lo_open=True),
+        amortize_levels=top.integer("amortize_levels", 1, 10**6),
+        hypervolume_reference=top.vector("hypervolume_reference", 2),
+        batch_size=top.integer("batch_size", 1, 1_000_000), workers=top.integer("workers", 1, 10_000),
+        max_inflight=top.integer("max_inflight", 1, 100_000), store=store or top.string("store"),
+        report=top.string("report"), seed=top.integer("seed", 0, 2**63 - 1))
+    if "continuation" in cfg.methods and cfg.path != "upper":
+        raise top.fail("methods", methods, "continuation solves at the test level: it needs path 'upper'")
+    known = set(EvaluationConfig.__dataclass_fields__) - {"source", "training"} | {"training_run"}
+    unknown = set(top.data) - known
+    if unknown:
+        raise ConfigError(f"{path}: unknown key(s): {', '.join(sorted(unknown))}")
+    return cfg
+
+
+def check_inputs(cfg: EvaluationConfig) -> None:
+    """Before any work: the training store exists (or will be generated), is for this problem and holds the
+    holdout level; the model exists (or will be trained) and is for this problem; the evaluation store is new or
+    for this problem. Reads only; raises ConfigError or StoreError."""
+    problem = load_problem(cfg.problem)
+    if cfg.training is None:
+        store = SolutionStore.open(cfg.training_store)
+        if store.problem_id != cfg.problem:
+            raise StoreError(f"store {cfg.training_store}: holds {store.problem_id} solutions, not {cfg.problem}")
+        levels = {round(float(a), 9) for a in store.solutions()[:, 0]}
+    else:
+        SolutionStore.check(cfg.training_store, problem.id, problem.version)
+        levels = {round(a, 9) for a in cfg.training.alphas}
+    if round(cfg.jitter_holdout, 9) not in levels:
+        raise ConfigError(f"{cfg.source}: key 'jitter_holdout' = {cfg.jitter_holdout}: must be one of the training "
+                          f"levels {sorted(levels)}")
+    if len(levels) < 3:
+        raise ConfigError(f"{cfg.source}: the training store has levels {sorted(levels)}: at least three are needed "
+                          f"(two neighbours and a holdout)")
+    from trainer.train import read_checkpoint
+    if read_checkpoint(cfg.model) is None:
+        if cfg.trainer is None:
+            raise ConfigError(f"{cfg.source}: key 'model' = {cfg.model!r}: no such checkpoint (and no 'trainer' "
+                              f"config to train it)")
+        from trainer import load_config
+        load_config(cfg.trainer)
+    else:
+        import trainer
+        trainer.load(cfg.model, problem=problem.id, features=list(problem.features), device="cpu")
+    check_evaluation_store(cfg.store, problem.id, problem.version)
+
+
+def check_evaluation_store(url: str, problem_id: str, problem_version: int) -> None:
+    """An evaluation store must be new (creatable) or an evaluation of this problem and version."""
+    import zarr
+    try:
+        group = zarr.open_group(url, mode="r")
+    except (FileNotFoundError, zarr.errors.GroupNotFoundError):
+        SolutionStore.check(url, problem_id, problem_version)        # not there: must be creatable
+        return
+    except (ImportError, OSError, ValueError) as exc:
+        raise StoreError(f"store {url}: unreachable ({exc})") from None
+    attrs = group.attrs
+    if attrs.get("kind") != "evaluation":
+        raise StoreError(f"store {url}: exists and is not a lowthrust evaluation store")
+    if (attrs.get("problem_id"), attrs.get("problem_version")) != (problem_id, problem_version):
+        raise StoreError(f"store {url}: an evaluation of {attrs.get('problem_id')} version "
+                         f"{attrs.get('problem_version')}, not {problem_id} version {problem_version}")

@@ -1,0 +1,50 @@
+"""An MLP denoiser (`arch: mlp`): the features, the sinusoidal embedding of the diffusion step n and the
+embedding of the condition alpha (two linear + activation layers, or a learned null embedding when the condition
+is dropped) are concatenated and passed through residual blocks of pre-norm two-layer MLPs; the step/condition
+embedding is also added in every block. Same call as the U-Net: (z (B, 1, L), n, alpha, drop) -> (B, 1, L).
+
+Why beside the paper's U-Net: the six features of a costate vector have no neighbourhood order for a convolution
+to exploit, and on a 2-core CPU the cost of a denoiser pass is per operation, not per FLOP."""
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from .unet1d import sinusoidal
+
+
+class Block(nn.Module):
+    def __init__(self, width: int):
+        super().__init__()
+        self.norm = nn.LayerNorm(width)
+        self.fc1, self.fc2 = nn.Linear(width, 2 * width), nn.Linear(2 * width, width)
+
+    def forward(self, x: torch.Tensor, e: torch.Tensor) -> torch.Tensor:
+        return x + self.fc2(F.silu(self.fc1(self.norm(x + e))))
+
+
+class MLPDenoiser(nn.Module):
+    def __init__(self, length: int, width: int = 256, depth: int = 4, class_dims: tuple = (64, 128),
+                 time_dim: int = 64):
+        super().__init__()
+        self.length, self.time_dim = length, time_dim
+        self.time_mlp = nn.Sequential(nn.Linear(time_dim, width), nn.SiLU(), nn.Linear(width, width))
+        self.class_mlp = nn.Sequential(nn.Linear(1, class_dims[0]), nn.SiLU(),
+                                       nn.Linear(class_dims[0], class_dims[1]), nn.SiLU())
+        self.null = nn.Parameter(torch.zeros(class_dims[1]))     # the dropped condition, alpha = empty set
+        self.class_out = nn.Linear(class_dims[1], width)
+        self.inp = nn.Linear(length + 2 * width, width)
+        self.blocks = nn.ModuleList([Block(width) for _ in range(depth)])
+        self.norm = nn.LayerNorm(width)
+        self.out = nn.Linear(width, length)
+
+    def forward(self, z: torch.Tensor, n: torch.Tensor, alpha: torch.Tensor, drop: torch.Tensor) -> torch.Tensor:
+        c = self.class_mlp(alpha[:, None].float())
+        c = self.class_out(torch.where(drop[:, None], self.null.expand_as(c), c))
+        t = self.time_mlp(sinusoidal(n, self.time_dim))
+        x = self.inp(torch.cat([z[:, 0, :], t, c], dim=1))
+        e = t + c
+        for block in self.blocks:
+            x = block(x, e)
+        return self.out(F.silu(self.norm(x)))[:, None, :]
