@@ -195,27 +195,8 @@ def cmd_generate(args) -> dict:
 
 
 def cmd_evaluate(args) -> dict:
-    import ray
-
-    from cluster.evaluation import Evaluation
-    from cluster.evaluation_config import check_inputs, load_evaluation_config
-    cfg = load_evaluation_config(args.config, args.store)
-    check_inputs(cfg)
-    if args.address:
-        ray.init(address=args.address)
-    else:
-        ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1), include_dashboard=False)
-    try:
-        tables = Evaluation(cfg).run_all()
-    finally:
-        ray.shutdown()
-    out = {"store": cfg.store, "levels": {a: {m: {k: t[k] for k in ("initializations", "feasible", "distinct",
-                                                                    "novel_distinct", "distinct_per_min")}
-                                               for m, t in lv.items()} for a, lv in tables["levels"].items()}}
-    if not args.no_report:
-        from analysis.report import write_report
-        out["report"] = str(write_report(cfg.store, cfg.report))
-    return out
+    from cluster.evaluation import evaluate
+    return evaluate(args.config, args.store, args.address, not args.no_report)
 
 
 def cmd_report(args) -> dict:

@@ -36,7 +36,6 @@ from .evaluation_config import EvaluationConfig, check_inputs, load_evaluation_c
 from .pipeline import model_source, run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
 
-UNBOUNDED = 10**12          # a method's run is bound by its initializations, never by a solution target
 
 
 def method_labels(methods, dm_guidance) -> list[str]:
@@ -86,17 +85,28 @@ class Evaluation:
         if self.progress is not None:
             print(f"evaluate: {text}", file=self.progress, flush=True)
 
+    def batch_size(self, budget: int) -> int:
+        """The config's batch size, smaller for a small budget (a REUSE pool, continuation starts) so that
+        every worker gets a share."""
+        return max(1, min(self.cfg.batch_size, -(-budget // (2 * self.cfg.workers))))
+
     # -- running one method at one level ----------------------------------------------------------------------
     def run(self, group: str, label: str, sampler: str, alpha: float, budget: int, source, guidance=None) -> None:
+        """One method at one level: `budget` initializations (no solution target can stop it earlier: a level
+        has at most as many solutions as initializations). Continuation always solves (SLSQP to the
+        feasibility tolerance, feasible mode on the lower path), whatever the evaluation's path."""
         cfg = self.cfg
+        solving = sampler == "continuation"
         rc = RunConfig(source=cfg.source, problem=cfg.problem, alphas=(alpha,), sampler=sampler,
-                       workers=cfg.workers, solutions_per_level=UNBOUNDED, sample_budget_per_level=budget,
-                       batch_size=cfg.batch_size, max_inflight=cfg.max_inflight,
-                       store=f"{cfg.store.rstrip('/')}/{group}/{label}", seed=cfg.seed, path=cfg.path,
+                       workers=cfg.workers, solutions_per_level=budget, sample_budget_per_level=budget,
+                       batch_size=self.batch_size(budget), max_inflight=cfg.max_inflight,
+                       store=f"{cfg.store.rstrip('/')}/{group}/{label}", seed=cfg.seed,
+                       path="upper" if solving else cfg.path,
+                       mode=cfg.mode or ("feasible" if solving and cfg.path == "lower" else None),
                        model=cfg.model if sampler == "dm" else None, dm_steps=cfg.dm_steps, dm_guidance=guidance)
         writer = store_writer(rc, self.problem, {"method": label, "evaluation": cfg.source})
         t0 = time.perf_counter()
-        summary = run_pipeline(rc, progress=None, actors=(writer, self.workers), source=source)
+        summary = run_pipeline(rc, progress=self.progress, actors=(writer, self.workers), source=source)
         ray.kill(writer)
         lv = summary["levels"][0]
         self.say(f"{group}/{label} at alpha {alpha:g}: {lv['solutions']} solutions from {lv['samples']} "
@@ -112,7 +122,7 @@ class Evaluation:
                             lambda a, i, size, seed: (uniform_costates(box, size, np.random.default_rng(seed)), None))
         if label == "reuse":
             lam = reuse_costates(pool)
-            return self.run(group, label, "reuse", alpha, len(lam), _slices(lam, cfg.batch_size))
+            return self.run(group, label, "reuse", alpha, len(lam), _slices(lam, self.batch_size(len(lam))))
         if label.startswith("jitter"):
             return self.run(group, label, "jitter", alpha, cfg.samples if group == "methods"
                             else cfg.jitter_selection_samples,
@@ -121,7 +131,8 @@ class Evaluation:
         if label == "continuation":
             starts = continuation_starts(pool)
             pick = np.random.default_rng(rng_seed).permutation(len(starts))[:cfg.continuation_starts]
-            return self.run(group, label, "continuation", alpha, len(pick), _slices(starts[pick], cfg.batch_size))
+            return self.run(group, label, "continuation", alpha, len(pick),
+                            _slices(starts[pick], self.batch_size(len(pick))))
         if label.startswith("dm_w"):
             w = float(label[4:])
             sampler = sampler_actor(cfg.model, cfg.dm_steps, w)
@@ -249,20 +260,42 @@ def evaluation_tables(url: str) -> dict:
     return out
 
 
+def evaluate(config: str, store: str | None = None, address: str | None = None, report: bool = True,
+             progress=sys.stderr) -> dict:
+    """Validate (before anything is written), run every stage on the Ray cluster at `address` (None: a local Ray
+    started here), write the report; a summary of the tables."""
+    import os
+    cfg = load_evaluation_config(config, store)
+    check_inputs(cfg)
+    if address:
+        ray.init(address=address)
+    else:
+        ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1), include_dashboard=False)
+    try:
+        tables = Evaluation(cfg, progress).run_all()
+    finally:
+        ray.shutdown()
+    keys = ("initializations", "feasible", "distinct", "novel_distinct", "distinct_per_min")
+    out = {"store": cfg.store, "levels": {a: {m: {k: t[k] for k in keys} for m, t in lv.items()}
+                                          for a, lv in tables["levels"].items()}}
+    if report:
+        from analysis.report import write_report
+        out["report"] = str(write_report(cfg.store, cfg.report))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cluster.evaluation", description=__doc__)
     ap.add_argument("--config", required=True)
     ap.add_argument("--store", default=None, help="override the config's evaluation store URL")
     ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
+    ap.add_argument("--no-report", action="store_true")
     args = ap.parse_args(argv)
     try:
-        cfg = load_evaluation_config(args.config, args.store)
-        check_inputs(cfg)
+        print(json.dumps(evaluate(args.config, args.store, args.address, not args.no_report)))
     except (ConfigError, StoreError, ValueError) as exc:
         print(f"lowthrust evaluate: error: {exc}", file=sys.stderr)
         return 2
-    ray.init(address=args.address)
-    print(json.dumps(Evaluation(cfg).run_all()))
     return 0
 
 

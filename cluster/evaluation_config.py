@@ -32,6 +32,7 @@ class EvaluationConfig:
     jitter_selection_samples: int
     continuation_starts: int
     path: str
+    mode: str | None                    # upper path: the solver's mode (None: the problem's)
     distinct_fraction: float
     amortize_levels: int
     hypervolume_reference: tuple[float, float]
@@ -84,19 +85,18 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         test_alphas=_floats(top, "test_alphas", lo, hi), samples=top.integer("samples", 1, 10**9),
         methods=tuple(dict.fromkeys(methods)),
         dm_guidance=_floats(top, "dm_guidance", 0, 100) if top.has("dm_guidance") else (0.0,),
-        dm_steps=top.integer("dm_steps", 1, 100_000) if top.has("dm_steps") else None,
+        dm_steps=top.integer("dm_steps", 1, 100_000) if top.raw("dm_steps", None) is not None else None,
         jitter_bandwidths=_floats(top, "jitter_bandwidths", 1e-9, 1.0) if top.has("jitter_bandwidths") else (1e-3,),
         jitter_holdout=top.number("jitter_holdout", lo, hi),
         jitter_selection_samples=top.integer("jitter_selection_samples", 1, 10**9),
         continuation_starts=top.integer("continuation_starts", 1, 10**9, default=100),
-        path=path_kind, distinct_fraction=top.number("distinct_fraction", 0, 0.5, lo_open=True),
+        path=path_kind, mode=top.string("mode", ("feasible", "optimal")) if top.has("mode") else None,
+        distinct_fraction=top.number("distinct_fraction", 0, 0.5, lo_open=True),
         amortize_levels=top.integer("amortize_levels", 1, 10**6),
         hypervolume_reference=top.vector("hypervolume_reference", 2),
         batch_size=top.integer("batch_size", 1, 1_000_000), workers=top.integer("workers", 1, 10_000),
         max_inflight=top.integer("max_inflight", 1, 100_000), store=store or top.string("store"),
         report=top.string("report"), seed=top.integer("seed", 0, 2**63 - 1))
-    if "continuation" in cfg.methods and cfg.path != "upper":
-        raise top.fail("methods", methods, "continuation solves at the test level: it needs path 'upper'")
     known = set(EvaluationConfig.__dataclass_fields__) - {"source", "training"} | {"training_run"}
     unknown = set(top.data) - known
     if unknown:

@@ -38,8 +38,15 @@ class SearchRun:
 def run_search(problem: str, alpha: float, sampler: str, samples: int, seed: int, delta: float | None,
                workers: int, solve: SolveSettings | None = None, progress=sys.stderr) -> SearchRun:
     scenario = scenario_for(problem)
-    delta = scenario.problem.delta if delta is None else delta
     lam = draw(sampler, scenario, alpha, samples, np.random.default_rng(seed))
+    return search_costates(problem, lam, alpha, delta, workers, solve, progress)
+
+
+def search_costates(problem: str, lam: np.ndarray, alpha: float, delta: float | None, workers: int,
+                    solve: SolveSettings | None = None, progress=sys.stderr) -> SearchRun:
+    """The search of given initial costates lam (n, 7) over `workers` local processes."""
+    delta = scenario_for(problem).problem.delta if delta is None else delta
+    samples = len(lam)
     chunks = [(i, lam[i:i + CHUNK], alpha, delta, solve) for i in range(0, samples, CHUNK)]
     t0 = time.perf_counter()
     screened, records, cpu, done, passed, good, last = [], [], 0.0, 0, 0, 0, 0.0

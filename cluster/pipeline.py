@@ -148,9 +148,9 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
                 lv.finished = (lv.solutions >= cfg.solutions_per_level
                                or lv.samples >= cfg.sample_budget_per_level)
                 if progress is not None:
-                    print(f"alpha {lv.alpha:g}: batch {lv.next_commit} committed, {lv.solutions}/"
-                          f"{cfg.solutions_per_level} solutions, {lv.samples} samples"
-                          f"{' (done)' if lv.finished else ''}  [{time.perf_counter() - t0:.0f} s]",
+                    print(f"{cfg.sampler} alpha {lv.alpha:g}: batch {lv.next_commit} committed, {lv.solutions}/"
+                          f"{cfg.solutions_per_level} solutions, {lv.samples}/{cfg.sample_budget_per_level} "
+                          f"samples{' (done)' if lv.finished else ''}  [{time.perf_counter() - t0:.0f} s]",
                           file=progress, flush=True)
             lv.next_commit += 1
         if all(lv.finished for lv in levels):

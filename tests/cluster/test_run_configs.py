@@ -15,3 +15,24 @@ def test_shipped_run_config_is_valid(path):
     lo, hi = load_problem(cfg.problem).alpha_range
     assert cfg.alphas and all(lo <= a <= hi for a in cfg.alphas)
     assert cfg.sampler != "dm" or cfg.model
+
+
+EVALUATIONS = sorted(Path("configs/evaluations").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", EVALUATIONS, ids=lambda p: p.stem)
+def test_shipped_evaluation_config_is_valid(path):
+    from cluster.evaluation_config import load_evaluation_config
+    cfg = load_evaluation_config(str(path))
+    lo, hi = load_problem(cfg.problem).alpha_range
+    assert cfg.training is not None and len(cfg.training.alphas) >= 4
+    assert cfg.jitter_holdout in cfg.training.alphas
+    assert all(lo <= a <= hi and a not in cfg.training.alphas for a in cfg.test_alphas)
+    if "laptop" not in path.stem:
+        return
+    # laptop: one test level lies halfway across a gap between training levels twice as wide as the narrowest
+    levels = sorted(cfg.training.alphas)
+    gaps = {(a, b): b - a for a, b in zip(levels, levels[1:])}
+    narrow = min(gaps.values())
+    assert any(abs(t - (a + b) / 2) < 1e-9 and gaps[(a, b)] >= 2 * narrow - 1e-9
+               for t in cfg.test_alphas for a, b in gaps)

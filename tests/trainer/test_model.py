@@ -4,6 +4,7 @@ import pytest
 import torch
 
 import trainer
+from trainer.mlp import MLPDenoiser
 from trainer.unet1d import UNet1D
 from workers.config import ConfigError
 
@@ -20,6 +21,41 @@ def test_unet_keeps_any_length(length):
     assert out.shape == z.shape
 
 
+@pytest.mark.parametrize("length", [6, 2])
+def test_mlp_denoiser_keeps_the_layout_and_uses_the_condition(length):
+    torch.manual_seed(0)
+    net = MLPDenoiser(length, 32, 2, (8, 8), 8)
+    z = torch.randn(3, 1, length)
+    n = torch.tensor([1, 20, 50])
+    out = net(z, n, torch.rand(3), torch.tensor([True, False, True]))
+    assert out.shape == z.shape
+    with torch.no_grad():                       # the null embedding replaces alpha where the condition drops
+        net.null.fill_(0.3)
+        a, b = torch.tensor([0.1, 0.1, 0.1]), torch.tensor([0.9, 0.9, 0.9])
+        drop, keep = torch.ones(3, dtype=torch.bool), torch.zeros(3, dtype=torch.bool)
+        assert torch.equal(net(z, n, a, drop), net(z, n, b, drop))
+        assert not torch.allclose(net(z, n, a, keep), net(z, n, b, keep))
+
+
+def test_mlp_fit_with_cosine_schedule_resumes_and_reloads(tmp_path):
+    rng = np.random.default_rng(1)
+    alphas = np.repeat([0.3, 0.9], 200)
+    feats = np.c_[alphas[:, None] + 0.05 * rng.normal(size=(400, 2)), rng.normal(size=(400, 2))]
+    cfg = {**TINY, "arch": "mlp", "mlp_width": 16, "mlp_depth": 2, "lr_schedule": "cosine", "epochs": 4}
+    ckpt = tmp_path / "mlp.pt"
+    full = trainer.fit(feats, alphas, cfg, alpha_range=(0.1, 1.0), checkpoint=ckpt, progress=None)
+    state = trainer.train.read_checkpoint(ckpt)
+    assert state["config"]["arch"] == "mlp" and state["train"]["sched"]["last_epoch"] == 8   # 2 steps x 4
+    part = trainer.fit(feats, alphas, cfg, alpha_range=(0.1, 1.0), checkpoint=tmp_path / "p.pt", progress=None,
+                       epochs=2)
+    resumed = trainer.fit(feats, alphas, cfg, alpha_range=(0.1, 1.0), checkpoint=tmp_path / "p.pt",
+                          resume=True, progress=None, epochs=4)
+    assert len(part.history["val_loss"]) == 2 and len(resumed.history["val_loss"]) == 4
+    loaded = trainer.load(ckpt)
+    assert isinstance(loaded.net, MLPDenoiser)
+    assert np.array_equal(loaded.sample(0.6, 50, seed=3), full.sample(0.6, 50, seed=3))
+
+
 def test_paper_config_matches_the_table():
     cfg = trainer.load_config("paper")
     assert (cfg.encoder_input_dim, cfg.encoder_dims, cfg.class_embedding_dims, cfg.time_embedding_dim) == (
@@ -29,7 +65,7 @@ def test_paper_config_matches_the_table():
 
 
 def test_bad_trainer_config():
-    with pytest.raises(ConfigError, match="known configs: paper, small"):
+    with pytest.raises(ConfigError, match="known configs: mlp, paper, small"):
         trainer.load_config("huge")
     with pytest.raises(ConfigError, match="key 'epochs' = 0"):
         trainer.load_config({"epochs": 0})
@@ -138,3 +174,16 @@ def test_checkpoint_from_older_code_is_refused_clearly(tiny_model, tmp_path):
     torch.save(state, tmp_path / "old.pt")
     with pytest.raises(ConfigError, match="lacks checkpoint_every"):
         trainer.load(tmp_path / "old.pt")
+
+
+def test_trace_holds_the_predicted_z0_at_every_step(tiny_model):
+    model, _, _ = tiny_model
+    trace = {}
+    x = model.sample(0.6, 40, steps=None, seed=0, trace=trace)
+    assert sorted(trace) == list(range(1, 51))
+    assert all(v.shape == x.shape for v in trace.values())
+    # at n = 1 the prediction is (to the clip) the final sample; at n = N it is far from it
+    assert np.abs(trace[1] - x).max() < np.abs(trace[50] - x).max()
+    ddim = {}
+    model.sample(0.6, 40, steps=5, seed=0, trace=ddim)
+    assert len(ddim) == 5

@@ -1,0 +1,127 @@
+"""Leave-one-level-out experiments behind the trainer defaults: each model variant is trained on a real store
+with one training level held out, sampled at that level, and its samples screened there (local process pool, the
+problem's lower-path tolerance); beside it the baselines that need no model (REUSE, JITTER at several
+bandwidths) from the same neighbouring levels. What counts is novel distinct verified-feasible solutions per
+sample at the held-out level; the validation loss is reported beside it.
+
+    .venv/bin/python benchmarks/dm_heldout.py --store out/runs/europa_laptop.zarr --holdout 0.7 \\
+        --variant small --variant mlp=configs/trainer/mlp.yaml,min_steps=4000 --samples 3000 [--steps 20 50]
+        [--guidance 0 1] [--jitter 0.001 0.003] [--workers 2] [--out results.json]
+
+A variant is NAME[=CONFIG][,key=value...]: a trainer config (name or path) with overrides. One JSON line per row,
+then a markdown table on stderr.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+import yaml
+
+from analysis.evaluation import SOL, costate_space
+from analysis.metrics import distinct_mask, novel_mask
+from cluster.local_search import search_costates
+from store.zarr_store import SolutionStore
+from trainer.data import costates_from_features
+from trainer.train import CONFIG_DIR, fit
+from workers.config import read_yaml
+from workers.problem import load_problem
+from workers.warm_starts import jitter_costates, neighbour_pool, reuse_costates
+
+
+def variant_config(spec: str) -> tuple[str, dict]:
+    name, _, rest = spec.partition("=")
+    parts = rest.split(",") if rest else []
+    base = parts[0] if parts and "=" not in parts[0] else name
+    path = base if base.endswith((".yaml", ".yml")) else CONFIG_DIR / f"{base}.yaml"
+    cfg = dict(read_yaml(path).data)
+    for kv in parts[1:] if parts and "=" not in parts[0] else parts:
+        key, _, value = kv.partition("=")
+        cfg[key] = yaml.safe_load(value)
+    return name, cfg
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--store", required=True)
+    ap.add_argument("--holdout", type=float, required=True)
+    ap.add_argument("--variant", action="append", default=[])
+    ap.add_argument("--samples", type=int, default=3000)
+    ap.add_argument("--steps", type=int, nargs="+", default=[20], help="DDIM steps (0: DDPM over all N)")
+    ap.add_argument("--guidance", type=float, nargs="+", default=[0.0])
+    ap.add_argument("--jitter", type=float, nargs="*", default=[1e-3, 3e-3])
+    ap.add_argument("--fraction", type=float, default=1e-3, help="distinct/novel radius (fraction of ranges)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+
+    store = SolutionStore.open(args.store)
+    problem = load_problem(store.problem_id)
+    rows = store.solutions()
+    held = np.isclose(rows[:, SOL["alpha"]], args.holdout)
+    if not held.any():
+        sys.exit(f"{args.store}: no solutions at alpha {args.holdout}")
+    train_rows = rows[~held]
+    pool = neighbour_pool(train_rows, args.holdout)
+    free, ranges = costate_space(train_rows)
+    rng = np.random.default_rng(args.seed)
+    candidates: dict[str, dict] = {"reuse": {"lam": reuse_costates(pool), "sampling_s": 0.0}}
+    for bw in args.jitter:
+        candidates[f"jitter_{bw:g}"] = {"lam": jitter_costates(pool, bw, args.samples, rng), "sampling_s": 0.0}
+    feats = train_rows[:, [SOL[f] for f in problem.features]]
+    for spec in args.variant:
+        name, cfg = variant_config(spec)
+        cfg["threads"] = args.threads
+        t0 = time.perf_counter()
+        model = fit(feats, train_rows[:, SOL["alpha"]], cfg, alpha_range=problem.alpha_range, problem=problem.id,
+                    feature_names=list(problem.features), progress=None)
+        train_s = time.perf_counter() - t0
+        for steps in args.steps:
+            for w in args.guidance:
+                t0 = time.perf_counter()
+                x = model.sample(args.holdout, args.samples, steps=None if steps == 0 else steps, guidance=w,
+                                 seed=args.seed)
+                candidates[f"{name}/s{steps}/w{w:g}"] = {
+                    "lam": costates_from_features(problem, x), "sampling_s": time.perf_counter() - t0,
+                    "train_s": train_s, "val_loss": model.history["val_loss"][-1],
+                    "val_loss_ma50": model.history["val_loss_ma50"][-1],
+                    "steps_trained": len(model.history["val_loss"])}
+        print(f"{name}: trained {train_s:.0f} s, val {model.history['val_loss'][-1]:.4f}", file=sys.stderr)
+    lam = np.concatenate([c["lam"] for c in candidates.values()])
+    run = search_costates(problem.id, lam, args.holdout, problem.feasibility_tolerance, args.workers,
+                          progress=None)
+    feasible = run.screened["feasible"]
+    offset = 0
+    results = []
+    for label, c in candidates.items():
+        n = len(c["lam"])
+        ok = feasible[offset:offset + n]
+        x = c["lam"][ok][:, [j - SOL["lr1"] for j in free]]
+        distinct = distinct_mask(x, ranges, args.fraction)
+        novel = novel_mask(x, train_rows[:, free], ranges, args.fraction)
+        results.append({"method": label, "samples": n, "feasible": int(ok.sum()),
+                        "feasible_pct": round(100 * ok.mean(), 3), "distinct": int(distinct.sum()),
+                        "novel_distinct": int((distinct & novel).sum()),
+                        "novel_distinct_pct": round(100 * (distinct & novel).sum() / n, 3),
+                        **{k: (round(v, 4) if isinstance(v, float) else v) for k, v in c.items() if k != "lam"}})
+        offset += n
+    for r in results:
+        print(json.dumps(r))
+    print("| method | samples | feasible % | distinct | novel distinct | novel distinct % | val loss | train s |"
+          " sampling s |\n|---|---|---|---|---|---|---|---|---|", file=sys.stderr)
+    for r in results:
+        print(f"| {r['method']} | {r['samples']} | {r['feasible_pct']} | {r['distinct']} | {r['novel_distinct']} | "
+              f"{r['novel_distinct_pct']} | {r.get('val_loss', '-')} | {round(r.get('train_s', 0))} | "
+              f"{round(r['sampling_s'], 1)} |", file=sys.stderr)
+    if args.out:
+        with open(args.out, "w") as fh:
+            json.dump({"store": args.store, "holdout": args.holdout, "results": results}, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

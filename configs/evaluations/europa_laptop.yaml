@@ -1,0 +1,27 @@
+# Europa DRO -> DRO at unseen thrust on a laptop (2 cores): the training store (ACT, lower path, levels 0.6 / 0.7
+# / 0.8 / 1.0, the 0.8 -> 1.0 gap twice as wide as the others) is generated or resumed first, the model trained
+# on it if its checkpoint is missing, then every method screens its initializations at the test levels: 0.9
+# (halfway across the wide gap) and 0.75.
+problem: europa_dro
+training_run: configs/runs/europa_laptop_train.yaml
+model: out/models/europa_laptop.pt
+trainer: small                       # trainer config used when the model does not exist yet
+test_alphas: [0.9, 0.75]
+samples: 10000                       # initializations per method and test level
+methods: [us, act, reuse, jitter, continuation, dm]
+dm_guidance: [0, 0.5, 1, 3]          # one DM row per guidance strength w
+dm_steps: 20                         # DDIM steps (null: the model config's)
+jitter_bandwidths: [3.0e-4, 1.0e-3, 3.0e-3, 1.0e-2]   # Gaussian sd as a fraction of each costate's range
+jitter_holdout: 0.7                  # training level held out to choose the bandwidth (from 0.6 and 0.8)
+jitter_selection_samples: 4000
+continuation_starts: 60             # neighbouring solutions solved at the test level (SLSQP, feasible mode)
+distinct_fraction: 1.0e-3            # duplicates merged / novelty at this fraction of the costate ranges
+amortize_levels: 10                  # new levels the training data and training are shared over
+hypervolume_reference: [150, 450]    # (tau_s [TU], dv [m/s]) reference point of the Pareto hypervolume
+path: lower                          # the paper's lower path: screening at the feasibility tolerance
+batch_size: 1000
+workers: 2
+max_inflight: 4
+store: out/evaluations/europa_laptop.zarr
+report: out/evaluations/europa_laptop
+seed: 0

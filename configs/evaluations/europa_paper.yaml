@@ -1,0 +1,24 @@
+# The paper's Europa evaluation (Table "DM vs ACT"), for a cluster: ten training levels 0.1 ... 1.0 (ACT, lower
+# path, configs/runs/europa_training.yaml), test levels 0.15 / 0.55 / 0.95, 300,000 initializations per method.
+problem: europa_dro
+training_run: configs/runs/europa_training.yaml
+model: out/models/europa_paper.pt          # on a cluster: an s3:// or gs:// URL every node reaches
+trainer: paper
+test_alphas: [0.15, 0.55, 0.95]
+samples: 300000
+methods: [us, act, reuse, jitter, dm]
+dm_guidance: [0, 0.5, 1, 3]
+dm_steps: null
+jitter_bandwidths: [3.0e-4, 1.0e-3, 3.0e-3, 1.0e-2]
+jitter_holdout: 0.5
+jitter_selection_samples: 50000
+distinct_fraction: 1.0e-3
+amortize_levels: 10
+hypervolume_reference: [500, 450]
+path: lower
+batch_size: 2000
+workers: 64
+max_inflight: 128
+store: out/evaluations/europa_paper.zarr
+report: out/evaluations/europa_paper
+seed: 0

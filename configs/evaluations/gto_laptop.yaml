@@ -1,0 +1,26 @@
+# GTO -> L1 halo at unseen thrust on a laptop (2 cores): training store from configs/runs/gto_laptop_train.yaml
+# (upper path, feasible mode), test levels 0.7 (halfway across the wide 0.5 -> 0.9 gap) and 0.4.
+problem: gto_halo
+training_run: configs/runs/gto_laptop_train.yaml
+model: out/models/gto_laptop.pt
+trainer: small
+test_alphas: [0.7, 0.4]
+samples: 2000
+methods: [us, act, reuse, jitter, continuation, dm]
+dm_guidance: [0, 1]
+dm_steps: 20
+jitter_bandwidths: [3.0e-3, 1.0e-2, 3.0e-2]
+jitter_holdout: 0.3
+jitter_selection_samples: 600
+continuation_starts: 60
+distinct_fraction: 1.0e-3
+amortize_levels: 10
+hypervolume_reference: [12, 1500]
+path: upper
+mode: feasible
+batch_size: 250
+workers: 2
+max_inflight: 4
+store: out/evaluations/gto_laptop.zarr
+report: out/evaluations/gto_laptop
+seed: 0

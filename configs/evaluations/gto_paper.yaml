@@ -1,0 +1,26 @@
+# The paper's GTO evaluation (Table "solver warm-start performance"), for a cluster: eleven training levels
+# 0 ... 1 (ACT, upper path, configs/runs/gto_training.yaml), test levels 0.05 / 0.45 / 0.95, 100,000
+# initializations per method; CONTINUATION solves from stored neighbours.
+problem: gto_halo
+training_run: configs/runs/gto_training.yaml
+model: out/models/gto_paper.pt
+trainer: paper
+test_alphas: [0.05, 0.45, 0.95]
+samples: 100000
+methods: [us, act, reuse, jitter, continuation, dm]
+dm_guidance: [0, 0.5, 1, 3]
+dm_steps: null
+jitter_bandwidths: [1.0e-3, 3.0e-3, 1.0e-2, 3.0e-2]
+jitter_holdout: 0.5
+jitter_selection_samples: 20000
+continuation_starts: 5000
+distinct_fraction: 1.0e-3
+amortize_levels: 10
+hypervolume_reference: [12, 1500]
+path: upper
+batch_size: 1000
+workers: 64
+max_inflight: 128
+store: out/evaluations/gto_paper.zarr
+report: out/evaluations/gto_paper
+seed: 0

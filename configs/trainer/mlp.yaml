@@ -1,0 +1,27 @@
+# The MLP denoiser for a 2-core CPU (trainer/mlp.py): features and step/alpha embeddings concatenated.
+arch: mlp                      # residual MLP denoiser (trainer/mlp.py)
+mlp_width: 256                 # mlp only: hidden width ...
+mlp_depth: 4                   # ... and residual blocks
+encoder_input_dim: 16
+encoder_dims: [16, 32, 32]
+class_embedding_dims: [64, 128]
+time_embedding_dim: 64
+diffusion_steps: 1000          # N
+batch_size: 256
+epochs: 60
+min_steps: 6000            # at least this many optimiser steps: a small data set gets more epochs
+learning_rate: 1.0e-3
+lr_schedule: cosine            # decay to 5 % over all optimiser steps
+weight_decay: 1.0e-4
+ema_decay: 0.999               # 0 disables the exponential moving average of the weights
+p_uncond: 0.1                  # condition dropped with this probability in training
+guidance: 0.0                  # w at sampling (design.md: sweep it; w = 0 was best in the lab test)
+sample_steps: 20               # DDIM steps by default (synthetic test: energy distance 0.0022 at 20, 0.0016 at 50); null = DDPM
+eta: 0.0
+normalization_percentile: 0.1  # per-feature bounds at the 0.1 / 99.9 percentiles ...
+normalization_margin: 0.05     # ... widened by 5% of their range; rows outside are dropped (and counted)
+validation_fraction: 0.1       # 9:1 split
+checkpoint_every: 10      # epochs between resumable checkpoints (and the last one)
+seed: 0
+device: auto                   # auto: CUDA if present, else CPU
+threads: 0                     # torch CPU threads; 0 leaves torch's default

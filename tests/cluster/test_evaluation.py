@@ -1,0 +1,190 @@
+"""The evaluation on real parts: a real (tiny) training store from ACT on local Ray, a model trained in a
+TrainerActor, every lower-path method through the SearchWorkers into one evaluation store, the DOP853 re-check,
+the tables and the report; resume after kill -9; bad configs refused before anything is written."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+import zarr
+
+from cluster.evaluation import Evaluation, evaluation_tables, method_labels
+from cluster.evaluation_config import load_evaluation_config
+from cluster.pipeline import run_pipeline
+from cluster.run_config import load_run_config
+from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore
+from tests.cluster.synthetic_store import TINY
+
+B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
+S = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
+
+
+@pytest.fixture(scope="module")
+def training(ray_local, tmp_path_factory):
+    """A real Europa training store: ACT at three levels, a few screened solutions each."""
+    d = tmp_path_factory.mktemp("evaluation")
+    run = d / "train.yaml"
+    run.write_text(yaml.safe_dump({"problem": "europa_dro", "alphas": [0.9, 0.95, 1.0], "sampler": "act",
+                                   "workers": 2, "solutions_per_level": 4, "sample_budget_per_level": 12000,
+                                   "batch_size": 600, "max_inflight": 4, "store": str(d / "train.zarr"),
+                                   "seed": 0}))
+    run_pipeline(load_run_config(str(run)), progress=None)
+    trainer_cfg = d / "tiny.yaml"
+    trainer_cfg.write_text(yaml.safe_dump({**TINY, "arch": "mlp", "epochs": 3, "diffusion_steps": 50,
+                                           "sample_steps": 5}))
+    return d, str(d / "train.zarr"), str(trainer_cfg)
+
+
+def _config(d, store, trainer_cfg, name="eval", **over):
+    cfg = {"problem": "europa_dro", "training_store": store, "model": str(d / "model.pt"), "trainer": trainer_cfg,
+           "test_alphas": [0.97], "samples": 300, "methods": ["us", "act", "reuse", "jitter", "dm"],
+           "dm_guidance": [0, 1], "dm_steps": 5, "jitter_bandwidths": [1e-3, 3e-3], "jitter_holdout": 0.95,
+           "jitter_selection_samples": 150, "distinct_fraction": 1e-3, "amortize_levels": 10,
+           "hypervolume_reference": [150, 450], "batch_size": 150, "workers": 2, "max_inflight": 4,
+           "store": str(d / f"{name}.zarr"), "report": str(d / f"{name}_report"), "seed": 0, **over}
+    path = d / f"{name}.yaml"
+    path.write_text(yaml.safe_dump({k: v for k, v in cfg.items() if v is not None}))      # None: key left out
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def evaluated(training):
+    d, store, trainer_cfg = training
+    cfg = load_evaluation_config(_config(d, store, trainer_cfg))
+    tables = Evaluation(cfg, progress=None).run_all()
+    return cfg, tables
+
+
+def test_every_method_gets_its_initializations_through_the_same_path(evaluated):
+    cfg, tables = evaluated
+    table = tables["levels"]["0.97"]
+    assert list(table) == method_labels(cfg.methods, cfg.dm_guidance) == ["us", "act", "reuse", "jitter",
+                                                                         "dm_w0", "dm_w1"]
+    training = SolutionStore.open(cfg.training_store).solutions()
+    pool = int(np.sum(np.isclose(training[:, S["alpha"]], 0.95) | np.isclose(training[:, S["alpha"]], 1.0)))
+    for label, t in table.items():
+        store = SolutionStore.open(f"{cfg.store}/methods/{label}")
+        rows, batches = store.solutions(), store.batches()
+        assert t["initializations"] == (pool if label == "reuse" else 300) == batches[:, B["samples"]].sum()
+        assert t["feasible"] == len(rows) == batches[:, B["feasible"]].sum()
+        assert t["novel_distinct"] <= t["distinct"] <= t["feasible"]
+        assert np.all(np.isclose(rows[:, S["alpha"]], 0.97))
+        assert sorted(batches[:, B["batch"]].astype(int)) == list(range(len(batches)))
+    # the model's sampling time is recorded per batch and counted; the baselines sample nothing
+    assert table["dm_w0"]["sampling_min"] > 0 and table["jitter"]["sampling_min"] == 0
+    # the reused pool re-screened at the new level is the strongest yield per sample here, all of it old
+    assert table["reuse"]["feasible"] >= 1
+
+
+def test_every_stored_solution_rechecks_with_the_reference(evaluated):
+    cfg, _ = evaluated
+    group = zarr.open_group(cfg.store, mode="r")
+    verification = group.attrs["verification"]
+    assert set(verification) == set(method_labels(cfg.methods, cfg.dm_guidance))
+    for label, v in verification.items():
+        assert v["meet_tolerance"] == v["solutions"], label
+    assert sum(v["solutions"] for v in verification.values()) > 0
+    assert group.attrs["jitter_bandwidth"] in (1e-3, 3e-3)
+    assert set(group["selection"].group_keys()) == {"jitter_bw0.001", "jitter_bw0.003"}
+
+
+def test_rerun_redoes_nothing(evaluated):
+    cfg, tables = evaluated
+    before = {label: len(SolutionStore.open(f"{cfg.store}/methods/{label}").batches())
+              for label in tables["levels"]["0.97"]}
+    t0 = time.perf_counter()
+    again = Evaluation(cfg, progress=None).run_all()
+    assert time.perf_counter() - t0 < 60
+    after = {label: len(SolutionStore.open(f"{cfg.store}/methods/{label}").batches()) for label in before}
+    assert after == before
+    assert again["levels"]["0.97"]["dm_w0"]["feasible"] == tables["levels"]["0.97"]["dm_w0"]["feasible"]
+
+
+def test_report_writes_tables_and_figures(evaluated, tmp_path):
+    from analysis.report import write_report
+    cfg, tables = evaluated
+    path = write_report(cfg.store, tmp_path / "report")
+    text = path.read_text()
+    assert "## alpha = 0.97" in text and "| dm_w0 |" in text and "| reuse |" in text
+    for name in ("dv_tau_alpha_0.97.png", "costates_alpha_0.97.png", "validation_loss.png"):
+        assert (tmp_path / "report" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"({name})" in text
+    csv = (tmp_path / "report" / "table_alpha_0.97.csv").read_text().splitlines()
+    assert csv[0].startswith("method,initializations") and len(csv) == 1 + len(tables["levels"]["0.97"])
+    assert evaluation_tables(cfg.store)["levels"] == tables["levels"]
+
+
+def _evaluate(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "cluster.cli", "evaluate", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_kill_minus_9_and_rerun_finishes_without_duplicates(evaluated, training):
+    d, store, trainer_cfg = training
+    cfg, tables = evaluated
+    path = _config(d, store, trainer_cfg, name="killed", model=cfg.model, methods=["act", "jitter", "dm"],
+                   dm_guidance=[0])
+    proc = _evaluate("--config", path, "--no-report", start_new_session=True)
+    act = d / "killed.zarr" / "methods" / "act"
+    deadline = time.time() + 240
+    while time.time() < deadline:                   # kill once the first method has committed a batch
+        try:
+            if SolutionStore.open(str(act)).committed().batches >= 1:
+                break
+        except Exception:                           # noqa: BLE001 - not created yet
+            pass
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    res = _evaluate("--config", path, "--no-report")
+    out, err = res.communicate(timeout=600)
+    assert res.returncode == 0, err
+    for label in ("act", "jitter", "dm_w0"):
+        b = SolutionStore.open(str(d / "killed.zarr" / "methods" / label)).batches()
+        assert sorted(b[:, B["batch"]].astype(int)) == list(range(2)), label     # 300 / 150: no duplicate
+    # the same seeds give the same solutions as the uninterrupted evaluation
+    a = SolutionStore.open(str(act)).solutions()
+    ref = SolutionStore.open(f"{cfg.store}/methods/act").solutions()
+    assert np.array_equal(np.sort(a[:, S["lr1"]]), np.sort(ref[:, S["lr1"]]))
+
+
+@pytest.mark.parametrize("change,message", [
+    ({"training_store": "/nonexistent/train.zarr"}, "not found"),
+    ({"model": "/nonexistent/model.pt", "trainer": None}, "no such checkpoint"),
+    ({"test_alphas": [1.5]}, "test_alphas[0]' = 1.5: allowed range [0.1, 1.0]"),
+    ({"methods": ["act", "magic"]}, "methods[1]' = 'magic': allowed values"),
+    ({"jitter_holdout": 0.5}, "must be one of the training levels"),
+    ({"problem": "gto_halo"}, "holds europa_dro solutions"),
+])
+def test_bad_evaluation_config_is_one_line_exit_2_and_writes_nothing(training, evaluated, change, message):
+    d, store, trainer_cfg = training
+    cfg, _ = evaluated
+    path = _config(d, store, trainer_cfg, name="bad", **{"model": cfg.model, **change})
+    before = _listing(store)
+    res = _evaluate("--config", path)
+    out, err = res.communicate(timeout=120)
+    assert res.returncode == 2 and message in err and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert not (d / "bad.zarr").exists() and _listing(store) == before
+
+
+def test_model_of_another_problem_is_refused(training, tmp_path):
+    import trainer
+    d, store, trainer_cfg = training
+    rng = np.random.default_rng(0)
+    gto = trainer.fit(rng.normal(size=(60, 6)), np.repeat([0.0, 1.0], 30), {**TINY, "epochs": 1},
+                      problem="gto_halo", feature_names=["lr1", "lr2", "lr3", "lv1", "lv2", "lv3"], progress=None)
+    gto.save(tmp_path / "gto.pt")
+    path = _config(d, store, trainer_cfg, name="other", model=str(tmp_path / "gto.pt"))
+    res = _evaluate("--config", path)
+    out, err = res.communicate(timeout=120)
+    assert res.returncode == 2 and "checkpoint is for problem 'gto_halo'" in err
+    assert not (d / "other.zarr").exists()
+
+
+def _listing(path):
+    return sorted((p, os.path.getmtime(os.path.join(r, p))) for r, _, fs in os.walk(path) for p in fs)

@@ -1,0 +1,72 @@
+"""Warm starts from stored solutions: neighbouring levels, the US box, REUSE, JITTER and continuation starts."""
+import numpy as np
+import pytest
+
+from store.zarr_store import SOLUTION_COLUMNS
+from workers.search import Searcher
+from workers.warm_starts import (continuation_starts, jitter_costates, neighbour_levels, neighbour_pool,
+                                 reuse_costates, us_box)
+
+C = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
+
+
+def _rows(levels, n=50, seed=0):
+    rng = np.random.default_rng(seed)
+    rows = np.zeros((n * len(levels), len(SOLUTION_COLUMNS)))
+    rows[:, C["alpha"]] = np.repeat(levels, n)
+    for c in ("lr1", "lr2", "lv1", "lv2"):
+        rows[:, C[c]] = rng.normal(size=len(rows))
+    rows[:, C["lm"]] = -1.0
+    return rows
+
+
+def test_neighbour_levels_inside_and_at_the_ends():
+    levels = [0.6, 0.7, 0.8, 1.0]
+    assert neighbour_levels(levels, 0.9) == (0.8, 1.0)
+    assert neighbour_levels(levels, 0.75) == (0.7, 0.8)
+    assert neighbour_levels(levels, 0.5) == (0.6, 0.7)
+    assert neighbour_levels(levels, 1.0 - 1e-12) == (0.8, 1.0)
+    with pytest.raises(ValueError, match="two training levels"):
+        neighbour_levels([0.5], 0.6)
+
+
+def test_pool_excludes_a_held_out_level():
+    rows = _rows([0.6, 0.7, 0.8])
+    pool = neighbour_pool(rows, 0.7, exclude=(0.7,))
+    assert sorted(set(pool[:, C["alpha"]])) == [0.6, 0.8]
+
+
+def test_reuse_box_and_jitter_keep_planar_costates_and_lambda_m():
+    pool = _rows([0.8, 1.0])
+    assert np.array_equal(reuse_costates(pool), pool[:, C["lr1"]:C["lm"] + 1])
+    box = us_box(pool)
+    assert box.shape == (6, 2) and np.all(box[[2, 5]] == 0)
+    lam = jitter_costates(pool, 1e-2, 20_000, np.random.default_rng(1))
+    assert np.all(lam[:, [2, 5]] == 0) and np.all(lam[:, 6] == -1)
+    # the noise is bandwidth x range in every free costate
+    base = reuse_costates(pool)
+    d = lam[:, None, [0, 1, 3, 4]] - base[None, :, [0, 1, 3, 4]]
+    nearest = np.abs(d).sum(-1).argmin(1)
+    noise = lam[:, [0, 1, 3, 4]] - base[nearest][:, [0, 1, 3, 4]]
+    span = np.ptp(base[:, [0, 1, 3, 4]], axis=0)
+    assert np.allclose(noise.std(axis=0) / span, 1e-2, rtol=0.05)
+
+
+def test_continuation_recovers_a_solution_at_a_nearby_thrust(europa):
+    """A screened solution at alpha = 1, continued to alpha = 0.98, converges there (free tau_f)."""
+    from workers.samplers import draw
+    from workers.search import SolveSettings
+    searcher = Searcher(europa)
+    lam = draw("act", europa, 1.0, 3000, np.random.default_rng(0))[2027:2028]
+    screened, rec = searcher.run(lam, 1.0, 1e-4, None)
+    assert screened["feasible"][0]
+    start = np.c_[rec["lam0"], rec["tau_s"], rec["tau_f"], rec["terminal"]]
+    assert np.array_equal(continuation_starts(_stored(rec, europa))[0], start[0])
+    out = searcher.continue_from(start, 0.98, SolveSettings("feasible", 1e-4, 30.0, free_tau_f=True))
+    assert out["status"][0] == "converged" and out["violation"][0] <= 1e-4
+    assert out["alpha"][0] == 0.98 and not np.allclose(out["lam0"][0], lam[0])
+
+
+def _stored(records, scenario):
+    from store.zarr_store import solution_rows
+    return solution_rows(records, scenario.problem.m0_kg, "act", 0, 0, 0, np.ones(1, dtype=bool))
