@@ -1,22 +1,23 @@
-# A denoiser that trains on a 2-core CPU in minutes (same architecture as `paper`, narrower).
-arch: unet                     # unet: the paper's 1-D U-Net; mlp: trainer/mlp.py
+# The default for a 2-core CPU, chosen by novel verified solutions at a level held out of a real store
+# (benchmarks/dm_heldout.py): the MLP denoiser (trainer/mlp.py), features and step/alpha embeddings concatenated.
+arch: mlp                      # residual MLP denoiser (trainer/mlp.py)
 mlp_width: 256                 # mlp only: hidden width ...
 mlp_depth: 4                   # ... and residual blocks
 encoder_input_dim: 16
 encoder_dims: [16, 32, 32]
-class_embedding_dims: [32, 32]
-time_embedding_dim: 32
+class_embedding_dims: [64, 128]
+time_embedding_dim: 64
 diffusion_steps: 1000          # N
-batch_size: 1024
+batch_size: 256
 epochs: 60
-min_steps: 900            # at least this many optimiser steps: a small data set gets more epochs
-learning_rate: 2.0e-3
-lr_schedule: constant          # or cosine: decay to 5 % over all optimiser steps
+min_steps: 6000                # optimiser steps at least (15,000 and width 512 did no better held out)
+learning_rate: 3.0e-4           # held out at alpha 0.7: 3e-4 beat 1e-3 and 1e-4
+lr_schedule: cosine            # decay to 5 % over all optimiser steps
 weight_decay: 1.0e-4
-ema_decay: 0.995               # 0 disables the exponential moving average of the weights
+ema_decay: 0.999               # 0 disables the exponential moving average of the weights
 p_uncond: 0.1                  # condition dropped with this probability in training
 guidance: 0.0                  # w at sampling (design.md: sweep it; w = 0 was best in the lab test)
-sample_steps: 20               # DDIM steps by default (synthetic test: energy distance 0.0022 at 20, 0.0016 at 50); null = DDPM
+sample_steps: 20               # DDIM steps (held out: 20 and 50 steps alike, 100 worse; 20 is 2.5x cheaper)
 eta: 0.0
 normalization_percentile: 0.1  # per-feature bounds at the 0.1 / 99.9 percentiles ...
 normalization_margin: 0.05     # ... widened by 5% of their range; rows outside are dropped (and counted)

@@ -76,8 +76,7 @@ def test_every_method_gets_its_initializations_through_the_same_path(evaluated):
         assert sorted(batches[:, B["batch"]].astype(int)) == list(range(len(batches)))
     # the model's sampling time is recorded per batch and counted; the baselines sample nothing
     assert table["dm_w0"]["sampling_min"] > 0 and table["jitter"]["sampling_min"] == 0
-    # the reused pool re-screened at the new level is the strongest yield per sample here, all of it old
-    assert table["reuse"]["feasible"] >= 1
+    assert table["reuse"]["novel_distinct"] == 0          # a reused solution is a training solution
 
 
 def test_every_stored_solution_rechecks_with_the_reference(evaluated):
@@ -145,7 +144,8 @@ def test_kill_minus_9_and_rerun_finishes_without_duplicates(evaluated, training)
     assert res.returncode == 0, err
     for label in ("act", "jitter", "dm_w0"):
         b = SolutionStore.open(str(d / "killed.zarr" / "methods" / label)).batches()
-        assert sorted(b[:, B["batch"]].astype(int)) == list(range(2)), label     # 300 / 150: no duplicate
+        # 300 initializations in batches of 75 (a quarter each, two workers): none missing, none twice
+        assert sorted(b[:, B["batch"]].astype(int)) == list(range(4)), label
     # the same seeds give the same solutions as the uninterrupted evaluation
     a = SolutionStore.open(str(act)).solutions()
     ref = SolutionStore.open(f"{cfg.store}/methods/act").solutions()

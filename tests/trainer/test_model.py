@@ -65,7 +65,7 @@ def test_paper_config_matches_the_table():
 
 
 def test_bad_trainer_config():
-    with pytest.raises(ConfigError, match="known configs: mlp, paper, small"):
+    with pytest.raises(ConfigError, match="known configs: paper, small, unet_small"):
         trainer.load_config("huge")
     with pytest.raises(ConfigError, match="key 'epochs' = 0"):
         trainer.load_config({"epochs": 0})

@@ -1,19 +1,20 @@
-# The MLP denoiser for a 2-core CPU (trainer/mlp.py): features and step/alpha embeddings concatenated.
-arch: mlp                      # residual MLP denoiser (trainer/mlp.py)
+# The paper's U-Net, narrower, for a 2-core CPU (the `small` default before the held-out experiments chose
+# the MLP denoiser; kept for comparison).
+arch: unet                     # unet: the paper's 1-D U-Net; mlp: trainer/mlp.py
 mlp_width: 256                 # mlp only: hidden width ...
 mlp_depth: 4                   # ... and residual blocks
 encoder_input_dim: 16
 encoder_dims: [16, 32, 32]
-class_embedding_dims: [64, 128]
-time_embedding_dim: 64
+class_embedding_dims: [32, 32]
+time_embedding_dim: 32
 diffusion_steps: 1000          # N
-batch_size: 256
+batch_size: 1024
 epochs: 60
-min_steps: 6000            # at least this many optimiser steps: a small data set gets more epochs
-learning_rate: 1.0e-3
-lr_schedule: cosine            # decay to 5 % over all optimiser steps
+min_steps: 900            # at least this many optimiser steps: a small data set gets more epochs
+learning_rate: 2.0e-3
+lr_schedule: constant          # or cosine: decay to 5 % over all optimiser steps
 weight_decay: 1.0e-4
-ema_decay: 0.999               # 0 disables the exponential moving average of the weights
+ema_decay: 0.995               # 0 disables the exponential moving average of the weights
 p_uncond: 0.1                  # condition dropped with this probability in training
 guidance: 0.0                  # w at sampling (design.md: sweep it; w = 0 was best in the lab test)
 sample_steps: 20               # DDIM steps by default (synthetic test: energy distance 0.0022 at 20, 0.0016 at 50); null = DDPM
