@@ -99,7 +99,7 @@ def write_report(url: str, out: str | Path) -> Path:
     figures = []
     for alpha_s, table in tables["levels"].items():
         alpha = float(alpha_s)
-        header = ["method"] + [c[1] for c in COLUMNS] + ["verified (DOP853)"]
+        header = ["method"] + [c[1] for c in COLUMNS] + ["verified, all levels (DOP853)"]
         body = []
         for label, t in table.items():
             v = verification.get(label)
