@@ -29,8 +29,10 @@ def costate_space(training: np.ndarray) -> tuple[list[int], np.ndarray]:
 
 
 def method_metrics(rows: np.ndarray, batches: np.ndarray, sampling_s: float, training: np.ndarray,
-                   fraction: float, hv_reference: tuple[float, float], amortized_s: float = 0.0) -> dict:
-    """Metrics of one method at one level: its committed solution rows and batches rows (that level only)."""
+                   space: tuple[list[int], np.ndarray], fraction: float, hv_reference: tuple[float, float],
+                   amortized_s: float = 0.0) -> dict:
+    """Metrics of one method at one level: its committed solution rows and batches rows (that level only);
+    space: costate_space(training)."""
     samples = int(batches[:, BAT["samples"]].sum())
     passed = int(batches[:, BAT["passed"]].sum())
     attempts = int(batches[:, BAT["attempts"]].sum())
@@ -38,7 +40,7 @@ def method_metrics(rows: np.ndarray, batches: np.ndarray, sampling_s: float, tra
     upper = attempts > 0
     search_s = float(batches[:, BAT["wall_s"]].sum())
     cost_s = search_s + sampling_s
-    free, ranges = costate_space(training)
+    free, ranges = space
     distinct = distinct_mask(rows[:, free], ranges, fraction)
     novel = novel_mask(rows[:, free], training[:, free], ranges, fraction)
     lo, hi = poisson_interval(k)

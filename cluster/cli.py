@@ -224,23 +224,13 @@ def cmd_train(args) -> dict:
 
 
 def _train_on_ray(args) -> dict:
-    """Fit inside a TrainerActor on the cluster at args.address (on a GPU node when there is one), relaying
-    its per-epoch lines; the checkpoint path or URL must be reachable from that node."""
+    """Fit inside a TrainerActor on the cluster at args.address (trainer.actors.fit_in_actor)."""
     import ray
 
-    from trainer.actors import TrainerActor, gpu_request
+    from trainer.actors import fit_in_actor
     ray.init(address=args.address)
     try:
-        actor = ray.remote(num_cpus=1, num_gpus=gpu_request(), max_concurrency=2)(TrainerActor).remote(
-            args.store, args.config, args.out)
-        ref = actor.train.remote(tuple(args.samplers), args.epochs, args.resume)
-        seen, done = 0, []
-        while not done:
-            done, _ = ray.wait([ref], timeout=2.0)
-            for line in ray.get(actor.progress.remote(seen)):
-                print(line, file=sys.stderr, flush=True)
-                seen += 1
-        return ray.get(ref)
+        return fit_in_actor(args.store, args.config, args.out, args.samplers, args.epochs, args.resume, sys.stderr)
     finally:
         ray.shutdown()
 

@@ -23,7 +23,7 @@ import numpy as np
 import ray
 import zarr
 
-from analysis.evaluation import level_rows, method_metrics
+from analysis.evaluation import costate_space, level_rows, method_metrics
 from analysis.metrics import distinct_mask, novel_mask
 from store.zarr_store import SolutionStore, StoreError
 from workers.config import ConfigError
@@ -55,22 +55,6 @@ def _open_group(cfg: EvaluationConfig, problem) -> zarr.Group:
     for name in ("methods", "selection"):
         group.require_group(name)
     return group
-
-
-def _train(cfg: EvaluationConfig, progress) -> None:
-    from trainer.actors import TrainerActor, gpu_request
-    actor = ray.remote(num_cpus=1, num_gpus=gpu_request(), max_concurrency=2)(TrainerActor).remote(
-        cfg.training_store, cfg.trainer, cfg.model)
-    ref = actor.train.remote(("act", "us"), None, True)
-    seen, done = 0, []
-    while not done:
-        done, _ = ray.wait([ref], timeout=5.0)
-        lines = ray.get(actor.progress.remote(seen))
-        seen += len(lines)
-        if lines and progress is not None:
-            print(f"train: {lines[-1]}", file=progress, flush=True)
-    ray.get(ref)
-    ray.kill(actor)
 
 
 class Evaluation:
@@ -113,7 +97,7 @@ class Evaluation:
                  f"initializations [{time.perf_counter() - t0:.0f} s]")
 
     def method(self, label: str, alpha: float, pool: np.ndarray, bandwidth: float, group: str = "methods") -> None:
-        cfg, rng_seed = self.cfg, cfg_seed(self.cfg.seed, alpha, label)
+        cfg = self.cfg
         if label == "act":
             return self.run(group, label, "act", alpha, cfg.samples, None)
         if label == "us":
@@ -130,7 +114,8 @@ class Evaluation:
                                                                       np.random.default_rng(seed)), None))
         if label == "continuation":
             starts = continuation_starts(pool)
-            pick = np.random.default_rng(rng_seed).permutation(len(starts))[:cfg.continuation_starts]
+            rng = np.random.default_rng(cfg_seed(cfg.seed, alpha, label))
+            pick = rng.permutation(len(starts))[:cfg.continuation_starts]
             return self.run(group, label, "continuation", alpha, len(pick),
                             _slices(starts[pick], self.batch_size(len(pick))))
         if label.startswith("dm_w"):
@@ -148,7 +133,6 @@ class Evaluation:
         other levels' solutions (never from the test levels)."""
         cfg, h = self.cfg, self.cfg.jitter_holdout
         pool = neighbour_pool(training, h, exclude=(h,))
-        from analysis.evaluation import costate_space
         free, ranges = costate_space(training)
         scores = {}
         for bw in cfg.jitter_bandwidths:
@@ -190,7 +174,9 @@ class Evaluation:
         from trainer.train import read_checkpoint
         if read_checkpoint(cfg.model) is None:
             self.say(f"training the model ({cfg.trainer}) on {cfg.training_store}")
-            _train(cfg, self.progress)
+            from trainer.actors import fit_in_actor
+            fit_in_actor(cfg.training_store, cfg.trainer, cfg.model, ("act", "us"), None, True, self.progress,
+                         "train: ")
         group = _open_group(cfg, self.problem)
         training = SolutionStore.open(cfg.training_store).solutions()
         self.workers = search_workers(cfg.problem, cfg.workers)
@@ -242,21 +228,21 @@ def evaluation_tables(url: str) -> dict:
                         "amortize_levels": cfg["amortize_levels"], "jitter_bandwidth": group.attrs.get(
                             "jitter_bandwidth")},
            "levels": {}}
+    space = costate_space(training)
     for alpha in cfg["test_alphas"]:
-        table = {}
-        for label in method_labels(cfg["methods"], cfg["dm_guidance"]):
-            if label not in group["methods"]:
-                continue
-            store = SolutionStore.open(f"{url.rstrip('/')}/methods/{label}")
+        out["levels"][f"{alpha:g}"] = {}
+    for label in method_labels(cfg["methods"], cfg["dm_guidance"]):
+        if label not in group["methods"]:
+            continue
+        store = SolutionStore.open(f"{url.rstrip('/')}/methods/{label}")
+        # the model pays for data and training; the baselines that reuse stored solutions pay for the data
+        amortized = share if label.startswith("dm") else (gen_s / cfg["amortize_levels"] if label != "act" else 0.0)
+        for alpha in cfg["test_alphas"]:
             rows, batches, sampling = level_rows(store, alpha)
-            if not len(batches):
-                continue
-            # the model pays for data and training; the baselines that reuse stored solutions pay for the data
-            amortized = share if label.startswith("dm") else (gen_s / cfg["amortize_levels"]
-                                                              if label != "act" else 0.0)
-            table[label] = method_metrics(rows, batches, sampling, training, cfg["distinct_fraction"],
-                                          tuple(cfg["hypervolume_reference"]), amortized)
-        out["levels"][f"{alpha:g}"] = table
+            if len(batches):
+                out["levels"][f"{alpha:g}"][label] = method_metrics(
+                    rows, batches, sampling, training, space, cfg["distinct_fraction"],
+                    tuple(cfg["hypervolume_reference"]), amortized)
     return out
 
 

@@ -44,20 +44,6 @@ class EvaluationConfig:
     seed: int
 
 
-def _floats(sec, key, lo, hi, min_len=1) -> tuple[float, ...]:
-    raw = sec.raw(key)
-    if not isinstance(raw, list) or len(raw) < min_len:
-        raise sec.fail(key, raw, f"must be a list of at least {min_len} numbers")
-    out = []
-    for i, v in enumerate(raw):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
-            raise sec.fail(f"{key}[{i}]", v, f"allowed range [{lo}, {hi}]")
-        out.append(float(v))
-    if len(set(out)) != len(out):
-        raise sec.fail(key, raw, "values must be distinct")
-    return tuple(out)
-
-
 def load_evaluation_config(path: str | Path, store: str | None = None) -> EvaluationConfig:
     top = read_yaml(path)
     problem_id = top.string("problem")
@@ -82,11 +68,13 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
     cfg = EvaluationConfig(
         source=str(path), problem=problem_id, training=training, training_store=training_store,
         model=top.string("model"), trainer=top.string("trainer") if top.has("trainer") else None,
-        test_alphas=_floats(top, "test_alphas", lo, hi), samples=top.integer("samples", 1, 10**9),
+        test_alphas=top.number_list("test_alphas", lo, hi, "thrust levels"),
+        samples=top.integer("samples", 1, 10**9),
         methods=tuple(dict.fromkeys(methods)),
-        dm_guidance=_floats(top, "dm_guidance", 0, 100) if top.has("dm_guidance") else (0.0,),
+        dm_guidance=top.number_list("dm_guidance", 0, 100) if top.has("dm_guidance") else (0.0,),
         dm_steps=top.integer("dm_steps", 1, 100_000) if top.raw("dm_steps", None) is not None else None,
-        jitter_bandwidths=_floats(top, "jitter_bandwidths", 1e-9, 1.0) if top.has("jitter_bandwidths") else (1e-3,),
+        jitter_bandwidths=(top.number_list("jitter_bandwidths", 1e-9, 1.0) if top.has("jitter_bandwidths")
+                           else (1e-3,)),
         jitter_holdout=top.number("jitter_holdout", lo, hi),
         jitter_selection_samples=top.integer("jitter_selection_samples", 1, 10**9),
         continuation_starts=top.integer("continuation_starts", 1, 10**9, default=100),

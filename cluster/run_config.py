@@ -46,19 +46,10 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
     if problem not in known_problems():
         raise top.fail("problem", problem, f"known problems: {', '.join(known_problems())}")
     p = load_problem(problem)
-    raw = top.raw("alphas")
-    if not isinstance(raw, list) or not raw:
-        raise top.fail("alphas", raw, "must be a non-empty list of thrust levels")
     lo, hi = p.alpha_range
-    alphas = []
-    for i, a in enumerate(raw):
-        if isinstance(a, bool) or not isinstance(a, (int, float)) or not lo <= a <= hi:
-            raise top.fail(f"alphas[{i}]", a, f"allowed range [{lo}, {hi}] for {problem}")
-        alphas.append(float(a))
-    if len(set(alphas)) != len(alphas):
-        raise top.fail("alphas", raw, "levels must be distinct")
+    alphas = top.number_list("alphas", lo, hi, "thrust levels", f" for {problem}")
     cfg = RunConfig(
-        source=str(path), problem=problem, alphas=tuple(alphas),
+        source=str(path), problem=problem, alphas=alphas,
         sampler=top.string("sampler", SAMPLERS, default="act"),
         workers=top.integer("workers", 1, 10_000),
         solutions_per_level=top.integer("solutions_per_level", 1),

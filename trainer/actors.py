@@ -48,6 +48,28 @@ class TrainerActor:
         return self.report.lines[since:]
 
 
+def fit_in_actor(store_url: str, config, out: str, samplers=("act",), epochs: int | None = None,
+                 resume: bool = False, progress=None, prefix: str = "") -> dict:
+    """Fit in a TrainerActor on the connected Ray cluster (on a GPU node when there is one), relaying its
+    per-epoch lines to `progress`; the checkpoint path or URL must be reachable from that node. The fit's
+    summary with its history."""
+    import ray
+    actor = ray.remote(num_cpus=1, num_gpus=gpu_request(), max_concurrency=2)(TrainerActor).remote(
+        store_url, config, out)
+    try:
+        ref = actor.train.remote(tuple(samplers), epochs, resume)
+        seen, done = 0, []
+        while not done:
+            done, _ = ray.wait([ref], timeout=2.0)
+            for line in ray.get(actor.progress.remote(seen)):
+                if progress is not None:
+                    print(f"{prefix}{line}", file=progress, flush=True)
+                seen += 1
+        return ray.get(ref)
+    finally:
+        ray.kill(actor)
+
+
 class SamplerActor:
     def __init__(self, model_path: str, steps=..., guidance: float | None = None):
         self.model = load(model_path)

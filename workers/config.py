@@ -71,6 +71,21 @@ class Section:
             raise self.fail(key, value, "must be true or false")
         return value
 
+    def number_list(self, key: str, lo: float, hi: float, what: str = "numbers", where: str = "") -> tuple[float, ...]:
+        """A non-empty list of distinct numbers in [lo, hi]; `what` names them and `where` follows the range in
+        the error."""
+        raw = self.raw(key)
+        if not isinstance(raw, list) or not raw:
+            raise self.fail(key, raw, f"must be a non-empty list of {what}")
+        out = []
+        for i, v in enumerate(raw):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+                raise self.fail(f"{key}[{i}]", v, f"allowed range [{lo}, {hi}]{where}")
+            out.append(float(v))
+        if len(set(out)) != len(out):
+            raise self.fail(key, raw, f"{what} must be distinct")
+        return tuple(out)
+
     def vector(self, key: str, length: int) -> tuple[float, ...]:
         value = self.raw(key)
         if (not isinstance(value, list) or len(value) != length
