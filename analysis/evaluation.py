@@ -3,8 +3,8 @@ converged/local, feasibility ratio with a 95 % Poisson interval, runtime, sampli
 and distinct solutions, novelty against the training set, mean and best dv, the Pareto front's hypervolume, and
 solutions per minute with the amortised cost of the training data and the model.
 
-Costs are core-seconds: the sum of the batches' worker wall times plus the model's sampling seconds, so a
-figure does not depend on how many workers ran. "Distinct" merges solutions closer than `fraction` of the
+Costs are core-seconds: the sum of the batches' worker CPU seconds plus the model's sampling CPU seconds
+(GPU seconds on a GPU), so a figure depends neither on how many workers ran nor on what else shared their cores. "Distinct" merges solutions closer than `fraction` of the
 ranges of the training solutions' free costates (1st-99th percentile span, inf-norm); "novel" solutions are
 farther than that from every training solution."""
 from __future__ import annotations
@@ -38,7 +38,7 @@ def method_metrics(rows: np.ndarray, batches: np.ndarray, sampling_s: float, tra
     attempts = int(batches[:, BAT["attempts"]].sum())
     k = len(rows)
     upper = attempts > 0
-    search_s = float(batches[:, BAT["wall_s"]].sum())
+    search_s = float(batches[:, BAT["cpu_s"]].sum())
     cost_s = search_s + sampling_s
     free, ranges = space
     distinct = distinct_mask(rows[:, free], ranges, fraction)

@@ -87,8 +87,8 @@ def write_report(url: str, out: str | Path) -> Path:
              f"`{cfg['model']}`; evaluation store `{url}`.", "",
              f"Every method had {cfg['samples']} initializations per level (REUSE: every solution of the two "
              f"neighbouring training levels once; CONTINUATION: {cfg['continuation_starts']} of them), through the "
-             f"same screening ({cfg['path']} path) and store. Costs are core-minutes (the batches' worker wall "
-             f"time) plus the model's sampling time. Distinct: duplicates merged at {cfg['distinct_fraction']:g} of "
+             f"same screening ({cfg['path']} path) and store. Costs are core-minutes (the batches' worker CPU "
+             f"time) plus the model's sampling CPU time (GPU time on a GPU). Distinct: duplicates merged at {cfg['distinct_fraction']:g} of "
              f"the training costates' ranges (inf-norm); novel: farther than that from every training solution. "
              f"Amortized: plus (training data {tables['training']['generation_core_min']:.1f} core-min + training "
              f"{tables['training']['training_min']:.1f} min) / {cfg['amortize_levels']} new levels for the model, the "

@@ -6,10 +6,11 @@ sample at the held-out level; the validation loss is reported beside it.
 
     .venv/bin/python benchmarks/dm_heldout.py --store out/runs/europa_laptop.zarr --holdout 0.7 \\
         --variant small --variant mlp=configs/trainer/mlp.yaml,min_steps=4000 --samples 3000 [--steps 20 50]
-        [--guidance 0 1] [--jitter 0.001 0.003] [--workers 2] [--out results.json]
+        [--guidance 0 1] [--jitter 0.001 0.003] [--train-fractions 0.25 0.5 1] [--workers 2] [--out results.json]
 
-A variant is NAME[=CONFIG][,key=value...]: a trainer config (name or path) with overrides. One JSON line per row,
-then a markdown table on stderr.
+A variant is NAME[=CONFIG][,key=value...]: a trainer config (name or path) with overrides. --train-fractions
+trains each variant on that share of every training level (a learning curve: label NAME@F); novelty is always
+against the whole stored set. One JSON line per row, then a markdown table on stderr.
 """
 from __future__ import annotations
 
@@ -44,6 +45,16 @@ def variant_config(spec: str) -> tuple[str, dict]:
     return name, cfg
 
 
+def subsample_levels(alphas: np.ndarray, fraction: float, seed: int) -> np.ndarray:
+    """Mask keeping round(fraction * count) random rows of every level."""
+    rng = np.random.default_rng(seed)
+    keep = np.zeros(len(alphas), dtype=bool)
+    for a in np.unique(alphas):
+        idx = np.flatnonzero(alphas == a)
+        keep[rng.choice(idx, max(1, round(fraction * len(idx))), replace=False)] = True
+    return keep
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--store", required=True)
@@ -54,6 +65,7 @@ def main() -> None:
     ap.add_argument("--guidance", type=float, nargs="+", default=[0.0])
     ap.add_argument("--jitter", type=float, nargs="*", default=[1e-3, 3e-3])
     ap.add_argument("--fraction", type=float, default=1e-3, help="distinct/novel radius (fraction of ranges)")
+    ap.add_argument("--train-fractions", type=float, nargs="+", default=[1.0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
@@ -74,12 +86,15 @@ def main() -> None:
     for bw in args.jitter:
         candidates[f"jitter_{bw:g}"] = {"lam": jitter_costates(pool, bw, args.samples, rng), "sampling_s": 0.0}
     feats = train_rows[:, [SOL[f] for f in problem.features]]
-    for spec in args.variant:
+    for spec, frac in [(s, f) for s in args.variant for f in args.train_fractions]:
         name, cfg = variant_config(spec)
+        if frac < 1:
+            name = f"{name}@{frac:g}"
         cfg["threads"] = args.threads
+        keep = subsample_levels(train_rows[:, SOL["alpha"]], frac, args.seed)
         t0 = time.perf_counter()
-        model = fit(feats, train_rows[:, SOL["alpha"]], cfg, alpha_range=problem.alpha_range, problem=problem.id,
-                    feature_names=list(problem.features), progress=None)
+        model = fit(feats[keep], train_rows[keep, SOL["alpha"]], cfg, alpha_range=problem.alpha_range,
+                    problem=problem.id, feature_names=list(problem.features), progress=None)
         train_s = time.perf_counter() - t0
         for steps in args.steps:
             for w in args.guidance:
@@ -90,7 +105,7 @@ def main() -> None:
                     "lam": costates_from_features(problem, x), "sampling_s": time.perf_counter() - t0,
                     "train_s": train_s, "val_loss": model.history["val_loss"][-1],
                     "val_loss_ma50": model.history["val_loss_ma50"][-1],
-                    "steps_trained": len(model.history["val_loss"])}
+                    "steps_trained": len(model.history["val_loss"]), "training_solutions": int(keep.sum())}
         print(f"{name}: trained {train_s:.0f} s, val {model.history['val_loss'][-1]:.4f}", file=sys.stderr)
     lam = np.concatenate([c["lam"] for c in candidates.values()])
     run = search_costates(problem.id, lam, args.holdout, problem.feasibility_tolerance, args.workers,

@@ -210,7 +210,7 @@ def training_cost_s(training_store: str, model: str) -> tuple[float, float]:
     """(core-seconds that generated the training store, seconds that trained the model)."""
     from analysis.evaluation import BAT
     from trainer.train import read_checkpoint
-    gen = float(SolutionStore.open(training_store).batches()[:, BAT["wall_s"]].sum())
+    gen = float(SolutionStore.open(training_store).batches()[:, BAT["cpu_s"]].sum())
     state = read_checkpoint(model)
     train = float(sum(state["history"]["epoch_s"])) if state else 0.0
     return gen, train

@@ -82,7 +82,10 @@ class SamplerActor:
         return costates_from_features(self.problem, x)
 
     def costates_timed(self, alpha: float, n: int, seed: int) -> tuple[np.ndarray, float]:
-        """(costates, seconds spent sampling them): call with num_returns=2."""
-        t0 = time.perf_counter()
+        """(costates, cost of sampling them): call with num_returns=2. The cost is CPU seconds of this process
+        (core-seconds over all torch threads, as the workers' cpu_s) on a CPU, wall seconds on a GPU."""
+        on_cpu = next(self.model.net.parameters()).device.type == "cpu"
+        clock = time.process_time if on_cpu else time.perf_counter
+        t0 = clock()
         lam = self.costates(alpha, n, seed)
-        return lam, time.perf_counter() - t0
+        return lam, clock() - t0

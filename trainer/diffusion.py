@@ -16,11 +16,20 @@ class Diffusion:
     def __init__(self, net: torch.nn.Module, schedule: CosineSchedule, p_uncond: float = 0.1):
         self.net, self.schedule, self.p_uncond = net, schedule, p_uncond
 
-    def loss(self, z0: torch.Tensor, alpha: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        """Mean squared error of the predicted noise; z0 (B, L) normalised features, alpha (B,) condition."""
+    def loss(self, z0: torch.Tensor, alpha: torch.Tensor, generator: torch.Generator | None = None,
+             power: float = 1.0) -> torch.Tensor:
+        """Mean squared error of the predicted noise; z0 (B, L) normalised features, alpha (B,) condition.
+        The step n is drawn as ceil(N u^power), u uniform: power 1 is the paper's uniform n, power > 1 spends
+        more of the training on the small noise levels that decide whether a sample lands in a thin feasible
+        set."""
         b = z0.shape[0]
         dev = z0.device
-        n = torch.randint(1, self.schedule.N + 1, (b,), generator=generator, device="cpu").to(dev)
+        if power == 1.0:
+            n = torch.randint(1, self.schedule.N + 1, (b,), generator=generator, device="cpu")
+        else:
+            u = torch.rand(b, generator=generator, device="cpu")
+            n = torch.ceil(self.schedule.N * u.pow(power)).long().clamp(1, self.schedule.N)
+        n = n.to(dev)
         eps = torch.randn(z0.shape, generator=generator, device="cpu").to(dev)
         drop = (torch.rand(b, generator=generator, device="cpu") < self.p_uncond).to(dev)
         zn = self.schedule.q_sample(z0, n, eps)

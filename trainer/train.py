@@ -79,6 +79,7 @@ class TrainConfig:
     weight_decay: float
     ema_decay: float
     p_uncond: float
+    noise_level_power: float        # training steps n drawn as ceil(N u^power); 1: uniform (the paper)
     guidance: float
     sample_steps: int | None
     eta: float
@@ -114,7 +115,8 @@ def _parse(sec: Section) -> TrainConfig:
         learning_rate=sec.number("learning_rate", 0, 1, lo_open=True),
         lr_schedule=sec.string("lr_schedule", LR_SCHEDULES),
         weight_decay=sec.number("weight_decay", 0, 1), ema_decay=sec.number("ema_decay", 0, 0.99999),
-        p_uncond=sec.number("p_uncond", 0, 1), guidance=sec.number("guidance", 0, 100), sample_steps=steps,
+        p_uncond=sec.number("p_uncond", 0, 1), noise_level_power=sec.number("noise_level_power", 0.1, 10),
+        guidance=sec.number("guidance", 0, 100), sample_steps=steps,
         eta=sec.number("eta", 0, 1), normalization_percentile=sec.number("normalization_percentile", 0, 10),
         normalization_margin=sec.number("normalization_margin", 0, 1),
         validation_fraction=sec.number("validation_fraction", 0, 0.5),
@@ -311,7 +313,7 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
         losses = []
         for i in range(0, len(zt), cfg.batch_size):
             idx = order[i:i + cfg.batch_size]
-            loss = diffusion.loss(zt[idx], at[idx])
+            loss = diffusion.loss(zt[idx], at[idx], power=cfg.noise_level_power)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()

@@ -1,16 +1,16 @@
 # GTO -> L1 halo at unseen thrust on a laptop (2 cores): training store from configs/runs/gto_laptop_train.yaml
-# (upper path, feasible mode), test levels 0.7 (halfway across the wide 0.5 -> 0.9 gap) and 0.4.
+# (upper path, feasible mode), test levels 0.8 (halfway across the wide 0.6 -> 1.0 gap) and 0.5.
 problem: gto_halo
 training_run: configs/runs/gto_laptop_train.yaml
 model: out/models/gto_laptop.pt
 trainer: small
-test_alphas: [0.7, 0.4]
+test_alphas: [0.8, 0.5]
 samples: 2000
 methods: [us, act, reuse, jitter, continuation, dm]
 dm_guidance: [0, 1]
 dm_steps: 20
 jitter_bandwidths: [3.0e-3, 1.0e-2, 3.0e-2]
-jitter_holdout: 0.3
+jitter_holdout: 0.4
 jitter_selection_samples: 600
 continuation_starts: 60
 distinct_fraction: 1.0e-3

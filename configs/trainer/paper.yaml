@@ -15,6 +15,7 @@ lr_schedule: constant          # or cosine: decay to 5 % over all optimiser step
 weight_decay: 1.0e-4
 ema_decay: 0.0
 p_uncond: 0.1
+noise_level_power: 1.0
 guidance: 1.0
 sample_steps: null             # DDPM over all 1000 steps, as the paper
 eta: 0.0

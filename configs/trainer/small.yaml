@@ -16,6 +16,7 @@ lr_schedule: cosine            # decay to 5 % over all optimiser steps
 weight_decay: 1.0e-4
 ema_decay: 0.999               # 0 disables the exponential moving average of the weights
 p_uncond: 0.1                  # condition dropped with this probability in training
+noise_level_power: 1.0         # training n = ceil(N u^power): 1 uniform (the paper), > 1 favours small noise
 guidance: 0.0                  # w at sampling (design.md: sweep it; w = 0 was best in the lab test)
 sample_steps: 20               # DDIM steps (held out: 20 and 50 steps alike, 100 worse; 20 is 2.5x cheaper)
 eta: 0.0

@@ -16,6 +16,7 @@ lr_schedule: constant          # or cosine: decay to 5 % over all optimiser step
 weight_decay: 1.0e-4
 ema_decay: 0.995               # 0 disables the exponential moving average of the weights
 p_uncond: 0.1                  # condition dropped with this probability in training
+noise_level_power: 1.0         # training n = ceil(N u^power): 1 uniform (the paper), > 1 favours small noise
 guidance: 0.0                  # w at sampling (design.md: sweep it; w = 0 was best in the lab test)
 sample_steps: 20               # DDIM steps by default (synthetic test: energy distance 0.0022 at 20, 0.0016 at 50); null = DDPM
 eta: 0.0

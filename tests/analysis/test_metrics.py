@@ -43,3 +43,30 @@ def test_pareto_front_and_hypervolume_of_a_staircase():
     assert hypervolume(tof, dv, (0.5, 6.0)) == 0.0
     # a point beyond the reference adds nothing
     assert hypervolume(np.r_[tof, 9.0], np.r_[dv, 0.1], (5.0, 6.0)) == pytest.approx(12.0)
+
+
+def test_method_metrics_count_core_seconds_and_merge_duplicates():
+    """Two batches of 500 samples, CPU 30 + 30 s (wall 45 s each, as on shared cores) plus 60 s of sampling:
+    2 core-minutes; three solutions, two of them duplicates, one a copy of a training solution."""
+    from analysis.evaluation import BAT, LAM, SOL, costate_space, method_metrics
+    from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS
+
+    rng = np.random.default_rng(0)
+    training = np.zeros((50, len(SOLUTION_COLUMNS)))
+    training[:, LAM[:4]] = rng.uniform(-1, 1, (50, 4))
+    rows = np.zeros((3, len(SOLUTION_COLUMNS)))
+    rows[0, LAM[:4]] = [0.5, 0.5, 0.5, 0.5]
+    rows[1, LAM[:4]] = [0.5, 0.5, 0.5, 0.5 + 1e-6]
+    rows[2, LAM[:4]] = training[7, LAM[:4]]
+    rows[:, SOL["tau_s"]], rows[:, SOL["dv_mps"]] = [10, 12, 11], [300, 310, 320]
+    batches = np.zeros((2, len(BATCH_COLUMNS)))
+    batches[:, BAT["samples"]], batches[:, BAT["passed"]] = 500, [2, 1]
+    batches[:, BAT["wall_s"]], batches[:, BAT["cpu_s"]] = 45.0, 30.0
+    m = method_metrics(rows, batches, 60.0, training, costate_space(training), 1e-3, (20.0, 400.0))
+    assert m["runtime_min"] == pytest.approx(1.0) and m["sampling_min"] == pytest.approx(1.0)
+    assert m["solutions_per_min"] == pytest.approx(1.5)
+    assert (m["distinct"], m["novel_distinct"]) == (2, 1)
+    assert m["distinct_per_min"] == pytest.approx(1.0) and m["novel_per_min"] == pytest.approx(0.5)
+    assert m["feasibility_pct"] == pytest.approx(0.3) and m["local_over_global_pct"] == pytest.approx(0.3)
+    assert m["converged_over_local_pct"] is None               # lower path: no solver attempts
+    assert m["dv_mean_mps"] == pytest.approx(310) and m["dv_best_mps"] == 300

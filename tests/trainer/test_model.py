@@ -187,3 +187,27 @@ def test_trace_holds_the_predicted_z0_at_every_step(tiny_model):
     ddim = {}
     model.sample(0.6, 40, steps=5, seed=0, trace=ddim)
     assert len(ddim) == 5
+
+
+@pytest.mark.parametrize("power", [1.0, 3.0])
+def test_noise_level_power_shifts_the_training_steps(power):
+    """n = ceil(N u^power): every n in 1..N is reachable and power 3 puts about N/4 on average, uniform N/2."""
+    from trainer.diffusion import Diffusion
+    from trainer.schedule import CosineSchedule
+
+    seen = []
+
+    class Recorder(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.w = torch.nn.Parameter(torch.zeros(1))
+
+        def forward(self, z, n, alpha, drop):
+            seen.append(n.clone())
+            return z * self.w
+
+    diff = Diffusion(Recorder(), CosineSchedule(100))
+    diff.loss(torch.zeros(20000, 6), torch.rand(20000), torch.Generator().manual_seed(0), power=power)
+    n = torch.cat(seen).float()
+    assert n.min() >= 1 and n.max() <= 100
+    assert n.mean().item() == pytest.approx(100 / (power + 1) + 0.5, rel=0.03)
