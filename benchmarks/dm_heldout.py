@@ -105,7 +105,7 @@ def main() -> None:
                     "lam": costates_from_features(problem, x), "sampling_s": time.perf_counter() - t0,
                     "train_s": train_s, "val_loss": model.history["val_loss"][-1],
                     "val_loss_ma50": model.history["val_loss_ma50"][-1],
-                    "steps_trained": len(model.history["val_loss"]), "training_solutions": int(keep.sum())}
+                    "epochs_trained": len(model.history["val_loss"]), "training_solutions": int(keep.sum())}
         print(f"{name}: trained {train_s:.0f} s, val {model.history['val_loss'][-1]:.4f}", file=sys.stderr)
     lam = np.concatenate([c["lam"] for c in candidates.values()])
     run = search_costates(problem.id, lam, args.holdout, problem.feasibility_tolerance, args.workers,

@@ -48,10 +48,14 @@ class Diffusion:
     @torch.no_grad()
     def sample(self, alpha: torch.Tensor, length: int, steps: int | None = None, guidance: float = 0.0,
                eta: float = 0.0, generator: torch.Generator | None = None, unconditional: bool = False,
-               clip: bool = True, clip_denoised: bool = True, trace: dict | None = None) -> torch.Tensor:
+               clip: bool = True, clip_denoised: bool = True, trace: dict | None = None,
+               projection: tuple[int, int] = (0, 0)) -> torch.Tensor:
         """Samples (B, L) for conditions alpha (B,): DDPM over all N steps when steps is None or N, else DDIM.
         Noise comes from `generator` on the CPU, so a seed gives the same samples on any device. trace: a dict
-        that receives the predicted z0 at every step n (the reverse process, for figures)."""
+        that receives the predicted z0 at every step n (the reverse process, for figures).
+        projection (n_c, K): then K times z <- E[z0 | z_{n_c} = z] (Tweedie's denoiser at the small step n_c),
+        which pulls each sample toward the learned solution set along its normals: a feasible set about 1e-3
+        of the ranges thick rewards that precision more than the sampler's last step gives it."""
         dev = next(self.net.parameters()).device
         b = alpha.shape[0]
         alpha = alpha.to(dev)
@@ -82,4 +86,8 @@ class Diffusion:
             for n, n_prev in zip(seq, seq[1:] + [0]):
                 z = self.schedule.ddim_step(z, n, n_prev, eps_traced(z, n), noise() if n_prev > 0 else 0.0, eta,
                                             cd)
+        level, count = projection
+        nn_ = torch.full((b,), level, dtype=torch.long)
+        for _ in range(count if level > 0 else 0):
+            z = self.schedule.predict_z0(z, nn_, eps_fn(z, level)).clamp(-1.0, 1.0)
         return z.clamp(-1.0, 1.0) if clip else z

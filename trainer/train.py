@@ -24,7 +24,7 @@ from .schedule import CosineSchedule
 from .unet1d import UNet1D
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs" / "trainer"
-CHECKPOINT_VERSION = 3              # 3: arch (unet | mlp) and the learning-rate schedule in the config
+CHECKPOINT_VERSION = 4              # 4: noise_level_power and the sampling projection in the config
 ARCHS = ("unet", "mlp")
 LR_SCHEDULES = ("constant", "cosine")
 
@@ -83,6 +83,8 @@ class TrainConfig:
     guidance: float
     sample_steps: int | None
     eta: float
+    projection_level: int           # n_c of the Tweedie projections after sampling (Diffusion.sample)
+    projection_steps: int           # K of them; 0: none
     normalization_percentile: float
     normalization_margin: float
     validation_fraction: float
@@ -105,7 +107,7 @@ def _parse(sec: Section) -> TrainConfig:
     unknown = set(sec.data) - {f.name for f in fields(TrainConfig)}
     if unknown:
         raise ConfigError(f"{sec.source}: unknown key(s): {', '.join(sorted(unknown))}")
-    return TrainConfig(
+    cfg = TrainConfig(
         arch=sec.string("arch", ARCHS), mlp_width=sec.integer("mlp_width", 1, 65_536),
         mlp_depth=sec.integer("mlp_depth", 1, 256),
         encoder_input_dim=sec.integer("encoder_input_dim", 1, 4096), encoder_dims=dims("encoder_dims", 3),
@@ -117,11 +119,16 @@ def _parse(sec: Section) -> TrainConfig:
         weight_decay=sec.number("weight_decay", 0, 1), ema_decay=sec.number("ema_decay", 0, 0.99999),
         p_uncond=sec.number("p_uncond", 0, 1), noise_level_power=sec.number("noise_level_power", 0.1, 10),
         guidance=sec.number("guidance", 0, 100), sample_steps=steps,
-        eta=sec.number("eta", 0, 1), normalization_percentile=sec.number("normalization_percentile", 0, 10),
+        eta=sec.number("eta", 0, 1), projection_level=sec.integer("projection_level", 1, 100_000),
+        projection_steps=sec.integer("projection_steps", 0, 1000), normalization_percentile=sec.number("normalization_percentile", 0, 10),
         normalization_margin=sec.number("normalization_margin", 0, 1),
         validation_fraction=sec.number("validation_fraction", 0, 0.5),
         checkpoint_every=sec.integer("checkpoint_every", 1), seed=sec.integer("seed", 0),
         device=sec.string("device", ("auto", "cpu", "cuda")), threads=sec.integer("threads", 0, 1024))
+    if cfg.projection_level > cfg.diffusion_steps:
+        raise sec.fail("projection_level", cfg.projection_level,
+                       f"must be at most diffusion_steps = {cfg.diffusion_steps}")
+    return cfg
 
 
 def load_config(config: str | dict | TrainConfig) -> TrainConfig:
@@ -193,11 +200,15 @@ class Model:
 
     def sample(self, alpha: float, n: int, steps: int | None = ..., guidance: float | None = None,
                seed: int | None = None, eta: float | None = None, unconditional: bool = False,
-               batch: int = 50_000, trace: dict | None = None) -> np.ndarray:
+               batch: int = 50_000, trace: dict | None = None, projection: tuple[int, int] | None = None
+               ) -> np.ndarray:
         """n samples (n, L) in original units for thrust level alpha; steps: DDIM steps (None: DDPM, all N;
         default: the config's), guidance w (default: the config's); trace: a dict that receives the predicted
-        z0 at every diffusion step n, in original units (n <= batch)."""
+        z0 at every diffusion step n, in original units (n <= batch); projection (n_c, K): Tweedie projections
+        after the last step (default: the config's projection_level, projection_steps; (0, 0): none)."""
         steps = self.config.sample_steps if steps is ... else steps
+        if projection is None:
+            projection = (self.config.projection_level, self.config.projection_steps)
         guidance = self.config.guidance if guidance is None else guidance
         eta = self.config.eta if eta is None else eta
         gen = torch.Generator().manual_seed(int(seed if seed is not None else torch.seed() % 2**63))
@@ -207,7 +218,8 @@ class Model:
             b = min(batch, n - start)
             a = torch.full((b,), float(self.alpha_unit(alpha)), dtype=torch.float32)
             steps_z0: dict | None = {} if trace is not None else None
-            z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional, trace=steps_z0)
+            z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional, trace=steps_z0,
+                                      projection=projection)
             out.append(z.cpu().double().numpy())
             if trace is not None:
                 trace.update({k: self.normalizer.from_unit(v.double().numpy()) for k, v in steps_z0.items()})

@@ -19,6 +19,8 @@ noise_level_power: 1.0
 guidance: 1.0
 sample_steps: null             # DDPM over all 1000 steps, as the paper
 eta: 0.0
+projection_level: 20
+projection_steps: 0
 normalization_percentile: 0.1
 normalization_margin: 0.05
 validation_fraction: 0.1

@@ -20,6 +20,8 @@ noise_level_power: 1.0         # training n = ceil(N u^power): 1 uniform (the pa
 guidance: 0.0                  # w at sampling (design.md: sweep it; w = 0 was best in the lab test)
 sample_steps: 20               # DDIM steps (held out: 20 and 50 steps alike, 100 worse; 20 is 2.5x cheaper)
 eta: 0.0
+projection_level: 20           # Tweedie projections z <- E[z0 | z_n = z] at this step after sampling ...
+projection_steps: 0            # ... this many times (0: none)
 normalization_percentile: 0.1  # per-feature bounds at the 0.1 / 99.9 percentiles ...
 normalization_margin: 0.05     # ... widened by 5% of their range; rows outside are dropped (and counted)
 validation_fraction: 0.1       # 9:1 split

@@ -211,3 +211,40 @@ def test_noise_level_power_shifts_the_training_steps(power):
     n = torch.cat(seen).float()
     assert n.min() >= 1 and n.max() <= 100
     assert n.mean().item() == pytest.approx(100 / (power + 1) + 0.5, rel=0.03)
+
+
+def test_projection_is_tweedies_denoiser():
+    """With the exact eps of data concentrated on a point c, one projection at any small step maps every sample
+    onto c; K = 0 leaves the sampler's output unchanged."""
+    from trainer.diffusion import Diffusion
+    from trainer.schedule import CosineSchedule
+
+    sched = CosineSchedule(100)
+    c = torch.tensor([0.3, -0.2, 0.5])
+
+    class PointMass(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.w = torch.nn.Parameter(torch.zeros(1))
+
+        def forward(self, z, n, alpha, drop):
+            ab = sched.alpha_bars[n - 1].float()[:, None, None]
+            return (z - ab.sqrt() * c) / (1 - ab).sqrt() + 0 * self.w
+
+    diff = Diffusion(PointMass(), sched)
+    a = torch.rand(64)
+    plain = diff.sample(a, 3, steps=5, generator=torch.Generator().manual_seed(1))
+    same = diff.sample(a, 3, steps=5, generator=torch.Generator().manual_seed(1), projection=(10, 0))
+    assert torch.equal(plain, same)
+    # perturb the sampler's output by hand: the projection pulls it back to c
+    z = c + 0.05 * torch.randn(64, 3, generator=torch.Generator().manual_seed(2))
+    nn_ = torch.full((64,), 10, dtype=torch.long)
+    out = sched.predict_z0(z, nn_, diff._eps(z, 10, a, 0.0))
+    assert torch.allclose(out, c.expand(64, 3), atol=1e-5)
+    projected = diff.sample(a, 3, steps=5, generator=torch.Generator().manual_seed(1), projection=(10, 2))
+    assert torch.allclose(projected, c.expand(64, 3), atol=1e-5)
+
+
+def test_projection_level_beyond_the_schedule_is_refused():
+    with pytest.raises(ConfigError, match="projection_level.*at most diffusion_steps"):
+        trainer.load_config({"projection_level": 2000})
