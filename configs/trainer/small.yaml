@@ -16,12 +16,12 @@ lr_schedule: cosine            # decay to 5 % over all optimiser steps
 weight_decay: 1.0e-4
 ema_decay: 0.999               # 0 disables the exponential moving average of the weights
 p_uncond: 0.1                  # condition dropped with this probability in training
-noise_level_power: 1.0         # training n = ceil(N u^power): 1 uniform (the paper), > 1 favours small noise
+noise_level_power: 3.0         # training n = ceil(N u^power): 1 uniform (the paper); held out 3 beat 1 and 2
 guidance: 0.0                  # w at sampling (design.md: sweep it; w = 0 was best in the lab test)
 sample_steps: 20               # DDIM steps (held out: 20 and 50 steps alike, 100 worse; 20 is 2.5x cheaper)
 eta: 0.0
-projection_level: 20           # Tweedie projections z <- E[z0 | z_n = z] at this step after sampling ...
-projection_steps: 0            # ... this many times (0: none)
+projection_level: 10           # Tweedie projections z <- E[z0 | z_n = z] at this step after sampling ...
+projection_steps: 10           # ... this many times (0: none); held out: 3.2 -> 5.3 % feasible
 normalization_percentile: 0.1  # per-feature bounds at the 0.1 / 99.9 percentiles ...
 normalization_margin: 0.05     # ... widened by 5% of their range; rows outside are dropped (and counted)
 validation_fraction: 0.1       # 9:1 split
