@@ -19,7 +19,7 @@ def model():
 @pytest.mark.slow
 def test_unseen_alpha_matches_the_true_distribution(model):
     rng = np.random.default_rng(1)
-    x = model.sample(0.6, 4000, steps=50, guidance=0.0, seed=3)
+    x = model.sample(0.6, 4000, steps=50, guidance=0.0, seed=3, projection=(0, 0))   # the sampler alone
     w, mu, spread = synthetic.cluster_stats(x, 0.6)
     np.testing.assert_allclose(w, synthetic.weights(0.6), atol=0.05)
     assert np.nanmax(np.abs(mu - synthetic.means(0.6))) < 0.08
@@ -33,6 +33,17 @@ def test_unseen_alpha_matches_the_true_distribution(model):
 
 
 @pytest.mark.slow
+def test_projection_contracts_each_cluster_toward_its_mode(model):
+    """The small config's Tweedie projections trade spread for precision: same clusters and weights, tighter."""
+    w0, mu0, s0 = synthetic.cluster_stats(model.sample(0.6, 3000, steps=20, seed=6, projection=(0, 0)), 0.6)
+    w1, mu1, s1 = synthetic.cluster_stats(model.sample(0.6, 3000, steps=20, seed=6), 0.6)
+    assert model.config.projection_steps > 0
+    np.testing.assert_allclose(w1, synthetic.weights(0.6), atol=0.05)
+    assert np.nanmax(np.abs(mu1 - synthetic.means(0.6))) < 0.08
+    assert np.all(s1 < s0)
+
+
+@pytest.mark.slow
 def test_unconditional_sampling_covers_every_cluster(model):
     x = model.sample(0.5, 3000, steps=50, seed=4, unconditional=True)
     w, _, _ = synthetic.cluster_stats(x, 0.5)
@@ -41,7 +52,9 @@ def test_unconditional_sampling_covers_every_cluster(model):
 
 @pytest.mark.slow
 def test_guidance_trades_spread_for_fidelity(model):
-    w0, _, s0 = synthetic.cluster_stats(model.sample(0.6, 3000, steps=50, guidance=0.0, seed=5), 0.6)
-    w1, _, s1 = synthetic.cluster_stats(model.sample(0.6, 3000, steps=50, guidance=1.0, seed=5), 0.6)
+    w0, _, s0 = synthetic.cluster_stats(model.sample(0.6, 3000, steps=50, guidance=0.0, seed=5, projection=(0, 0)),
+                                        0.6)
+    w1, _, s1 = synthetic.cluster_stats(model.sample(0.6, 3000, steps=50, guidance=1.0, seed=5, projection=(0, 0)),
+                                        0.6)
     assert np.nanmean(s1) < np.nanmean(s0)                 # tighter clusters ...
     assert w1.max() >= w0.max() - 0.01                     # ... and the dominant cluster favoured
