@@ -4,9 +4,10 @@ and distinct solutions, novelty against the training set, mean and best dv, the 
 solutions per minute with the amortised cost of the training data and the model.
 
 Costs are core-seconds: the sum of the batches' worker CPU seconds plus the model's sampling CPU seconds
-(GPU seconds on a GPU), so a figure depends neither on how many workers ran nor on what else shared their cores. "Distinct" merges solutions closer than `fraction` of the
-ranges of the training solutions' free costates (1st-99th percentile span, inf-norm); "novel" solutions are
-farther than that from every training solution."""
+(GPU seconds on a GPU), so a figure depends neither on how many workers ran nor on what else shared their
+cores. "Distinct" merges solutions closer than `fraction` of the ranges of the training solutions' free
+costates (1st-99th percentile span, inf-norm); "novel" solutions are farther than that from every training
+solution."""
 from __future__ import annotations
 
 import numpy as np

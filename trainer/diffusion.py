@@ -87,7 +87,8 @@ class Diffusion:
                 z = self.schedule.ddim_step(z, n, n_prev, eps_traced(z, n), noise() if n_prev > 0 else 0.0, eta,
                                             cd)
         level, count = projection
-        nn_ = torch.full((b,), level, dtype=torch.long)
-        for _ in range(count if level > 0 else 0):
-            z = self.schedule.predict_z0(z, nn_, eps_fn(z, level)).clamp(-1.0, 1.0)
+        if level > 0:                               # (0, 0): no projection
+            nn_ = torch.full((b,), level, dtype=torch.long)
+            for _ in range(count):
+                z = self.schedule.predict_z0(z, nn_, eps_fn(z, level)).clamp(-1.0, 1.0)
         return z.clamp(-1.0, 1.0) if clip else z
