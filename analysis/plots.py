@@ -35,15 +35,22 @@ def plot_transfer(scenario: Scenario, alpha: float, row: np.ndarray, path: str |
     if scenario.initial_orbit is not None:
         s, _ = scenario.initial_orbit.sample(600)
         ax.plot(s[:, 0], s[:, 1], "k--", lw=1, label="initial orbit")
-    s, _ = scenario.target_orbit.sample(600)
-    ax.plot(s[:, 0], s[:, 1], "k:", lw=1.2, label="target orbit")
-    if scenario.manifold is not None:
-        ax.plot(scenario.target.states[:, 0], scenario.target.states[:, 1], color="0.7", lw=1,
-                label="stable manifold arc")
-    ax.plot(y[:, 0], y[:, 1], color="tab:blue", lw=0.8, label="coast")
-    yt = np.where(thrust[:, None], y[:, 0:2], np.nan)
-    ax.plot(yt[:, 0], yt[:, 1], color="tab:red", lw=1.2, label="thrust")
-    ax.plot(coast[:, 0], coast[:, 1], color="tab:green", lw=1.2, label="final coast")
+    target, _ = scenario.target_orbit.sample(600)
+
+    def draw(ax, labels=True):
+        def lab(text):
+            return text if labels else None
+        if scenario.manifold is not None:
+            ax.plot(scenario.target.states[:, 0], scenario.target.states[:, 1], color="0.7", lw=1,
+                    label=lab("stable manifold arc"))
+        ax.plot(y[:, 0], y[:, 1], color="tab:blue", lw=0.8, label=lab("coast"))
+        yt = np.where(thrust[:, None], y[:, 0:2], np.nan)
+        ax.plot(yt[:, 0], yt[:, 1], color="tab:red", lw=1.2, label=lab("thrust"))
+        ax.plot(coast[:, 0], coast[:, 1], color="tab:green", lw=1.2, label=lab("final coast"))
+        # on top: the final coast ends on the target orbit and would hide it
+        ax.plot(target[:, 0], target[:, 1], "k:", lw=1.6, zorder=5, label=lab("target orbit"))
+
+    draw(ax)
     ax.plot([1 - p.mu], [0], "o", color="tab:brown", ms=6, label=p.raw["system"]["secondary"])
     lo, hi = ax.get_xlim()
     if lo < -p.mu < hi:
@@ -51,6 +58,18 @@ def plot_transfer(scenario: Scenario, alpha: float, row: np.ndarray, path: str |
     ax.plot(*scenario.x0[0:2], "k^", label="start")
     ax.plot(*terminal[0:2], "gs", label="insertion")
     ax.set_aspect("equal")
+    lo, hi = ax.get_xlim()
+    span = np.ptp(target[:, :2], axis=0).max()
+    if span < 0.15 * (hi - lo):                 # a small target (the halo): zoomed in an inset
+        centre = target[:, :2].mean(axis=0)
+        inset = ax.inset_axes([0.62, 0.62, 0.36, 0.36])
+        draw(inset, labels=False)
+        inset.set_xlim(centre[0] - 1.5 * span, centre[0] + 1.5 * span)
+        inset.set_ylim(centre[1] - 1.5 * span, centre[1] + 1.5 * span)
+        inset.set_aspect("equal")
+        inset.tick_params(labelsize=6)
+        inset.set_title("target orbit (zoom)", fontsize=7)
+        ax.indicate_inset_zoom(inset, edgecolor="0.5")
     ax.set_xlabel("x [DU]")
     ax.set_ylabel("y [DU]")
     ax.set_title(f"{p.id}, alpha = {alpha:g}: dv = {row[COL['dv_mps']]:.1f} m/s, "

@@ -210,45 +210,66 @@ def _plot_costates(problem: str, groups: dict, title: str, path: Path) -> Path:
     return _save(fig, path)
 
 
-def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, path: Path,
-                          steps_shown: tuple[int, ...] = (1000, 600, 300, 100, 30, 0)) -> Path:
+def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, path: Path, shown_steps: int = 5,
+                          screened: int = 600) -> Path:
     """The model's predicted z0 (in costate space) at selected diffusion steps n, as the paper's figure: 3,000
-    samples at alpha, one of them followed (red) with its propagated trajectory in the last row."""
+    samples at alpha with the evaluation's sampler, one of them followed (red) with its propagated trajectory in
+    the last row; the followed sample is the first of the first `screened` whose final sample screens feasible
+    (the story the figure tells: noise becoming a transfer), sample 0 if none does."""
     import trainer
     from trainer.data import costates_from_features
-    from workers.propagator import OptimalFlow
+    from workers.propagator import CoastFlow, OptimalFlow
     from workers.scenario import scenario_for
+    from workers.screening import Screener
     model = trainer.load(cfg["model"], device="cpu")
     scenario = scenario_for(cfg["problem"])
     p = scenario.problem
+    steps = cfg.get("dm_steps") or model.config.sample_steps
     trace: dict = {}
-    x = model.sample(alpha, 3000, steps=None, guidance=guidance, seed=0, trace=trace)
-    shown = [n for n in steps_shown if n in trace or n == 0]
+    x = model.sample(alpha, 3000, steps=steps, guidance=guidance, seed=0, trace=trace)
+    r = Screener(scenario).screen(costates_from_features(p, x[:screened]), alpha)
+    feasible = np.flatnonzero(r["feasible"])
+    k = int(feasible[0]) if len(feasible) else 0
+    # every panel propagates to the followed sample's screened shooting time (the full window if none is feasible)
+    tau = float(r["tau_s"][k]) if len(feasible) else p.tau_s_max(alpha)
+    order = sorted(trace, reverse=True)
+    shown = [order[int(i)] for i in np.unique(np.linspace(0, len(order) - 1, shown_steps).round())] + [0]
     fig, axes = plt.subplots(2, len(shown), figsize=(3.2 * len(shown), 6.4), squeeze=False)
+    s, _ = scenario.target_orbit.sample(400)
     for j, n in enumerate(shown):
         feats = x if n == 0 else trace[n]
         lam = costates_from_features(p, feats)
         ax = axes[0, j]
         ax.scatter(lam[:, 4], lam[:, 0], s=2, color="0.4")
-        ax.scatter(lam[:1, 4], lam[:1, 0], s=30, color="red")
-        ax.set_title(f"n = {n}" if n else "n = 0 (sample)")
+        ax.scatter(lam[k, 4], lam[k, 0], s=30, color="red")
+        ax.set_title(f"n = {n}" if n else "n = 0 (sample" + (", feasible)" if len(feasible) else ")"))
         ax.set_xlabel("lambda_v0,2")
         ax.set_ylabel("lambda_r0,1")
         ax.grid(alpha=0.3)
-        tau = float(feats[0, list(p.features).index("tau_s")]) if "tau_s" in p.features else p.tau_s_max(alpha)
-        tau = float(np.clip(tau, 1e-3, p.tau_s_max(alpha)))
         try:
-            arc = OptimalFlow(p).propagate(scenario.initial_full_state(lam[0]), tau, p.tmax(alpha))
+            arc = OptimalFlow(p).propagate(scenario.initial_full_state(lam[k]), tau, p.tmax(alpha))
             y = arc(np.linspace(0, arc.t_end, 1500))
             axes[1, j].plot(y[:, 0], y[:, 1], color="red", lw=0.8)
         except (ValueError, RuntimeError):
             pass
-        s, _ = scenario.target_orbit.sample(400)
-        axes[1, j].plot(s[:, 0], s[:, 1], "k:", lw=1)
-        axes[1, j].set_aspect("equal")
+        axes[1, j].plot(s[:, 0], s[:, 1], "k-", lw=1.5, zorder=5)
         axes[1, j].set_xlabel("x [DU]")
-    fig.suptitle(f"reverse diffusion at alpha = {alpha:g} (DDPM, {model.config.diffusion_steps} steps, w = "
-                 f"{guidance:g}): predicted z0 and the followed sample's trajectory")
+    if len(feasible):                               # the final coast onto the target, and one frame for all
+        coast = CoastFlow(p.mu).dense(r["terminal"][k], float(r["tau_f"][k]))(np.linspace(0, r["tau_f"][k], 400))
+        axes[1, -1].plot(coast[:, 0], coast[:, 1], color="tab:green", lw=0.8)
+        pts = np.vstack([y[:, :2], coast[:, :2], s[:, :2]])
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        pad = 0.1 * (hi - lo).max()
+        for ax in axes[1]:
+            ax.set_xlim(lo[0] - pad, hi[0] + pad)
+            ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    for ax in axes[1]:
+        ax.set_aspect("equal")
+    sampler = "DDPM" if steps is None or steps >= model.config.diffusion_steps else f"DDIM {steps}"
+    proj = (f" + {model.config.projection_steps} projections at n = {model.config.projection_level}"
+            if model.config.projection_level and model.config.projection_steps else "")
+    fig.suptitle(f"reverse diffusion at alpha = {alpha:g} ({sampler} of {model.config.diffusion_steps} steps{proj}, "
+                 f"w = {guidance:g}): predicted z0 and the followed sample's trajectory (green: its final coast; black: target orbit)")
     return _save(fig, path)
 
 

@@ -7,7 +7,7 @@ trainer: small
 test_alphas: [0.8, 0.5]
 samples: 2000
 methods: [us, act, reuse, jitter, continuation, dm]
-dm_guidance: [0, 1]
+dm_guidance: [0, 1, 3]
 dm_steps: 20
 jitter_bandwidths: [3.0e-3, 1.0e-2, 3.0e-2]
 jitter_holdout: 0.4
