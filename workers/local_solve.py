@@ -5,8 +5,10 @@ Modes: `feasible` drives r(tau_s) = r_f, v(tau_s) = v_f to the feasibility toler
 maximises m_f subject to the same constraints. The terminal point is fixed to the one the screening found (as
 the paper does) unless `free_tau_f`, which moves it along the target set with tau_f.
 
-Gradients: central finite differences of the exact-switch propagator (tight tolerance, no fast-math), except
-d/d tau_s, which is the state rate at tau_s. A solver failure never raises: the result carries a status.
+Gradients (the problem's `search.solver_gradient`): `variational`, the state transition matrix of the
+variational equations with the saltation jump at every switch (workers/variational.py), in one integration;
+or `finite_differences`, central differences of the exact-switch propagator (2 propagations per free costate).
+d/d tau_s is the state rate at tau_s either way. A solver failure never raises: the result carries a status.
 """
 from __future__ import annotations
 
@@ -21,10 +23,15 @@ import numpy as np
 from . import cr3bp
 from .propagator import OptimalFlow
 from .scenario import Scenario
+from .variational import SensitivityFlow
 
 STATUSES = ("converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed")
 SOLVE_TOL = 1e-13            # integrator tolerance for solves: finite differences need a smooth, exact map
 FD_STEP = 1e-7
+
+
+class _Reached(Exception):
+    """Raised from inside NLopt's callbacks to end the feasible phase at the first feasible point."""
 
 
 @dataclass
@@ -54,6 +61,11 @@ class LocalSolver:
         # Planar problems keep the out-of-plane costates, position and velocity at zero.
         self.lam_idx = np.array([0, 1, 3, 4] if self.problem.planar else [0, 1, 2, 3, 4, 5])
         self.con_idx = np.array([0, 1, 3, 4] if self.problem.planar else [0, 1, 2, 3, 4, 5])
+        # At a looser tolerance the variational Jacobian is cheaper and still more accurate than the finite
+        # differences, but SLSQP's hard (many-iteration) solves then converge less often: 13 vs 17 of 20 GTO
+        # candidates at 1e-9 (benchmarks/local_solve.py), 16 at 1e-13.
+        self.sensitivity = (SensitivityFlow(exact, self.lam_idx, tol)
+                            if self.problem.solver_gradient == "variational" else None)
 
     # -- the map decision vector -> constraint residuals, with its Jacobian -------------------------------------
     def _unpack(self, x, lam_base):
@@ -67,15 +79,24 @@ class LocalSolver:
     def residuals(self, x, lam_base, terminal, tmax, free_tau_f):
         """(constraint residuals, m_f, their Jacobians) at decision vector x."""
         tau_s, tau_f, lam = self._unpack(x, lam_base)
-        y = self._state(tau_s, lam, tmax)
-        term = self.scenario.target.at(tau_f)[0] if free_tau_f else terminal
-        c = (y[0:6] - term)[self.con_idx]
         J = np.zeros((len(self.con_idx), len(x)))
         gm = np.zeros(len(x))
+        if self.sensitivity is not None:
+            y, phi = self.sensitivity.state_and_jacobian(self.scenario.initial_full_state(lam), tau_s, tmax)
+            J[:, 2:], gm[2:] = phi[0:6][self.con_idx], phi[6]
+        else:
+            y = self._state(tau_s, lam, tmax)
+            self._finite_differences(x, lam_base, tau_s, tmax, J, gm)
+        term = self.scenario.target.at(tau_f)[0] if free_tau_f else terminal
+        c = (y[0:6] - term)[self.con_idx]
         rate = cr3bp.optimal_rhs(y, self.problem.mu, tmax, self.problem.c)
         J[:, 0], gm[0] = rate[0:6][self.con_idx], rate[6]
         if free_tau_f:
             J[:, 1] = -self.scenario.target.rate(tau_f)[self.con_idx]
+        return c, y[6], J, gm
+
+    def _finite_differences(self, x, lam_base, tau_s, tmax, J, gm) -> None:
+        """Central differences of (r, v, m)(tau_s) in the costates, into J[:, 2:] and gm[2:]."""
         for i in range(2, len(x)):
             h = FD_STEP * max(1.0, abs(x[i]))
             xp, xm = x.copy(), x.copy()
@@ -85,7 +106,6 @@ class LocalSolver:
             ym = self._state(tau_s, self._unpack(xm, lam_base)[2], tmax)
             J[:, i] = (yp[0:6] - ym[0:6])[self.con_idx] / (2 * h)
             gm[i] = (yp[6] - ym[6]) / (2 * h)
-        return c, y[6], J, gm
 
     # -- solve ----------------------------------------------------------------------------------------------------
     def solve(self, lam0, tau_s: float, tau_f: float, terminal, alpha: float, mode: str = "feasible",
@@ -112,6 +132,9 @@ class LocalSolver:
         counts = {"eval": 0, "iter": 0}
         # The best point seen: least violation until one meets the tolerance, then the largest m_f among those.
         best = {"x": x0, "key": (1, math.inf)}
+        # The feasible phase ends at the first point inside the constraints' own tolerance (half the feasibility
+        # tolerance: a margin for the reference re-check); SLSQP would go on polishing a zero objective.
+        stop = {"at": -1.0}
 
         def evaluate(x):
             key = x.tobytes()
@@ -129,6 +152,8 @@ class LocalSolver:
                 rank = (0, -value[1]) if viol <= tolerance else (1, viol)
                 if rank < best["key"]:
                     best.update(x=x.copy(), key=rank)
+                if viol <= stop["at"]:
+                    raise _Reached
             return cache[key]
 
         def constraints(result, x, grad):
@@ -159,11 +184,14 @@ class LocalSolver:
             opt.set_xtol_rel(1e-12)
             if phase == "optimal":
                 opt.set_ftol_rel(1e-10)
+            stop["at"] = 0.5 * tolerance if phase == "feasible" else -1.0
             try:
                 opt.optimize(np.clip(x_start, lower, upper))
                 code = opt.last_optimize_result()
                 return {nlopt.MAXTIME_REACHED: "time_limit", nlopt.MAXEVAL_REACHED: "eval_limit"}.get(code,
                                                                                                     "converged")
+            except _Reached:
+                return "converged"
             except nlopt.RoundoffLimited:
                 return "roundoff"
             except nlopt.ForcedStop:

@@ -52,6 +52,7 @@ class Problem:
     feasibility_tolerance: float
     solver_time_limit_s: float
     solver_mode: str
+    solver_gradient: str
     path: str
     horizon_rule: str
     horizon_value: float
@@ -165,6 +166,7 @@ def load_problem(name_or_path: str) -> Problem:
     feas = search.number("feasibility_tolerance", 0.0, 1.0, lo_open=True)
     time_limit = search.number("solver_time_limit_s", 0.0, 3600.0, lo_open=True)
     mode = search.string("solver_mode", ("feasible", "optimal"))
+    gradient = search.string("solver_gradient", ("variational", "finite_differences"))
     path_kind = search.string("path", ("lower", "upper"))
     hz = search.section("horizon")
     rule = hz.string("rule", ("dv_cap", "fixed"))
@@ -205,7 +207,7 @@ def load_problem(name_or_path: str) -> Problem:
         dry_mass=dry / m0, c=c, alpha_range=alpha_range, t_at_alpha0_n=t0, t_per_alpha_n=t1, planar=planar,
         initial_table_state=initial_table_state, correct_initial=correct_initial, target_kind=kind,
         target_table_state=target_state, target_settings=settings, delta=delta, feasibility_tolerance=feas,
-        solver_time_limit_s=time_limit, solver_mode=mode, path=path_kind, horizon_rule=rule,
+        solver_time_limit_s=time_limit, solver_mode=mode, solver_gradient=gradient, path=path_kind, horizon_rule=rule,
         horizon_value=horizon_value, grid_dt=grid_dt, act_box=box, act_s_shifted=s_shifted,
         uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, features=tuple(features), raw=top.data,
     )

@@ -112,18 +112,26 @@ class OptimalFlow:
         return res[-1][:k], t_stop, self._events["stop"], sigma0
 
 
-@lru_cache(maxsize=8)
-def _optimal_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, fast_math: bool):
-    x, y, z, vx, vy, vz, m, lrx, lry, lrz, lvx, lvy, lvz, lm = hy.make_vars(*STATE_NAMES)
+def optimal_rhs_exprs(ys, mu: float, c: float):
+    """Right-hand side of the 14-D flow in the variables ys (STATE_NAMES order) with par[0] = Tmax and
+    par[1] = throttle sigma; returns (rhs, (rho1^2, rho2^2, |lambda_v|)) for the events."""
+    x, y, z, vx, vy, vz, m, lrx, lry, lrz, lvx, lvy, lvz, lm = ys
     r, v, lv = (x, y, z), (vx, vy, vz), (lvx, lvy, lvz)
-    tmax, sigma = hy.par[0], hy.par[1]
-    T = tmax * sigma
+    T = hy.par[0] * hy.par[1]
     g, rho1_2, rho2_2 = _gravity_exprs(r, v, mu)
     G = _gradient_exprs(r, mu)
     nlv = hy.sqrt(lvx**2 + lvy**2 + lvz**2)
     rhs = list(v) + [g[i] - T / m * lv[i] / nlv for i in range(3)] + [-T / c]
     rhs += [-(G[0][i] * lvx + G[1][i] * lvy + G[2][i] * lvz) for i in range(3)]
     rhs += [-lrx + 2 * lvy, -lry - 2 * lvx, -lrz, -nlv * T / m**2]
+    return rhs, (rho1_2, rho2_2, nlv)
+
+
+@lru_cache(maxsize=8)
+def _optimal_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, fast_math: bool):
+    ys = hy.make_vars(*STATE_NAMES)
+    rhs, (rho1_2, rho2_2, nlv) = optimal_rhs_exprs(ys, mu, c)
+    m, lm = ys[6], ys[13]
     events: dict = {"switches": [], "stop": DONE}
 
     def on_switch(ta, d_sgn):
@@ -147,7 +155,7 @@ def _optimal_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol:
                    direction=hy.event_direction.negative),
         hy.t_event(m - dry_mass, callback=stopper(DRY_MASS), direction=hy.event_direction.negative),
     ]
-    ta = hy.taylor_adaptive(list(zip(hy.make_vars(*STATE_NAMES), rhs)), [1.0] * 14, t_events=t_events,
+    ta = hy.taylor_adaptive(list(zip(ys, rhs)), [1.0] * 14, t_events=t_events,
                             pars=[0.0, 0.0], tol=tol, fast_math=fast_math)
     ta._lowthrust_events = events
     return ta

@@ -53,6 +53,7 @@ search:
   feasibility_tolerance: 1.0e-4     # [NU]
   solver_time_limit_s: 30.0         # paper: SNOPT runtime limit; used for the NLopt solver
   solver_mode: optimal
+  solver_gradient: variational      # SLSQP Jacobian: variational equations with saltation, or finite_differences
   path: lower                       # lower: screening at delta = feasibility tolerance gives solutions
   horizon:
     # tau_s,max(alpha) = dv_cap / (T_max / m0); the paper gives none (design.md default).

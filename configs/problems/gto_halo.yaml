@@ -53,6 +53,7 @@ search:
   feasibility_tolerance: 1.0e-3
   solver_time_limit_s: 30.0
   solver_mode: optimal
+  solver_gradient: variational      # SLSQP Jacobian: variational equations with saltation, or finite_differences
   path: upper                       # screen at delta, then the NLP solver drives to the tolerance
   horizon:
     rule: fixed

@@ -81,3 +81,9 @@ def test_every_value_finite():
     for name in known_problems():
         p = load_problem(name)
         assert all(math.isfinite(v) for v in (p.mu, p.c, p.delta, p.tol, p.grid_dt))
+
+
+def test_unknown_solver_gradient_names_the_allowed_ones(tmp_path):
+    path = _write(tmp_path, lambda d: d["search"].update(solver_gradient="adjoint"))
+    with pytest.raises(ConfigError, match=r"search.solver_gradient.*adjoint.*variational, finite_differences"):
+        load_problem(str(path))

@@ -1,0 +1,112 @@
+"""The 14-D optimal flow with its sensitivity to the free initial costates: y(t) and Phi(t) = dy(t)/dlambda_0
+(14 x k) in one heyoka integration, for the SLSQP Jacobian.
+
+Between switches Phi follows the variational equations dPhi/dt = (df/dy) Phi, with df/dy differentiated
+symbolically from the same right-hand side the propagator integrates. At a switch of the bang-bang law (S = 0,
+throttle sigma jumping by dsigma) the flow is not differentiable across the event and Phi jumps by the saltation
+matrix,
+
+    Phi+ = Phi- + (f+ - f-) (grad S . Phi-) / (dS/dt),    f+ - f- = dsigma * Tmax * df/dT,
+
+which accounts for the switch time moving with lambda_0. dS/dt is the same on both sides (S = 0 makes the
+throttle terms of dS/dt cancel), so the denominator is unambiguous; it vanishes only where S grazes zero, where
+the flow's derivative does not exist.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import heyoka as hy
+import numpy as np
+
+from .problem import Problem
+from .propagator import STATE_NAMES, optimal_rhs_exprs
+
+LAMBDA0_ROW = 7               # lambda_r0 is y[7]; the decision costates are rows 7 + free
+
+
+class SensitivityFlow:
+    """y(t) and dy(t)/dlambda_0[free] for one problem and one set of free costates (indices into the 7-vector
+    lambda_0 = (lambda_r, lambda_v, lambda_m)); one compiled integrator per (problem, free, tol)."""
+
+    def __init__(self, problem: Problem, free, tol: float):
+        self.problem = problem
+        self.free = tuple(int(i) for i in free)
+        self.k = len(self.free)
+        self.ta = _sensitivity_integrator(problem.mu, problem.c, problem.radii, problem.dry_mass,
+                                                       tol, self.free)
+        self.phi0 = np.zeros((14, self.k))
+        self.phi0[[LAMBDA0_ROW + i for i in self.free], range(self.k)] = 1.0
+
+    def state_and_jacobian(self, y0, t: float, tmax: float) -> tuple[np.ndarray, np.ndarray]:
+        """(y(t) (14,), Phi(t) (14, k)) from y0 at time 0, or at the stop (impact, dry mass) as the propagator's
+        state_at does; raises ValueError for a degenerate start."""
+        y0 = np.asarray(y0, dtype=float)
+        if y0.shape != (14,) or not np.all(np.isfinite(y0)):
+            raise ValueError("initial state/costate must be 14 finite numbers")
+        if np.linalg.norm(y0[10:13]) == 0.0:
+            raise ValueError("lambda_v = 0: the thrust direction is undefined")
+        ta = self.ta
+        S0 = np.linalg.norm(y0[10:13]) + y0[13] * y0[6] / self.problem.c
+        ta.time = 0.0
+        ta.state[:14] = y0
+        ta.state[14:] = self.phi0.ravel()
+        ta.pars[:] = [tmax, 1.0 if S0 > 0 else 0.0]
+        ta.reset_cooldowns()
+        if t > 0:
+            ta.propagate_until(float(t))
+        return ta.state[:14].copy(), ta.state[14:].reshape(14, self.k).copy()
+
+
+def _saltation(state: np.ndarray, k: int, c: float, tmax: float, dsigma: float) -> None:
+    """Apply the switch's saltation matrix to Phi (state[14:], row-major 14 x k) in place."""
+    y, phi = state[:14], state[14:].reshape(14, k).copy()
+    m, lr, lv, lm = y[6], y[7:10], y[10:13], y[13]
+    nlv = np.linalg.norm(lv)
+    grad_s = np.zeros(14)
+    grad_s[6], grad_s[10:13], grad_s[13] = lm / c, lv / nlv, m / c
+    # dS/dt: only lambda_v moves S at a switch (the mass and lambda_m terms cancel where S = 0)
+    dlv = np.array([-lr[0] + 2 * lv[1], -lr[1] - 2 * lv[0], -lr[2]])
+    s_dot = float(lv @ dlv) / nlv
+    df_dt = np.zeros(14)
+    df_dt[3:6], df_dt[6], df_dt[13] = -lv / (m * nlv), -1.0 / c, -nlv / m**2
+    phi += np.outer(dsigma * tmax * df_dt, grad_s @ phi / s_dot)
+    state[14:] = phi.ravel()
+
+
+@lru_cache(maxsize=8)
+def _sensitivity_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, free: tuple):
+    ys = hy.make_vars(*STATE_NAMES)
+    rhs, (rho1_2, rho2_2, nlv) = optimal_rhs_exprs(ys, mu, c)
+    k = len(free)
+    phi = [[hy.make_vars(f"phi_{i}_{j}") for j in range(k)] for i in range(14)]
+    zero = hy.expression(0.0)
+    A = [[hy.diff(rhs[i], ys[l]) for l in range(14)] for i in range(14)]
+    dphi = []
+    for i in range(14):
+        for j in range(k):
+            terms = [A[i][l] * phi[l][j] for l in range(14) if A[i][l] != zero]
+            dphi.append(hy.sum(terms) if terms else zero)
+    sys = list(zip(ys, rhs)) + [(phi[i][j], dphi[k * i + j]) for i in range(14) for j in range(k)]
+    m, lm = ys[6], ys[13]
+
+    def on_switch(ta, d_sgn):
+        if d_sgn != 0:
+            new = 1.0 if d_sgn > 0 else 0.0
+            dsigma = new - ta.pars[1]
+            if dsigma:
+                _saltation(ta.state, k, c, ta.pars[0], dsigma)
+                ta.pars[1] = new
+        return True
+
+    def stop(ta, d_sgn):
+        return False
+
+    down = hy.event_direction.negative          # impacts and the dry mass stop it, as in the propagator
+    t_events = [hy.t_event(nlv + lm * m / c, callback=on_switch)] + [
+        hy.t_event(e, callback=stop, direction=down)
+        for e in (rho1_2 - radii[0] ** 2, rho2_2 - radii[1] ** 2, m - dry_mass)]
+    return hy.taylor_adaptive(sys, [1.0] * len(sys), t_events=t_events, pars=[0.0, 0.0], tol=tol)
+
+
+__all__ = ["SensitivityFlow"]
