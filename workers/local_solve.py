@@ -110,10 +110,11 @@ class LocalSolver:
     # -- solve ----------------------------------------------------------------------------------------------------
     def solve(self, lam0, tau_s: float, tau_f: float, terminal, alpha: float, mode: str = "feasible",
               tolerance: float | None = None, time_limit: float | None = None,
-              free_tau_f: bool = False, max_eval: int = 2000) -> SolveResult:
+              free_tau_f: bool = False, max_eval: int | None = None) -> SolveResult:
         p = self.problem
         tolerance = p.feasibility_tolerance if tolerance is None else tolerance
         time_limit = p.solver_time_limit_s if time_limit is None else time_limit
+        max_eval = p.solver_max_evaluations if max_eval is None else max_eval
         lam0 = np.asarray(lam0, dtype=float)
         terminal = np.asarray(terminal, dtype=float)
         t0 = time.perf_counter()

@@ -53,6 +53,7 @@ class Problem:
     solver_time_limit_s: float
     solver_mode: str
     solver_gradient: str
+    solver_max_evaluations: int
     path: str
     horizon_rule: str
     horizon_value: float
@@ -167,6 +168,7 @@ def load_problem(name_or_path: str) -> Problem:
     time_limit = search.number("solver_time_limit_s", 0.0, 3600.0, lo_open=True)
     mode = search.string("solver_mode", ("feasible", "optimal"))
     gradient = search.string("solver_gradient", ("variational", "finite_differences"))
+    max_evaluations = search.integer("solver_max_evaluations", 1, 1_000_000)
     path_kind = search.string("path", ("lower", "upper"))
     hz = search.section("horizon")
     rule = hz.string("rule", ("dv_cap", "fixed"))
@@ -207,7 +209,8 @@ def load_problem(name_or_path: str) -> Problem:
         dry_mass=dry / m0, c=c, alpha_range=alpha_range, t_at_alpha0_n=t0, t_per_alpha_n=t1, planar=planar,
         initial_table_state=initial_table_state, correct_initial=correct_initial, target_kind=kind,
         target_table_state=target_state, target_settings=settings, delta=delta, feasibility_tolerance=feas,
-        solver_time_limit_s=time_limit, solver_mode=mode, solver_gradient=gradient, path=path_kind, horizon_rule=rule,
+        solver_time_limit_s=time_limit, solver_mode=mode, solver_gradient=gradient,
+        solver_max_evaluations=max_evaluations, path=path_kind, horizon_rule=rule,
         horizon_value=horizon_value, grid_dt=grid_dt, act_box=box, act_s_shifted=s_shifted,
         uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, features=tuple(features), raw=top.data,
     )
