@@ -54,8 +54,8 @@ search:
   solver_time_limit_s: 30.0
   solver_mode: optimal
   solver_gradient: variational      # SLSQP Jacobian: variational equations with saltation, or finite_differences
-  solver_max_evaluations: 300      # per SLSQP phase: 20 GTO candidates (alpha 0.5) solved 17 in 7,353 evaluations
-                                    # uncapped (2,000), 13 in 2,545 at 200: past ~200 a solve rarely pays
+  solver_max_evaluations: 300       # per SLSQP phase; 20 GTO candidates (alpha 0.5, uncapped at 2,000): 17 solved
+                                    # in 7,353 evaluations, 13 of them within 200 each (2,545 if capped there)
   path: upper                       # screen at delta, then the NLP solver drives to the tolerance
   horizon:
     rule: fixed
