@@ -1,5 +1,5 @@
 """The evaluation's tables from its store (Ray-free): per test level and method, the paper's metrics (local/global,
-converged/local, feasibility ratio with a 95 % Poisson interval, runtime, sampling time, solutions per minute)
+converged/local, feasibility ratio with its exact 95 % binomial interval, runtime, sampling time, solutions per minute)
 and distinct solutions, novelty against the training set, mean and best dv, the Pareto front's hypervolume, and
 solutions per minute with the amortised cost of the training data and the model.
 
@@ -14,7 +14,7 @@ import numpy as np
 
 from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore
 
-from .metrics import distinct_mask, hypervolume, novel_mask, poisson_interval
+from .metrics import binomial_interval, distinct_mask, hypervolume, novel_mask
 
 SOL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 BAT = {n: i for i, n in enumerate(BATCH_COLUMNS)}
@@ -44,7 +44,7 @@ def method_metrics(rows: np.ndarray, batches: np.ndarray, sampling_s: float, tra
     free, ranges = space
     distinct = distinct_mask(rows[:, free], ranges, fraction)
     novel = novel_mask(rows[:, free], training[:, free], ranges, fraction)
-    lo, hi = poisson_interval(k)
+    lo, hi = binomial_interval(k, samples) if samples else (0.0, 0.0)
     tof, dv = rows[:, SOL["tau_s"]], rows[:, SOL["dv_mps"]]
 
     def per_min(count, seconds):
@@ -53,7 +53,7 @@ def method_metrics(rows: np.ndarray, batches: np.ndarray, sampling_s: float, tra
     return {"initializations": samples, "local_over_global_pct": 100 * passed / samples if samples else None,
             "converged_over_local_pct": 100 * k / attempts if upper and attempts else None,
             "feasible": k, "feasibility_pct": 100 * k / samples if samples else None,
-            "feasibility_ci95_pct": [100 * lo / samples, 100 * hi / samples] if samples else None,
+            "feasibility_ci95_pct": [100 * lo, 100 * hi] if samples else None,
             "runtime_min": search_s / 60, "sampling_min": sampling_s / 60,
             "solutions_per_min": per_min(k, cost_s),
             "distinct": int(distinct.sum()), "novel_distinct": int((distinct & novel).sum()),

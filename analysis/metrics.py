@@ -1,5 +1,5 @@
 """Metrics of a solution set, as the paper's result tables and beyond: distinct solutions (duplicates merged at a
-fraction of the feature ranges, inf-norm), novelty against a reference set, the 95 % Poisson interval of a
+fraction of the feature ranges, inf-norm), novelty against a reference set, the exact 95 % binomial interval of a
 yield, the Pareto front in the (tau_s, dv) plane and its hypervolume against a fixed reference point.
 
 Distances are measured in features scaled by `ranges` (one number per feature, e.g. the span of the training
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
-from scipy.stats import chi2
+from scipy.stats import beta
 
 
 def _scaled(x: np.ndarray, ranges: np.ndarray) -> np.ndarray:
@@ -43,11 +43,13 @@ def novel_mask(x: np.ndarray, reference: np.ndarray, ranges: np.ndarray, fractio
     return d > fraction
 
 
-def poisson_interval(k: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Exact (Garwood) interval of a Poisson count k."""
+def binomial_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Exact (Clopper-Pearson) interval of the success probability after k successes in n trials. For rare
+    successes it is the paper's Poisson (Garwood) interval divided by n; unlike that one it stays inside [0, 1]
+    when most samples succeed (the DM at a level between close neighbours converts 97 % of its samples)."""
     a = 1.0 - confidence
-    lo = 0.0 if k == 0 else chi2.ppf(a / 2, 2 * k) / 2
-    hi = chi2.ppf(1 - a / 2, 2 * (k + 1)) / 2
+    lo = 0.0 if k == 0 else beta.ppf(a / 2, k, n - k + 1)
+    hi = 1.0 if k == n else beta.ppf(1 - a / 2, k + 1, n - k)
     return float(lo), float(hi)
 
 

@@ -269,7 +269,8 @@ def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, path: Path, 
     proj = (f" + {model.config.projection_steps} projections at n = {model.config.projection_level}"
             if model.config.projection_level and model.config.projection_steps else "")
     fig.suptitle(f"reverse diffusion at alpha = {alpha:g} ({sampler} of {model.config.diffusion_steps} steps{proj}, "
-                 f"w = {guidance:g}): predicted z0 and the followed sample's trajectory (green: its final coast; black: target orbit)")
+                 f"w = {guidance:g}): predicted z0 and the followed sample's trajectory\n"
+                 "(green: its final coast; black: target orbit)")
     return _save(fig, path)
 
 

@@ -1,9 +1,9 @@
 """Solution-set metrics against values worked out by hand."""
 import numpy as np
 import pytest
-from scipy.stats import poisson
+from scipy.stats import binom, poisson
 
-from analysis.metrics import distinct_mask, hypervolume, novel_mask, pareto_mask, poisson_interval
+from analysis.metrics import binomial_interval, distinct_mask, hypervolume, novel_mask, pareto_mask
 
 
 def test_distinct_merges_within_the_fraction_of_each_range_inf_norm():
@@ -22,16 +22,25 @@ def test_novel_is_farther_than_the_fraction_from_every_reference_row():
     assert novel_mask(x, ref, ranges, 1e-3).tolist() == [False, True, True]
 
 
-@pytest.mark.parametrize("k", [0, 1, 5, 40])
-def test_poisson_interval_is_the_exact_garwood_interval(k):
-    lo, hi = poisson_interval(k)
-    assert lo <= k <= hi
+@pytest.mark.parametrize("k,n", [(0, 2000), (1, 2000), (5, 10000), (40, 2000), (1937, 2000), (60, 60)])
+def test_binomial_interval_is_the_exact_clopper_pearson_interval(k, n):
+    lo, hi = binomial_interval(k, n)
+    assert 0.0 <= lo <= k / n <= hi <= 1.0
     # at the ends the tail probabilities are 2.5 % each
-    assert poisson.cdf(k, hi) == pytest.approx(0.025, abs=1e-9)
+    if k < n:
+        assert binom.cdf(k, n, hi) == pytest.approx(0.025, abs=1e-9)
     if k:
-        assert poisson.sf(k - 1, lo) == pytest.approx(0.025, abs=1e-9)
+        assert binom.sf(k - 1, n, lo) == pytest.approx(0.025, abs=1e-9)
     else:
         assert lo == 0.0
+
+
+def test_binomial_interval_of_rare_successes_is_the_poisson_one():
+    """k successes in many trials: the Garwood interval of a Poisson count k, divided by n."""
+    k, n = 7, 100_000
+    lo, hi = binomial_interval(k, n)
+    assert poisson.cdf(k, hi * n) == pytest.approx(0.025, abs=1e-4)
+    assert poisson.sf(k - 1, lo * n) == pytest.approx(0.025, abs=1e-4)
 
 
 def test_pareto_front_and_hypervolume_of_a_staircase():
