@@ -53,7 +53,9 @@ search:
   feasibility_tolerance: 1.0e-4     # [NU]
   solver_time_limit_s: 30.0         # paper: SNOPT runtime limit; used for the NLopt solver
   solver_mode: optimal
-  solver_gradient: variational      # SLSQP Jacobian: variational equations with saltation, or finite_differences
+  solver_gradient: finite_differences   # or variational (STM with saltation): exact, but 100 GTO candidates
+                                    # (alpha 0.5) converge 53 vs 40: the map is nonsmooth at ~1e-7 (grazing
+                                    # switches) and the h = 1e-7 secant guides SLSQP better
   solver_max_evaluations: 300       # per SLSQP phase; 20 GTO candidates (alpha 0.5, uncapped at 2,000): 17 solved
                                     # in 7,353 evaluations, 13 of them within 200 each (2,545 if capped there)
   path: lower                       # lower: screening at delta = feasibility tolerance gives solutions

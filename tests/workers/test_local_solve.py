@@ -1,4 +1,6 @@
 """NLopt SLSQP refinement: recovery of known solutions, optimal vs feasible mode, gradients, bad input."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -49,7 +51,10 @@ def test_optimal_mode_mass_at_least_the_feasible_one(europa_solution, solver):
     assert opt.m_f >= feas.m_f - 1e-9
 
 
-def test_jacobian_matches_central_differences(europa, europa_solution, solver):
+@pytest.mark.parametrize("gradient", ["finite_differences", "variational"])
+def test_jacobian_matches_central_differences(europa, europa_solution, gradient):
+    solver = LocalSolver(dataclasses.replace(europa, problem=dataclasses.replace(europa.problem,
+                                                                                 solver_gradient=gradient)))
     lam, r = europa_solution
     tmax = europa.problem.tmax(1.0)
     x = np.r_[r["tau_s"][0], r["tau_f"][0], lam[solver.lam_idx]]
