@@ -10,7 +10,7 @@ import copy
 import math
 import sys
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +27,7 @@ CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs" / "trainer"
 CHECKPOINT_VERSION = 4              # 4: noise_level_power and the sampling projection in the config
 ARCHS = ("unet", "mlp")
 LR_SCHEDULES = ("constant", "cosine")
+PRECISIONS = ("float32", "bfloat16")
 
 
 def _is_url(location) -> bool:
@@ -92,6 +93,8 @@ class TrainConfig:
     seed: int
     device: str
     threads: int
+    # Last, with a default, so that version-4 checkpoints (saved before it existed) load as float32.
+    sample_precision: str = "float32"   # bfloat16: the denoiser under torch.autocast while sampling
 
 
 def _parse(sec: Section) -> TrainConfig:
@@ -125,7 +128,8 @@ def _parse(sec: Section) -> TrainConfig:
         normalization_margin=sec.number("normalization_margin", 0, 1),
         validation_fraction=sec.number("validation_fraction", 0, 0.5),
         checkpoint_every=sec.integer("checkpoint_every", 1), seed=sec.integer("seed", 0),
-        device=sec.string("device", ("auto", "cpu", "cuda")), threads=sec.integer("threads", 0, 1024))
+        device=sec.string("device", ("auto", "cpu", "cuda")), threads=sec.integer("threads", 0, 1024),
+        sample_precision=sec.string("sample_precision", PRECISIONS))
     if cfg.projection_level > cfg.diffusion_steps:
         raise sec.fail("projection_level", cfg.projection_level,
                        f"must be at most diffusion_steps = {cfg.diffusion_steps}")
@@ -219,8 +223,10 @@ class Model:
             b = min(batch, n - start)
             a = torch.full((b,), float(self.alpha_unit(alpha)), dtype=torch.float32)
             steps_z0: dict | None = {} if trace is not None else None
-            z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional, trace=steps_z0,
-                                      projection=projection)
+            with torch.autocast(next(self.net.parameters()).device.type, dtype=torch.bfloat16,
+                                enabled=self.config.sample_precision == "bfloat16"):
+                z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional,
+                                          trace=steps_z0, projection=projection).float()
             out.append(z.cpu().double().numpy())
             if trace is not None:
                 trace.update({k: self.normalizer.from_unit(v.double().numpy()) for k, v in steps_z0.items()})
@@ -253,7 +259,7 @@ def load(path: str | Path, problem: str | None = None, features: list[str] | Non
         raise ConfigError(f"{path}: checkpoint is for problem {meta.get('problem')!r}, not {problem!r}")
     if features is not None and list(meta.get("features") or []) != list(features):
         raise ConfigError(f"{path}: checkpoint features {meta.get('features')} do not match {list(features)}")
-    missing = {f.name for f in fields(TrainConfig)} - set(state["config"])
+    missing = {f.name for f in fields(TrainConfig) if f.default is MISSING} - set(state["config"])
     if missing:
         raise ConfigError(f"{path}: checkpoint config lacks {', '.join(sorted(missing))} (written by older code; "
                           f"retrain it)")

@@ -21,6 +21,7 @@ sample_steps: null             # DDPM over all 1000 steps, as the paper
 eta: 0.0
 projection_level: 20
 projection_steps: 0
+sample_precision: float32      # or bfloat16 (autocast while sampling)
 normalization_percentile: 0.1
 normalization_margin: 0.05
 validation_fraction: 0.1

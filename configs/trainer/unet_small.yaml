@@ -22,6 +22,7 @@ sample_steps: 20               # DDIM steps by default (synthetic test: energy d
 eta: 0.0
 projection_level: 20           # Tweedie projections z <- E[z0 | z_n = z] at this step after sampling ...
 projection_steps: 0            # ... this many times (0: none)
+sample_precision: float32      # or bfloat16 (autocast while sampling)
 normalization_percentile: 0.1  # per-feature bounds at the 0.1 / 99.9 percentiles ...
 normalization_margin: 0.05     # ... widened by 5% of their range; rows outside are dropped (and counted)
 validation_fraction: 0.1       # 9:1 split

@@ -1,4 +1,6 @@
 """The denoiser and the fit / sample / save / load API on a tiny configuration."""
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -248,3 +250,27 @@ def test_projection_is_tweedies_denoiser():
 def test_projection_level_beyond_the_schedule_is_refused():
     with pytest.raises(ConfigError, match="projection_level.*at most diffusion_steps"):
         trainer.load_config({"projection_level": 2000})
+
+
+def test_bfloat16_sampling_runs_the_denoiser_in_bf16_and_returns_float(tiny_model):
+    model, _, _ = tiny_model
+    fp32 = trainer.Model(model.net, dataclasses.replace(model.config, sample_precision="float32"),
+                         model.normalizer, model.alpha_range, model.meta, model.history)
+    bf16 = trainer.Model(model.net, dataclasses.replace(model.config, sample_precision="bfloat16"),
+                         model.normalizer, model.alpha_range, model.meta, model.history)
+    a, b = fp32.sample(0.5, 400, seed=3), bf16.sample(0.5, 400, seed=3)
+    span = model.normalizer.upper - model.normalizer.lower
+    assert b.dtype == np.float64 and np.all(np.isfinite(b))
+    assert not np.array_equal(a, b)                                   # the autocast is on ...
+    assert np.abs(a.mean(axis=0) - b.mean(axis=0)).max() < 0.05 * span.max()   # ... and changes little
+    with pytest.raises(ConfigError, match="sample_precision.*float16.*float32, bfloat16"):
+        trainer.load_config({"sample_precision": "float16"})
+
+
+def test_checkpoint_saved_before_sample_precision_loads_as_float32(tiny_model, tmp_path):
+    model, _, _ = tiny_model
+    state = model.state()
+    del state["config"]["sample_precision"]
+    path = tmp_path / "v4.pt"
+    torch.save(state, path)
+    assert trainer.load(path).config.sample_precision == "float32"
