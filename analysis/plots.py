@@ -31,7 +31,7 @@ def plot_transfer(scenario: Scenario, alpha: float, row: np.ndarray, path: str |
     thrust = cr3bp.switching_function(y, p.c) > 0
     terminal = row[COL["rf1"]:COL["vf3"] + 1]
     coast = CoastFlow(p.mu).dense(terminal, tau_f)(np.linspace(0, tau_f, 400))
-    fig, ax = plt.subplots(figsize=(7, 7))
+    fig, ax = plt.subplots(figsize=(9, 7))
     if scenario.initial_orbit is not None:
         s, _ = scenario.initial_orbit.sample(600)
         ax.plot(s[:, 0], s[:, 1], "k--", lw=1, label="initial orbit")
@@ -74,7 +74,7 @@ def plot_transfer(scenario: Scenario, alpha: float, row: np.ndarray, path: str |
     ax.set_ylabel("y [DU]")
     ax.set_title(f"{p.id}, alpha = {alpha:g}: dv = {row[COL['dv_mps']]:.1f} m/s, "
                  f"tau_s = {tau_s:.2f} TU, tau_f = {tau_f:.2f} TU")
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)   # outside: clear of the inset
     return _save(fig, path)
 
 
@@ -116,7 +116,7 @@ def _save(fig, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight")      # legends placed outside the axes included
     plt.close(fig)
     return path
 
