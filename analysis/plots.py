@@ -122,11 +122,14 @@ def _save(fig, path) -> Path:
 
 
 def plot_loss(history: dict, path: str | Path) -> Path:
-    """Validation loss per epoch and its 50-epoch moving average (the paper's training figure)."""
+    """Validation loss per epoch and its 50-epoch moving average (the paper's training figure). The two losses
+    weigh the noise levels differently: training draws n as the config's noise_level_power says (p > 1: mostly
+    small n, where eps is hardest to predict), validation uniformly (the paper's loss) with fixed noise and the
+    EMA weights, so validation can sit below training."""
     fig, ax = plt.subplots(figsize=(7, 4))
     epochs = np.arange(1, len(history["val_loss"]) + 1)
-    ax.plot(epochs, history["train_loss"], color="0.6", lw=1, label="training loss")
-    ax.plot(epochs, history["val_loss"], color="tab:blue", lw=1, label="validation loss")
+    ax.plot(epochs, history["train_loss"], color="0.6", lw=1, label="training loss (n drawn as configured)")
+    ax.plot(epochs, history["val_loss"], color="tab:blue", lw=1, label="validation loss (uniform n, EMA weights)")
     ax.plot(epochs, history["val_loss_ma50"], color="tab:red", lw=2, label="50-epoch moving average")
     ax.set_xlabel("epoch")
     ax.set_ylabel("eps-prediction MSE")
