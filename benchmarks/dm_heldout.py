@@ -6,7 +6,8 @@ sample at the held-out level; the validation loss is reported beside it.
 
     .venv/bin/python benchmarks/dm_heldout.py --store out/runs/europa_laptop.zarr --holdout 0.7 \\
         --variant small --variant mlp=configs/trainer/mlp.yaml,min_steps=4000 --samples 3000 [--steps 20 50]
-        [--guidance 0 1] [--projection-steps 0 5 10] [--bf16] [--jitter 0.001 0.003] [--train-fractions 0.25 0.5 1] [--workers 2] [--out results.json]
+        [--guidance 0 1] [--projection-steps 0 5 10] [--precision float32 bfloat16] [--jitter 0.001 0.003]
+        [--train-fractions 0.25 0.5 1] [--workers 2] [--out results.json]
 
 A variant is NAME[=CONFIG][,key=value...]: a trainer config (name or path) with overrides. --train-fractions
 trains each variant on that share of every training level (a learning curve: label NAME@F); novelty is always
@@ -15,12 +16,12 @@ against the whole stored set. One JSON line per row, then a markdown table on st
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
 
 import numpy as np
-import torch
 import yaml
 
 from analysis.evaluation import SOL, costate_space
@@ -28,7 +29,7 @@ from analysis.metrics import distinct_mask, novel_mask
 from cluster.local_search import search_costates
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
-from trainer.train import CONFIG_DIR, fit
+from trainer.train import CONFIG_DIR, PRECISIONS, Model, fit
 from workers.config import read_yaml
 from workers.problem import load_problem
 from workers.warm_starts import jitter_costates, neighbour_pool, reuse_costates
@@ -66,8 +67,8 @@ def main() -> None:
     ap.add_argument("--guidance", type=float, nargs="+", default=[0.0])
     ap.add_argument("--projection-steps", type=int, nargs="+", default=None,
                     help="Tweedie projections K after sampling, at the config's level (default: the config's K)")
-    ap.add_argument("--bf16", action="store_true",
-                    help="also sample every row under torch.autocast bfloat16 on the CPU (AMX/AVX-512 BF16)")
+    ap.add_argument("--precision", nargs="+", choices=PRECISIONS, default=None,
+                    help="sample every row at each of these sample_precision values (default: the config's)")
     ap.add_argument("--jitter", type=float, nargs="*", default=[1e-3, 3e-3])
     ap.add_argument("--fraction", type=float, default=1e-3, help="distinct/novel radius (fraction of ranges)")
     ap.add_argument("--train-fractions", type=float, nargs="+", default=[1.0])
@@ -102,15 +103,16 @@ def main() -> None:
                     problem=problem.id, feature_names=list(problem.features), progress=None)
         train_s = time.perf_counter() - t0
         projections = args.projection_steps or [model.config.projection_steps]
-        precisions = ["fp32", "bf16"] if args.bf16 else ["fp32"]
+        precisions = args.precision or [model.config.sample_precision]
         for steps, w, k, prec in [(s, w, k, p) for s in args.steps for w in args.guidance for k in projections
                                   for p in precisions]:
+            sampler = Model(model.net, dataclasses.replace(model.config, sample_precision=prec), model.normalizer,
+                            model.alpha_range, model.meta, model.history)
             t0 = time.perf_counter()
-            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=prec == "bf16"):
-                x = model.sample(args.holdout, args.samples, steps=None if steps == 0 else steps, guidance=w,
-                                 seed=args.seed, projection=(model.config.projection_level if k else 0, k))
+            x = sampler.sample(args.holdout, args.samples, steps=None if steps == 0 else steps, guidance=w,
+                               seed=args.seed, projection=(model.config.projection_level if k else 0, k))
             label = (f"{name}/s{steps}/w{w:g}" + (f"/p{k}" if args.projection_steps else "")
-                     + ("/bf16" if prec == "bf16" else ""))
+                     + (f"/{prec}" if args.precision else ""))
             candidates[label] = {
                 "lam": costates_from_features(problem, x), "sampling_s": time.perf_counter() - t0,
                 "train_s": train_s, "val_loss": model.history["val_loss"][-1],

@@ -60,6 +60,16 @@ class Arc:
         return np.asarray(self.c_out(np.atleast_1d(np.asarray(t, dtype=float)))).copy()
 
 
+def initial_throttle(y0, c: float) -> tuple[np.ndarray, float]:
+    """The checked 14-D start y0 and its throttle sigma0 (1 where S0 > 0); ValueError for a degenerate start."""
+    y0 = np.asarray(y0, dtype=float)
+    if y0.shape != (14,) or not np.all(np.isfinite(y0)):
+        raise ValueError("initial state/costate must be 14 finite numbers")
+    if np.linalg.norm(y0[10:13]) == 0.0:
+        raise ValueError("lambda_v = 0: the thrust direction is undefined")
+    return y0, 1.0 if np.linalg.norm(y0[10:13]) + y0[13] * y0[6] / c > 0 else 0.0
+
+
 class OptimalFlow:
     """The 14-D indirect-method flow for one problem; one compiled integrator reused for every sample."""
 
@@ -71,14 +81,8 @@ class OptimalFlow:
         self._events: dict = self.ta._lowthrust_events
 
     def _start(self, y0, tmax: float, t0: float) -> float:
-        y0 = np.asarray(y0, dtype=float)
-        if y0.shape != (14,) or not np.all(np.isfinite(y0)):
-            raise ValueError("initial state/costate must be 14 finite numbers")
-        if np.linalg.norm(y0[10:13]) == 0.0:
-            raise ValueError("lambda_v = 0: the thrust direction is undefined")
+        y0, sigma0 = initial_throttle(y0, self.problem.c)
         ta = self.ta
-        S0 = np.linalg.norm(y0[10:13]) + y0[13] * y0[6] / self.problem.c
-        sigma0 = 1.0 if S0 > 0 else 0.0
         ta.time = float(t0)
         ta.state[:] = y0
         ta.pars[:] = [tmax, sigma0]

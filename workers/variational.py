@@ -20,7 +20,7 @@ import heyoka as hy
 import numpy as np
 
 from .problem import Problem
-from .propagator import STATE_NAMES, optimal_rhs_exprs
+from .propagator import STATE_NAMES, initial_throttle, optimal_rhs_exprs
 
 LAMBDA0_ROW = 7               # lambda_r0 is y[7]; the decision costates are rows 7 + free
 
@@ -33,25 +33,19 @@ class SensitivityFlow:
         self.problem = problem
         self.free = tuple(int(i) for i in free)
         self.k = len(self.free)
-        self.ta = _sensitivity_integrator(problem.mu, problem.c, problem.radii, problem.dry_mass,
-                                                       tol, self.free)
+        self.ta = _sensitivity_integrator(problem.mu, problem.c, problem.radii, problem.dry_mass, tol, self.free)
         self.phi0 = np.zeros((14, self.k))
         self.phi0[[LAMBDA0_ROW + i for i in self.free], range(self.k)] = 1.0
 
     def state_and_jacobian(self, y0, t: float, tmax: float) -> tuple[np.ndarray, np.ndarray]:
         """(y(t) (14,), Phi(t) (14, k)) from y0 at time 0, or at the stop (impact, dry mass) as the propagator's
         state_at does; raises ValueError for a degenerate start."""
-        y0 = np.asarray(y0, dtype=float)
-        if y0.shape != (14,) or not np.all(np.isfinite(y0)):
-            raise ValueError("initial state/costate must be 14 finite numbers")
-        if np.linalg.norm(y0[10:13]) == 0.0:
-            raise ValueError("lambda_v = 0: the thrust direction is undefined")
+        y0, sigma0 = initial_throttle(y0, self.problem.c)
         ta = self.ta
-        S0 = np.linalg.norm(y0[10:13]) + y0[13] * y0[6] / self.problem.c
         ta.time = 0.0
         ta.state[:14] = y0
         ta.state[14:] = self.phi0.ravel()
-        ta.pars[:] = [tmax, 1.0 if S0 > 0 else 0.0]
+        ta.pars[:] = [tmax, sigma0]
         ta.reset_cooldowns()
         if t > 0:
             ta.propagate_until(float(t))
@@ -60,7 +54,7 @@ class SensitivityFlow:
 
 def _saltation(state: np.ndarray, k: int, c: float, tmax: float, dsigma: float) -> None:
     """Apply the switch's saltation matrix to Phi (state[14:], row-major 14 x k) in place."""
-    y, phi = state[:14], state[14:].reshape(14, k).copy()
+    y, phi = state[:14], state[14:].reshape(14, k)
     m, lr, lv, lm = y[6], y[7:10], y[10:13], y[13]
     nlv = np.linalg.norm(lv)
     grad_s = np.zeros(14)
@@ -70,8 +64,7 @@ def _saltation(state: np.ndarray, k: int, c: float, tmax: float, dsigma: float) 
     s_dot = float(lv @ dlv) / nlv
     df_dt = np.zeros(14)
     df_dt[3:6], df_dt[6], df_dt[13] = -lv / (m * nlv), -1.0 / c, -nlv / m**2
-    phi += np.outer(dsigma * tmax * df_dt, grad_s @ phi / s_dot)
-    state[14:] = phi.ravel()
+    state[14:] = (phi + np.outer(dsigma * tmax * df_dt, grad_s @ phi / s_dot)).ravel()
 
 
 @lru_cache(maxsize=8)
