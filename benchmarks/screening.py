@@ -1,46 +1,42 @@
-"""Screening throughput: one JSON line with problem, alpha, samples, workers, wall_s, cpu_s,
-ms_per_sample_per_core, passed; optionally the share of time in propagation and a comparison of the feasible
-set with a slow exact run (fine grid, dense target set, tight tolerance, every candidate refined).
+"""Screening throughput on one core: one JSON line with ms per sample of the batch (SIMD-lane) screening and
+the share of it spent propagating; with --scalar the scalar-integrator screening of the same samples in the
+same run beside it (the ratio and whether both give the same feasible set); with --exact-check the slow exact
+run's feasible set (fine grid, dense target set, tolerance 1e-12, every candidate refined, scalar).
 
-    .venv/bin/python benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000 --exact-check
+    .venv/bin/python benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000 --scalar --exact-check
 """
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 
 import numpy as np
 
-from cluster.local_search import run_search
 from workers.problem import load_problem
+from workers.samplers import draw
 from workers.scenario import build_scenario, scenario_for
 from workers.screening import Screener
 
 
-def breakdown(problem: str, alpha: float, lam: np.ndarray) -> dict:
-    """Single-core split of the per-sample time: propagation on the grid vs the rest (matching)."""
-    sc = scenario_for(problem)
-    scr = Screener(sc)
-    p = sc.problem
+def timed_screen(screener: Screener, lam: np.ndarray, alpha: float, delta: float) -> tuple[dict, dict]:
+    """Screen lam on this core; the per-sample CPU time in total and in the coarse propagation alone."""
+    p = screener.problem
     t0 = time.process_time()
-    scr.screen(lam, alpha)
+    result = screener.screen(lam, alpha, delta)
     total = time.process_time() - t0
-    tau = p.tau_s_max(alpha)
-    times = np.append(np.arange(0.0, tau, scr.grid_dt), tau)
     t0 = time.process_time()
-    for l in lam:
-        scr.flow.grid(sc.initial_full_state(l), times, p.tmax(alpha))
+    screener.propagate(lam, p.tmax(alpha), screener.grid(p.tau_s_max(alpha)))
     prop = time.process_time() - t0
-    return {"ms_total": round(total / len(lam) * 1e3, 3), "ms_propagation": round(prop / len(lam) * 1e3, 3),
-            "propagation_share": round(prop / total, 3)}
+    return result, {"ms_per_sample_per_core": round(total / len(lam) * 1e3, 4),
+                    "ms_propagation": round(prop / len(lam) * 1e3, 4),
+                    "propagation_share": round(prop / total, 3), "passed": int(result["feasible"].sum())}
 
 
 def exact_feasible(problem: str, alpha: float, lam: np.ndarray, delta: float) -> np.ndarray:
     p = load_problem(problem)
     sc = build_scenario(p, samples=200_000)
-    scr = Screener(sc, tol=1e-12, grid_dt=p.grid_dt / 10, exact=True)
+    scr = Screener(sc, tol=1e-12, grid_dt=p.grid_dt / 10, exact=True, lanes=1)
     return scr.screen(lam, alpha, delta)["feasible"]
 
 
@@ -52,26 +48,27 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=10000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--delta", type=float, default=None)
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--breakdown", type=int, default=300, help="samples for the single-core time split (0: off)")
+    ap.add_argument("--scalar", action="store_true", help="also screen with the scalar integrator (reference)")
     ap.add_argument("--exact-check", action="store_true", help="compare the feasible set with a slow exact run")
     args = ap.parse_args()
-    run = run_search(args.problem, args.alpha, args.sampler, args.samples, args.seed, args.delta, args.workers,
-                     progress=None)
-    r = run.screened
-    out = {"problem": args.problem, "alpha": args.alpha, "samples": args.samples, "workers": args.workers,
-           "wall_s": round(run.wall_s, 3), "cpu_s": round(run.cpu_s, 3),
-           "ms_per_sample_per_core": round(run.cpu_s / args.samples * 1e3, 3),
-           "ms_per_sample_per_core_wall": round(run.wall_s * args.workers / args.samples * 1e3, 3),
-           "passed": int(r["feasible"].sum()), "impacts": int(r["impact"].sum())}
-    if args.breakdown:
-        out.update(breakdown(args.problem, args.alpha, r["lam0"][:args.breakdown]))
+    sc = scenario_for(args.problem)
+    delta = sc.problem.delta if args.delta is None else args.delta
+    lam = draw(args.sampler, sc, args.alpha, args.samples, np.random.default_rng(args.seed))
+    batch = Screener(sc)
+    batch.screen(lam[:batch.problem.lanes], args.alpha, delta)          # compile outside the timing
+    result, figures = timed_screen(batch, lam, args.alpha, delta)
+    out = {"problem": args.problem, "alpha": args.alpha, "samples": args.samples, "lanes": batch.problem.lanes,
+           **figures, "impacts": int(result["impact"].sum())}
+    if args.scalar:
+        scalar_result, scalar = timed_screen(Screener(sc, lanes=1), lam, args.alpha, delta)
+        out["scalar"] = scalar
+        out["speedup_vs_scalar"] = round(scalar["ms_per_sample_per_core"] / figures["ms_per_sample_per_core"], 2)
+        out["same_feasible_set_as_scalar"] = bool(np.array_equal(scalar_result["feasible"], result["feasible"]))
     if args.exact_check:
-        delta = load_problem(args.problem).delta if args.delta is None else args.delta
         t0 = time.perf_counter()
-        exact = exact_feasible(args.problem, args.alpha, r["lam0"], delta)
+        exact = exact_feasible(args.problem, args.alpha, lam, delta)
         out.update({"exact_passed": int(exact.sum()), "exact_wall_s": round(time.perf_counter() - t0, 1),
-                    "same_feasible_set": bool(np.array_equal(exact, r["feasible"]))})
+                    "same_feasible_set": bool(np.array_equal(exact, result["feasible"]))})
     print(json.dumps(out))
 
 

@@ -63,6 +63,7 @@ class Problem:
     uniform_box: np.ndarray                 # (6, 2) bounds of lambda_r, lambda_v
     tol: float
     fast_math: bool
+    lanes: int                              # SIMD lanes of the screening's batch integrator (1: scalar)
     features: tuple[str, ...]               # diffusion-model features (solution-table columns)
     raw: dict = field(repr=False, default_factory=dict)
 
@@ -203,6 +204,7 @@ def load_problem(name_or_path: str) -> Problem:
     prop = top.section("propagation")
     tol = prop.number("tol", 1e-16, 1e-6)
     fast_math = prop.boolean("fast_math")
+    lanes = prop.integer("lanes", 1, 64)
 
     return Problem(
         id=pid, version=version, source=str(path), mu=mu, du_km=du_km, tu_s=tu_s, radii=radii, m0_kg=m0,
@@ -212,5 +214,5 @@ def load_problem(name_or_path: str) -> Problem:
         solver_time_limit_s=time_limit, solver_mode=mode, solver_gradient=gradient,
         solver_max_evaluations=max_evaluations, path=path_kind, horizon_rule=rule,
         horizon_value=horizon_value, grid_dt=grid_dt, act_box=box, act_s_shifted=s_shifted,
-        uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, features=tuple(features), raw=top.data,
+        uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, lanes=lanes, features=tuple(features), raw=top.data,
     )

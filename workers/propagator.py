@@ -131,11 +131,21 @@ def optimal_rhs_exprs(ys, mu: float, c: float):
     return rhs, (rho1_2, rho2_2, nlv)
 
 
+def event_exprs(ys, aux, c: float, radii: tuple, dry_mass: float):
+    """The switching function S and the stops {status: expression falling through zero} of the 14-D flow,
+    from optimal_rhs_exprs' auxiliary expressions."""
+    rho1_2, rho2_2, nlv = aux
+    m, lm = ys[6], ys[13]
+    stops = {IMPACT_PRIMARY: rho1_2 - radii[0] ** 2, IMPACT_SECONDARY: rho2_2 - radii[1] ** 2,
+             DRY_MASS: m - dry_mass}
+    return nlv + lm * m / c, stops
+
+
 @lru_cache(maxsize=8)
 def _optimal_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, fast_math: bool):
     ys = hy.make_vars(*STATE_NAMES)
-    rhs, (rho1_2, rho2_2, nlv) = optimal_rhs_exprs(ys, mu, c)
-    m, lm = ys[6], ys[13]
+    rhs, aux = optimal_rhs_exprs(ys, mu, c)
+    switch, stops = event_exprs(ys, aux, c, radii, dry_mass)
     events: dict = {"switches": [], "stop": DONE}
 
     def on_switch(ta, d_sgn):
@@ -152,13 +162,9 @@ def _optimal_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol:
             return False
         return cb
 
-    t_events = [
-        hy.t_event(nlv + lm * m / c, callback=on_switch),
-        hy.t_event(rho1_2 - radii[0] ** 2, callback=stopper(IMPACT_PRIMARY), direction=hy.event_direction.negative),
-        hy.t_event(rho2_2 - radii[1] ** 2, callback=stopper(IMPACT_SECONDARY),
-                   direction=hy.event_direction.negative),
-        hy.t_event(m - dry_mass, callback=stopper(DRY_MASS), direction=hy.event_direction.negative),
-    ]
+    t_events = [hy.t_event(switch, callback=on_switch)] + [
+        hy.t_event(e, callback=stopper(reason), direction=hy.event_direction.negative)
+        for reason, e in stops.items()]
     ta = hy.taylor_adaptive(list(zip(ys, rhs)), [1.0] * 14, t_events=t_events,
                             pars=[0.0, 0.0], tol=tol, fast_math=fast_math)
     ta._lowthrust_events = events

@@ -16,10 +16,12 @@ from itertools import combinations
 import numpy as np
 
 from . import cr3bp
+from .batch_flow import BatchFlow
 from .propagator import DONE, OptimalFlow
 from .scenario import Scenario
 
 RESULT_FIELDS = ("delta_min", "tau_s", "tau_f", "m_f", "dv_mps", "impact", "feasible")
+SUB_BATCH = 64             # samples screened together: 16-64 cost ~0.5 ms each in matching, 2,048 cost 1.4
 GRID_SAFETY = 1.5          # the bound uses rates at grid points; rates between them may be a little larger
 
 
@@ -65,16 +67,21 @@ class Screener:
     """Holds the compiled flow and the target set of one scenario; screens batches of initial costates."""
 
     def __init__(self, scenario: Scenario, tol: float | None = None, grid_dt: float | None = None,
-                 exact: bool = False):
-        """exact=True refines every candidate run (no linearised pre-filter): the slow reference mode."""
+                 exact: bool = False, lanes: int | None = None):
+        """exact=True refines every candidate run (no linearised pre-filter): the slow reference mode.
+        lanes: SIMD lanes of the coarse pass (default: the problem's; 1: the scalar integrator). The
+        refinement always uses the scalar flow at the same tolerance."""
         self.scenario = scenario
         self.exact = exact
         self.problem = scenario.problem
         self.flow = OptimalFlow(self.problem, tol)
+        lanes = self.problem.lanes if lanes is None else lanes
+        self.batch = BatchFlow(self.problem, lanes, tol) if lanes > 1 else None
         self.grid_dt = grid_dt or self.problem.grid_dt
         self._grids: dict[float, np.ndarray] = {}
 
-    def _grid(self, tau_s_max: float) -> np.ndarray:
+    def grid(self, tau_s_max: float) -> np.ndarray:
+        """The coarse time grid 0, grid_dt, ..., tau_s_max."""
         if tau_s_max not in self._grids:
             self._grids[tau_s_max] = np.append(np.arange(0.0, tau_s_max, self.grid_dt), tau_s_max)
         return self._grids[tau_s_max]
@@ -130,55 +137,70 @@ class Screener:
             iterate(minimax_step, lambda r: np.max(np.abs(r)), *best[1].state_tuple())
         return best[1]
 
-    def candidates(self, lam0, tmax: float, times: np.ndarray, delta: float) -> Candidates:
-        """Propagate one initial costate on the grid and find its runs of grid points that could hide a
-        match below delta (coarse distance minus the grid's discretisation bound)."""
+    def propagate(self, lam0: np.ndarray, tmax: float, times: np.ndarray) -> list[tuple[np.ndarray, float, str]]:
+        """The coarse pass: each initial costate's states on the grid, its stop time and status."""
+        y0s = [self.scenario.initial_full_state(lam) for lam in lam0]
+        if self.batch is not None:
+            return self.batch.grids(np.array(y0s), times, tmax)
+        return [self.flow.grid(y0, times, tmax)[:3] for y0 in y0s]
+
+    def candidates(self, arcs: list[tuple[np.ndarray, float, str]], times: np.ndarray, tmax: float,
+                   delta: float) -> Candidates:
+        """The runs of grid points of every propagated sample that could hide a match below delta (coarse
+        distance minus the grid's discretisation bound), over the whole batch at once."""
         target = self.scenario.target
-        states, t_stop, status, _ = self.flow.grid(self.scenario.initial_full_state(lam0), times, tmax)
-        cand = Candidates(status, np.inf, states)
-        if len(states) < 2:
-            return cand
-        times = times[:len(states)]
+        n = len(arcs)
+        lens = np.array([len(a[0]) for a in arcs], dtype=int)
+        start = np.concatenate([[0], np.cumsum(lens)])
+        states = np.concatenate([a[0] for a in arcs]) if n else np.zeros((0, 14))
         rates = self._rates(states, tmax)
-        cand.rates = rates
+        sample_of = np.repeat(np.arange(n), lens)
+        local = np.arange(len(states)) - start[sample_of]             # grid index of each state
+        cand = Candidates(states, rates, start, np.array([a[2] for a in arcs], dtype=object), np.full(n, np.inf))
         speed = np.max(np.abs(rates), axis=1)
+        g = np.flatnonzero(local >= 1)                                 # tau_s > 0
         # A match between grid points i-1/2 and i+1/2 is at most this much closer than grid point i.
-        bound = GRID_SAFETY * self.grid_dt / 2 * np.maximum(speed[1:], speed[:-1]) + target.spacing_bound
-        pts = states[1:, 0:6]                                  # tau_s > 0
-        margin = delta + bound
-        near = np.flatnonzero(target.near_box(pts, margin))
+        margin = delta + GRID_SAFETY * self.grid_dt / 2 * np.maximum(speed[g], speed[g - 1]) + target.spacing_bound
+        inside = target.near_box(states[g, 0:6], margin)
+        near, margin = g[inside], margin[inside]
         if len(near) == 0:
             return cand
-        d, j = target.query(pts[near], upper=float(margin[near].max()))
-        cand.coarse_min = float(np.min(d))
-        keep = d < margin[near]
-        if not keep.any():
-            return cand
+        d, j = target.query(states[near, 0:6], upper=float(margin.max()))
+        # each sample's estimate counts only what came within its own largest margin
+        widest = np.zeros(n)
+        np.maximum.at(widest, sample_of[near], margin)
+        np.minimum.at(cand.coarse_min, sample_of[near], np.where(d < widest[sample_of[near]], d, np.inf))
+        keep = d < margin
         near, d, j = near[keep], d[keep], j[keep]
+        if len(near) == 0:
+            return cand
         # One refinement per run of consecutive candidate grid points, over the whole run plus a step each
         # side (near tangency the valley is long and flat), from the run's nearest point.
-        runs = np.split(np.arange(len(near)), np.flatnonzero(np.diff(near) > 1) + 1)
-        best_k = np.array([run[np.argmin(d[run])] for run in runs])
-        cand.first = near[[run[0] for run in runs]]                     # indices into `times`/`states`
-        last = np.minimum(near[[run[-1] for run in runs]] + 2, len(times) - 1)
-        cand.lo, cand.hi = times[cand.first], np.minimum(times[last], t_stop)
-        cand.start_s, cand.start_f = times[near[best_k] + 1], target.tau_f[j[best_k]]
+        new_run = np.concatenate([[True], np.diff(near) > 1])
+        run = np.cumsum(new_run) - 1
+        heads = np.flatnonzero(new_run)
+        tails = np.append(heads[1:], len(near)) - 1
+        order = np.lexsort((d, run))
+        best = order[np.searchsorted(run[order], np.arange(len(heads)))]
+        s_run = sample_of[near[heads]]
+        first_local = local[near[heads]] - 1
+        last_local = np.minimum(local[near[tails]] + 1, lens[s_run] - 1)
+        t_stop = np.array([a[1] for a in arcs])
+        cand.sample, cand.first = s_run, start[s_run] + first_local
+        cand.lo, cand.hi = times[first_local], np.minimum(times[last_local], t_stop[s_run])
+        cand.start_s, cand.start_f = times[local[near[best]]], target.tau_f[j[best]]
         return cand
 
-    def interpolated_bound(self, times, cands: list[Candidates], iters: int = 6) -> np.ndarray:
+    def interpolated_bound(self, times, cand: Candidates, iters: int = 6) -> np.ndarray:
         """Lower bound |r|_2 / sqrt(6) <= min |r|_inf for every run of every sample at once, from Gauss-Newton
         (Levenberg-damped, as a trajectory running alongside the target orbit makes the problem nearly
         singular) on the cubic Hermite interpolant of the grid states; the interpolant is within ~1e-7 of
         the trajectory, far below delta. Vectorised over the whole batch so numpy overheads are paid once."""
         target = self.scenario.target
-        with_runs = [c for c in cands if c.nruns]
-        X = np.concatenate([c.states[:, 0:6] for c in with_runs])
-        F = np.concatenate([c.rates for c in with_runs])
-        offset = np.repeat(np.cumsum([0] + [len(c.states) for c in with_runs[:-1]]),
-                           [c.nruns for c in with_runs])
-        last_k = np.repeat([len(c.states) - 2 for c in with_runs], [c.nruns for c in with_runs])
-        lo, hi, tau_s, tau_f = (np.concatenate([getattr(c, a) for c in with_runs])
-                                for a in ("lo", "hi", "start_s", "start_f"))
+        X, F = cand.states[:, 0:6], cand.rates
+        offset = cand.start[cand.sample]
+        last_k = cand.start[cand.sample + 1] - offset - 2
+        lo, hi, tau_s, tau_f = cand.lo, cand.hi, cand.start_s, cand.start_f
         for it in range(iters + 1):
             kl = np.clip(np.searchsorted(times, tau_s, side="right") - 1, 0, last_k)
             k = offset + kl
@@ -211,28 +233,30 @@ class Screener:
         p = self.problem
         delta = p.delta if delta is None else delta
         tmax = p.tmax(alpha)
-        times = self._grid(p.tau_s_max(alpha) if tau_s_max is None else tau_s_max)
+        times = self.grid(p.tau_s_max(alpha) if tau_s_max is None else tau_s_max)
         lam0 = np.atleast_2d(np.asarray(lam0, dtype=float))
+        if len(lam0) > SUB_BATCH:          # the candidate search's arrays stay in cache
+            parts = [self.screen(lam0[i:i + SUB_BATCH], alpha, delta, tau_s_max)
+                     for i in range(0, len(lam0), SUB_BATCH)]
+            return {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
         n = len(lam0)
-        cands = [self.candidates(lam0[k], tmax, times, delta) for k in range(n)]
-        runs = np.array([c.nruns for c in cands])
-        keep = np.ones(runs.sum(), dtype=bool)
-        if not self.exact and runs.sum():
-            keep = self.interpolated_bound(times, cands) < delta
+        c = self.candidates(self.propagate(lam0, tmax, times), times, tmax, delta)
+        keep = np.ones(c.nruns, dtype=bool)
+        if not self.exact and c.nruns:
+            keep = self.interpolated_bound(times, c) < delta
         out = {k: np.full(n, np.nan) for k in ("tau_s", "tau_f", "m_f")}
         out["delta_min"] = np.full(n, np.inf)
-        out["coarse_min"] = np.array([c.coarse_min for c in cands])
+        out["coarse_min"] = c.coarse_min
         out["terminal"] = np.full((n, 6), np.nan)
-        out["status"] = np.array([c.status for c in cands], dtype=object)
-        out["impact"] = np.array([c.status.startswith("impact") for c in cands])
-        for k, kept in zip(range(n), np.split(keep, np.cumsum(runs)[:-1])):
-            c = cands[k]
-            for q in np.flatnonzero(kept):
-                m = self.refine(c.states[c.first[q]], c.lo[q], c.hi[q], float(c.start_s[q]),
-                                float(c.start_f[q]), tmax, delta)
-                if m.delta < out["delta_min"][k]:
-                    out["delta_min"][k], out["tau_s"][k], out["tau_f"][k] = m.delta, m.tau_s, m.tau_f
-                    out["m_f"][k], out["terminal"][k] = m.y_tau_s[6], m.terminal
+        out["status"] = c.status
+        out["impact"] = np.array([st.startswith("impact") for st in c.status], dtype=bool)
+        for q in np.flatnonzero(keep):
+            k = c.sample[q]
+            m = self.refine(c.states[c.first[q]], c.lo[q], c.hi[q], float(c.start_s[q]), float(c.start_f[q]),
+                            tmax, delta)
+            if m.delta < out["delta_min"][k]:
+                out["delta_min"][k], out["tau_s"][k], out["tau_f"][k] = m.delta, m.tau_s, m.tau_f
+                out["m_f"][k], out["terminal"][k] = m.y_tau_s[6], m.terminal
         out["dv_mps"] = p.dv_mps(out["m_f"])
         out["feasible"] = out["delta_min"] < delta
         out["lam0"] = lam0
@@ -241,16 +265,19 @@ class Screener:
 
 @dataclass
 class Candidates:
-    """Grid propagation of one sample and its runs of candidate grid points (arrays, one entry per run)."""
-    status: str
-    coarse_min: float
-    states: np.ndarray
-    rates: np.ndarray | None = None
-    first: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-    lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """The coarse pass of a batch: every sample's grid states end to end, and its runs of candidate grid points
+    (arrays, one entry per run)."""
+    states: np.ndarray                 # (N, 14): sample 0's grid states, then sample 1's, ...
+    rates: np.ndarray                  # (N, 6) d(r, v)/dt at those states
+    start: np.ndarray                  # (n + 1,) index of each sample's first state; start[n] = N
+    status: np.ndarray                 # (n,) how each propagation ended
+    coarse_min: np.ndarray             # (n,) smallest coarse distance within the sample's margin (inf: none)
+    sample: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))   # the run's sample
+    first: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))    # its first state (index)
+    lo: np.ndarray = field(default_factory=lambda: np.zeros(0))                   # tau_s range of the run
     hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    start_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    start_f: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    start_s: np.ndarray = field(default_factory=lambda: np.zeros(0))              # its nearest grid point
+    start_f: np.ndarray = field(default_factory=lambda: np.zeros(0))              # and that point's tau_f
 
     @property
     def nruns(self) -> int:

@@ -20,7 +20,7 @@ import heyoka as hy
 import numpy as np
 
 from .problem import Problem
-from .propagator import STATE_NAMES, initial_throttle, optimal_rhs_exprs
+from .propagator import STATE_NAMES, event_exprs, initial_throttle, optimal_rhs_exprs
 
 LAMBDA0_ROW = 7               # lambda_r0 is y[7]; the decision costates are rows 7 + free
 
@@ -70,7 +70,7 @@ def _saltation(state: np.ndarray, k: int, c: float, tmax: float, dsigma: float) 
 @lru_cache(maxsize=8)
 def _sensitivity_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, free: tuple):
     ys = hy.make_vars(*STATE_NAMES)
-    rhs, (rho1_2, rho2_2, nlv) = optimal_rhs_exprs(ys, mu, c)
+    rhs, aux = optimal_rhs_exprs(ys, mu, c)
     k = len(free)
     phi = [[hy.make_vars(f"phi_{i}_{j}") for j in range(k)] for i in range(14)]
     zero = hy.expression(0.0)
@@ -81,7 +81,7 @@ def _sensitivity_integrator(mu: float, c: float, radii: tuple, dry_mass: float, 
             terms = [A[i][l] * phi[l][j] for l in range(14) if A[i][l] != zero]
             dphi.append(hy.sum(terms) if terms else zero)
     sys = list(zip(ys, rhs)) + [(phi[i][j], dphi[k * i + j]) for i in range(14) for j in range(k)]
-    m, lm = ys[6], ys[13]
+    switch, stops = event_exprs(ys, aux, c, radii, dry_mass)
 
     def on_switch(ta, d_sgn):
         if d_sgn != 0:
@@ -96,9 +96,8 @@ def _sensitivity_integrator(mu: float, c: float, radii: tuple, dry_mass: float, 
         return False
 
     down = hy.event_direction.negative          # impacts and the dry mass stop it, as in the propagator
-    t_events = [hy.t_event(nlv + lm * m / c, callback=on_switch)] + [
-        hy.t_event(e, callback=stop, direction=down)
-        for e in (rho1_2 - radii[0] ** 2, rho2_2 - radii[1] ** 2, m - dry_mass)]
+    t_events = [hy.t_event(switch, callback=on_switch)] + [
+        hy.t_event(e, callback=stop, direction=down) for e in stops.values()]
     return hy.taylor_adaptive(sys, [1.0] * len(sys), t_events=t_events, pars=[0.0, 0.0], tol=tol)
 
 

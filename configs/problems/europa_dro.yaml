@@ -86,3 +86,5 @@ model:
 propagation:
   tol: 1.0e-10                      # heyoka Taylor tolerance (fast propagator; vs DOP853 <= 1e-7 over 72-131 TU)
   fast_math: true                   # LLVM fast-math in the compiled flow: ~1.5x faster, checked against DOP853
+  lanes: 8                          # screening on heyoka's batch integrator, one sample per SIMD lane (8
+                                    # doubles with AVX-512; 8 beat 4 here); 1: the scalar integrator

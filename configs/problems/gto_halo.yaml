@@ -46,7 +46,8 @@ target:
   # seed; the stable eigenvector is scaled to unit position norm with x-component < 0 (interior branch).
   epsilon: 1.0e-6                   # perturbation along the stable eigenvector [DU]
   branch: interior
-  samples: 20000
+  samples: 2000                     # spacing bound 7.7e-3 (in the margin) against delta = 0.05: the same feasible
+                                    # set as 20,000 points, and each k-d tree query visits a tenth as many
 
 search:
   delta: 0.05
@@ -86,3 +87,5 @@ model:
 propagation:
   tol: 1.0e-10                      # heyoka Taylor tolerance (fast propagator)
   fast_math: true                   # LLVM fast-math in the compiled flow: ~1.5x faster, checked against DOP853
+  lanes: 8                          # screening on heyoka's batch integrator, one sample per SIMD lane (8
+                                    # doubles with AVX-512; 8 beat 4 here); 1: the scalar integrator

@@ -39,7 +39,7 @@ def test_fast_screening_agrees_with_slow_exact_run(europa_run):
     p = load_problem("europa_dro")
     near = np.flatnonzero(fast["coarse_min"] < 20 * p.delta)
     exact = Screener(build_scenario(p, samples=200_000), tol=1e-12, grid_dt=p.grid_dt / 10,
-                     exact=True).screen(lam[near], 1.0)
+                     exact=True, lanes=1).screen(lam[near], 1.0)
     assert set(near[exact["feasible"]]) == set(np.flatnonzero(fast["feasible"]))
     both = exact["feasible"]
     np.testing.assert_allclose(fast["delta_min"][near][both], exact["delta_min"][both], atol=2e-6)
@@ -73,6 +73,24 @@ def test_europa_feasible_fraction_and_dv(alpha):
     assert 0.0003 <= ratio <= 0.003
     assert 340 <= r["dv_mps"][r["feasible"]].mean() <= 390
     assert 0.05 <= r["impact"].mean() <= 0.2
+
+
+def _assert_same_screening(batch, scalar):
+    assert batch["feasible"].sum() >= 1
+    np.testing.assert_array_equal(batch["feasible"], scalar["feasible"])
+    np.testing.assert_array_equal(batch["status"], scalar["status"])
+    ok = batch["feasible"]
+    np.testing.assert_allclose(batch["delta_min"][ok], scalar["delta_min"][ok], atol=1e-7)
+    np.testing.assert_allclose(batch["tau_s"][ok], scalar["tau_s"][ok], atol=1e-6)
+
+
+def test_batch_screening_equals_scalar_screening(europa, europa_run, gto):
+    """The SIMD-lane coarse pass (the default) finds the same feasible samples, distances and times as the
+    scalar one, on both problems."""
+    lam, fast = europa_run
+    _assert_same_screening(fast, Screener(europa, lanes=1).screen(lam, 1.0))
+    lam = draw("act", gto, 0.5, 1500, np.random.default_rng(3))
+    _assert_same_screening(Screener(gto).screen(lam, 0.5), Screener(gto, lanes=1).screen(lam, 0.5))
 
 
 def test_gto_screening_passes_and_impacts(gto):
