@@ -89,6 +89,11 @@ def _build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--store", default=None, help="override the config's evaluation store URL")
     ev.add_argument("--address", default=None, help="Ray address; default: start a local Ray")
     ev.add_argument("--no-report", action="store_true", help="skip report.md and the figures")
+    ca = sub.add_parser("campaign", help="the closed loop: seed data, train, model-generated rounds, evaluate "
+                                         "(configs/campaigns/)")
+    ca.add_argument("--config", required=True, help="configs/campaigns/*.yaml")
+    ca.add_argument("--store", default=None, help="override the config's campaign store URL")
+    ca.add_argument("--address", default=None, help="Ray address; default: start a local Ray")
     rp = sub.add_parser("report", help="report.md, CSVs and figures of an evaluation store")
     rp.add_argument("--store", required=True, help="an evaluation store (lowthrust evaluate)")
     rp.add_argument("--out", required=True, help="folder for report.md, CSVs and PNGs")
@@ -197,6 +202,11 @@ def cmd_generate(args) -> dict:
 def cmd_evaluate(args) -> dict:
     from cluster.evaluation import evaluate
     return evaluate(args.config, args.store, args.address, not args.no_report)
+
+
+def cmd_campaign(args) -> dict:
+    from cluster.campaign import campaign
+    return campaign(args.config, args.store, args.address)
 
 
 def cmd_report(args) -> dict:
@@ -315,7 +325,7 @@ def _screen_plots(args, problem, alpha, rows) -> None:
 
 
 COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine, "verify": cmd_verify,
-            "generate": cmd_generate, "evaluate": cmd_evaluate,
+            "generate": cmd_generate, "evaluate": cmd_evaluate, "campaign": cmd_campaign,
             "report": cmd_report, "export": cmd_export, "train": cmd_train, "sample": cmd_sample}
 
 

@@ -60,10 +60,12 @@ def _open_group(cfg: EvaluationConfig, problem) -> zarr.Group:
 class Evaluation:
     """Runs the stages of one evaluation config on the connected Ray cluster."""
 
-    def __init__(self, cfg: EvaluationConfig, progress=sys.stderr):
+    def __init__(self, cfg: EvaluationConfig, progress=sys.stderr, workers: list | None = None):
+        """workers: SearchWorkers to use (a campaign's); None: started after training, killed at the end."""
         self.cfg, self.progress = cfg, progress
         self.problem = load_problem(cfg.problem)
-        self.workers = None
+        self.workers = workers
+        self._own_workers = workers is None
 
     def say(self, text: str) -> None:
         if self.progress is not None:
@@ -157,9 +159,7 @@ class Evaluation:
             if label in done and done[label]["solutions"] == len(rows):
                 continue
             t0 = time.perf_counter()
-            chunks = np.array_split(rows, max(1, min(len(rows), 8 * len(self.workers))))
-            refs = [self.workers[i % len(self.workers)].verify.remote(c) for i, c in enumerate(chunks) if len(c)]
-            v = np.concatenate(ray.get(refs)) if refs else np.zeros(0)
+            v = verify_rows(self.workers, rows)
             done[label] = {"solutions": len(rows), "meet_tolerance": int(np.sum(v <= tol)), "tolerance": tol,
                            "violation_max": float(v.max()) if len(v) else None}
             group.attrs["verification"] = done
@@ -179,7 +179,8 @@ class Evaluation:
                          "train: ")
         group = _open_group(cfg, self.problem)
         training = SolutionStore.open(cfg.training_store).solutions()
-        self.workers = search_workers(cfg.problem, cfg.workers)
+        if self._own_workers:
+            self.workers = search_workers(cfg.problem, cfg.workers)
         labels = method_labels(cfg.methods, cfg.dm_guidance)
         bandwidth = self.choose_bandwidth(training) if "jitter" in labels else None
         group.attrs["jitter_bandwidth"] = bandwidth
@@ -188,11 +189,19 @@ class Evaluation:
             for label in labels:
                 self.method(label, alpha, pool, bandwidth)
         self.verify(group, labels)
-        for w in self.workers:
-            ray.kill(w)
+        if self._own_workers:
+            for w in self.workers:
+                ray.kill(w)
         tables = evaluation_tables(cfg.store)
         group.attrs["results"] = tables
         return tables
+
+
+def verify_rows(workers: list, rows: np.ndarray) -> np.ndarray:
+    """Each solution row's endpoint violation re-propagated with the DOP853 reference, spread over the workers."""
+    chunks = np.array_split(rows, max(1, min(len(rows), 8 * len(workers))))
+    refs = [workers[i % len(workers)].verify.remote(c) for i, c in enumerate(chunks) if len(c)]
+    return np.concatenate(ray.get(refs)) if refs else np.zeros(0)
 
 
 def cfg_seed(seed: int, alpha: float, label: str) -> int:

@@ -3,6 +3,8 @@ switches located by scanning S on each step's dense output (a step-end sign chec
 below zero) and bracketing the root. Used to cross-check the heyoka flow; never on a hot path."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.integrate import DOP853
 from scipy.optimize import brentq, minimize_scalar
@@ -21,7 +23,7 @@ def propagate(y0, t_end: float, mu: float, tmax: float, c: float, rtol: float = 
     switches = []
     while t < t_end:
         s = sigma
-        solver = DOP853(lambda _t, x, s=s: cr3bp.optimal_rhs(x, mu, tmax, c, s), t, y, t_end,
+        solver = DOP853(lambda _t, x, s=s: optimal_rhs_1d(x, mu, tmax, c, s), t, y, t_end,
                         rtol=rtol, atol=atol)
         switched = False
         while solver.status == "running" and not switched:
@@ -41,6 +43,26 @@ def propagate(y0, t_end: float, mu: float, tmax: float, c: float, rtol: float = 
         if not switched:
             t = t_end
     return out, np.array(switches)
+
+
+def optimal_rhs_1d(y: np.ndarray, mu: float, tmax: float, c: float, sigma: float) -> np.ndarray:
+    """cr3bp.optimal_rhs for one 14-vector in plain float arithmetic: numpy's per-call overhead on 3-vectors made
+    it 80 us per call, 5x the integration itself (tests/workers/test_reference.py keeps the two equal)."""
+    x, yy, z, vx, vy, vz, m, lrx, lry, lrz, lvx, lvy, lvz, _ = y.tolist()
+    T = sigma * tmax
+    nlv = math.sqrt(lvx * lvx + lvy * lvy + lvz * lvz)
+    ax, ay, az = x + 2 * vy, yy - 2 * vx, 0.0                     # centrifugal + Coriolis
+    gx, gy, gz = lvx, lvy, 0.0                                    # -G lambda_v: the diag(1, 1, 0) part
+    for cx, k in ((-mu, 1 - mu), (1 - mu, mu)):
+        px = x - cx
+        rho2 = px * px + yy * yy + z * z
+        a3 = k / (rho2 * math.sqrt(rho2))
+        ax, ay, az = ax - a3 * px, ay - a3 * yy, az - a3 * z
+        b = 3 * a3 / rho2 * (px * lvx + yy * lvy + z * lvz)
+        gx, gy, gz = gx - a3 * lvx + b * px, gy - a3 * lvy + b * yy, gz - a3 * lvz + b * z
+    f = T / (m * nlv)
+    return np.array([vx, vy, vz, ax - f * lvx, ay - f * lvy, az - f * lvz, -T / c,
+                     -gx, -gy, -gz, -lrx + 2 * lvy, -lry - 2 * lvx, -lrz, -nlv * T / (m * m)])
 
 
 RESTART_GUARD = 1e-9     # [TU] after a switch S is ~0: sign noise there is not a new switch

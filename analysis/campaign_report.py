@@ -1,0 +1,167 @@
+"""The campaign's report: report.md and rounds.csv with the seed, every round (yield per level, solutions added,
+novelty, energy distance to held-out ACT, Pareto hypervolume), the model's held-out feasibility after each
+training, the samples and CPU time ACT alone would have needed, and a figure of the rounds."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import zarr
+
+from store.zarr_store import SAMPLERS, SolutionStore
+
+from .evaluation import BAT, SOL
+
+
+def _rounds(stages: dict) -> list[int]:
+    return sorted(int(k.split("_")[1]) for k in stages if k.startswith("round_"))
+
+
+def act_alone(rows: np.ndarray, batches: np.ndarray, seed_levels: list[float]) -> dict:
+    """Per level: what the campaign spent (samples, core-s, all samplers) for its solutions, and what ACT alone
+    would have spent for as many at the seed's measured ACT yield and cost per sample (a level the seed did not
+    cover: the mean of its two neighbours' yields)."""
+    act = SAMPLERS.index("act")
+    seed = {}
+    for a in seed_levels:
+        b = batches[np.isclose(batches[:, BAT["alpha"]], a) & (batches[:, BAT["sampler"]] == act)]
+        k = int(np.sum(np.isclose(rows[:, SOL["alpha"]], a) & (rows[:, SOL["sampler"]] == act)))
+        n = b[:, BAT["samples"]].sum()
+        seed[a] = (k / n if n else np.nan, b[:, BAT["cpu_s"]].sum() / n if n else np.nan)
+    out = {}
+    levels = sorted({round(float(a), 9) for a in batches[:, BAT["alpha"]]})
+    for a in levels:
+        if a in seed:
+            y, cost = seed[a]
+        else:
+            lo = max([s for s in seed if s < a], default=None)
+            hi = min([s for s in seed if s > a], default=None)
+            near = [seed[s] for s in (lo, hi) if s is not None]
+            y, cost = float(np.mean([q[0] for q in near])), float(np.mean([q[1] for q in near]))
+        at_b = np.isclose(batches[:, BAT["alpha"]], a)
+        k = int(np.isclose(rows[:, SOL["alpha"]], a).sum())
+        samples, cpu = int(batches[at_b, BAT["samples"]].sum()), float(batches[at_b, BAT["cpu_s"]].sum())
+        need = k / y if y > 0 else np.inf
+        out[f"{a:g}"] = {"solutions": k, "samples": samples, "core_s": cpu, "act_yield_pct": 100 * y,
+                         "act_alone_samples": need, "act_alone_core_s": need * cost,
+                         "samples_saved_x": need / samples if samples and k else None,
+                         "core_s_saved_x": need * cost / cpu if cpu and k else None}
+    return out
+
+
+def write_campaign_report(url: str, out_dir: str) -> Path:
+    group = zarr.open_group(url, mode="r")
+    attrs = group.attrs
+    cfg, stages = attrs["config"], attrs.get("stages", {})
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    store = SolutionStore.open(f"{url.rstrip('/')}/training")
+    rows, batches = store.solutions(), store.batches()
+    tests = cfg["evaluation"]["test_alphas"]
+    lines = [f"# Campaign: {cfg['problem']}", "",
+             f"Config `{cfg['source']}`; store `{url}`; stopped: {attrs.get('stopped', 'running')}. "
+             f"Training store `{url.rstrip('/')}/training`: {len(rows)} solutions at "
+             f"{sorted({round(float(a), 9) for a in rows[:, SOL['alpha']]})}.", ""]
+    ver = attrs.get("verification")
+    if ver:
+        lines += [f"Every training solution re-propagated with the DOP853 reference: {ver['meet_tolerance']} of "
+                  f"{ver['checked']} meet {ver.get('tolerance', '')} (largest violation {ver['violation_max']:.3g}).",
+                  ""]
+    lines += ["## Rounds", "",
+              "Round 0 is the seed. Model yield: solutions per model sample over the round's levels; novel: share "
+              f"of the round's solutions farther than {cfg['distinct_fraction']} of the costate ranges from every "
+              f"earlier one; energy distance of the round's solutions at alpha {cfg['diversity_alpha']:g} to "
+              f"{cfg['reference_solutions']} held-out ACT solutions there (costates scaled by their ranges; "
+              "smaller is closer); held-out: the model trained after the round, sampled at the unseen test levels.",
+              "", "| round | levels | model samples | added | model yield [%] | ACT guard yield [%] | novel [%] | "
+              "training set | energy distance | " + " | ".join(f"held-out {a:g} [%]" for a in tests) + " |",
+              "|---" * (9 + len(tests)) + "|"]
+    csv_rows = []
+    for r in [0] + _rounds(stages):
+        rec = stages.get(f"round_{r}") if r else None
+        check = stages.get(f"check_{r}", {}).get("levels", {})
+        held = [f"{check[f'{a:g}']['feasibility_pct']:.2f}" if f"{a:g}" in check else "-" for a in tests]
+        if rec is None:
+            seed_n = int(np.sum(rows[:, SOL["sampler"]] == SAMPLERS.index(cfg["seed_sampler"])))
+            cells = [0, ", ".join(f"{a:g}" for a in cfg["seed_alphas"]), "-", seed_n, "-", "-", "-", seed_n, "-"]
+        else:
+            lv = rec["levels"]
+            dm_n = sum(v["dm"]["samples"] for v in lv.values() if "dm" in v)
+            act = [v["act"] for v in lv.values() if "act" in v]
+            guard = (f"{100 * sum(v['solutions'] for v in act) / max(1, sum(v['samples'] for v in act)):.3f}"
+                     if act else "-")
+            e = rec.get("energy_distance")
+            cells = [r, ", ".join(lv), dm_n, rec["added"], f"{rec['dm_yield_pct']:.2f}", guard,
+                     f"{100 * rec['novel_share']:.0f}", rec["training_set"], f"{e:.3f}" if e is not None else "-"]
+        lines.append("| " + " | ".join(str(c) for c in cells + held) + " |")
+        csv_rows.append(cells + held)
+    with open(out / "rounds.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["round", "levels", "model_samples", "added", "model_yield_pct", "act_guard_yield_pct",
+                    "novel_pct", "training_set", "energy_distance"] + [f"heldout_{a:g}_pct" for a in tests])
+        w.writerows(csv_rows)
+    saved = act_alone(rows, batches, cfg["seed_alphas"])
+    lines += ["", "## Against ACT alone", "",
+              "What the campaign spent per level (every sampler, seed included) for its solutions, and what ACT "
+              "alone would have needed for as many at the seed's ACT yield and cost per sample (a new level: its "
+              "neighbours' mean).", "",
+              "| alpha | solutions | samples | core-s | ACT yield [%] | ACT-alone samples | ACT-alone core-s | "
+              "samples saved | core-s saved |", "|---" * 9 + "|"]
+    for a, v in saved.items():
+        lines.append(f"| {a} | {v['solutions']} | {v['samples']} | {v['core_s']:.0f} | {v['act_yield_pct']:.3f} | "
+                     f"{v['act_alone_samples']:.0f} | {v['act_alone_core_s']:.0f} | "
+                     f"{_times(v['samples_saved_x'])} | {_times(v['core_s_saved_x'])} |")
+    for r in _rounds(stages):
+        rec = stages[f"round_{r}"]
+        lines += ["", f"Round {r} per level: " + "; ".join(
+            f"{a}: model {v['dm']['solutions']}/{v['dm']['samples']}" + (
+                f", ACT {v['act']['solutions']}/{v['act']['samples']}" if "act" in v else "")
+            + f", hypervolume {v['hypervolume']:.0f}, {v['solutions_total']} in all"
+            for a, v in rec["levels"].items() if "dm" in v)]
+    ev = stages.get("evaluate")
+    if ev:
+        lines += ["", "## Evaluation at the unseen levels", "",
+                  f"With the last model (`{ev['model']}`): [{ev['report']}]({Path(ev['report']).resolve()})"]
+    _plot_rounds(stages, tests, out / "rounds.png")
+    lines += ["", "![rounds](rounds.png)", ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def _times(x) -> str:
+    return "-" if x is None else f"{x:.1f}x"
+
+
+def _plot_rounds(stages: dict, tests, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rounds = _rounds(stages)
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.2))
+    levels = sorted({a for r in rounds for a, v in stages[f"round_{r}"]["levels"].items() if "dm" in v}, key=float)
+    for a in levels:
+        y = [stages[f"round_{r}"]["levels"].get(a, {}).get("dm", {}).get("yield_pct", np.nan) for r in rounds]
+        ax[0].plot(rounds, y, "o-", label=f"alpha {a}")
+    ax[0].set(xlabel="round", ylabel="model yield [%]", title="Model yield per level")
+    ax[0].legend(fontsize=7)
+    ax[1].plot(rounds, [100 * stages[f"round_{r}"]["novel_share"] for r in rounds], "o-", label="novel [%]")
+    ax[1].set(xlabel="round", ylabel="novel share of added [%]", title="Diversity of what each round added")
+    e = [stages[f"round_{r}"].get("energy_distance") for r in rounds]
+    twin = ax[1].twinx()
+    twin.plot(rounds, [np.nan if v is None else v for v in e], "s--", color="C3", label="energy distance")
+    twin.set_ylabel("energy distance to held-out ACT")
+    ax[1].legend(loc="upper left", fontsize=7)
+    twin.legend(loc="upper right", fontsize=7)
+    checks = sorted(int(k.split("_")[1]) for k in stages if k.startswith("check_"))
+    for a in tests:
+        ax[2].plot(checks, [stages[f"check_{r}"]["levels"][f"{a:g}"]["feasibility_pct"] for r in checks], "o-",
+                   label=f"test alpha {a:g}")
+    ax[2].set(xlabel="model after round", ylabel="feasible [%]", title="Held-out feasibility at unseen levels")
+    ax[2].legend(fontsize=7)
+    for a_ in ax:
+        a_.set_xticks(sorted(set(rounds) | set(checks)) or [0])
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)

@@ -1,0 +1,377 @@
+"""The closed loop as one resumable campaign (configs/campaigns/*.yaml):
+
+    seed      ACT (or US) at the seed levels until the per-level seed target or budget (the pipeline)
+    train 0   the TrainerActor fits the model on the training store
+    check 0   the model's samples at the unseen test levels, screened (held-out feasibility)
+    round r   the SamplerActor's costates at every training level (the seed's and new ones in between) that
+              lacks the per-level target, screened / solved by the SearchWorkers into the same training store
+              (sampler dm), beside ACT samples as a collapse guard; then train r and check r on the union
+    evaluate  `lowthrust evaluate` at the test levels with the last model, and the report
+
+Layout under the campaign store URL: training/ (one solution store: every round's solutions, rounds told apart
+by the batch ranges recorded here), heldout/round_R/ (the checks), reference/ (held-out ACT solutions at one
+level, for the energy distance), models/round_R.pt, evaluation/. The root group's attributes record every
+finished stage with its figures, so a rerun continues at the first unfinished one and never redoes a finished
+batch (the pipeline resumes inside a stage).
+
+    ray job submit --working-dir . -- python -m cluster.campaign --config configs/campaigns/NAME.yaml
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+
+import numpy as np
+import ray
+import zarr
+
+from analysis.evaluation import BAT, SOL, costate_space
+from analysis.metrics import hypervolume, novel_mask
+from store.zarr_store import SAMPLERS, SolutionStore, StoreError
+from trainer.synthetic import energy_distance
+from workers.config import ConfigError
+from workers.problem import load_problem
+
+from .campaign_config import CampaignConfig, load_campaign_config
+from .evaluation import Evaluation, verify_rows
+from .evaluation_config import check_inputs
+from .pipeline import run_pipeline, search_workers, store_writer
+from .run_config import RunConfig
+
+
+class Campaign:
+    """Runs (or resumes) the stages of one campaign config on the connected Ray cluster."""
+
+    def __init__(self, cfg: CampaignConfig, progress=sys.stderr):
+        self.cfg, self.progress = cfg, progress
+        self.problem = load_problem(cfg.problem)
+        self.group = _open_root(cfg, self.problem)
+        self._workers: list | None = None
+
+    @property
+    def workers(self) -> list:
+        """The SearchWorkers, started on first use and released before training (on a small machine the
+        TrainerActor needs the CPU they hold)."""
+        if self._workers is None:
+            self._workers = search_workers(self.cfg.problem, self.cfg.workers)
+        return self._workers
+
+    def release_workers(self) -> None:
+        for w in self._workers or []:
+            ray.kill(w)
+        self._workers = None
+
+    # -- bookkeeping ------------------------------------------------------------------------------------------
+    def say(self, text: str) -> None:
+        if self.progress is not None:
+            print(f"campaign: {text}", file=self.progress, flush=True)
+
+    def done(self, stage: str) -> dict | None:
+        return self.group.attrs.get("stages", {}).get(stage)
+
+    def finish(self, stage: str, record: dict) -> dict:
+        stages = dict(self.group.attrs.get("stages", {}))
+        stages[stage] = {**record, "finished": time.time()}
+        self.group.attrs["stages"] = stages
+        return stages[stage]
+
+    def run_config(self, sampler: str, alphas, solutions: int, budget: int, store: str, model=None,
+                   seed_offset: int = 0) -> RunConfig:
+        c = self.cfg
+        return RunConfig(source=c.source, problem=c.problem, alphas=tuple(alphas), sampler=sampler,
+                         workers=c.workers, solutions_per_level=solutions, sample_budget_per_level=budget,
+                         batch_size=c.batch_size, max_inflight=c.max_inflight, store=store,
+                         seed=c.seed + seed_offset, path=c.path, mode=c.mode, model=model,
+                         dm_steps=c.dm_steps if sampler == "dm" else None,
+                         dm_guidance=c.dm_guidance if sampler == "dm" else None)
+
+    def pipeline(self, rc: RunConfig, stage: str) -> dict:
+        writer = store_writer(rc, self.problem, {"campaign": self.cfg.source, "stage": stage})
+        try:
+            actors = (writer, self.workers)
+            if rc.sampler == "dm":
+                from .pipeline import sampler_actor
+                actors = actors + (sampler_actor(rc.model, rc.dm_steps, rc.dm_guidance),)
+            return run_pipeline(rc, progress=self.progress, actors=actors)
+        finally:
+            ray.kill(writer)
+            if rc.sampler == "dm":
+                ray.kill(actors[2])
+
+    def training_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        store = SolutionStore.open(self.cfg.url("training"))
+        return store.solutions(), store.batches()
+
+    def batch_marks(self) -> dict:
+        """Next batch index per (level, sampler) of the training store: where a round's batches begin."""
+        _, batches = self.training_rows()
+        marks = {}
+        for b in batches:
+            key = f"{b[BAT['alpha']]:.9g}/{SAMPLERS[int(b[BAT['sampler']])]}"
+            marks[key] = max(marks.get(key, 0), int(b[BAT["batch"]]) + 1)
+        return marks
+
+    # -- stages -----------------------------------------------------------------------------------------------
+    def seed(self) -> None:
+        if self.done("seed"):
+            return
+        c = self.cfg
+        self.say(f"seed: {c.seed_sampler} at {list(c.seed_alphas)}, {c.seed_solutions} solutions per level")
+        self.pipeline(self.run_config(c.seed_sampler, c.seed_alphas, c.seed_solutions, c.seed_budget,
+                                      c.url("training")), "seed")
+        self.finish("seed", {"marks": self.batch_marks(),
+                             "samples": _samples_per_level(self.training_rows()[1], c.seed_sampler)})
+
+    def reference(self) -> None:
+        """ACT solutions at the diversity level, kept out of training: what 'the distribution' looks like."""
+        if self.done("reference"):
+            return
+        c = self.cfg
+        self.say(f"reference: {c.reference_solutions} held-out ACT solutions at alpha {c.diversity_alpha:g}")
+        self.pipeline(self.run_config("act", (c.diversity_alpha,), c.reference_solutions, c.seed_budget,
+                                      c.url("reference"), seed_offset=1), "reference")
+        self.finish("reference", {})
+
+    def train(self, r: int) -> str:
+        model = self.cfg.url("models", f"round_{r}.pt")
+        if not self.done(f"train_{r}"):
+            from trainer.actors import fit_in_actor
+            self.release_workers()
+            self.say(f"train {r}: {self.cfg.trainer} on {self.cfg.url('training')}")
+            summary = fit_in_actor(self.cfg.url("training"), self.cfg.trainer, model, ("act", "us", "dm"), None,
+                                   True, self.progress, f"train {r}: ")
+            self.finish(f"train_{r}", {"model": model, "samples": summary["samples"],
+                                       "val_loss": summary["val_loss"], "train_s": summary["train_s"]})
+        return model
+
+    def check(self, r: int, model: str) -> dict:
+        """The round-r model's held-out feasibility at each test level."""
+        stage = f"check_{r}"
+        if not self.done(stage):
+            c = self.cfg
+            n = c.heldout_samples
+            url = c.url("heldout", f"round_{r}")
+            self.pipeline(self.run_config("dm", c.evaluation.test_alphas, n, n, url, model, seed_offset=2), stage)
+            store = SolutionStore.open(url)
+            rows, batches = store.solutions(), store.batches()
+            per = {}
+            for a in c.evaluation.test_alphas:
+                k = int(np.isclose(rows[:, SOL["alpha"]], a).sum())
+                s = int(batches[np.isclose(batches[:, BAT["alpha"]], a), BAT["samples"]].sum())
+                per[f"{a:g}"] = {"solutions": k, "samples": s, "feasibility_pct": 100 * k / max(s, 1)}
+            self.finish(stage, {"model": model, "levels": per})
+            self.say(f"check {r}: " + ", ".join(f"alpha {a} {v['feasibility_pct']:.2f} %" for a, v in per.items()))
+        return self.done(stage)
+
+    def round(self, r: int, model: str) -> dict | None:
+        """Round r: model samples (and the ACT guard) at every level short of the target. None: nothing to do."""
+        stage = f"round_{r}"
+        if self.done(stage):
+            return self.done(stage)
+        c = self.cfg
+        rows, _ = self.training_rows()
+        have = {a: int(np.isclose(rows[:, SOL["alpha"]], a).sum()) for a in c.levels}
+        short = [a for a in c.levels if have[a] < c.target]
+        if not short:
+            return None
+        starts = dict(self.group.attrs.get("round_starts", {}))
+        if str(r) not in starts:                         # recorded before the first batch of the round lands
+            starts[str(r)] = {"marks": self.batch_marks(), "levels": short}
+            self.group.attrs["round_starts"] = starts
+        start = starts[str(r)]
+        short, marks = start["levels"], start["marks"]
+        self.say(f"round {r}: model {model} at {short}, {c.round_samples} samples per level")
+        # Cumulative budgets, so that a rerun resumes the round's own runs: a level short of the target now was
+        # short in every earlier round, so it holds (r - 1) rounds of model samples already.
+        self.pipeline(self.run_config("dm", short, 10**9, r * c.round_samples, c.url("training"), model,
+                                      seed_offset=10 + r), stage)
+        act_n = int(round(c.act_share * c.round_samples))
+        seeded = self.done("seed")["samples"] if c.seed_sampler == "act" else {}
+        for a in short if act_n else ():
+            self.pipeline(self.run_config("act", (a,), 10**9, seeded.get(f"{a:.9g}", 0) + r * act_n,
+                                          c.url("training")), stage)
+        return self.finish(stage, self.round_metrics(r, marks, short))
+
+    def round_metrics(self, r: int, marks: dict, levels: list[float]) -> dict:
+        """What round r added: yield per level and sampler, solutions, novelty against everything earlier,
+        Pareto hypervolume per level, the energy distance of its solutions to the held-out ACT sample."""
+        c = self.cfg
+        rows, batches = self.training_rows()
+
+        def in_round(alpha, sampler_code, batch):
+            key = f"{alpha:.9g}/{SAMPLERS[int(sampler_code)]}"
+            return batch >= marks.get(key, 0)
+
+        new_b = np.array([in_round(b[BAT["alpha"]], b[BAT["sampler"]], b[BAT["batch"]]) for b in batches], bool)
+        new_r = np.array([in_round(x[SOL["alpha"]], x[SOL["sampler"]], x[SOL["batch"]]) for x in rows], bool)
+        free, ranges = costate_space(rows)
+        novel = novel_mask(rows[new_r][:, free], rows[~new_r][:, free], ranges, c.distinct_fraction)
+        per = {}
+        for a in levels:
+            lv = {}
+            for s in ("dm", "act"):
+                code = SAMPLERS.index(s)
+                bm = new_b & np.isclose(batches[:, BAT["alpha"]], a) & (batches[:, BAT["sampler"]] == code)
+                rm = new_r & np.isclose(rows[:, SOL["alpha"]], a) & (rows[:, SOL["sampler"]] == code)
+                samples = int(batches[bm, BAT["samples"]].sum())
+                if samples:
+                    lv[s] = {"samples": samples, "solutions": int(rm.sum()),
+                             "yield_pct": 100 * float(rm.sum()) / samples}
+            at = np.isclose(rows[:, SOL["alpha"]], a)
+            lv["hypervolume"] = hypervolume(rows[at, SOL["tau_s"]], rows[at, SOL["dv_mps"]],
+                                            c.hypervolume_reference) if at.any() else 0.0
+            lv["solutions_total"] = int(at.sum())
+            per[f"{a:g}"] = lv
+        ref = SolutionStore.open(c.url("reference")).solutions()
+        at = new_r & np.isclose(rows[:, SOL["alpha"]], c.diversity_alpha)
+        energy = (energy_distance(rows[at][:, free] / ranges, ref[:, free] / ranges, np.random.default_rng(0))
+                  if at.sum() >= 2 and len(ref) >= 2 else None)
+        dm = [v["dm"] for v in per.values() if "dm" in v]
+        record = {"levels": per, "added": int(new_r.sum()), "training_set": len(rows),
+                  "novel_share": float(novel.mean()) if len(novel) else 0.0,
+                  "dm_yield_pct": 100 * sum(v["solutions"] for v in dm) / max(1, sum(v["samples"] for v in dm)),
+                  "energy_distance": energy, "marks": marks}
+        self.say(f"round {r}: added {record['added']} ({100 * record['novel_share']:.0f} % novel), model yield "
+                 f"{record['dm_yield_pct']:.2f} %, training set {record['training_set']}"
+                 + (f", energy distance to held-out ACT {energy:.3f}" if energy is not None else ""))
+        return record
+
+    def stop_reason(self, r: int) -> str | None:
+        c = self.cfg
+        now = self.done(f"round_{r}")
+        if now["novel_share"] < c.min_novel_share:
+            return f"round {r}: novel share {now['novel_share']:.2f} < {c.min_novel_share}"
+        before = self.done(f"round_{r - 1}") if r > 1 else None
+        if before and now["dm_yield_pct"] < c.min_yield_ratio * before["dm_yield_pct"]:
+            return f"round {r}: model yield {now['dm_yield_pct']:.2f} % < {c.min_yield_ratio} x round {r - 1}'s"
+        return None
+
+    def verify(self) -> dict:
+        """Every stored training solution re-checked with the DOP853 reference (a rerun checks only new rows)."""
+        rows, _ = self.training_rows()
+        rec = dict(self.group.attrs.get("verification", {"checked": 0, "meet_tolerance": 0, "violation_max": 0.0}))
+        todo = rows[rec["checked"]:]
+        if len(todo):
+            v = verify_rows(self.workers, todo)
+            rec = {"checked": len(rows), "meet_tolerance": rec["meet_tolerance"] + int(np.sum(
+                v <= self.problem.feasibility_tolerance)), "violation_max": max(rec["violation_max"], float(v.max())),
+                "tolerance": self.problem.feasibility_tolerance}
+            self.group.attrs["verification"] = rec
+            self.say(f"verify: {rec['meet_tolerance']} of {rec['checked']} training solutions meet "
+                     f"{self.problem.feasibility_tolerance:g} with the DOP853 reference")
+        return rec
+
+    def evaluate(self, model: str) -> dict:
+        c = self.cfg
+        ev = dataclasses.replace(c.evaluation, training=None, training_store=c.url("training"), model=model,
+                                 trainer=None, store=c.url("evaluation"),
+                                 report=f"{c.report.rstrip('/')}/evaluation")
+        if not self.done("evaluate"):
+            check_inputs(ev)
+            Evaluation(ev, self.progress, workers=self.workers).run_all()
+            from analysis.report import write_report
+            self.finish("evaluate", {"report": str(write_report(ev.store, ev.report)), "model": model})
+        return self.done("evaluate")
+
+    def run(self) -> dict:
+        c = self.cfg
+        try:
+            self.seed()
+            self.reference()
+            model = self.train(0)
+            self.check(0, model)
+            stopped = None
+            for r in range(1, c.rounds + 1):
+                if self.done(f"round_{r}") is None:
+                    record = self.round(r, model)
+                    if record is None:
+                        stopped = f"round {r}: every level has {c.target} solutions"
+                        break
+                model = self.train(r)
+                self.check(r, model)
+                stopped = self.stop_reason(r)
+                if stopped:
+                    break
+            self.group.attrs["stopped"] = stopped or f"after {c.rounds} rounds"
+            self.verify()
+            self.evaluate(model)
+        finally:
+            self.release_workers()
+        from analysis.campaign_report import write_campaign_report
+        report = write_campaign_report(c.store, c.report)
+        self.say(f"report: {report}")
+        return {"store": c.store, "report": str(report), "stopped": self.group.attrs["stopped"]}
+
+
+def _samples_per_level(batches: np.ndarray, sampler: str) -> dict:
+    code = SAMPLERS.index(sampler)
+    out: dict = {}
+    for b in batches[batches[:, BAT["sampler"]] == code]:
+        key = f"{b[BAT['alpha']]:.9g}"
+        out[key] = out.get(key, 0) + int(b[BAT["samples"]])
+    return out
+
+
+def _open_root(cfg: CampaignConfig, problem) -> zarr.Group:
+    group = zarr.open_group(cfg.store, mode="a")
+    if "kind" not in group.attrs:
+        group.attrs.update({"kind": "campaign", "problem_id": problem.id, "problem_version": problem.version})
+    group.attrs["config"] = json.loads(json.dumps(dataclasses.asdict(cfg), default=str))
+    return group
+
+
+def check_campaign_store(url: str, problem) -> None:
+    """A campaign store must be new (creatable) or a campaign of this problem and version. Reads only."""
+    try:
+        group = zarr.open_group(url, mode="r")
+    except (FileNotFoundError, zarr.errors.GroupNotFoundError):
+        SolutionStore.check(url, problem.id, problem.version)
+        return
+    except (ImportError, OSError, ValueError) as exc:
+        raise StoreError(f"store {url}: unreachable ({exc})") from None
+    attrs = group.attrs
+    if attrs.get("kind") != "campaign":
+        raise StoreError(f"store {url}: exists and is not a lowthrust campaign store")
+    if (attrs.get("problem_id"), attrs.get("problem_version")) != (problem.id, problem.version):
+        raise StoreError(f"store {url}: a campaign of {attrs.get('problem_id')} version "
+                         f"{attrs.get('problem_version')}, not {problem.id} version {problem.version}")
+
+
+def campaign(config: str, store: str | None = None, address: str | None = None, progress=sys.stderr) -> dict:
+    """Validate (before anything is written), then run or resume every stage on the Ray cluster at `address`
+    (None: a local Ray started here)."""
+    cfg = load_campaign_config(config, store)
+    problem = load_problem(cfg.problem)
+    check_campaign_store(cfg.store, problem)
+    from trainer import load_config
+    load_config(cfg.trainer)
+    if address:
+        ray.init(address=address)
+    else:
+        ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1), include_dashboard=False)
+    try:
+        return Campaign(cfg, progress).run()
+    finally:
+        ray.shutdown()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m cluster.campaign", description=__doc__)
+    ap.add_argument("--config", required=True)
+    ap.add_argument("--store", default=None, help="override the config's campaign store URL")
+    ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
+    args = ap.parse_args(argv)
+    try:
+        print(json.dumps(campaign(args.config, args.store, args.address)))
+    except (ConfigError, StoreError, ValueError) as exc:
+        print(f"lowthrust campaign: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

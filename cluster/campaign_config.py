@@ -1,0 +1,117 @@
+"""Campaign configuration (configs/campaigns/*.yaml): the closed loop seed -> train -> rounds of model-generated
+data -> evaluate, validated on load with file, key, value and allowed range. Nothing is written here."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from workers.config import ConfigError, Section, read_yaml
+from workers.problem import known_problems, load_problem
+
+from .evaluation_config import EvaluationConfig, load_evaluation_config
+
+
+@dataclass(frozen=True)
+class CampaignConfig:
+    source: str
+    problem: str
+    store: str                            # the campaign's root: training/, heldout/, reference/, models/, evaluation/
+    report: str                           # directory of report.md (the evaluation's report goes to report/evaluation)
+    seed_sampler: str                     # act or us
+    seed_alphas: tuple[float, ...]
+    seed_solutions: int                   # per level
+    seed_budget: int                      # samples per level at most
+    trainer: str
+    rounds: int
+    new_alphas: tuple[float, ...]         # levels the model adds between the seed levels from round 1 on
+    round_samples: int                    # model samples per level and round
+    act_share: float                      # collapse guard: ACT samples beside the model's, as a share of them
+    dm_steps: int | None
+    dm_guidance: float
+    target: int                           # solutions per level (all samplers): a level that has them is left out
+    min_novel_share: float                # stop after a round whose new solutions are less novel than this
+    min_yield_ratio: float                # stop after a round whose model yield fell below this x the last one
+    heldout_samples: int                  # the model's samples at each test level after every training
+    diversity_alpha: float                # level of the energy distance to a held-out ACT sample
+    reference_solutions: int              # size of that ACT sample
+    distinct_fraction: float
+    hypervolume_reference: tuple[float, float]
+    evaluation: EvaluationConfig          # test levels, methods, budgets (its store, model and data: the campaign's)
+    path: str | None
+    mode: str | None
+    workers: int
+    batch_size: int
+    max_inflight: int
+    seed: int
+
+    @property
+    def levels(self) -> tuple[float, ...]:
+        """Every training level: the seed's and the model's new ones, ascending."""
+        return tuple(sorted(set(self.seed_alphas) | set(self.new_alphas)))
+
+    def url(self, *parts: str) -> str:
+        return "/".join([self.store.rstrip("/"), *parts])
+
+
+_KEYS = {"problem", "store", "report", "seed", "trainer", "rounds", "round", "stop", "heldout", "diversity",
+         "evaluation", "path", "mode", "workers", "batch_size", "max_inflight", "rng_seed"}
+
+
+def _only(section: Section, keys: set[str], where: str) -> None:
+    unknown = set(section.data) - keys
+    if unknown:
+        raise ConfigError(f"{section.source}: unknown key(s) in {where}: {', '.join(sorted(unknown))}")
+
+
+def load_campaign_config(path: str | Path, store: str | None = None) -> CampaignConfig:
+    top = read_yaml(path)
+    _only(top, _KEYS, "the campaign")
+    problem_id = top.string("problem")
+    if problem_id not in known_problems():
+        raise top.fail("problem", problem_id, f"known problems: {', '.join(known_problems())}")
+    p = load_problem(problem_id)
+    lo, hi = p.alpha_range
+    seed, rnd, stop = top.section("seed"), top.section("round"), top.section("stop")
+    held, div = top.section("heldout"), top.section("diversity")
+    _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
+    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "dm_steps", "dm_guidance"}, "round")
+    _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
+    _only(held, {"samples"}, "heldout")
+    _only(div, {"alpha", "reference_solutions", "distinct_fraction", "hypervolume_reference"}, "diversity")
+    seed_alphas = seed.number_list("alphas", lo, hi, "thrust levels", f" for {problem_id}")
+    new_alphas = rnd.number_list("new_alphas", lo, hi, "thrust levels") if rnd.raw("new_alphas", []) else ()
+    store = store or top.string("store")
+    ev_path = top.string("evaluation")
+    evaluation = load_evaluation_config(ev_path, store=f"{store.rstrip('/')}/evaluation")
+    if evaluation.problem != problem_id:
+        raise top.fail("evaluation", ev_path, f"evaluates {evaluation.problem}, not {problem_id}")
+    cfg = CampaignConfig(
+        source=str(path), problem=problem_id, store=store, report=top.string("report"),
+        seed_sampler=seed.string("sampler", ("act", "us"), default="act"), seed_alphas=seed_alphas,
+        seed_solutions=seed.integer("solutions_per_level", 1), seed_budget=seed.integer("sample_budget_per_level", 1),
+        trainer=top.string("trainer"), rounds=top.integer("rounds", 0, 1000),
+        new_alphas=new_alphas, round_samples=rnd.integer("samples_per_level", 1),
+        act_share=rnd.number("act_share", 0.0, 10.0, default=0.0), dm_guidance=rnd.number("dm_guidance", 0.0, 100.0, default=0.0),
+        dm_steps=rnd.integer("dm_steps", 1, 100_000) if rnd.has("dm_steps") else None,
+        target=stop.integer("solutions_per_level", 1),
+        min_novel_share=stop.number("min_novel_share", 0.0, 1.0, default=0.0),
+        min_yield_ratio=stop.number("min_yield_ratio", 0.0, 1.0, default=0.0),
+        heldout_samples=held.integer("samples", 1),
+        diversity_alpha=div.number("alpha", lo, hi), reference_solutions=div.integer("reference_solutions", 2),
+        distinct_fraction=div.number("distinct_fraction", 0.0, 0.5, lo_open=True),
+        hypervolume_reference=div.vector("hypervolume_reference", 2),
+        evaluation=evaluation,
+        path=top.string("path", ("lower", "upper")) if top.has("path") else None,
+        mode=top.string("mode", ("feasible", "optimal")) if top.has("mode") else None,
+        workers=top.integer("workers", 1, 10_000), batch_size=top.integer("batch_size", 1, 1_000_000),
+        max_inflight=top.integer("max_inflight", 1, 100_000), seed=top.integer("rng_seed", 0, 2**63 - 1))
+    overlap = [a for a in evaluation.test_alphas if any(abs(a - b) < 1e-9 for b in cfg.levels)]
+    if overlap:
+        raise ConfigError(f"{ev_path}: key 'test_alphas' = {list(evaluation.test_alphas)}: {overlap} is a training "
+                          f"level of the campaign {path} ({list(cfg.levels)}); test levels must be unseen")
+    if not any(abs(cfg.diversity_alpha - a) < 1e-9 for a in cfg.levels):
+        raise top.fail("diversity.alpha", cfg.diversity_alpha, f"one of the training levels {list(cfg.levels)}")
+    if not any(abs(evaluation.jitter_holdout - a) < 1e-9 for a in cfg.seed_alphas):
+        raise ConfigError(f"{ev_path}: key 'jitter_holdout' = {evaluation.jitter_holdout}: must be a seed level "
+                          f"of the campaign ({list(cfg.seed_alphas)})")
+    return cfg

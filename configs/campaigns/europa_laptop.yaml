@@ -1,0 +1,36 @@
+# The closed loop on a laptop (2 cores, local Ray, local Zarr): ACT seeds four Europa DRO -> DRO levels, the
+# `small` model trains on them, two rounds of the model's own samples at the seed levels and one new level (0.65)
+# add training data, each followed by a retrain and a held-out check at the unseen test levels, then the
+# evaluation of configs/evaluations/europa_laptop.yaml (test 0.9 and 0.75) with the last model. `make demo`.
+problem: europa_dro
+store: out/campaigns/europa_laptop.zarr
+report: out/campaigns/europa_laptop
+seed:
+  sampler: act
+  alphas: [0.6, 0.7, 0.8, 1.0]
+  solutions_per_level: 60
+  sample_budget_per_level: 400000
+trainer: small
+rounds: 2
+round:
+  new_alphas: [0.65]                 # a level no seed data covers: the model fills it
+  samples_per_level: 2000            # model samples per level and round
+  act_share: 0.25                    # collapse guard: ACT samples beside the model's (0.25 x as many)
+  dm_steps: 20
+  dm_guidance: 0
+stop:
+  solutions_per_level: 400           # a level with this many solutions (all samplers) gets no more samples
+  min_novel_share: 0.2               # stop after a round whose solutions are mostly near-copies of earlier ones
+  min_yield_ratio: 0.5               # or whose model yield halved against the round before
+heldout:
+  samples: 2000                      # model samples at each test level after every training
+diversity:
+  alpha: 0.7                         # energy distance of each round's solutions here ...
+  reference_solutions: 30            # ... to this many ACT solutions kept out of training
+  distinct_fraction: 1.0e-3
+  hypervolume_reference: [150, 450]
+evaluation: configs/evaluations/europa_laptop.yaml   # its store, model and training data: the campaign's
+workers: 2
+batch_size: 1000
+max_inflight: 4
+rng_seed: 0

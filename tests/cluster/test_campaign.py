@@ -1,0 +1,176 @@
+"""The closed loop on real parts (local Ray, Zarr directories, a tiny MLP model): ACT seed, training, two rounds
+of model-generated data with the ACT guard at the seed levels and a new level between them, held-out checks,
+DOP853 verification of every training solution, the evaluation and the report; a rerun redoes nothing;
+kill -9 inside a round, then a rerun, loses and duplicates no batch; bad configs exit 2 and write nothing."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+import zarr
+
+from cluster.campaign import Campaign
+from cluster.campaign_config import load_campaign_config
+from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SolutionStore
+from tests.cluster.synthetic_store import TINY
+
+B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
+
+
+def _write(d, name="campaign", evaluation_over=None, **over):
+    ev = {"problem": "europa_dro", "training_store": "unused", "model": "unused", "test_alphas": [0.97],
+          "samples": 300, "methods": ["act", "dm"], "dm_guidance": [0], "dm_steps": 5,
+          "jitter_bandwidths": [1e-3], "jitter_holdout": 0.95, "jitter_selection_samples": 150,
+          "distinct_fraction": 1e-3, "amortize_levels": 10, "hypervolume_reference": [150, 450],
+          "batch_size": 150, "workers": 2, "max_inflight": 4, "store": "unused", "report": "unused", "seed": 0,
+          **(evaluation_over or {})}
+    (d / f"{name}_evaluation.yaml").write_text(yaml.safe_dump(ev))
+    trainer_cfg = d / "tiny.yaml"
+    trainer_cfg.write_text(yaml.safe_dump({**TINY, "arch": "mlp", "epochs": 3, "diffusion_steps": 50,
+                                           "sample_steps": 5}))
+    cfg = {"problem": "europa_dro", "store": str(d / f"{name}.zarr"), "report": str(d / f"{name}_report"),
+           "seed": {"sampler": "act", "alphas": [0.9, 0.95, 1.0], "solutions_per_level": 4,
+                    "sample_budget_per_level": 12000},
+           "trainer": str(trainer_cfg), "rounds": 2,
+           "round": {"new_alphas": [0.925], "samples_per_level": 300, "act_share": 0.5, "dm_steps": 5},
+           "stop": {"solutions_per_level": 1000},
+           "heldout": {"samples": 300},
+           "diversity": {"alpha": 1.0, "reference_solutions": 3, "distinct_fraction": 1e-3,
+                         "hypervolume_reference": [150, 450]},
+           "evaluation": str(d / f"{name}_evaluation.yaml"),
+           "workers": 2, "batch_size": 150, "max_inflight": 4, "rng_seed": 0, **over}
+    path = d / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def campaign_run(ray_local, tmp_path_factory):
+    d = tmp_path_factory.mktemp("campaign")
+    cfg = load_campaign_config(_write(d))
+    t0 = time.perf_counter()
+    summary = Campaign(cfg, progress=None).run()
+    return d, cfg, summary, time.perf_counter() - t0
+
+
+def test_every_stage_is_recorded_and_rounds_add_model_data(campaign_run):
+    d, cfg, summary, _ = campaign_run
+    stages = zarr.open_group(cfg.store, mode="r").attrs["stages"]
+    for s in ("seed", "reference", "train_0", "check_0", "round_1", "train_1", "check_1", "round_2", "train_2",
+              "check_2", "evaluate"):
+        assert s in stages, s
+    batches = SolutionStore.open(cfg.url("training")).batches()
+    dm, act = SAMPLERS.index("dm"), SAMPLERS.index("act")
+    for r in (1, 2):
+        rec = stages[f"round_{r}"]
+        assert set(rec["levels"]) == {"0.9", "0.925", "0.95", "1"}          # the new level too
+        for lv in rec["levels"].values():
+            assert lv["dm"]["samples"] == 300                                 # each round its own budget
+            assert lv["act"]["samples"] == 150                                # the guard: half as many ACT
+        assert rec["training_set"] >= stages["train_0"]["samples"]
+        assert 0 <= rec["novel_share"] <= 1
+    # model samples per level: two rounds of 300, no batch twice
+    at = np.isclose(batches[:, B["alpha"]], 0.925) & (batches[:, B["sampler"]] == dm)
+    assert batches[at, B["samples"]].sum() == 600
+    keys = [tuple(b) for b in batches[:, [B["alpha"], B["sampler"], B["batch"]]]]
+    assert len(keys) == len(set(keys))
+    assert not np.any(np.isclose(batches[batches[:, B["sampler"]] == act, B["alpha"]], 0.97))   # test level unseen
+    for r in (0, 1, 2):
+        assert stages[f"check_{r}"]["levels"]["0.97"]["samples"] == 300
+
+
+def test_every_training_solution_rechecks_with_the_reference(campaign_run):
+    d, cfg, _, _ = campaign_run
+    ver = zarr.open_group(cfg.store, mode="r").attrs["verification"]
+    n = len(SolutionStore.open(cfg.url("training")).solutions())
+    assert ver["checked"] == n and ver["meet_tolerance"] == n > 0
+
+
+def test_report_has_rounds_savings_and_figure(campaign_run):
+    d, cfg, summary, _ = campaign_run
+    text = open(summary["report"]).read()
+    assert "## Rounds" in text and "## Against ACT alone" in text and "held-out 0.97" in text
+    assert (d / "campaign_report" / "rounds.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len((d / "campaign_report" / "rounds.csv").read_text().splitlines()) == 4      # header, rounds 0-2
+    assert (d / "campaign_report" / "evaluation" / "report.md").exists()
+
+
+def _listing(path) -> dict:
+    out = {}
+    for root, _, files in os.walk(path):
+        for f in files:
+            p = os.path.join(root, f)
+            out[p] = os.path.getsize(p)
+    return out
+
+
+def test_rerun_redoes_nothing(campaign_run):
+    d, cfg, _, first_s = campaign_run
+    before = SolutionStore.open(cfg.url("training")).committed()
+    t0 = time.perf_counter()
+    Campaign(cfg, progress=None).run()
+    assert SolutionStore.open(cfg.url("training")).committed() == before
+    assert time.perf_counter() - t0 < first_s / 3
+
+
+def _campaign(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "cluster.cli", "campaign", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_kill_minus_9_in_a_round_then_rerun_loses_and_duplicates_nothing(campaign_run):
+    d, cfg, _, _ = campaign_run
+    path = _write(d, name="killed")
+    proc = _campaign("--config", path, start_new_session=True)
+    store = d / "killed.zarr"
+    deadline = time.time() + 400
+    while time.time() < deadline:                    # kill once round 1 has committed a model batch
+        try:
+            b = SolutionStore.open(str(store / "training")).batches()
+            if np.any(b[:, B["sampler"]] == SAMPLERS.index("dm")):
+                break
+        except Exception:                            # noqa: BLE001 - not there yet
+            pass
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    res = _campaign("--config", path)
+    out, err = res.communicate(timeout=900)
+    assert res.returncode == 0, err[-3000:]
+    b = SolutionStore.open(str(store / "training")).batches()
+    ref = SolutionStore.open(cfg.url("training")).batches()
+    keys = sorted(map(tuple, b[:, [B["alpha"], B["sampler"], B["batch"]]].tolist()))
+    assert len(keys) == len(set(keys))
+    # the seed, the guard and round 1 (same model) are deterministic: the same batches as the uninterrupted run
+    ref_keys = sorted(map(tuple, ref[:, [B["alpha"], B["sampler"], B["batch"]]].tolist()))
+    assert keys == ref_keys
+
+
+@pytest.mark.parametrize("change,message", [
+    ({"magic": 1}, "unknown key(s) in the campaign: magic"),
+    ({"rounds": -1}, "key 'rounds' = -1"),
+    ({"round": {"new_alphas": [0.97], "samples_per_level": 300}}, "is a training level"),
+])
+def test_bad_campaign_config_is_one_line_exit_2_and_writes_nothing(tmp_path, change, message):
+    path = _write(tmp_path, name="bad", **change)
+    res = _campaign("--config", path)
+    out, err = res.communicate(timeout=120)
+    assert res.returncode == 2 and message in err and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "bad.zarr").exists()
+
+
+def test_store_of_another_problem_is_refused(campaign_run, tmp_path):
+    d, cfg, _, _ = campaign_run
+    gto = tmp_path / "gto.zarr"
+    zarr.open_group(str(gto), mode="w").attrs.update({"kind": "campaign", "problem_id": "gto_halo",
+                                                      "problem_version": 1})
+    before = _listing(gto)
+    res = _campaign("--config", _write(tmp_path, name="other"), "--store", str(gto))
+    out, err = res.communicate(timeout=120)
+    assert res.returncode == 2 and "a campaign of gto_halo" in err, err
+    assert _listing(gto) == before
