@@ -14,12 +14,12 @@ trainer: small
 rounds: 2
 round:
   new_alphas: [0.65]                 # a level no seed data covers: the model fills it
-  samples_per_level: 2000            # model samples per level and round
+  samples_per_level: 6000            # model samples per level and round
   act_share: 0.25                    # collapse guard: ACT samples beside the model's (0.25 x as many)
   dm_steps: 20
   dm_guidance: 0
 stop:
-  solutions_per_level: 400           # a level with this many solutions (all samplers) gets no more samples
+  solutions_per_level: 700           # a level with this many solutions (all samplers) gets no more samples
   min_novel_share: 0.2               # stop after a round whose solutions are mostly near-copies of earlier ones
   min_yield_ratio: 0.5               # or whose model yield halved against the round before
 heldout:

@@ -7,14 +7,16 @@ training_run: configs/runs/europa_laptop_train.yaml
 model: out/models/europa_laptop.pt
 trainer: small                       # trainer config used when the model does not exist yet
 test_alphas: [0.9, 0.75]
-samples: 10000                       # initializations per method and test level
+samples: 5000                        # initializations per method and test level
 methods: [us, act, reuse, jitter, continuation, dm]
-dm_guidance: [0, 0.5, 1, 3]          # one DM row per guidance strength w
+dm_guidance: [0, 1]                  # one DM row per guidance strength w (0.5 and 3 fell between / below:
+                                     # docs/evaluation_europa_laptop, 10,000 each)
 dm_steps: 20                         # DDIM steps (null: the model config's)
 jitter_bandwidths: [3.0e-4, 1.0e-3, 3.0e-3, 1.0e-2]   # Gaussian sd as a fraction of each costate's range
 jitter_holdout: 0.7                  # training level held out to choose the bandwidth (from 0.6 and 0.8)
 jitter_selection_samples: 4000
-continuation_starts: 60             # neighbouring solutions solved at the test level (SLSQP, feasible mode)
+continuation_starts: 20             # neighbouring solutions solved at the test level (SLSQP, feasible mode;
+                                     # ~10 core-s each on this horizon)
 distinct_fraction: 1.0e-3            # duplicates merged / novelty at this fraction of the costate ranges
 amortize_levels: 10                  # new levels the training data and training are shared over
 hypervolume_reference: [150, 450]    # (tau_s [TU], dv [m/s]) reference point of the Pareto hypervolume

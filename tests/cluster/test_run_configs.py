@@ -36,3 +36,14 @@ def test_shipped_evaluation_config_is_valid(path):
     narrow = min(gaps.values())
     assert any(abs(t - (a + b) / 2) < 1e-9 and gaps[(a, b)] >= 2 * narrow - 1e-9
                for t in cfg.test_alphas for a, b in gaps)
+
+
+CAMPAIGNS = sorted(Path("configs/campaigns").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", CAMPAIGNS, ids=lambda p: p.stem)
+def test_shipped_campaign_config_is_valid(path):
+    from cluster.campaign_config import load_campaign_config
+    cfg = load_campaign_config(str(path))
+    assert len(cfg.seed_alphas) >= 3 and cfg.rounds >= 1
+    assert not set(cfg.evaluation.test_alphas) & set(cfg.levels)

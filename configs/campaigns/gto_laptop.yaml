@@ -1,0 +1,38 @@
+# The closed loop on the GTO -> L1 halo problem (upper path: screen at delta = 0.05, SLSQP in feasible mode to
+# 1e-3), on a laptop: ACT seeds four levels, the model adds two rounds of its own solved samples at them and at
+# 0.3, then the evaluation of configs/evaluations/gto_laptop.yaml (test 0.8 and 0.5). Every model sample that
+# passes the screening costs a solve (0.3-3.6 core-s), so the rounds are small.
+problem: gto_halo
+store: out/campaigns/gto_laptop.zarr
+report: out/campaigns/gto_laptop
+seed:
+  sampler: act
+  alphas: [0.2, 0.4, 0.6, 1.0]
+  solutions_per_level: 40
+  sample_budget_per_level: 100000
+trainer: small
+rounds: 2
+round:
+  new_alphas: [0.3]
+  samples_per_level: 300
+  act_share: 0.25
+  dm_steps: 20
+  dm_guidance: 1                     # the GTO evaluation's best at 0.5 (w = 3 at 0.8)
+stop:
+  solutions_per_level: 300
+  min_novel_share: 0.2
+  min_yield_ratio: 0.5
+heldout:
+  samples: 300
+diversity:
+  alpha: 0.4
+  reference_solutions: 20
+  distinct_fraction: 1.0e-3
+  hypervolume_reference: [12, 1500]
+evaluation: configs/evaluations/gto_laptop.yaml
+path: upper
+mode: feasible
+workers: 2
+batch_size: 250
+max_inflight: 4
+rng_seed: 0
