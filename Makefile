@@ -13,13 +13,11 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-# Main job on the embedded default: the data-generation service on local Ray with a local Zarr store
-# (configs/runs/smoke.yaml), its export, and a screening at alpha = 1 with PNGs, all under out/.
+# Main job on the embedded default: the closed-loop campaign (ACT seed, training, two rounds of model-generated
+# data, evaluation at unseen levels, report) on local Ray with local Zarr stores under out/campaigns/; it ends
+# by printing the path of report.md, and a rerun after it finished takes seconds.
 demo: setup
-	$(VENV)/bin/lowthrust generate --config configs/runs/smoke.yaml
-	$(VENV)/bin/lowthrust export out/runs/smoke.zarr --csv out/demo/smoke_solutions.csv
-	$(VENV)/bin/lowthrust screen --problem europa_dro --alpha 1.0 --sampler act --samples 4000 --seed 0 \
-		--csv out/demo/europa_dro_alpha1.csv --plots out/demo
+	$(VENV)/bin/lowthrust campaign --config configs/campaigns/europa_laptop.yaml
 
 test: setup
 	$(PY) -m pytest -q

@@ -143,7 +143,7 @@ class Campaign:
             self.release_workers()
             self.say(f"train {r}: {self.cfg.trainer} on {self.cfg.url('training')}")
             summary = fit_in_actor(self.cfg.url("training"), self.cfg.trainer, model, ("act", "us", "dm"), None,
-                                   True, self.progress, f"train {r}: ")
+                                   True, self.progress, f"train {r}: ", thin=self.cfg.thin_fraction)
             self.finish(f"train_{r}", {"model": model, "samples": summary["samples"],
                                        "val_loss": summary["val_loss"], "train_s": summary["train_s"]})
         return model
@@ -186,8 +186,9 @@ class Campaign:
         short, marks = start["levels"], start["marks"]
         self.say(f"round {r}: model {model} at {short}, {c.round_samples} samples per level")
         # Cumulative budgets, so that a rerun resumes the round's own runs: a level short of the target now was
-        # short in every earlier round, so it holds (r - 1) rounds of model samples already.
-        self.pipeline(self.run_config("dm", short, 10**9, r * c.round_samples, c.url("training"), model,
+        # short in every earlier round, so it holds (r - 1) rounds of model samples already; the model's
+        # solutions at a level stop at the target (a yield of tens of percent would overshoot it many times).
+        self.pipeline(self.run_config("dm", short, c.target, r * c.round_samples, c.url("training"), model,
                                       seed_offset=10 + r), stage)
         act_n = int(round(c.act_share * c.round_samples))
         seeded = self.done("seed")["samples"] if c.seed_sampler == "act" else {}

@@ -25,7 +25,9 @@ class CampaignConfig:
     rounds: int
     new_alphas: tuple[float, ...]         # levels the model adds between the seed levels from round 1 on
     round_samples: int                    # model samples per level and round
-    act_share: float                      # collapse guard: ACT samples beside the model's, as a share of them
+    act_share: float                      # ACT samples beside the model's, as a share of them
+    thin_fraction: float                  # collapse guard: the model's rows enter training thinned at this
+                                          # fraction of the costate ranges (0: all of them)
     dm_steps: int | None
     dm_guidance: float
     target: int                           # solutions per level (all samplers): a level that has them is left out
@@ -74,7 +76,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     seed, rnd, stop = top.section("seed"), top.section("round"), top.section("stop")
     held, div = top.section("heldout"), top.section("diversity")
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
-    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "dm_steps", "dm_guidance"}, "round")
+    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "thin_fraction", "dm_steps", "dm_guidance"},
+          "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")
     _only(div, {"alpha", "reference_solutions", "distinct_fraction", "hypervolume_reference"}, "diversity")
@@ -91,7 +94,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         seed_solutions=seed.integer("solutions_per_level", 1), seed_budget=seed.integer("sample_budget_per_level", 1),
         trainer=top.string("trainer"), rounds=top.integer("rounds", 0, 1000),
         new_alphas=new_alphas, round_samples=rnd.integer("samples_per_level", 1),
-        act_share=rnd.number("act_share", 0.0, 10.0, default=0.0), dm_guidance=rnd.number("dm_guidance", 0.0, 100.0, default=0.0),
+        act_share=rnd.number("act_share", 0.0, 10.0, default=0.0),
+        thin_fraction=rnd.number("thin_fraction", 0.0, 0.5, default=0.0), dm_guidance=rnd.number("dm_guidance", 0.0, 100.0, default=0.0),
         dm_steps=rnd.integer("dm_steps", 1, 100_000) if rnd.has("dm_steps") else None,
         target=stop.integer("solutions_per_level", 1),
         min_novel_share=stop.number("min_novel_share", 0.0, 1.0, default=0.0),

@@ -16,8 +16,27 @@ _COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 LAMBDA = MODEL_FEATURES[2:]                      # lambda_r0, lambda_v0
 
 
-def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation: float | None = None):
-    """(features (n, L), alphas (n,), problem) of the committed solutions in the store at url."""
+def thin_model_rows(rows: np.ndarray, fraction: float) -> np.ndarray:
+    """Mask of solution rows keeping every row of the other samplers and, per level, only the model's (sampler
+    dm) rows farther than `fraction` of the costate ranges (inf-norm) from every row kept before them: a closed
+    loop trained on all its own samples sharpens onto them and loses the unseen levels (docs: the campaign)."""
+    from analysis.evaluation import costate_space
+    from analysis.metrics import distinct_mask
+    model = rows[:, _COL["sampler"]] == SAMPLERS.index("dm")
+    keep = ~model
+    free, ranges = costate_space(rows)
+    alphas = np.round(rows[:, _COL["alpha"]], 9)
+    for a in np.unique(alphas[model]):
+        level = np.flatnonzero(alphas == a)
+        order = level[np.argsort(model[level], kind="stable")]          # the other samplers' rows first
+        keep[order[distinct_mask(rows[order][:, free], ranges, fraction)]] = True
+    return keep
+
+
+def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation: float | None = None,
+                  thin: float = 0.0):
+    """(features (n, L), alphas (n,), problem) of the committed solutions in the store at url; thin > 0: the
+    model's own rows thinned as thin_model_rows does."""
     store = SolutionStore.open(url)
     problem = load_problem(store.problem_id)
     rows = store.solutions()
@@ -25,15 +44,17 @@ def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation:
     if max_violation is not None:
         mask &= rows[:, _COL["violation"]] <= max_violation
     rows = rows[mask]
+    if thin > 0 and len(rows):
+        rows = rows[thin_model_rows(rows, thin)]
     if len(rows) == 0:
         raise ValueError(f"store {url}: no solutions from samplers {', '.join(samplers)}")
     return rows[:, [_COL[f] for f in problem.features]], rows[:, _COL["alpha"]], problem
 
 
 def fit_store(url: str, config="small", out: str | None = None, samplers: tuple[str, ...] = ("act",),
-              resume: bool = False, epochs: int | None = None, progress=sys.stderr):
+              resume: bool = False, epochs: int | None = None, progress=sys.stderr, thin: float = 0.0):
     """Train on a store's solutions, checkpointing to `out` (path or URL) each epoch; (model, summary)."""
-    features, alphas, problem = training_data(url, tuple(samplers))
+    features, alphas, problem = training_data(url, tuple(samplers), thin=thin)
     model = fit(features, alphas, config, alpha_range=problem.alpha_range, problem=problem.id,
                 feature_names=list(problem.features), checkpoint=out, resume=resume, progress=progress,
                 epochs=epochs)

@@ -14,12 +14,18 @@ trainer: small
 rounds: 2
 round:
   new_alphas: [0.65]                 # a level no seed data covers: the model fills it
-  samples_per_level: 6000            # model samples per level and round
-  act_share: 0.25                    # collapse guard: ACT samples beside the model's (0.25 x as many)
+  samples_per_level: 1000            # model samples per level and round (at training levels the model's
+                                     # yield is tens of percent)
+  act_share: 1.0                     # as many ACT samples beside the model's (at 0.1 % they add little)
+  thin_fraction: 1.0e-2              # collapse guard: the model's solutions train only where they are farther
+                                     # than 1 % of the ranges from those kept before them (ACT first); trained
+                                     # on all of them the model lost the unseen levels (0.9: 2.0 -> 0.45 %),
+                                     # thinned 4.35 % (docs/campaign_europa_laptop)
   dm_steps: 20
   dm_guidance: 0
 stop:
-  solutions_per_level: 700           # a level with this many solutions (all samplers) gets no more samples
+  solutions_per_level: 700           # a level with this many solutions (all samplers) gets no more samples,
+                                     # and the model's solutions at a level stop there
   min_novel_share: 0.2               # stop after a round whose solutions are mostly near-copies of earlier ones
   min_yield_ratio: 0.5               # or whose model yield halved against the round before
 heldout:

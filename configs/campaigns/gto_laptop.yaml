@@ -16,6 +16,7 @@ round:
   new_alphas: [0.3]
   samples_per_level: 300
   act_share: 0.25
+  thin_fraction: 1.0e-2              # collapse guard (see europa_laptop.yaml)
   dm_steps: 20
   dm_guidance: 1                     # the GTO evaluation's best at 0.5 (w = 3 at 0.8)
 stop:

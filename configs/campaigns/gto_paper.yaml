@@ -15,6 +15,7 @@ round:
   new_alphas: []
   samples_per_level: 20000
   act_share: 0.1
+  thin_fraction: 1.0e-2              # collapse guard (see europa_laptop.yaml)
   dm_guidance: 1
 stop:
   solutions_per_level: 27000

@@ -5,14 +5,14 @@ training_run: configs/runs/gto_laptop_train.yaml
 model: out/models/gto_laptop.pt
 trainer: small
 test_alphas: [0.8, 0.5]
-samples: 2000
+samples: 1500                        # initializations per method and level (the DM's are nearly all solved)
 methods: [us, act, reuse, jitter, continuation, dm]
-dm_guidance: [0, 1, 3]
+dm_guidance: [1, 3]                  # w = 0 fell below both at 0.8 and matched w = 1 at 0.5 (2,000 each)
 dm_steps: 20
 jitter_bandwidths: [3.0e-3, 1.0e-2, 3.0e-2]
 jitter_holdout: 0.4
-jitter_selection_samples: 600
-continuation_starts: 60
+jitter_selection_samples: 400
+continuation_starts: 30
 distinct_fraction: 1.0e-3
 amortize_levels: 10
 hypervolume_reference: [12, 1500]

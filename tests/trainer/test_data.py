@@ -1,0 +1,30 @@
+"""The campaign's collapse guard on real solution rows: every non-model row stays, the model's rows are thinned
+per level against what was kept before them."""
+import numpy as np
+
+from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS
+from trainer.data import thin_model_rows
+
+C = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
+
+
+def _rows(rng, alpha, sampler, lam):
+    r = np.zeros((len(lam), len(SOLUTION_COLUMNS)))
+    r[:, C["alpha"]], r[:, C["sampler"]], r[:, C["lm"]] = alpha, SAMPLERS.index(sampler), -1.0
+    r[:, [C["lr1"], C["lr2"], C["lv1"], C["lv2"]]] = lam
+    return r
+
+
+def test_thinning_keeps_other_samplers_and_spreads_the_model_rows(rng):
+    act = _rows(rng, 0.7, "act", rng.uniform(0, 1, (200, 4)))
+    near_copies = act[:50, [C["lr1"], C["lr2"], C["lv1"], C["lv2"]]] + 1e-5          # model rows on top of ACT
+    spread = rng.uniform(2, 3, (40, 4))                                                  # far from everything
+    dup = np.repeat(spread[:5], 20, axis=0) + rng.normal(0, 1e-6, (100, 4))             # a tight model cluster
+    rows = np.vstack([act, _rows(rng, 0.7, "dm", near_copies), _rows(rng, 0.7, "dm", spread),
+                      _rows(rng, 0.7, "dm", dup), _rows(rng, 0.8, "dm", dup)])
+    keep = thin_model_rows(rows, 1e-2)
+    assert keep[:200].all()                                      # every ACT row
+    assert not keep[200:250].any()                               # model rows within 1 % of an ACT row
+    assert keep[250:290].sum() >= 35                             # spread model rows mostly kept
+    assert not keep[290:390].any()                               # the cluster's copies of kept spread rows
+    assert 1 <= keep[390:].sum() <= 5                            # another level: thinned on its own
