@@ -147,13 +147,14 @@ def _plot_rounds(stages: dict, tests, path: Path) -> None:
     ax[0].set(xlabel="round", ylabel="model yield [%]", title="Model yield per level")
     ax[0].legend(fontsize=7)
     ax[1].plot(rounds, [100 * stages[f"round_{r}"]["novel_share"] for r in rounds], "o-", label="novel [%]")
-    ax[1].set(xlabel="round", ylabel="novel share of added [%]", title="Diversity of what each round added")
+    ax[1].set(xlabel="round", ylabel="novel share of added [%]", title="Diversity of what each round added",
+              ylim=(0, 105))
     e = [stages[f"round_{r}"].get("energy_distance") for r in rounds]
     twin = ax[1].twinx()
     twin.plot(rounds, [np.nan if v is None else v for v in e], "s--", color="C3", label="energy distance")
     twin.set_ylabel("energy distance to held-out ACT")
-    ax[1].legend(loc="upper left", fontsize=7)
-    twin.legend(loc="upper right", fontsize=7)
+    ax[1].legend(loc="lower left", fontsize=7)
+    twin.legend(loc="lower right", fontsize=7)
     checks = sorted(int(k.split("_")[1]) for k in stages if k.startswith("check_"))
     for a in tests:
         ax[2].plot(checks, [stages[f"check_{r}"]["levels"][f"{a:g}"]["feasibility_pct"] for r in checks], "o-",
