@@ -38,8 +38,8 @@ from workers.problem import load_problem
 
 from .campaign_config import CampaignConfig, load_campaign_config
 from .evaluation import Evaluation, verify_rows
-from .evaluation_config import check_inputs
-from .pipeline import run_pipeline, search_workers, store_writer
+from .evaluation_config import check_group_store, check_inputs
+from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
 
 
@@ -94,7 +94,6 @@ class Campaign:
         try:
             actors = (writer, self.workers)
             if rc.sampler == "dm":
-                from .pipeline import sampler_actor
                 actors = actors + (sampler_actor(rc.model, rc.dm_steps, rc.dm_guidance),)
             return run_pipeline(rc, progress=self.progress, actors=actors)
         finally:
@@ -325,29 +324,12 @@ def _open_root(cfg: CampaignConfig, problem) -> zarr.Group:
     return group
 
 
-def check_campaign_store(url: str, problem) -> None:
-    """A campaign store must be new (creatable) or a campaign of this problem and version. Reads only."""
-    try:
-        group = zarr.open_group(url, mode="r")
-    except (FileNotFoundError, zarr.errors.GroupNotFoundError):
-        SolutionStore.check(url, problem.id, problem.version)
-        return
-    except (ImportError, OSError, ValueError) as exc:
-        raise StoreError(f"store {url}: unreachable ({exc})") from None
-    attrs = group.attrs
-    if attrs.get("kind") != "campaign":
-        raise StoreError(f"store {url}: exists and is not a lowthrust campaign store")
-    if (attrs.get("problem_id"), attrs.get("problem_version")) != (problem.id, problem.version):
-        raise StoreError(f"store {url}: a campaign of {attrs.get('problem_id')} version "
-                         f"{attrs.get('problem_version')}, not {problem.id} version {problem.version}")
-
-
 def campaign(config: str, store: str | None = None, address: str | None = None, progress=sys.stderr) -> dict:
     """Validate (before anything is written), then run or resume every stage on the Ray cluster at `address`
     (None: a local Ray started here)."""
     cfg = load_campaign_config(config, store)
     problem = load_problem(cfg.problem)
-    check_campaign_store(cfg.store, problem)
+    check_group_store(cfg.store, "campaign", problem.id, problem.version)
     from trainer import load_config
     load_config(cfg.trainer)
     if address:

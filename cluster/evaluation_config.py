@@ -121,11 +121,12 @@ def check_inputs(cfg: EvaluationConfig) -> None:
     else:
         import trainer
         trainer.load(cfg.model, problem=problem.id, features=list(problem.features), device="cpu")
-    check_evaluation_store(cfg.store, problem.id, problem.version)
+    check_group_store(cfg.store, "evaluation", problem.id, problem.version)
 
 
-def check_evaluation_store(url: str, problem_id: str, problem_version: int) -> None:
-    """An evaluation store must be new (creatable) or an evaluation of this problem and version."""
+def check_group_store(url: str, kind: str, problem_id: str, problem_version: int) -> None:
+    """A store of `kind` (evaluation, campaign) must be new (creatable) or one of that kind for this problem and
+    version. Reads only; raises StoreError."""
     import zarr
     try:
         group = zarr.open_group(url, mode="r")
@@ -135,8 +136,8 @@ def check_evaluation_store(url: str, problem_id: str, problem_version: int) -> N
     except (ImportError, OSError, ValueError) as exc:
         raise StoreError(f"store {url}: unreachable ({exc})") from None
     attrs = group.attrs
-    if attrs.get("kind") != "evaluation":
-        raise StoreError(f"store {url}: exists and is not a lowthrust evaluation store")
+    if attrs.get("kind") != kind:
+        raise StoreError(f"store {url}: exists and is not a lowthrust {kind} store")
     if (attrs.get("problem_id"), attrs.get("problem_version")) != (problem_id, problem_version):
-        raise StoreError(f"store {url}: an evaluation of {attrs.get('problem_id')} version "
-                         f"{attrs.get('problem_version')}, not {problem_id} version {problem_version}")
+        raise StoreError(f"store {url}: {'an' if kind[0] in 'aeiou' else 'a'} {kind} of {attrs.get('problem_id')} "
+                         f"version {attrs.get('problem_version')}, not {problem_id} version {problem_version}")
