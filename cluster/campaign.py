@@ -172,17 +172,15 @@ class Campaign:
         if self.done(stage):
             return self.done(stage)
         c = self.cfg
-        rows, _ = self.training_rows()
-        have = {a: int(np.isclose(rows[:, SOL["alpha"]], a).sum()) for a in c.levels}
-        short = [a for a in c.levels if have[a] < c.target]
-        if not short:
-            return None
         starts = dict(self.group.attrs.get("round_starts", {}))
         if str(r) not in starts:                         # recorded before the first batch of the round lands
+            rows, _ = self.training_rows()
+            short = [a for a in c.levels if np.isclose(rows[:, SOL["alpha"]], a).sum() < c.target]
+            if not short:
+                return None
             starts[str(r)] = {"marks": self.batch_marks(), "levels": short}
             self.group.attrs["round_starts"] = starts
-        start = starts[str(r)]
-        short, marks = start["levels"], start["marks"]
+        short, marks = starts[str(r)]["levels"], starts[str(r)]["marks"]    # a resumed round keeps its levels
         self.say(f"round {r}: model {model} at {short}, {c.round_samples} samples per level")
         # Cumulative budgets, so that a rerun resumes the round's own runs: a level short of the target now was
         # short in every earlier round, so it holds (r - 1) rounds of model samples already; the model's
