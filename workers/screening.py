@@ -91,12 +91,14 @@ class Screener:
         return cr3bp.state_rate(states, self.problem.mu, tmax, self.problem.c)
 
     def refine(self, y_lo: np.ndarray, t_lo: float, t_hi: float, tau_s: float, tau_f: float, tmax: float,
-               delta: float, iters: int = 6) -> Match:
+               delta: float, iters: int = 25) -> Match:
         """Local refinement of (tau_s, tau_f) from a coarse match; the trajectory restarts from y_lo at t_lo and
         tau_s stays in [t_lo, t_hi]. Gauss-Newton on the 2-norm first (cheap); then, unless the linearised
-        bound min |.|_inf >= |residual|_2 / sqrt(6) already rules out delta, minimax steps on the inf-norm."""
+        bound min |.|_inf >= |residual|_2 / sqrt(6) already rules out delta, minimax steps on the inf-norm (in a
+        flat co-orbiting valley the inf-norm has many shallow local minima: 6 steps stop short, 25 converge)."""
         target = self.scenario.target
-        box = np.array([t_hi - t_lo, self.grid_dt])
+        # along a co-orbiting valley tau_f moves with tau_s: the same trust range for both
+        box = np.full(2, max(t_hi - t_lo, self.grid_dt))
 
         def evaluate(ts, tf):
             y = self.flow.state_at(y_lo, t_lo, ts, tmax)
@@ -174,33 +176,46 @@ class Screener:
         near, d, j = near[keep], d[keep], j[keep]
         if len(near) == 0:
             return cand
-        # One refinement per run of consecutive candidate grid points, over the whole run plus a step each
-        # side (near tangency the valley is long and flat), from the run's nearest point.
+        # Each candidate grid point: the nearest match on the interpolated trajectory and target within a grid
+        # step either side, from its k-d tree neighbour. Free of the target set's spacing, that distance shows
+        # every valley of a long run (a trajectory co-orbiting with the target stays near it for many grid
+        # steps, with several local minima: one refinement from the run's nearest point finds only one).
+        s_pt, loc = sample_of[near], local[near]
+        t_stop = np.array([a[1] for a in arcs])[s_pt]
+        last = lens[s_pt] - 1
+        lo = times[loc - 1]
+        hi = np.minimum(times[np.minimum(loc + 1, last)], t_stop)
+        e, tau_s, tau_f = self.interpolated_match(times, states, rates, start[s_pt], last - 1, lo, hi,
+                                                  times[loc], target.tau_f[j])
+        # One refinement per valley of e (runs of consecutive points split at interior local maxima), from its
+        # lowest point's match, free to move over its whole run (near tangency the valley is long and flat, and
+        # the inf-norm's minimum need not lie in the 2-norm's valley).
         new_run = np.concatenate([[True], np.diff(near) > 1])
         run = np.cumsum(new_run) - 1
+        run_heads = np.flatnonzero(new_run)
+        run_tails = np.append(run_heads[1:], len(near)) - 1
+        if len(near) > 2:
+            up = np.concatenate([[False], (e[1:] > e[:-1]) & ~new_run[1:]])
+            down = np.concatenate([(e[1:] < e[:-1]) & ~new_run[1:], [False]])
+            new_run[1:] |= up[:-1] & down[:-1]
+        valley = np.cumsum(new_run) - 1
         heads = np.flatnonzero(new_run)
-        tails = np.append(heads[1:], len(near)) - 1
-        order = np.lexsort((d, run))
-        best = order[np.searchsorted(run[order], np.arange(len(heads)))]
-        s_run = sample_of[near[heads]]
-        first_local = local[near[heads]] - 1
-        last_local = np.minimum(local[near[tails]] + 1, lens[s_run] - 1)
-        t_stop = np.array([a[1] for a in arcs])
-        cand.sample, cand.first = s_run, start[s_run] + first_local
-        cand.lo, cand.hi = times[first_local], np.minimum(times[last_local], t_stop[s_run])
-        cand.start_s, cand.start_f = times[local[near[best]]], target.tau_f[j[best]]
+        order = np.lexsort((e, valley))
+        best = order[np.searchsorted(valley[order], np.arange(len(heads)))]
+        r = run[heads]
+        cand.sample, cand.first = s_pt[heads], near[run_heads[r]] - 1
+        cand.lo, cand.hi = lo[run_heads[r]], hi[run_tails[r]]
+        cand.start_s, cand.start_f, cand.bound = tau_s[best], tau_f[best], e[best]
         return cand
 
-    def interpolated_bound(self, times, cand: Candidates, iters: int = 6) -> np.ndarray:
-        """Lower bound |r|_2 / sqrt(6) <= min |r|_inf for every run of every sample at once, from Gauss-Newton
-        (Levenberg-damped, as a trajectory running alongside the target orbit makes the problem nearly
-        singular) on the cubic Hermite interpolant of the grid states; the interpolant is within ~1e-7 of
-        the trajectory, far below delta. Vectorised over the whole batch so numpy overheads are paid once."""
+    def interpolated_match(self, times, X, F, offset, last_k, lo, hi, tau_s, tau_f, iters: int = 6):
+        """Gauss-Newton (Levenberg-damped, as a trajectory running alongside the target orbit makes the problem
+        nearly singular) for the nearest (tau_s in [lo, hi], tau_f) on the cubic Hermite interpolant of grid
+        states X (rates F; a sample's states start at offset, its last interval at offset + last_k), vectorised
+        over every start at once so numpy overheads are paid once. Returns |r|_2 / sqrt(6) <= min |r|_inf (the
+        interpolant is within ~1e-7 of the trajectory, far below delta) and the (tau_s, tau_f) reached."""
         target = self.scenario.target
-        X, F = cand.states[:, 0:6], cand.rates
-        offset = cand.start[cand.sample]
-        last_k = cand.start[cand.sample + 1] - offset - 2
-        lo, hi, tau_s, tau_f = cand.lo, cand.hi, cand.start_s, cand.start_f
+        X, F = X[:, 0:6], F
         for it in range(iters + 1):
             kl = np.clip(np.searchsorted(times, tau_s, side="right") - 1, 0, last_k)
             k = offset + kl
@@ -224,7 +239,7 @@ class Screener:
             df = ((a11 + lam) * b2 - a12 * b1) / det
             tau_s = np.clip(tau_s + np.clip(ds, -self.grid_dt, self.grid_dt), lo, hi)
             tau_f = target.wrap(tau_f + np.clip(df, -self.grid_dt, self.grid_dt))
-        return np.linalg.norm(r, axis=1) / np.sqrt(6)
+        return np.linalg.norm(r, axis=1) / np.sqrt(6), tau_s, tau_f
 
     # -- batches ---------------------------------------------------------------------------------------------
     def screen(self, lam0: np.ndarray, alpha: float, delta: float | None = None,
@@ -241,9 +256,7 @@ class Screener:
             return {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
         n = len(lam0)
         c = self.candidates(self.propagate(lam0, tmax, times), times, tmax, delta)
-        keep = np.ones(c.nruns, dtype=bool)
-        if not self.exact and c.nruns:
-            keep = self.interpolated_bound(times, c) < delta
+        keep = np.ones(c.nruns, dtype=bool) if self.exact else c.bound < delta
         out = {k: np.full(n, np.nan) for k in ("tau_s", "tau_f", "m_f")}
         out["delta_min"] = np.full(n, np.inf)
         out["coarse_min"] = c.coarse_min
@@ -265,8 +278,8 @@ class Screener:
 
 @dataclass
 class Candidates:
-    """The coarse pass of a batch: every sample's grid states end to end, and its runs of candidate grid points
-    (arrays, one entry per run)."""
+    """The coarse pass of a batch: every sample's grid states end to end, and its valleys of candidate grid
+    points (arrays, one entry per valley, called runs)."""
     states: np.ndarray                 # (N, 14): sample 0's grid states, then sample 1's, ...
     rates: np.ndarray                  # (N, 6) d(r, v)/dt at those states
     start: np.ndarray                  # (n + 1,) index of each sample's first state; start[n] = N
@@ -276,8 +289,9 @@ class Candidates:
     first: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))    # its first state (index)
     lo: np.ndarray = field(default_factory=lambda: np.zeros(0))                   # tau_s range of the run
     hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    start_s: np.ndarray = field(default_factory=lambda: np.zeros(0))              # its nearest grid point
-    start_f: np.ndarray = field(default_factory=lambda: np.zeros(0))              # and that point's tau_f
+    start_s: np.ndarray = field(default_factory=lambda: np.zeros(0))              # its nearest match
+    start_f: np.ndarray = field(default_factory=lambda: np.zeros(0))              # and its tau_f
+    bound: np.ndarray = field(default_factory=lambda: np.zeros(0))                # lower bound on its delta
 
     @property
     def nruns(self) -> int:

@@ -1,7 +1,8 @@
 """The closed loop on real parts (local Ray, Zarr directories, a tiny MLP model): ACT seed, training, two rounds
 of model-generated data with the ACT guard at the seed levels and a new level between them, held-out checks,
 DOP853 verification of every training solution, the evaluation and the report; a rerun redoes nothing;
-kill -9 inside a round, then a rerun, loses and duplicates no batch; bad configs exit 2 and write nothing."""
+kill -9 in each stage (seed, train, a round, evaluate), then a rerun, redoes no finished stage and loses and
+duplicates no batch; bad configs exit 2 and write nothing."""
 import os
 import signal
 import subprocess
@@ -123,32 +124,59 @@ def _campaign(*args, **kw):
                             stderr=subprocess.PIPE, text=True, **kw)
 
 
-def test_kill_minus_9_in_a_round_then_rerun_loses_and_duplicates_nothing(campaign_run):
+def _committed_batches(url):
+    try:
+        return SolutionStore.open(url).batches()
+    except Exception:                                 # noqa: BLE001 - not created yet
+        return np.zeros((0, len(BATCH_COLUMNS)))
+
+
+def _stages(store):
+    try:
+        return dict(zarr.open_group(str(store), mode="r").attrs.get("stages", {}))
+    except Exception:                                 # noqa: BLE001 - not created yet
+        return {}
+
+
+# When to kill the driver: inside each stage, after it has done some of its work and before it is recorded done.
+KILL_WHEN = {
+    "seed": lambda store: len(_committed_batches(str(store / "training"))) > 0,
+    "train": lambda store: "reference" in _stages(store),
+    "round": lambda store: np.any(_committed_batches(str(store / "training"))[:, B["sampler"]]
+                                  == SAMPLERS.index("dm")),
+    "evaluate": lambda store: len(_committed_batches(str(store / "evaluation" / "methods" / "act"))) > 0,
+}
+STAGE_RECORD = {"seed": "seed", "train": "train_0", "round": "round_1", "evaluate": "evaluate"}
+
+
+def _keys(batches):
+    return sorted(map(tuple, batches[:, [B["alpha"], B["sampler"], B["batch"]]].tolist()))
+
+
+@pytest.mark.parametrize("stage", list(KILL_WHEN))
+def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign_run, stage):
     d, cfg, _, _ = campaign_run
-    path = _write(d, name="killed")
+    path = _write(d, name=f"killed_{stage}")
     proc = _campaign("--config", path, start_new_session=True)
-    store = d / "killed.zarr"
+    store = d / f"killed_{stage}.zarr"
     deadline = time.time() + 400
-    while time.time() < deadline:                    # kill once round 1 has committed a model batch
-        try:
-            b = SolutionStore.open(str(store / "training")).batches()
-            if np.any(b[:, B["sampler"]] == SAMPLERS.index("dm")):
-                break
-        except Exception:                            # noqa: BLE001 - not there yet
-            pass
-        time.sleep(0.2)
+    while time.time() < deadline and proc.poll() is None and not KILL_WHEN[stage](store):
+        time.sleep(0.1)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
+    before = _stages(store)
+    assert STAGE_RECORD[stage] not in before, f"the driver finished {stage} before the kill"
     res = _campaign("--config", path)
     out, err = res.communicate(timeout=900)
     assert res.returncode == 0, err[-3000:]
-    b = SolutionStore.open(str(store / "training")).batches()
-    ref = SolutionStore.open(cfg.url("training")).batches()
-    keys = sorted(map(tuple, b[:, [B["alpha"], B["sampler"], B["batch"]]].tolist()))
-    assert len(keys) == len(set(keys))
-    # the seed, the guard and round 1 (same model) are deterministic: the same batches as the uninterrupted run
-    ref_keys = sorted(map(tuple, ref[:, [B["alpha"], B["sampler"], B["batch"]]].tolist()))
-    assert keys == ref_keys
+    after = _stages(store)
+    assert all(after[k] == v for k, v in before.items()), "a finished stage was redone"
+    # batch keys depend only on the config (levels, samples per level, batch size), not on the trained model:
+    # the same batches as the uninterrupted run, none twice
+    for part in ("training", "evaluation/methods/act", "evaluation/methods/dm"):
+        keys = _keys(_committed_batches(str(store / part)))
+        assert len(keys) == len(set(keys)), part
+        assert keys == _keys(_committed_batches(cfg.url(part))), part
 
 
 @pytest.mark.parametrize("change,message", [

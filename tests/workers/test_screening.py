@@ -46,6 +46,19 @@ def test_fast_screening_agrees_with_slow_exact_run(europa_run):
     np.testing.assert_allclose(fast["tau_s"][near][both], exact["tau_s"][both], atol=1e-2)
 
 
+def test_co_orbiting_run_with_several_minima_is_found(europa):
+    """ACT sample 1437 (seed 0) at alpha = 0.15 runs alongside the target DRO for ~40 TU: its candidate run has
+    several local minima of the distance, and only the deepest (6.0e-5 at tau_s 269.25) is below delta."""
+    lam = draw("act", europa, 0.15, 2000, np.random.default_rng(0))[1437:1438]
+    fast = Screener(europa).screen(lam, 0.15)
+    p = europa.problem
+    exact = Screener(build_scenario(p, samples=200_000), tol=1e-12, grid_dt=p.grid_dt / 10, exact=True,
+                     lanes=1).screen(lam, 0.15)
+    assert fast["feasible"][0] and exact["feasible"][0]
+    assert fast["delta_min"][0] == pytest.approx(exact["delta_min"][0], abs=2e-6)
+    assert fast["tau_s"][0] == pytest.approx(269.25, abs=0.05)
+
+
 def test_feasible_samples_recheck_with_reference(europa, europa_run):
     """Every feasible sample: the DOP853 reference from lambda0 reaches the stored terminal point within delta,
     and the terminal point coasts onto the reference state of the target orbit in tau_f."""
