@@ -3,7 +3,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup demo test bench
+.PHONY: setup demo test bench browser
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -19,7 +19,13 @@ setup: $(STAMP)
 demo: setup
 	$(VENV)/bin/lowthrust campaign --config configs/campaigns/europa_laptop.yaml
 
-test: setup
+# The dashboard's headless-browser test needs Debian's chromium: installed here when missing (as root, apt).
+browser:
+	@command -v chromium >/dev/null || { test "$$(id -u)" = 0 && { apt-get install -y -q --no-install-recommends \
+	  chromium >/dev/null || { apt-get update -q >/dev/null && apt-get install -y -q --no-install-recommends \
+	  chromium >/dev/null; }; } || echo "chromium not installed: the headless-browser test will be skipped"; }
+
+test: setup browser
 	$(PY) -m pytest -q
 
 bench: setup

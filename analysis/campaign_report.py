@@ -50,6 +50,33 @@ def act_alone(rows: np.ndarray, batches: np.ndarray, seed_levels: list[float]) -
     return out
 
 
+def rounds_table(cfg: dict, stages: dict, rows: np.ndarray) -> tuple[list[str], list[list]]:
+    """The campaign's rounds (0: the seed) as table cells: levels, model samples, solutions added, model and ACT
+    guard yields, novel share, training-set size, energy distance and the held-out feasibility per test level."""
+    tests = cfg["evaluation"]["test_alphas"]
+    header = ["round", "levels", "model_samples", "added", "model_yield_pct", "act_guard_yield_pct", "novel_pct",
+              "training_set", "energy_distance"] + [f"heldout_{a:g}_pct" for a in tests]
+    out = []
+    for r in [0] + _rounds(stages):
+        rec = stages.get(f"round_{r}") if r else None
+        check = stages.get(f"check_{r}", {}).get("levels", {})
+        held = [f"{check[f'{a:g}']['feasibility_pct']:.2f}" if f"{a:g}" in check else "-" for a in tests]
+        if rec is None:
+            seed_n = int(np.sum(rows[:, SOL["sampler"]] == SAMPLERS.index(cfg["seed_sampler"])))
+            cells = [0, ", ".join(f"{a:g}" for a in cfg["seed_alphas"]), "-", seed_n, "-", "-", "-", seed_n, "-"]
+        else:
+            lv = rec["levels"]
+            dm_n = sum(v["dm"]["samples"] for v in lv.values() if "dm" in v)
+            act = [v["act"] for v in lv.values() if "act" in v]
+            guard = (f"{100 * sum(v['solutions'] for v in act) / max(1, sum(v['samples'] for v in act)):.3f}"
+                     if act else "-")
+            e = rec.get("energy_distance")
+            cells = [r, ", ".join(lv), dm_n, rec["added"], f"{rec['dm_yield_pct']:.2f}", guard,
+                     f"{100 * rec['novel_share']:.0f}", rec["training_set"], f"{e:.3f}" if e is not None else "-"]
+        out.append(cells + held)
+    return header, out
+
+
 def write_campaign_report(url: str, out_dir: str) -> Path:
     group = zarr.open_group(url, mode="r")
     attrs = group.attrs
@@ -77,29 +104,11 @@ def write_campaign_report(url: str, out_dir: str) -> Path:
               "", "| round | levels | model samples | added | model yield [%] | ACT guard yield [%] | novel [%] | "
               "training set | energy distance | " + " | ".join(f"held-out {a:g} [%]" for a in tests) + " |",
               "|---" * (9 + len(tests)) + "|"]
-    csv_rows = []
-    for r in [0] + _rounds(stages):
-        rec = stages.get(f"round_{r}") if r else None
-        check = stages.get(f"check_{r}", {}).get("levels", {})
-        held = [f"{check[f'{a:g}']['feasibility_pct']:.2f}" if f"{a:g}" in check else "-" for a in tests]
-        if rec is None:
-            seed_n = int(np.sum(rows[:, SOL["sampler"]] == SAMPLERS.index(cfg["seed_sampler"])))
-            cells = [0, ", ".join(f"{a:g}" for a in cfg["seed_alphas"]), "-", seed_n, "-", "-", "-", seed_n, "-"]
-        else:
-            lv = rec["levels"]
-            dm_n = sum(v["dm"]["samples"] for v in lv.values() if "dm" in v)
-            act = [v["act"] for v in lv.values() if "act" in v]
-            guard = (f"{100 * sum(v['solutions'] for v in act) / max(1, sum(v['samples'] for v in act)):.3f}"
-                     if act else "-")
-            e = rec.get("energy_distance")
-            cells = [r, ", ".join(lv), dm_n, rec["added"], f"{rec['dm_yield_pct']:.2f}", guard,
-                     f"{100 * rec['novel_share']:.0f}", rec["training_set"], f"{e:.3f}" if e is not None else "-"]
-        lines.append("| " + " | ".join(str(c) for c in cells + held) + " |")
-        csv_rows.append(cells + held)
+    header, csv_rows = rounds_table(cfg, stages, rows)
+    lines += ["| " + " | ".join(str(c) for c in cells) + " |" for cells in csv_rows]
     with open(out / "rounds.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["round", "levels", "model_samples", "added", "model_yield_pct", "act_guard_yield_pct",
-                    "novel_pct", "training_set", "energy_distance"] + [f"heldout_{a:g}_pct" for a in tests])
+        w.writerow(header)
         w.writerows(csv_rows)
     saved = act_alone(rows, batches, cfg["seed_alphas"])
     lines += ["", "## Against ACT alone", "",

@@ -56,11 +56,10 @@ def binomial_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, 
 def pareto_mask(tof: np.ndarray, dv: np.ndarray) -> np.ndarray:
     """Solutions no other solution beats in both dv and time of flight."""
     order = np.lexsort((dv, tof))
-    mask = np.zeros(len(tof), dtype=bool)
-    best = np.inf
-    for i in order:
-        if dv[i] < best:
-            mask[i], best = True, dv[i]
+    d = np.asarray(dv, dtype=float)[order]
+    best_before = np.concatenate([[np.inf], np.minimum.accumulate(d)[:-1]])   # best dv of every faster one
+    mask = np.zeros(len(d), dtype=bool)
+    mask[order] = d < best_before
     return mask
 
 

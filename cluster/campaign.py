@@ -319,6 +319,7 @@ def _open_root(cfg: CampaignConfig, problem) -> zarr.Group:
     if "kind" not in group.attrs:
         group.attrs.update({"kind": "campaign", "problem_id": problem.id, "problem_version": problem.version})
     group.attrs["config"] = json.loads(json.dumps(dataclasses.asdict(cfg), default=str))
+    group.require_group("heldout")           # a Zarr node, so readers that walk the hierarchy find its tables
     return group
 
 

@@ -97,11 +97,41 @@ def _build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("report", help="report.md, CSVs and figures of an evaluation store")
     rp.add_argument("--store", required=True, help="an evaluation store (lowthrust evaluate)")
     rp.add_argument("--out", required=True, help="folder for report.md, CSVs and PNGs")
+    d = sub.add_parser("dashboard", help="serve the progress dashboard of a store (read-only web page + JSON API)")
+    d.add_argument("store", help="a run, evaluation or campaign store (path or fsspec URL)")
+    _dashboard_args(d, "--port", 8000)
+    d.add_argument("--model", action="append", default=[], help="also show this checkpoint's training history")
+    for p in (j, t, ev, ca):
+        _dashboard_args(p, "--dashboard", None)
     v = sub.add_parser("verify", help="re-propagate solutions with the independent DOP853 reference")
     v.add_argument("--problem", required=True)
     v.add_argument("--csv", required=True)
     v.add_argument("--tolerance", type=float, default=None, help="default: the problem's feasibility tolerance")
     return parser
+
+
+def _port(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"port must be an integer, got {text!r}") from None
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"port must be in 1..65535, got {value}")
+    return value
+
+
+def _dashboard_args(p, flag: str, default) -> None:
+    beside = flag == "--dashboard"
+    p.add_argument(flag, type=_port, default=default, metavar="PORT",
+                   help="serve the progress dashboard on this port beside the run" if beside else "default 8000")
+    p.add_argument("--dashboard-host" if beside else "--host", default="127.0.0.1",
+                   help="interface to listen on (default 127.0.0.1; anything else is reachable from outside)")
+
+
+def _dashboard_beside(args, store: str, models: tuple[str, ...] = ()) -> None:
+    if args.dashboard:
+        from cluster.dashboard import serve_in_thread
+        serve_in_thread(store, args.dashboard_host, args.dashboard, models)
 
 
 def _search_args(s) -> None:
@@ -189,6 +219,7 @@ def cmd_generate(args) -> dict:
     from cluster.job import prepare
     from cluster.pipeline import run_pipeline
     cfg = prepare(args.config, args.store)
+    _dashboard_beside(args, cfg.store)
     if args.address:
         ray.init(address=args.address)
     else:
@@ -201,12 +232,22 @@ def cmd_generate(args) -> dict:
 
 def cmd_evaluate(args) -> dict:
     from cluster.evaluation import evaluate
+    from cluster.evaluation_config import load_evaluation_config
+    _dashboard_beside(args, args.store or load_evaluation_config(args.config).store)
     return evaluate(args.config, args.store, args.address, not args.no_report)
 
 
 def cmd_campaign(args) -> dict:
     from cluster.campaign import campaign
+    from cluster.campaign_config import load_campaign_config
+    _dashboard_beside(args, args.store or load_campaign_config(args.config).store)
     return campaign(args.config, args.store, args.address)
+
+
+def cmd_dashboard(args) -> dict:
+    from cluster.dashboard import serve
+    serve(args.store, args.host, args.port, tuple(args.model))
+    return {"store": args.store}
 
 
 def cmd_report(args) -> dict:
@@ -220,6 +261,7 @@ def cmd_export(args) -> dict:
 
 
 def cmd_train(args) -> dict:
+    _dashboard_beside(args, args.store, (args.out,))
     if args.address:
         summary = _train_on_ray(args)
         history = summary.pop("history")
@@ -326,7 +368,8 @@ def _screen_plots(args, problem, alpha, rows) -> None:
 
 COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine, "verify": cmd_verify,
             "generate": cmd_generate, "evaluate": cmd_evaluate, "campaign": cmd_campaign,
-            "report": cmd_report, "export": cmd_export, "train": cmd_train, "sample": cmd_sample}
+            "report": cmd_report, "export": cmd_export, "train": cmd_train, "sample": cmd_sample,
+            "dashboard": cmd_dashboard}
 
 
 def main(argv=None) -> int:

@@ -218,9 +218,12 @@ def _slices(arr: np.ndarray, batch_size: int):
 def training_cost_s(training_store: str, model: str) -> tuple[float, float]:
     """(core-seconds that generated the training store, seconds that trained the model)."""
     from analysis.evaluation import BAT
-    from trainer.train import read_checkpoint
+    from trainer.history import read_history
     gen = float(SolutionStore.open(training_store).batches()[:, BAT["cpu_s"]].sum())
-    state = read_checkpoint(model)
+    state = read_history(model)
+    if state is None:                     # a checkpoint written before histories were kept beside it
+        from trainer.train import read_checkpoint
+        state = read_checkpoint(model)
     train = float(sum(state["history"]["epoch_s"])) if state else 0.0
     return gen, train
 

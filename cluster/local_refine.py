@@ -9,6 +9,7 @@ import numpy as np
 
 from cluster.pool import process_map
 from store.solution_csv import HEADER
+from workers.progress import report
 from workers.search import Searcher
 
 COL = {name: i for i, name in enumerate(HEADER)}
@@ -33,9 +34,9 @@ def refine(problem, rows: np.ndarray, tolerances: list[float], mode: str, time_l
     items = [(row, tolerances, mode, time_limit) for row in rows]
     for i, r in enumerate(process_map(problem.id, _solve_row, items, workers)):
         results.append(r)
-        if progress is not None:
-            ok = [sum(res[k][0] == "converged" for res in results) for k in range(len(tolerances))]
-            print(f"solutions {i + 1}/{len(rows)}, converged per tolerance {ok}", file=progress, flush=True)
+        ok = [sum(res[k][0] == "converged" for res in results) for k in range(len(tolerances))]
+        report(progress, "refine", i + 1, len(rows), f"solutions {i + 1}/{len(rows)}, converged per tolerance {ok}",
+               " solutions")
     status = np.array([[res[0] for res in r] for r in results]).reshape(len(rows), len(tolerances))
     solve_s = np.array([[res[2] for res in r] for r in results]).reshape(len(rows), len(tolerances))
     rate = (status == "converged").mean(axis=0) if len(rows) else np.zeros(len(tolerances))

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cluster.pool import process_map
+from workers.progress import report
 from workers.samplers import draw
 from workers.scenario import scenario_for
 from workers.search import Searcher, SolveSettings, concat_records
@@ -58,12 +59,10 @@ def search_costates(problem: str, lam: np.ndarray, alpha: float, delta: float | 
         passed += len(r["status"])
         good += int(np.sum(r["status"] == ("converged" if solve else "screened")))
         now = time.perf_counter() - t0
-        if progress is not None and (now - last > 2.0 or done == samples):
+        if now - last > 2.0 or done == samples:
             last = now
-            rate = done / now
             solved = f", converged {good}" if solve else ""
-            print(f"samples {done}/{samples} ({100 * done / samples:.0f}%), passed screening {passed}"
-                  f"{solved}, {rate:.0f} samples/s, eta {(samples - done) / rate:.0f} s",
-                  file=progress, flush=True)
+            report(progress, "search" if solve else "screen", done, samples,
+                   f"samples {done}/{samples}, passed screening {passed}{solved}", " samples")
     all_screened = {k: np.concatenate([s[k] for s in screened]) for k in screened[0]}
     return SearchRun(all_screened, concat_records(records), time.perf_counter() - t0, cpu, workers)

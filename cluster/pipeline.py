@@ -19,6 +19,7 @@ from store.writer import StoreWriter
 from store.zarr_store import BATCH_COLUMNS, SAMPLERS, batch_key
 from workers.actor import BatchSpec, SearchWorker, batch_seed
 from workers.problem import load_problem
+from workers.progress import report
 from workers.search import SolveSettings
 
 from .run_config import RunConfig
@@ -147,11 +148,13 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
                 lv.batches += 1
                 lv.finished = (lv.solutions >= cfg.solutions_per_level
                                or lv.samples >= cfg.sample_budget_per_level)
-                if progress is not None:
-                    print(f"{cfg.sampler} alpha {lv.alpha:g}: batch {lv.next_commit} committed, {lv.solutions}/"
-                          f"{cfg.solutions_per_level} solutions, {lv.samples}/{cfg.sample_budget_per_level} "
-                          f"samples{' (done)' if lv.finished else ''}  [{time.perf_counter() - t0:.0f} s]",
-                          file=progress, flush=True)
+                # the run is done when every level has its solutions or spent its budget, whichever first
+                share = sum(1.0 if v.finished else max(v.solutions / cfg.solutions_per_level,
+                                                       v.samples / cfg.sample_budget_per_level) for v in levels)
+                report(progress, f"{cfg.sampler} {cfg.run_id}", round(share, 4), len(levels),
+                       f"{cfg.sampler} alpha {lv.alpha:g}: batch {lv.next_commit} committed, {lv.solutions}/"
+                       f"{cfg.solutions_per_level} solutions, {lv.samples}/{cfg.sample_budget_per_level} "
+                       f"samples{' (done)' if lv.finished else ''}", " levels")
             lv.next_commit += 1
         if all(lv.finished for lv in levels):
             for ref in pending:

@@ -1,4 +1,10 @@
-"""Conditional diffusion model over initial costates: `fit`, `load`, `Model` (see trainer/train.py)."""
-from .train import Model, fit, load, load_config
-
+"""Conditional diffusion model over initial costates: `fit`, `load`, `Model` (see trainer/train.py). Imported
+lazily, so that torch-free parts (trainer.history, read by the dashboard) do not load torch."""
 __all__ = ["Model", "fit", "load", "load_config"]
+
+
+def __getattr__(name):
+    if name in __all__:
+        from . import train
+        return getattr(train, name)
+    raise AttributeError(f"module 'trainer' has no attribute {name!r}")

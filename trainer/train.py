@@ -17,8 +17,10 @@ import numpy as np
 import torch
 
 from workers.config import ConfigError, Section, read_yaml
+from workers.progress import report
 
 from .diffusion import Diffusion
+from .history import write_history
 from .mlp import MLPDenoiser
 from .schedule import CosineSchedule
 from .unet1d import UNet1D
@@ -36,18 +38,22 @@ def _is_url(location) -> bool:
 
 def write_checkpoint(state: dict, location: str | Path) -> str:
     """torch.save state to a local path (through a temporary file, so a crash never leaves half a checkpoint)
-    or to any fsspec URL (s3://, gs://, memory://: one whole-object write)."""
+    or to any fsspec URL (s3://, gs://, memory://: one whole-object write); its history beside it as JSON."""
     if _is_url(location):
         import fsspec
         with fsspec.open(str(location), "wb") as f:
             torch.save(state, f)
-        return str(location)
-    path = Path(str(location).removeprefix("file://"))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save(state, tmp)
-    tmp.replace(path)
-    return str(path)
+    else:
+        path = Path(str(location).removeprefix("file://"))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        torch.save(state, tmp)
+        tmp.replace(path)
+        location = str(path)
+    done = len(state["history"]["val_loss"])
+    write_history(location, state["history"], state["meta"], state["config"], done,
+                  state.get("train", {}).get("epochs", done))
+    return str(location)
 
 
 def read_checkpoint(location: str | Path):
@@ -352,15 +358,16 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
         history["val_loss"].append(vl)
         history["val_loss_ma50"].append(float(np.mean(history["val_loss"][-50:])))
         history["epoch_s"].append(time.perf_counter() - t0)
-        if progress is not None:
-            print(f"epoch {epoch + 1}/{total}: train {history['train_loss'][-1]:.4f} val {vl:.4f} "
-                  f"(ma50 {history['val_loss_ma50'][-1]:.4f}), {history['epoch_s'][-1]:.1f} s", file=progress,
-                  flush=True)
-        if checkpoint and ((epoch + 1) % cfg.checkpoint_every == 0 or epoch + 1 == total):
+        report(progress, "train", epoch + 1, total, f"epoch {epoch + 1}/{total}: train "
+               f"{history['train_loss'][-1]:.4f} val {vl:.4f} (ma50 {history['val_loss_ma50'][-1]:.4f}), "
+               f"{history['epoch_s'][-1]:.1f} s", " epochs")
+        if checkpoint and (epoch + 1) % cfg.checkpoint_every and epoch + 1 < total:
+            write_history(checkpoint, history, meta, asdict(cfg), epoch + 1, total)   # live progress
+        elif checkpoint:
             model = Model(ema if ema is not None else net, cfg, norm, alpha_range, meta, history)
             state = model.state()
             state["train"] = {"net": net.state_dict(), "opt": opt.state_dict(), "epoch": epoch + 1,
-                              "torch_rng": torch.get_rng_state(),
+                              "epochs": total, "torch_rng": torch.get_rng_state(),
                               "sched": sched.state_dict() if sched is not None else None}
             write_checkpoint(state, checkpoint)
     final = ema if ema is not None else net

@@ -138,7 +138,7 @@ def _stages(store):
         return {}
 
 
-# When to kill the driver: inside each stage, after it has done some of its work and before it is recorded done.
+# When to kill the driver: inside each stage (in this order), after some of its work, before it is recorded done.
 KILL_WHEN = {
     "seed": lambda store: len(_committed_batches(str(store / "training"))) > 0,
     "train": lambda store: "reference" in _stages(store),
@@ -153,19 +153,24 @@ def _keys(batches):
     return sorted(map(tuple, batches[:, [B["alpha"], B["sampler"], B["batch"]]].tolist()))
 
 
-@pytest.mark.parametrize("stage", list(KILL_WHEN))
-def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign_run, stage):
+def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign_run):
+    """One campaign killed in its seed, its training, a round and its evaluation in turn (each rerun goes on to the
+    next kill), then run to the end."""
     d, cfg, _, _ = campaign_run
-    path = _write(d, name=f"killed_{stage}")
-    proc = _campaign("--config", path, start_new_session=True)
-    store = d / f"killed_{stage}.zarr"
-    deadline = time.time() + 400
-    while time.time() < deadline and proc.poll() is None and not KILL_WHEN[stage](store):
-        time.sleep(0.1)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    path = _write(d, name="killed")
+    store = d / "killed.zarr"
+    for stage, killed_in in KILL_WHEN.items():
+        before = _stages(store)
+        proc = _campaign("--config", path, start_new_session=True)
+        deadline = time.time() + 400
+        while time.time() < deadline and proc.poll() is None and not killed_in(store):
+            time.sleep(0.1)
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        after = _stages(store)
+        assert STAGE_RECORD[stage] not in after, f"the driver finished {stage} before the kill"
+        assert all(after[k] == v for k, v in before.items()), "a finished stage was redone"
     before = _stages(store)
-    assert STAGE_RECORD[stage] not in before, f"the driver finished {stage} before the kill"
     res = _campaign("--config", path)
     out, err = res.communicate(timeout=900)
     assert res.returncode == 0, err[-3000:]

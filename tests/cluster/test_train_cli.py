@@ -7,6 +7,7 @@ import numpy as np
 import ray
 import yaml
 
+from analysis.dashboard_data import StoreView, training
 from store.zarr_store import SolutionStore
 from tests.cluster.synthetic_store import TINY
 from tests.cluster.synthetic_store import make_store as _store
@@ -28,6 +29,12 @@ def test_train_then_sample(tmp_path):
     summary = json.loads(res.stdout.strip().splitlines()[-1])
     assert summary["samples"] == 400 and summary["epochs"] == 2 and "epoch 2/2" in res.stderr
     assert (tmp_path / "loss.png").stat().st_size > 1000
+    # the history beside the checkpoint, as the dashboard reads it (without torch)
+    view = StoreView(str(tmp_path / "s.zarr"))
+    view.refresh()
+    (panel,) = training(view, (str(model),))
+    assert panel["epochs_done"] == panel["epochs"] == 2 and panel["samples"] == 400
+    assert len(panel["history"]["val_loss"]) == 2 and all(v > 0 for v in panel["history"]["epoch_s"])
     res = _cli("sample", "--model", str(model), "--alpha", "0.75", "-n", "500", "--steps", "5", "--out",
                str(tmp_path / "x.npz"))
     assert res.returncode == 0, res.stderr
