@@ -298,7 +298,7 @@ def cmd_sample(args) -> dict:
     alpha = problem.check_alpha(args.alpha)
     steps = ... if args.steps is None else (None if args.steps == 0 else args.steps)
     t0 = time.perf_counter()
-    x = model.sample(alpha, args.n, steps=steps, guidance=args.guidance, seed=args.seed)
+    x = model.sample(alpha, args.n, steps=steps, guidance=args.guidance, seed=args.seed, progress=sys.stderr)
     wall = time.perf_counter() - t0
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

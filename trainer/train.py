@@ -211,12 +211,13 @@ class Model:
 
     def sample(self, alpha: float, n: int, steps: int | None = ..., guidance: float | None = None,
                seed: int | None = None, eta: float | None = None, unconditional: bool = False,
-               batch: int = 50_000, trace: dict | None = None, projection: tuple[int, int] | None = None
-               ) -> np.ndarray:
+               batch: int = 50_000, trace: dict | None = None, projection: tuple[int, int] | None = None,
+               progress=None) -> np.ndarray:
         """n samples (n, L) in original units for thrust level alpha; steps: DDIM steps (None: DDPM, all N;
         default: the config's), guidance w (default: the config's); trace: a dict that receives the predicted
         z0 at every diffusion step n, in original units (n <= batch); projection (n_c, K): Tweedie projections
-        after the last step (default: the config's projection_level, projection_steps; (0, 0): none)."""
+        after the last step (default: the config's projection_level, projection_steps; (0, 0): none);
+        progress: a stream for one progress update per batch."""
         steps = self.config.sample_steps if steps is ... else steps
         if projection is None:
             projection = (self.config.projection_level, self.config.projection_steps)
@@ -234,6 +235,7 @@ class Model:
                 z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional,
                                           trace=steps_z0, projection=projection).float()
             out.append(z.cpu().double().numpy())
+            report(progress, "sample", start + b, n, f"samples {start + b}/{n}", " samples")
             if trace is not None:
                 trace.update({k: self.normalizer.from_unit(v.double().numpy()) for k, v in steps_z0.items()})
         return self.normalizer.from_unit(np.concatenate(out)) if out else np.zeros((0, self.length))

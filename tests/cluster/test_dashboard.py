@@ -24,6 +24,7 @@ from cluster.dashboard import check_host, serve_in_thread
 from cluster.pipeline import run_pipeline
 from cluster.run_config import load_run_config
 from store.zarr_store import BATCH_COLUMNS, SolutionStore
+from tests.cluster.synthetic_store import make_store
 from workers.progress import report
 
 B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
@@ -179,6 +180,16 @@ def test_cli_dashboard_binds_loopback_by_default_and_works_with_ray_token_auth(w
     res = subprocess.run([sys.executable, "-m", "cluster.cli", "dashboard", cfg.store, "--port", "99999"],
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "port must be in 1..65535" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_a_store_at_an_fsspec_url_is_served():
+    url = "memory://dashboard-test/run.zarr"
+    make_store(url)
+    port = _free_port()
+    serve_in_thread(url, port=port)
+    status = _get(port, "/api/status")[1]
+    assert status["solutions"] == 400 and status["batches"] == 2 and status["error"] is None
+    assert {k: v["n"] for k, v in _get(port, "/api/scatter?table=(root)")[1].items()} == {"0.5": 200, "1": 200}
 
 
 def test_non_loopback_host_warns_and_a_bad_host_is_refused(capsys):
