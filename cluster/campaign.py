@@ -31,6 +31,7 @@ import zarr
 
 from analysis.evaluation import BAT, SOL, costate_space
 from analysis.metrics import hypervolume, novel_mask
+from store.lease import Held
 from store.zarr_store import SAMPLERS, SolutionStore, StoreError
 from trainer.synthetic import energy_distance
 from workers.config import ConfigError
@@ -39,6 +40,7 @@ from workers.problem import load_problem
 from .campaign_config import CampaignConfig, load_campaign_config
 from .evaluation import Evaluation, verify_rows
 from .evaluation_config import check_group_store, check_inputs
+from .job import lease_option
 from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
 
@@ -323,22 +325,24 @@ def _open_root(cfg: CampaignConfig, problem) -> zarr.Group:
     return group
 
 
-def campaign(config: str, store: str | None = None, address: str | None = None, progress=sys.stderr) -> dict:
-    """Validate (before anything is written), then run or resume every stage on the Ray cluster at `address`
-    (None: a local Ray started here)."""
+def campaign(config: str, store: str | None = None, address: str | None = None, progress=sys.stderr,
+             wait_s: float = 0.0) -> dict:
+    """Validate (before anything is written), take the store's lease (waiting up to wait_s for another run to
+    finish), then run or resume every stage on the Ray cluster at `address` (None: a local Ray started here)."""
     cfg = load_campaign_config(config, store)
     problem = load_problem(cfg.problem)
     check_group_store(cfg.store, "campaign", problem.id, problem.version)
     from trainer import load_config
     load_config(cfg.trainer)
-    if address:
-        ray.init(address=address)
-    else:
-        ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1), include_dashboard=False)
-    try:
-        return Campaign(cfg, progress).run()
-    finally:
-        ray.shutdown()
+    with Held(cfg.store, wait_s=wait_s):
+        if address:
+            ray.init(address=address)
+        else:
+            ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1), include_dashboard=False)
+        try:
+            return Campaign(cfg, progress).run()
+        finally:
+            ray.shutdown()
 
 
 def main(argv=None) -> int:
@@ -346,9 +350,10 @@ def main(argv=None) -> int:
     ap.add_argument("--config", required=True)
     ap.add_argument("--store", default=None, help="override the config's campaign store URL")
     ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
+    lease_option(ap)
     args = ap.parse_args(argv)
     try:
-        print(json.dumps(campaign(args.config, args.store, args.address)))
+        print(json.dumps(campaign(args.config, args.store, args.address, wait_s=args.wait_for_lease)))
     except (ConfigError, StoreError, ValueError) as exc:
         print(f"lowthrust campaign: error: {exc}", file=sys.stderr)
         return 2

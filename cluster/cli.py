@@ -103,6 +103,9 @@ def _build_parser() -> argparse.ArgumentParser:
     d.add_argument("--model", action="append", default=[], help="also show this checkpoint's training history")
     for p in (j, t, ev, ca):
         _dashboard_args(p, "--dashboard", None)
+    from cluster.job import lease_option
+    for p in (j, ev, ca):
+        lease_option(p)
     v = sub.add_parser("verify", help="re-propagate solutions with the independent DOP853 reference")
     v.add_argument("--problem", required=True)
     v.add_argument("--csv", required=True)
@@ -218,30 +221,32 @@ def cmd_generate(args) -> dict:
 
     from cluster.job import prepare
     from cluster.pipeline import run_pipeline
+    from store.lease import Held
     cfg = prepare(args.config, args.store)
-    _dashboard_beside(args, cfg.store)
-    if args.address:
-        ray.init(address=args.address)
-    else:
-        ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1))
-    try:
-        return run_pipeline(cfg)
-    finally:
-        ray.shutdown()
+    with Held(cfg.store, wait_s=args.wait_for_lease):
+        _dashboard_beside(args, cfg.store)
+        if args.address:
+            ray.init(address=args.address)
+        else:
+            ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1))
+        try:
+            return run_pipeline(cfg)
+        finally:
+            ray.shutdown()
 
 
 def cmd_evaluate(args) -> dict:
     from cluster.evaluation import evaluate
     from cluster.evaluation_config import load_evaluation_config
     _dashboard_beside(args, args.store or load_evaluation_config(args.config).store)
-    return evaluate(args.config, args.store, args.address, not args.no_report)
+    return evaluate(args.config, args.store, args.address, not args.no_report, wait_s=args.wait_for_lease)
 
 
 def cmd_campaign(args) -> dict:
     from cluster.campaign import campaign
     from cluster.campaign_config import load_campaign_config
     _dashboard_beside(args, args.store or load_campaign_config(args.config).store)
-    return campaign(args.config, args.store, args.address)
+    return campaign(args.config, args.store, args.address, wait_s=args.wait_for_lease)
 
 
 def cmd_dashboard(args) -> dict:

@@ -25,6 +25,7 @@ import zarr
 
 from analysis.evaluation import costate_space, level_rows, method_metrics
 from analysis.metrics import distinct_mask, novel_mask
+from store.lease import Held
 from store.zarr_store import SolutionStore, StoreError
 from workers.config import ConfigError
 from workers.problem import load_problem
@@ -33,6 +34,7 @@ from workers.warm_starts import (continuation_starts, jitter_costates, neighbour
                                  us_box)
 
 from .evaluation_config import EvaluationConfig, check_inputs, load_evaluation_config
+from .job import lease_option
 from .pipeline import model_source, run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
 
@@ -259,20 +261,22 @@ def evaluation_tables(url: str) -> dict:
 
 
 def evaluate(config: str, store: str | None = None, address: str | None = None, report: bool = True,
-             progress=sys.stderr) -> dict:
-    """Validate (before anything is written), run every stage on the Ray cluster at `address` (None: a local Ray
-    started here), write the report; a summary of the tables."""
+             progress=sys.stderr, wait_s: float = 0.0) -> dict:
+    """Validate (before anything is written), take the store's lease (waiting up to wait_s for another run to
+    finish), run every stage on the Ray cluster at `address` (None: a local Ray started here), write the report;
+    a summary of the tables."""
     import os
     cfg = load_evaluation_config(config, store)
     check_inputs(cfg)
-    if address:
-        ray.init(address=address)
-    else:
-        ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1), include_dashboard=False)
-    try:
-        tables = Evaluation(cfg, progress).run_all()
-    finally:
-        ray.shutdown()
+    with Held(cfg.store, wait_s=wait_s):
+        if address:
+            ray.init(address=address)
+        else:
+            ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1), include_dashboard=False)
+        try:
+            tables = Evaluation(cfg, progress).run_all()
+        finally:
+            ray.shutdown()
     keys = ("initializations", "feasible", "distinct", "novel_distinct", "distinct_per_min")
     out = {"store": cfg.store, "levels": {a: {m: {k: t[k] for k in keys} for m, t in lv.items()}
                                           for a, lv in tables["levels"].items()}}
@@ -288,9 +292,11 @@ def main(argv=None) -> int:
     ap.add_argument("--store", default=None, help="override the config's evaluation store URL")
     ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
     ap.add_argument("--no-report", action="store_true")
+    lease_option(ap)
     args = ap.parse_args(argv)
     try:
-        print(json.dumps(evaluate(args.config, args.store, args.address, not args.no_report)))
+        print(json.dumps(evaluate(args.config, args.store, args.address, not args.no_report,
+                                  wait_s=args.wait_for_lease)))
     except (ConfigError, StoreError, ValueError) as exc:
         print(f"lowthrust evaluate: error: {exc}", file=sys.stderr)
         return 2

@@ -10,6 +10,7 @@ import ray
 
 from cluster.pipeline import run_pipeline
 from cluster.run_config import load_run_config
+from store.lease import Held
 from store.zarr_store import SolutionStore, StoreError
 from workers.config import ConfigError
 from workers.problem import load_problem
@@ -26,19 +27,27 @@ def prepare(config: str, store: str | None):
     return cfg
 
 
+def lease_option(parser) -> None:
+    """--wait-for-lease of every command that writes a store (store/lease.py)."""
+    parser.add_argument("--wait-for-lease", type=float, default=0.0, metavar="SECONDS",
+                        help="wait this long for another run on the store to finish (default: refuse at once)")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cluster.job", description=__doc__)
     ap.add_argument("--config", required=True)
     ap.add_argument("--store", default=None, help="override the config's store URL")
     ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
+    lease_option(ap)
     args = ap.parse_args(argv)
     try:
         cfg = prepare(args.config, args.store)
+        with Held(cfg.store, wait_s=args.wait_for_lease):
+            ray.init(address=args.address)
+            print(json.dumps(run_pipeline(cfg)))
     except (ConfigError, StoreError, ValueError) as exc:
         print(f"lowthrust job: error: {exc}", file=sys.stderr)
         return 2
-    ray.init(address=args.address)
-    print(json.dumps(run_pipeline(cfg)))
     return 0
 
 

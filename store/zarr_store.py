@@ -195,7 +195,8 @@ def _check_creatable(url: str) -> None:
     except (ImportError, ValueError) as exc:
         raise StoreError(f"store {url}: unreachable ({exc})") from None
     if fs.protocol in ("file", ("file", "local")) or "file" in fs.protocol:
-        if os.path.exists(path):
+        from .lease import NAME
+        if os.path.exists(path) and (not os.path.isdir(path) or set(os.listdir(path)) - {NAME}):
             raise StoreError(f"store {url}: exists and is not a lowthrust store")
         parent = os.path.dirname(os.path.abspath(path)) or "."
         while not os.path.exists(parent):

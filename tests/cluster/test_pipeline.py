@@ -101,7 +101,7 @@ def test_kill_minus_9_loses_and_duplicates_nothing(reference_run, tmp_path, vict
     assert store.committed().solutions == int(store.batches()[:, B["feasible"]].sum())
 
 
-def test_stop_and_rerun_resumes_without_duplicates(reference_run, tmp_path):
+def test_a_second_run_is_refused_then_stop_and_rerun_resumes_without_duplicates(reference_run, tmp_path):
     _, _, expected = reference_run
     url = str(tmp_path / "resume.zarr")
     cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", SMOKE, "--store", url]
@@ -111,9 +111,16 @@ def test_stop_and_rerun_resumes_without_duplicates(reference_run, tmp_path):
     cmd[cmd.index(SMOKE)] = str(small)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
+    while time.time() < deadline and _committed_batches(url) < 1:
+        time.sleep(0.1)
+    # a second run on the same store while the first writes it: refused, naming the first, nothing written
+    second = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+    assert second.returncode == 2 and len(second.stderr.strip().splitlines()) == 1, second.stderr
+    assert f"written by another run: lowthrust generate --config {small}" in second.stderr
+    assert f"pid {proc.pid}" in second.stderr
     while time.time() < deadline and _committed_batches(url) < 2:
         time.sleep(0.1)
-    proc.send_signal(signal.SIGKILL)                                     # stop the job hard
+    proc.send_signal(signal.SIGKILL)      # stop the job hard: its lease is taken over at once (its pid is gone)
     proc.wait(timeout=60)
     first = SolutionStore.open(url).committed().batches
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
