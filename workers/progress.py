@@ -1,12 +1,15 @@
 """Progress of long commands: a bar redrawn in place (with rate and ETA) when the stream is a terminal, plain
-lines with the share done and the ETA otherwise, so that `ray job logs --follow` and log files stay readable."""
+lines with the share done and the ETA otherwise (at most one per LINE_EVERY_S, and the last), so that
+`ray job logs --follow` and log files stay readable."""
 from __future__ import annotations
 
 import shutil
 import time
 
 _started: dict[tuple[int, str], tuple[float, float]] = {}     # (stream, task): (time, done) at its first update
+_printed: dict[tuple[int, str], float] = {}                  # (stream, task): when its last plain line went out
 BAR = 24
+LINE_EVERY_S = 2.0          # plain lines: the first, then at most one per this many seconds, and the last
 
 
 def _duration(s: float | None) -> str:
@@ -35,6 +38,9 @@ def report(stream, task: str, done: float, total: float, text: str, unit: str = 
                 f"ETA {_duration(0.0 if finished else eta)}  {text}")
         stream.write("\r" + line[:shutil.get_terminal_size().columns - 1] + "\x1b[K" + ("\n" if finished else ""))
         stream.flush()
-    else:
+    elif finished or now - _printed.get(key, -LINE_EVERY_S) >= LINE_EVERY_S:
+        _printed[key] = now
         print(f"{text}  [{task}: {100 * frac:.0f}%, ETA {_duration(0.0 if finished else eta)}]", file=stream,
               flush=True)
+    if finished:
+        _printed.pop(key, None)

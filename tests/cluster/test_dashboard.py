@@ -215,7 +215,7 @@ def test_progress_is_a_bar_on_a_terminal_and_plain_lines_elsewhere():
         time.sleep(0.01)
     assert tty.getvalue().count("\r") == 4 and "[######" in tty.getvalue() and tty.getvalue().endswith("\n")
     assert "100% 1000/1000 samples" in tty.getvalue()
-    lines = log.getvalue().splitlines()
-    assert len(lines) == 4 and "\r" not in log.getvalue() and "\x1b" not in log.getvalue()
-    assert lines[1].startswith("samples 500/1000") and "screen: 50%, ETA" in lines[1]
+    lines = log.getvalue().splitlines()          # within 2 s: the first update and the last
+    assert len(lines) == 2 and "\r" not in log.getvalue() and "\x1b" not in log.getvalue()
+    assert lines[0].startswith("samples 250/1000") and "screen: 25%, ETA" in lines[0]
     assert lines[-1].endswith("[screen: 100%, ETA 0 s]")
