@@ -250,17 +250,22 @@ class Screener:
         tmax = p.tmax(alpha)
         times = self.grid(p.tau_s_max(alpha) if tau_s_max is None else tau_s_max)
         lam0 = np.atleast_2d(np.asarray(lam0, dtype=float))
+        bad = ~np.all(np.isfinite(lam0), axis=1)
+        if bad.any():                      # NaN/inf costates (from a model, say): status nan, never propagated
+            out = _unscreened(lam0, "nan")
+            if not bad.all():
+                good = self.screen(lam0[~bad], alpha, delta, tau_s_max)
+                for k, v in good.items():
+                    out[k][~bad] = v
+            return out
         if len(lam0) > SUB_BATCH:          # the candidate search's arrays stay in cache
             parts = [self.screen(lam0[i:i + SUB_BATCH], alpha, delta, tau_s_max)
                      for i in range(0, len(lam0), SUB_BATCH)]
             return {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
-        n = len(lam0)
         c = self.candidates(self.propagate(lam0, tmax, times), times, tmax, delta)
         keep = np.ones(c.nruns, dtype=bool) if self.exact else c.bound < delta
-        out = {k: np.full(n, np.nan) for k in ("tau_s", "tau_f", "m_f")}
-        out["delta_min"] = np.full(n, np.inf)
+        out = _unscreened(lam0, "")
         out["coarse_min"] = c.coarse_min
-        out["terminal"] = np.full((n, 6), np.nan)
         out["status"] = c.status
         out["impact"] = np.array([st.startswith("impact") for st in c.status], dtype=bool)
         for q in np.flatnonzero(keep):
@@ -272,8 +277,17 @@ class Screener:
                 out["m_f"][k], out["terminal"][k] = m.y_tau_s[6], m.terminal
         out["dv_mps"] = p.dv_mps(out["m_f"])
         out["feasible"] = out["delta_min"] < delta
-        out["lam0"] = lam0
         return out
+
+
+def _unscreened(lam0: np.ndarray, status: str) -> dict:
+    """The screening result of samples not (yet) screened: no match, the given status."""
+    n = len(lam0)
+    out = {k: np.full(n, np.nan) for k in ("tau_s", "tau_f", "m_f", "dv_mps")}
+    out.update({"delta_min": np.full(n, np.inf), "coarse_min": np.full(n, np.inf),
+                "terminal": np.full((n, 6), np.nan), "status": np.full(n, status, dtype=object),
+                "impact": np.zeros(n, dtype=bool), "feasible": np.zeros(n, dtype=bool), "lam0": lam0.copy()})
+    return out
 
 
 @dataclass

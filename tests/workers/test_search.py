@@ -56,3 +56,19 @@ def test_europa_upper_path_with_a_looser_delta(europa):
     ok = records["status"] == "converged"
     assert ok.sum() >= 1 and np.all(records["violation"][ok] <= 1e-4)
     assert screened["feasible"].sum() == len(records["status"])
+
+
+def test_non_finite_costates_are_nan_samples_and_the_batch_goes_on(gto_batch, gto):
+    """A model or sampler that emits NaN/inf costates: those samples get status nan, the others are screened and
+    solved exactly as without them, and the batch row counts every sample."""
+    from workers.actor import BatchSpec, run_batch
+    lam, screened, records = gto_batch
+    bad = np.vstack([lam[:2], np.full((1, 7), np.nan), lam[2:], [[np.inf] * 7]])
+    solve = SolveSettings(mode="feasible", tolerance=1e-3, time_limit=30.0)
+    s2, r2 = Searcher(gto).run(bad, 0.5, 0.05, solve)
+    assert list(s2["status"][[2, 5]]) == ["nan", "nan"] and not s2["feasible"][[2, 5]].any()
+    assert np.array_equal(s2["feasible"][[0, 1, 3, 4]], screened["feasible"])
+    assert list(r2["sample"]) == [0, 3] and list(r2["status"]) == list(records["status"])
+    spec = BatchSpec("gto_halo", 0.5, "dm", 0, len(bad), 0, 0, "upper", 0.05, solve)
+    rows, batch = run_batch(Searcher(gto), spec, 0, bad)
+    assert batch[5] == 6 and len(rows) == int((records["status"] == "converged").sum())
