@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import sys
 import time
 
@@ -31,7 +30,6 @@ import zarr
 
 from analysis.evaluation import BAT, SOL, costate_space
 from analysis.metrics import hypervolume, novel_mask
-from store.lease import Held
 from store.zarr_store import SAMPLERS, SolutionStore, StoreError
 from trainer.synthetic import energy_distance
 from workers.config import ConfigError
@@ -40,7 +38,7 @@ from workers.problem import load_problem
 from .campaign_config import CampaignConfig, load_campaign_config
 from .evaluation import Evaluation, verify_rows
 from .evaluation_config import check_group_store, check_inputs
-from .job import lease_option
+from .job import lease_option, store_session
 from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
 
@@ -334,15 +332,8 @@ def campaign(config: str, store: str | None = None, address: str | None = None, 
     check_group_store(cfg.store, "campaign", problem.id, problem.version)
     from trainer import load_config
     load_config(cfg.trainer)
-    with Held(cfg.store, wait_s=wait_s):
-        if address:
-            ray.init(address=address)
-        else:
-            ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1), include_dashboard=False)
-        try:
-            return Campaign(cfg, progress).run()
-        finally:
-            ray.shutdown()
+    with store_session(cfg.store, address, cfg.workers, wait_s):
+        return Campaign(cfg, progress).run()
 
 
 def main(argv=None) -> int:

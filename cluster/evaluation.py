@@ -25,7 +25,6 @@ import zarr
 
 from analysis.evaluation import costate_space, level_rows, method_metrics
 from analysis.metrics import distinct_mask, novel_mask
-from store.lease import Held
 from store.zarr_store import SolutionStore, StoreError
 from workers.config import ConfigError
 from workers.problem import load_problem
@@ -34,7 +33,7 @@ from workers.warm_starts import (continuation_starts, jitter_costates, neighbour
                                  us_box)
 
 from .evaluation_config import EvaluationConfig, check_inputs, load_evaluation_config
-from .job import lease_option
+from .job import lease_option, store_session
 from .pipeline import model_source, run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
 
@@ -265,18 +264,10 @@ def evaluate(config: str, store: str | None = None, address: str | None = None, 
     """Validate (before anything is written), take the store's lease (waiting up to wait_s for another run to
     finish), run every stage on the Ray cluster at `address` (None: a local Ray started here), write the report;
     a summary of the tables."""
-    import os
     cfg = load_evaluation_config(config, store)
     check_inputs(cfg)
-    with Held(cfg.store, wait_s=wait_s):
-        if address:
-            ray.init(address=address)
-        else:
-            ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1), include_dashboard=False)
-        try:
-            tables = Evaluation(cfg, progress).run_all()
-        finally:
-            ray.shutdown()
+    with store_session(cfg.store, address, cfg.workers, wait_s):
+        tables = Evaluation(cfg, progress).run_all()
     keys = ("initializations", "feasible", "distinct", "novel_distinct", "distinct_per_min")
     out = {"store": cfg.store, "levels": {a: {m: {k: t[k] for k in keys} for m, t in lv.items()}
                                           for a, lv in tables["levels"].items()}}

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+from contextlib import contextmanager
 
 import ray
 
@@ -25,6 +27,21 @@ def prepare(config: str, store: str | None):
         import trainer
         trainer.load(cfg.model, problem=problem.id, features=list(problem.features), device="cpu")
     return cfg
+
+
+@contextmanager
+def store_session(store: str, address: str | None, workers: int, wait_s: float = 0.0):
+    """What one run that writes `store` holds: the store's lease (waiting up to wait_s for another run to end)
+    and a Ray session on the cluster at `address` (None: a local Ray with a CPU for every worker at least)."""
+    with Held(store, wait_s=wait_s):
+        if address:
+            ray.init(address=address)
+        else:
+            ray.init(num_cpus=max(workers, os.cpu_count() or 1), include_dashboard=False)
+        try:
+            yield
+        finally:
+            ray.shutdown()
 
 
 def lease_option(parser) -> None:
