@@ -96,7 +96,7 @@ def write_report(url: str, out: str | Path) -> Path:
              f"data alone for the baselines that reuse it. Jitter bandwidth "
              f"{tables['training']['jitter_bandwidth']} of the ranges, chosen at the training level "
              f"{cfg['jitter_holdout']:g} held out. Hypervolume in the (tau_s [TU], dv [m/s]) plane against "
-             f"{cfg['hypervolume_reference']}.", ""]
+             f"{cfg['hypervolume_reference']}." + _stall_sentence(cfg), ""]
     figures = []
     for alpha_s, table in tables["levels"].items():
         alpha = float(alpha_s)
@@ -125,6 +125,14 @@ def write_report(url: str, out: str | Path) -> Path:
     path = out / "report.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def _stall_sentence(cfg: dict) -> str:
+    stall = cfg.get("solver_stall") or {}
+    if not stall:
+        return ""
+    return (" SLSQP stall budget (a feasible phase ends when its least violation has not fallen 10 % in that many "
+            "evaluations; 0: off, absent: the problem's): " + ", ".join(f"{m} {w}" for m, w in stall.items()) + ".")
 
 
 def _training_neighbours(cfg: dict, alpha: float) -> np.ndarray:

@@ -66,6 +66,11 @@ def _build_parser() -> argparse.ArgumentParser:
     e.add_argument("--alpha", type=float, default=None)
     e.add_argument("--sampler", choices=STORED_SAMPLERS, default=None)
     e.add_argument("--csv", required=True)
+    k = sub.add_parser("check", help="read every committed row of a store and report damage (exit 0 clean, 1 "
+                                     "damaged, 2 unusable)")
+    k.add_argument("store")
+    k.add_argument("--repair", action="store_true",
+                   help="move the committed counts back to the last intact batch so that a rerun redoes the rest")
     t = sub.add_parser("train", help="train the conditional diffusion model on a store's solutions")
     t.add_argument("--store", required=True)
     t.add_argument("--config", default="small", help="configs/trainer/<name>.yaml or a path")
@@ -104,7 +109,7 @@ def _build_parser() -> argparse.ArgumentParser:
     for p in (j, t, ev, ca):
         _dashboard_args(p, "--dashboard", None)
     from cluster.job import lease_option
-    for p in (j, ev, ca):
+    for p in (j, ev, ca, k):
         lease_option(p)
     v = sub.add_parser("verify", help="re-propagate solutions with the independent DOP853 reference")
     v.add_argument("--problem", required=True)
@@ -265,6 +270,38 @@ def cmd_export(args) -> dict:
     return export_csv(args.store, args.csv, alpha=args.alpha, sampler=args.sampler)
 
 
+def cmd_check(args) -> dict:
+    """One line on stderr (clean / damaged: the first damage / unusable), the findings as JSON on stdout; the
+    exit status is the finding's (raised as CheckResult)."""
+    from store.check import check_store, repair_store
+    from store.lease import Held
+
+    result = check_store(args.store)
+    print(result.summary(), file=sys.stderr)
+    status = {0: "clean", 1: "damaged", 2: "unusable"}
+    out = {"store": args.store, "status": status[result.exit_code],
+           "groups": {g.name: {"committed": {"solutions": g.committed[0], "batches": g.committed[1]},
+                               "intact": {"solutions": g.intact[0], "batches": g.intact[1]},
+                               "damage": [str(d) for d in g.damage]} for g in result.groups}}
+    if result.unusable:
+        out["unusable"] = result.unusable
+    if args.repair and result.exit_code == 1:
+        with Held(args.store, wait_s=args.wait_for_lease):
+            out["repaired"] = repair_store(args.store, result)
+        for line in out["repaired"]:
+            print(f"repaired {line}", file=sys.stderr)
+        after = check_store(args.store)
+        print(after.summary(), file=sys.stderr)
+        out["status_after_repair"] = status[after.exit_code]
+        raise CheckResult(out, after.exit_code)
+    raise CheckResult(out, result.exit_code)
+
+
+class CheckResult(Exception):
+    def __init__(self, summary: dict, code: int):
+        self.summary, self.code = summary, code
+
+
 def cmd_train(args) -> dict:
     _dashboard_beside(args, args.store, (args.out,))
     if args.address:
@@ -374,13 +411,16 @@ def _screen_plots(args, problem, alpha, rows) -> None:
 COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine, "verify": cmd_verify,
             "generate": cmd_generate, "evaluate": cmd_evaluate, "campaign": cmd_campaign,
             "report": cmd_report, "export": cmd_export, "train": cmd_train, "sample": cmd_sample,
-            "dashboard": cmd_dashboard}
+            "dashboard": cmd_dashboard, "check": cmd_check}
 
 
 def main(argv=None) -> int:
     try:
         args = _build_parser().parse_args(argv)
         summary = COMMANDS[args.command](args)
+    except CheckResult as res:
+        print(json.dumps(res.summary))
+        return res.code
     except (CliError, ConfigError, StoreError, ValueError) as exc:
         print(f"lowthrust: error: {exc}", file=sys.stderr)
         return 2

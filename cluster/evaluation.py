@@ -90,7 +90,8 @@ class Evaluation:
                        store=f"{cfg.store.rstrip('/')}/{group}/{label}", seed=cfg.seed,
                        path="upper" if solving else cfg.path,
                        mode=cfg.mode or ("feasible" if solving and cfg.path == "lower" else None),
-                       model=cfg.model if sampler == "dm" else None, dm_steps=cfg.dm_steps, dm_guidance=guidance)
+                       model=cfg.model if sampler == "dm" else None, dm_steps=cfg.dm_steps, dm_guidance=guidance,
+                       solver_stall_evaluations=cfg.solver_stall.get(sampler))
         writer = store_writer(rc, self.problem, {"method": label, "evaluation": cfg.source})
         t0 = time.perf_counter()
         summary = run_pipeline(rc, progress=self.progress, actors=(writer, self.workers), source=source)

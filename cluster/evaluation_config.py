@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from store.zarr_store import SolutionStore, StoreError
-from workers.config import ConfigError, read_yaml
+from workers.config import ConfigError, Section, read_yaml
 from workers.problem import known_problems, load_problem
 
 from .run_config import RunConfig, load_run_config
@@ -33,6 +33,7 @@ class EvaluationConfig:
     continuation_starts: int
     path: str
     mode: str | None                    # upper path: the solver's mode (None: the problem's)
+    solver_stall: dict                  # upper path: method -> stall budget in evaluations (absent: the problem's)
     distinct_fraction: float
     amortize_levels: int
     hypervolume_reference: tuple[float, float]
@@ -79,6 +80,7 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         jitter_selection_samples=top.integer("jitter_selection_samples", 1, 10**9),
         continuation_starts=top.integer("continuation_starts", 1, 10**9, default=100),
         path=path_kind, mode=top.string("mode", ("feasible", "optimal")) if top.has("mode") else None,
+        solver_stall=_stall_budgets(top),
         distinct_fraction=top.number("distinct_fraction", 0, 0.5, lo_open=True),
         amortize_levels=top.integer("amortize_levels", 1, 10**6),
         hypervolume_reference=top.vector("hypervolume_reference", 2),
@@ -90,6 +92,20 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
     if unknown:
         raise ConfigError(f"{path}: unknown key(s): {', '.join(sorted(unknown))}")
     return cfg
+
+
+def _stall_budgets(top: Section) -> dict:
+    """`solver_stall`: one budget for every method, or a mapping method -> budget (methods left out: the
+    problem's search.solver_stall_evaluations)."""
+    if not top.has("solver_stall"):
+        return {}
+    if not isinstance(top.raw("solver_stall"), dict):
+        return dict.fromkeys(METHODS, top.integer("solver_stall", 0, 1_000_000))
+    sec = top.section("solver_stall")
+    for m in sec.data:
+        if m not in METHODS:
+            raise sec.fail(m, sec.data[m], f"not a method; allowed: {', '.join(METHODS)}")
+    return {m: sec.integer(m, 0, 1_000_000) for m in sec.data}
 
 
 def check_inputs(cfg: EvaluationConfig) -> None:

@@ -28,6 +28,7 @@ class RunConfig:
     model: str | None = None            # checkpoint for sampler dm
     dm_steps: int | None = None         # DDIM steps (None: the model config's)
     dm_guidance: float | None = None
+    solver_stall_evaluations: int | None = None     # None: the problem's search.solver_stall_evaluations
 
     @property
     def run_id(self) -> str:
@@ -37,6 +38,8 @@ class RunConfig:
         d.pop("store")
         d.pop("workers")
         d.pop("max_inflight")
+        if d["solver_stall_evaluations"] is None:   # keys added later stay out of the id when unset
+            d.pop("solver_stall_evaluations")
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
 
 
@@ -63,6 +66,8 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
         model=top.string("model") if top.has("model") else None,
         dm_steps=top.integer("dm_steps", 1, 100_000) if top.has("dm_steps") else None,
         dm_guidance=top.number("dm_guidance", 0, 100) if top.has("dm_guidance") else None,
+        solver_stall_evaluations=(top.integer("solver_stall_evaluations", 0, 1_000_000)
+                                  if top.has("solver_stall_evaluations") else None),
     )
     if cfg.sampler == "dm" and cfg.model is None:
         raise ConfigError(f"{path}: sampler 'dm' needs key 'model' (a checkpoint from `lowthrust train`)")

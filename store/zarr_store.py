@@ -22,13 +22,20 @@ from .solution_csv import HEADER, record_rows
 
 SCHEMA_VERSION = 1
 SAMPLERS = ("act", "us", "dm", "reuse", "jitter", "continuation")   # codes are indices: append only
-STATUSES = ("screened", "converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed")
+STATUSES = ("screened", "converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed",
+            "stalled")                                                    # codes are indices: append only
 PATHS = ("lower", "upper")
 SOLUTION_COLUMNS = HEADER + ("sampler", "batch", "seed", "status", "sample", "screen_violation", "solve_s",
                              "iterations", "optimal", "run")
 BATCH_COLUMNS = ("alpha", "sampler", "batch", "path", "seed", "samples", "passed", "attempts", "converged",
                  "feasible", "wall_s", "cpu_s", "worker")
 CHUNK_ROWS = 4096
+_S = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
+_B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
+# Columns no committed row leaves empty (others may be NaN by design, e.g. a continuation start's screening
+# violation): NaN there is a fill value, i.e. damage.
+KEY_COLUMNS = {"solutions": [_S[c] for c in ("alpha", "sampler", "batch", "seed", "status", "sample")],
+               "batches": [_B[c] for c in ("alpha", "sampler", "batch", "samples", "feasible", "cpu_s")]}
 
 
 class StoreError(ValueError):
@@ -59,6 +66,11 @@ class SolutionStore:
             raise StoreError(f"store {url}: not found") from None
         except (ImportError, OSError, ValueError) as exc:
             raise StoreError(f"store {url}: unreachable ({exc})") from None
+        return cls.open_group(group, url)
+
+    @classmethod
+    def open_group(cls, group: zarr.Group, url: str) -> SolutionStore:
+        """A reader of an opened group; StoreError unless it is a committed store of this schema."""
         store = cls(group, url)
         if group.attrs.get("schema_version") != SCHEMA_VERSION:
             raise StoreError(f"store {url}: schema version {group.attrs.get('schema_version')!r}, "
@@ -130,12 +142,24 @@ class SolutionStore:
 
     def solutions(self) -> np.ndarray:
         """Committed solution rows (n, len(SOLUTION_COLUMNS))."""
-        c = self.committed()
-        return self.group["solutions"][:c.solutions]
+        return self._rows("solutions", self.committed().solutions)
 
     def batches(self) -> np.ndarray:
-        c = self.committed()
-        return self.group["batches"][:c.batches]
+        return self._rows("batches", self.committed().batches)
+
+    def _rows(self, table: str, n: int) -> np.ndarray:
+        """The first n rows of a table; a missing or corrupt chunk or fill values in them raise StoreError naming
+        the damage (store/check.py) instead of a codec traceback or NaN ids downstream."""
+        try:
+            rows = self.group[table][:n]
+            if rows.shape[0] == n and np.all(np.isfinite(rows[:, KEY_COLUMNS[table]])):
+                return rows
+        except Exception:                   # noqa: BLE001 - any read failure is reported as the damage found
+            pass
+        from .check import table_damage
+        damage = table_damage(self.group[table], n, table)[0]
+        raise StoreError(f"store {self.url}: damaged: {damage[0] if damage else table + ': unreadable'}; "
+                         f"`lowthrust check {self.url}` lists it, `--repair` drops the damaged batches for a rerun")
 
     def committed_batches(self) -> set[tuple[float, int, int]]:
         b = self.batches()

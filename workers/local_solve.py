@@ -5,6 +5,11 @@ Modes: `feasible` drives r(tau_s) = r_f, v(tau_s) = v_f to the feasibility toler
 maximises m_f subject to the same constraints. The terminal point is fixed to the one the screening found (as
 the paper does) unless `free_tau_f`, which moves it along the target set with tau_f.
 
+A stall budget W (`stall`, evaluations; 0: off) ends a feasible phase whose least violation has not fallen by
+STALL_FACTOR within its last W evaluations: a good warm start converges in a few dozen evaluations, a hopeless one
+would use the whole evaluation cap (GTO, DM starts at alpha 0.8: 61 of 203 solves ran to the 300-evaluation cap
+and took 65 % of the solve time).
+
 Gradients (the problem's `search.solver_gradient`): `variational`, the state transition matrix of the
 variational equations with the saltation jump at every switch (workers/variational.py), in one integration;
 or `finite_differences`, central differences of the exact-switch propagator (2 propagations per free costate).
@@ -25,13 +30,18 @@ from .propagator import OptimalFlow
 from .scenario import Scenario
 from .variational import SensitivityFlow
 
-STATUSES = ("converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed")
+STATUSES = ("converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed", "stalled")
 SOLVE_TOL = 1e-13            # integrator tolerance for solves: finite differences need a smooth, exact map
 FD_STEP = 1e-7
+STALL_FACTOR = 0.9           # the least violation must fall below this share of its value W evaluations earlier
 
 
 class _Reached(Exception):
     """Raised from inside NLopt's callbacks to end the feasible phase at the first feasible point."""
+
+
+class _Stalled(Exception):
+    """Raised from inside NLopt's callbacks to end a feasible phase that stopped making progress."""
 
 
 @dataclass
@@ -110,11 +120,12 @@ class LocalSolver:
     # -- solve ----------------------------------------------------------------------------------------------------
     def solve(self, lam0, tau_s: float, tau_f: float, terminal, alpha: float, mode: str = "feasible",
               tolerance: float | None = None, time_limit: float | None = None,
-              free_tau_f: bool = False, max_eval: int | None = None) -> SolveResult:
+              free_tau_f: bool = False, max_eval: int | None = None, stall: int | None = None) -> SolveResult:
         p = self.problem
         tolerance = p.feasibility_tolerance if tolerance is None else tolerance
         time_limit = p.solver_time_limit_s if time_limit is None else time_limit
         max_eval = p.solver_max_evaluations if max_eval is None else max_eval
+        stall = p.solver_stall_evaluations if stall is None else stall
         lam0 = np.asarray(lam0, dtype=float)
         terminal = np.asarray(terminal, dtype=float)
         t0 = time.perf_counter()
@@ -136,6 +147,7 @@ class LocalSolver:
         # The feasible phase ends at the first point inside the constraints' own tolerance (half the feasibility
         # tolerance: a margin for the reference re-check); SLSQP would go on polishing a zero objective.
         stop = {"at": -1.0}
+        least: list[float] = []      # least violation after each evaluation of the feasible phase (stall rule)
 
         def evaluate(x):
             key = x.tobytes()
@@ -155,6 +167,10 @@ class LocalSolver:
                     best.update(x=x.copy(), key=rank)
                 if viol <= stop["at"]:
                     raise _Reached
+                if stop["at"] > 0 and stall:
+                    least.append(min(viol, least[-1]) if least else viol)
+                    if len(least) > stall and least[-1] > STALL_FACTOR * least[-1 - stall]:
+                        raise _Stalled
             return cache[key]
 
         def constraints(result, x, grad):
@@ -193,6 +209,8 @@ class LocalSolver:
                                                                                                     "converged")
             except _Reached:
                 return "converged"
+            except _Stalled:
+                return "stalled"
             except nlopt.RoundoffLimited:
                 return "roundoff"
             except nlopt.ForcedStop:

@@ -54,6 +54,7 @@ class Problem:
     solver_mode: str
     solver_gradient: str
     solver_max_evaluations: int
+    solver_stall_evaluations: int           # stall budget of the feasible phase (0: off), workers/local_solve.py
     path: str
     horizon_rule: str
     horizon_value: float
@@ -170,6 +171,7 @@ def load_problem(name_or_path: str) -> Problem:
     mode = search.string("solver_mode", ("feasible", "optimal"))
     gradient = search.string("solver_gradient", ("variational", "finite_differences"))
     max_evaluations = search.integer("solver_max_evaluations", 1, 1_000_000)
+    stall_evaluations = search.integer("solver_stall_evaluations", 0, 1_000_000)
     path_kind = search.string("path", ("lower", "upper"))
     hz = search.section("horizon")
     rule = hz.string("rule", ("dv_cap", "fixed"))
@@ -212,7 +214,7 @@ def load_problem(name_or_path: str) -> Problem:
         initial_table_state=initial_table_state, correct_initial=correct_initial, target_kind=kind,
         target_table_state=target_state, target_settings=settings, delta=delta, feasibility_tolerance=feas,
         solver_time_limit_s=time_limit, solver_mode=mode, solver_gradient=gradient,
-        solver_max_evaluations=max_evaluations, path=path_kind, horizon_rule=rule,
-        horizon_value=horizon_value, grid_dt=grid_dt, act_box=box, act_s_shifted=s_shifted,
+        solver_max_evaluations=max_evaluations, solver_stall_evaluations=stall_evaluations, path=path_kind,
+        horizon_rule=rule, horizon_value=horizon_value, grid_dt=grid_dt, act_box=box, act_s_shifted=s_shifted,
         uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, lanes=lanes, features=tuple(features), raw=top.data,
     )

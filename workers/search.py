@@ -22,6 +22,7 @@ class SolveSettings:
     tolerance: float
     time_limit: float
     free_tau_f: bool = False
+    stall: int | None = None  # stall budget in evaluations (0: off; None: the problem's)
 
 
 def records_from_screen(screened: dict, alpha: float, idx: np.ndarray) -> dict:
@@ -82,7 +83,8 @@ class Searcher:
             t0 = time.perf_counter()
             res = self.solver.solve(records["lam0"][j], records["tau_s"][j], records["tau_f"][j],
                                     records["terminal"][j], alpha, mode=solve.mode, tolerance=solve.tolerance,
-                                    time_limit=solve.time_limit, free_tau_f=solve.free_tau_f)
+                                    time_limit=solve.time_limit, free_tau_f=solve.free_tau_f,
+                                    stall=solve.stall)
             records["lam0"][j], records["tau_s"][j], records["tau_f"][j] = res.lam0, res.tau_s, res.tau_f
             records["terminal"][j], records["violation"][j], records["m_f"][j] = res.terminal, res.violation, res.m_f
             records["status"][j], records["iterations"][j] = res.status, res.iterations

@@ -18,6 +18,9 @@ amortize_levels: 10
 hypervolume_reference: [12, 1500]
 path: upper
 mode: feasible
+solver_stall: {dm: 20, jitter: 30}   # SLSQP stall budgets [evaluations]; the others off (the problem's 0). Chosen
+                                     # from every solve traced at 0.8 (budgets 0/15/20/30/40/60): the best per
+                                     # method, so no baseline runs below its own best (US: off 89 /min, 60: 92)
 batch_size: 250
 workers: 2
 max_inflight: 4

@@ -58,6 +58,8 @@ search:
                                     # switches) and the h = 1e-7 secant guides SLSQP better
   solver_max_evaluations: 300       # per SLSQP phase; 20 GTO candidates (alpha 0.5, uncapped at 2,000): 17 solved
                                     # in 7,353 evaluations, 13 of them within 200 each (2,545 if capped there)
+  solver_stall_evaluations: 0       # end a feasible phase whose least violation fell < 10 % in this many
+                                    # evaluations (0: off; runs and evaluations may set their own)
   path: lower                       # lower: screening at delta = feasibility tolerance gives solutions
   horizon:
     # tau_s,max(alpha) = dv_cap / (T_max / m0); the paper gives none (design.md default).

@@ -159,6 +159,8 @@ def test_kill_minus_9_and_rerun_finishes_without_duplicates(evaluated, training)
     ({"methods": ["act", "magic"]}, "methods[1]' = 'magic': allowed values"),
     ({"jitter_holdout": 0.5}, "must be one of the training levels"),
     ({"problem": "gto_halo"}, "holds europa_dro solutions"),
+    ({"solver_stall": {"dm": 20, "magic": 3}}, "key 'solver_stall.magic' = 3: not a method"),
+    ({"solver_stall": -1}, "key 'solver_stall' = -1"),
 ])
 def test_bad_evaluation_config_is_one_line_exit_2_and_writes_nothing(training, evaluated, change, message):
     d, store, trainer_cfg = training

@@ -195,3 +195,31 @@ def test_store_of_another_problem_or_unreachable_is_refused_untouched(reference_
     assert _listing(cfg.store) == before
     res = _generate("--config", SMOKE, "--store", "s3://lowthrust-no-such-bucket/run.zarr")
     assert res.returncode == 2 and "unreachable" in res.stderr
+
+
+def test_corrupt_chunk_is_checked_repaired_and_redone_by_a_rerun(reference_run, tmp_path):
+    """A truncated solutions chunk in a finished store: readers and `lowthrust check` name it in one line
+    (exit 1), `--repair` moves the commit back to the batches before its first row, and rerunning the same
+    config ends with the uninterrupted run's solution set."""
+    import shutil
+    cfg0, _, expected = reference_run
+    cfg = replace(cfg0, store=str(tmp_path / "corrupt.zarr"))
+    shutil.copytree(cfg0.store, cfg.store)
+    chunk = Path(cfg.store) / "solutions" / "c" / "0" / "0"
+    chunk.write_bytes(chunk.read_bytes()[:20])
+    check = subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store], capture_output=True,
+                           text=True, timeout=120, check=False)
+    assert check.returncode == 1, check.stderr
+    assert check.stderr.strip().splitlines() == [check.stderr.strip()]
+    assert "damaged: ./solutions: chunk c/0/0" in check.stderr and "unreadable" in check.stderr
+    with pytest.raises(Exception, match="damaged: solutions: chunk c/0/0"):
+        export_csv(cfg.store, str(tmp_path / "x.csv"))
+    repair = subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store, "--repair"],
+                            capture_output=True, text=True, timeout=120, check=False)
+    assert repair.returncode == 0, repair.stderr
+    kept = SolutionStore.open(cfg.store).batches()
+    assert SolutionStore.open(cfg.store).committed().solutions == 0 and np.all(kept[:, B["feasible"]] == 0)
+    run_pipeline(cfg, progress=None)
+    assert _solution_set(cfg.store) == expected
+    assert subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store], capture_output=True,
+                          timeout=120, check=False).returncode == 0

@@ -109,3 +109,22 @@ def test_gto_candidate_converges_and_perturbed_solution_is_recovered(gto):
     start[:6] *= 1 + 1e-3 * np.random.default_rng(3).normal(size=6)
     again = solver.solve(start, res.tau_s, res.tau_f, res.terminal, 0.5)
     assert again.status == "converged" and again.violation <= 1e-3
+
+
+def test_stall_budget_ends_a_hopeless_solve_and_leaves_a_good_one_unchanged(europa_solution, solver):
+    """A start far off the solution (3 % in every costate) runs to the evaluation cap; with a stall budget of 20
+    it ends as `stalled` after a few dozen evaluations. A near start converges exactly as without the budget."""
+    lam, r = europa_solution
+    args = (r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 1.0)
+    far = _perturbed(lam, 3e-2, 1)
+    full = solver.solve(far, *args, mode="feasible", stall=0)
+    cut = solver.solve(far, *args, mode="feasible", stall=20)
+    assert full.status == "eval_limit" and full.evaluations > 200
+    assert cut.status == "stalled" and cut.status in STATUSES and 20 < cut.evaluations < 60
+    assert cut.violation > 1e-4 and cut.time_s < full.time_s / 3
+    near = _perturbed(lam, 3e-4, 2)
+    a = solver.solve(near, *args, mode="optimal", stall=0, time_limit=10.0, max_eval=150)
+    b = solver.solve(near, *args, mode="optimal", stall=20, time_limit=10.0, max_eval=150)
+    assert a.status == b.status == "converged"
+    assert (a.evaluations, a.m_f) == (b.evaluations, b.m_f)
+    np.testing.assert_array_equal(a.lam0, b.lam0)
