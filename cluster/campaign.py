@@ -40,7 +40,7 @@ from .evaluation import Evaluation, verify_rows
 from .evaluation_config import check_group_store, check_inputs
 from .job import lease_option, store_session
 from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
-from .run_config import RunConfig
+from .run_config import RunConfig, RunError
 
 
 class Campaign:
@@ -348,6 +348,9 @@ def main(argv=None) -> int:
     except (ConfigError, StoreError, ValueError) as exc:
         print(f"lowthrust campaign: error: {exc}", file=sys.stderr)
         return 2
+    except RunError as exc:
+        print(f"lowthrust campaign: error: {exc}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from store.zarr_store import SAMPLERS as STORED_SAMPLERS
+from cluster.run_config import RunError
 from store.zarr_store import StoreError
 from workers.config import ConfigError
 from workers.problem import load_problem
@@ -421,6 +422,9 @@ def main(argv=None) -> int:
     except CheckResult as res:
         print(json.dumps(res.summary))
         return res.code
+    except RunError as exc:
+        print(f"lowthrust: error: {exc}", file=sys.stderr)
+        return 1
     except (CliError, ConfigError, StoreError, ValueError) as exc:
         print(f"lowthrust: error: {exc}", file=sys.stderr)
         return 2

@@ -35,7 +35,7 @@ from workers.warm_starts import (continuation_starts, jitter_costates, neighbour
 from .evaluation_config import EvaluationConfig, check_inputs, load_evaluation_config
 from .job import lease_option, store_session
 from .pipeline import model_source, run_pipeline, sampler_actor, search_workers, store_writer
-from .run_config import RunConfig
+from .run_config import RunConfig, RunError
 
 
 
@@ -292,6 +292,9 @@ def main(argv=None) -> int:
     except (ConfigError, StoreError, ValueError) as exc:
         print(f"lowthrust evaluate: error: {exc}", file=sys.stderr)
         return 2
+    except RunError as exc:
+        print(f"lowthrust evaluate: error: {exc}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -11,7 +11,7 @@ from contextlib import contextmanager
 import ray
 
 from cluster.pipeline import run_pipeline
-from cluster.run_config import load_run_config
+from cluster.run_config import RunError, load_run_config
 from store.lease import Held
 from store.zarr_store import SolutionStore, StoreError
 from workers.config import ConfigError
@@ -65,6 +65,9 @@ def main(argv=None) -> int:
     except (ConfigError, StoreError, ValueError) as exc:
         print(f"lowthrust job: error: {exc}", file=sys.stderr)
         return 2
+    except RunError as exc:
+        print(f"lowthrust job: error: {exc}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -4,25 +4,32 @@ level's batches in index order, stopping the level at the first batch that bring
 sample budget. Batch seeds are derived from (run seed, alpha, sampler, index), so with in-order commits a
 resumed or retried run stores exactly the batches an uninterrupted run would.
 
-Faults: both actor kinds restart without limit and Ray retries their calls (max_task_retries = -1); a worker
-killed mid-batch has the batch redone, a writer killed mid-commit reopens the store (cutting uncommitted rows)
-and the retried commit is dropped if it had landed."""
+Faults: every actor restarts up to `actor_restarts` times and Ray retries a call on a restarted actor up to
+`batch_tries` - 1 times; a worker killed mid-batch has the batch redone, a writer killed mid-commit reopens the
+store (cutting uncommitted rows) and the retried commit is dropped if it had landed. A batch that raises is
+retried by the driver up to `batch_tries` times, one that keeps killing its worker up to that many by Ray;
+then it is committed as failed (no solutions, its samples counted, the cause in the store's `failed_batches`)
+and the run goes on. An actor that cannot be created or has used its restarts, or a commit the store refuses
+(read-only, disk full), stops the run with a RunError: one line naming the actor, its node and the cause."""
 from __future__ import annotations
 
+import re
 import sys
 import time
 from dataclasses import asdict, dataclass, field
 
+import numpy as np
 import ray
+from ray.exceptions import RayActorError, RayTaskError
 
 from store.writer import StoreWriter
-from store.zarr_store import BATCH_COLUMNS, SAMPLERS, batch_key
+from store.zarr_store import BATCH_COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS, batch_key
 from workers.actor import BatchSpec, SearchWorker, batch_seed
 from workers.problem import load_problem
 from workers.progress import report
 from workers.search import SolveSettings
 
-from .run_config import RunConfig
+from .run_config import RunConfig, RunError
 
 _BATCH = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 
@@ -39,20 +46,38 @@ class Level:
     done: dict = field(default_factory=dict)      # index -> (rows, batch row) waiting for its turn
 
 
+def cause(exc: BaseException) -> str:
+    """One line for a Ray failure: the exception raised inside the task or constructor, else Ray's first line,
+    with the node's address when Ray names it."""
+    inner = getattr(exc, "cause", None)
+    if isinstance(exc, RayTaskError) and inner is not None:
+        text = f"{type(inner).__name__}: {inner}".strip().splitlines()[0]
+    else:
+        lines = [ln for ln in str(exc).splitlines() if ln.strip()]
+        text = lines[0] if lines else type(exc).__name__
+        last = [ln.strip() for ln in lines if re.match(r"^\s*\w+(\.\w+)*(Error|Exception): ", ln)]
+        if last:
+            text = f"{text.split(',')[0]}: {last[-1]}"
+    ip = re.search(r"ip=([0-9a-fA-F.:]+)", str(exc))
+    return f"{text[:300]}{f' (node {ip.group(1)})' if ip else ''}"
+
+
 def store_writer(cfg: RunConfig, problem, extra: dict | None = None):
     """The StoreWriter actor of cfg's store (restartable; the only writer)."""
     metadata = {"problem": problem.raw, "run_config": asdict(cfg), "code_version": _code_version(), **(extra or {})}
-    return ray.remote(num_cpus=0, max_restarts=-1, max_task_retries=-1)(StoreWriter).remote(
-        cfg.store, problem.id, problem.version, metadata, cfg.run_id)
+    return ray.remote(num_cpus=0, max_restarts=cfg.actor_restarts, max_task_retries=cfg.batch_tries - 1)(
+        StoreWriter).remote(cfg.store, problem.id, problem.version, metadata, cfg.run_id)
 
 
-def search_workers(problem_id: str, count: int) -> list:
-    return [ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(SearchWorker).remote(problem_id, i)
-            for i in range(count)]
+def search_workers(problem_id: str, count: int, restarts: int = RunConfig.actor_restarts,
+                   tries: int = RunConfig.batch_tries) -> list:
+    return [ray.remote(num_cpus=1, max_restarts=restarts, max_task_retries=tries - 1)(SearchWorker).remote(
+        problem_id, i) for i in range(count)]
 
 
 def _actors(cfg: RunConfig, problem):
-    writer, workers = store_writer(cfg, problem), search_workers(cfg.problem, cfg.workers)
+    writer = store_writer(cfg, problem)
+    workers = search_workers(cfg.problem, cfg.workers, cfg.actor_restarts, cfg.batch_tries)
     if cfg.sampler == "dm":
         return writer, workers, sampler_actor(cfg.model, cfg.dm_steps, cfg.dm_guidance)
     return writer, workers
@@ -82,6 +107,37 @@ def _code_version() -> str:
         return "unknown"
 
 
+@dataclass
+class Try:
+    """A batch in flight: its level, spec, costates (or their ref), sampling seconds, worker and failed tries."""
+    level: Level
+    spec: BatchSpec
+    lam: object
+    sampling_s: object
+    worker: int
+    tries: int = 0
+
+
+def _failed_batch(t: Try) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of a batch recorded as failed: no solutions; its samples count as drawn."""
+    s = t.spec
+    values = {"alpha": s.alpha, "sampler": SAMPLERS.index(s.sampler), "batch": s.index, "path": PATHS.index(s.path),
+              "seed": s.seed, "samples": s.size, "worker": t.worker}
+    return (np.zeros((0, len(SOLUTION_COLUMNS))),
+            np.array([values.get(c, 0.0) for c in BATCH_COLUMNS], dtype=float))
+
+
+def _call(ref, actor: str):
+    """ray.get(ref), or a RunError naming the actor when its call raised, or it could not be created or has used
+    its restarts."""
+    try:
+        return ray.get(ref)
+    except RayTaskError as exc:
+        raise RunError(f"{actor}: {cause(exc)}") from None
+    except RayActorError as exc:
+        raise RunError(f"{actor} is gone (it could not be created or used its restarts): {cause(exc)}") from None
+
+
 def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) -> dict:
     """Run (or resume) cfg to completion on the connected Ray cluster; returns a summary per level.
 
@@ -98,7 +154,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
     writer, workers, *sampler = actors or _actors(cfg, problem)
     if source is None and sampler:
         source = model_source(sampler[0])
-    state = ray.get(writer.state.remote())
+    state = _call(writer.state.remote(), f"StoreWriter of store {cfg.store}")
     run = state["run"]
     levels = []
     for alpha in cfg.alphas:
@@ -125,11 +181,13 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
                          batch_seed(cfg.seed, lv.alpha, cfg.sampler, lv.next_submit), run, path, delta, solve)
         # Costates from a source (e.g. the SamplerActor) reach the worker as a resolved argument.
         lam, sampling_s = source(lv.alpha, lv.next_submit, size, spec.seed) if source else (None, None)
-        ref = workers[turn % len(workers)].run_batch.remote(spec, lam)
-        pending[ref] = (lv, lv.next_submit, sampling_s)
+        submit(Try(lv, spec, lam, sampling_s, turn % len(workers)))
         lv.next_submit += 1
         turn += 1
         return True
+
+    def submit(t: Try) -> None:
+        pending[workers[t.worker].run_batch.remote(t.spec, t.lam)] = t
 
     while True:
         while len(pending) < cfg.max_inflight and launch():
@@ -137,12 +195,30 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
         if not pending:
             break
         ready, _ = ray.wait(list(pending), num_returns=1)
-        lv, index, sampling_s = pending.pop(ready[0])
-        lv.done[index] = (*ray.get(ready[0]), sampling_s)
+        t = pending.pop(ready[0])
+        lv = t.level
+        try:
+            rows, batch = ray.get(ready[0])
+            failure = None
+        except RayTaskError as exc:                  # run_batch raised: the driver retries it
+            t.tries += 1
+            if t.tries < cfg.batch_tries:
+                submit(t)
+                continue
+            rows, batch, failure = *_failed_batch(t), f"raised {cfg.batch_tries} times: {cause(exc)}"
+        except RayActorError as exc:                 # its worker died; Ray restarted it and retried the batch
+            _call(workers[t.worker].pid.remote(), f"SearchWorker {t.worker}")     # gone for good: RunError
+            rows, batch, failure = *_failed_batch(t), f"killed its worker {cfg.batch_tries} times: {cause(exc)}"
+        if failure and progress is not None:
+            print(f"{cfg.sampler} alpha {lv.alpha:g}: batch {t.spec.index} {failure}; recorded as failed, the run "
+                  f"goes on", file=progress, flush=True)
+        lv.done[t.spec.index] = (rows, batch, t.sampling_s, failure)
         while lv.next_commit in lv.done:
-            rows, batch, sampling_s = lv.done.pop(lv.next_commit)
+            rows, batch, sampling_s, failure = lv.done.pop(lv.next_commit)
             if not lv.finished:
-                ray.get(writer.commit.remote(rows, batch, sampling_s))
+                _call(writer.commit.remote(rows, batch, sampling_s, failure),
+                      f"StoreWriter of store {cfg.store} (committing alpha {lv.alpha:g} batch {lv.next_commit}; "
+                      f"every earlier batch is committed)")
                 lv.solutions += len(rows)
                 lv.samples += int(batch[_BATCH["samples"]])
                 lv.batches += 1

@@ -10,6 +10,10 @@ from workers.config import ConfigError, read_yaml
 from workers.problem import known_problems, load_problem
 
 
+class RunError(RuntimeError):
+    """A run that cannot go on; the message is one line naming the actor, its node and the cause."""
+
+
 @dataclass(frozen=True)
 class RunConfig:
     source: str
@@ -29,6 +33,8 @@ class RunConfig:
     dm_steps: int | None = None         # DDIM steps (None: the model config's)
     dm_guidance: float | None = None
     solver_stall_evaluations: int | None = None     # None: the problem's search.solver_stall_evaluations
+    actor_restarts: int = 20        # restarts of each actor (a killed process) before the run fails
+    batch_tries: int = 3            # tries of a batch that raises or kills its worker before it is recorded failed
 
     @property
     def run_id(self) -> str:
@@ -38,6 +44,8 @@ class RunConfig:
         d.pop("store")
         d.pop("workers")
         d.pop("max_inflight")
+        d.pop("actor_restarts")                     # fault policy: how, not what, the run computes
+        d.pop("batch_tries")
         if d["solver_stall_evaluations"] is None:   # keys added later stay out of the id when unset
             d.pop("solver_stall_evaluations")
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
@@ -68,6 +76,8 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
         dm_guidance=top.number("dm_guidance", 0, 100) if top.has("dm_guidance") else None,
         solver_stall_evaluations=(top.integer("solver_stall_evaluations", 0, 1_000_000)
                                   if top.has("solver_stall_evaluations") else None),
+        actor_restarts=top.integer("actor_restarts", 0, 10_000, default=20),
+        batch_tries=top.integer("batch_tries", 1, 100, default=3),
     )
     if cfg.sampler == "dm" and cfg.model is None:
         raise ConfigError(f"{path}: sampler 'dm' needs key 'model' (a checkpoint from `lowthrust train`)")

@@ -27,12 +27,14 @@ class StoreWriter:
             lvl["samples"] += int(row[_COL["samples"]])
         return {"run": self.run, "levels": levels}
 
-    def commit(self, solutions: np.ndarray, batch: np.ndarray, sampling_s: float | None = None) -> bool:
-        """Commit one batch; a batch id already committed is acknowledged and dropped (returns False)."""
+    def commit(self, solutions: np.ndarray, batch: np.ndarray, sampling_s: float | None = None,
+               failure: str | None = None) -> bool:
+        """Commit one batch (failure: why it has no solutions); a batch id already committed is acknowledged and
+        dropped (returns False)."""
         key = batch_key(batch[_COL["alpha"]], batch[_COL["sampler"]], batch[_COL["batch"]])
         if key in self.done:
             return False
-        self.store.append_batch(solutions, batch, sampling_s)
+        self.store.append_batch(solutions, batch, sampling_s, failure)
         self.done.add(key)
         return True
 

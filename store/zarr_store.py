@@ -181,20 +181,22 @@ class SolutionStore:
         return {batch_key(*map(float, k.split(":"))): float(v)
                 for k, v in self.group.attrs.get("sampling_s", {}).items()}
 
-    def append_batch(self, solutions: np.ndarray, batch: np.ndarray, sampling_s: float | None = None) -> Committed:
+    def append_batch(self, solutions: np.ndarray, batch: np.ndarray, sampling_s: float | None = None,
+                     failure: str | None = None) -> Committed:
         """Append one batch's solution rows and its batches row, then commit both counts (and, for costates
-        from a model, the seconds spent sampling them) in one attribute write."""
+        from a model, the seconds spent sampling them; for a batch that failed, why) in one attribute write."""
         c = self.committed()
         if len(solutions):
             self.group["solutions"].append(np.asarray(solutions, dtype=float), axis=0)
         self.group["batches"].append(np.asarray(batch, dtype=float)[None, :], axis=0)
         new = Committed(c.solutions + len(solutions), c.batches + 1)
         update = {"committed": {"solutions": new.solutions, "batches": new.batches}}
+        key = batch_key(batch[_B["alpha"]], batch[_B["sampler"]], batch[_B["batch"]])
+        name = f"{key[0]!r}:{key[1]}:{key[2]}"
         if sampling_s is not None:
-            col = {n: i for i, n in enumerate(BATCH_COLUMNS)}
-            key = batch_key(batch[col["alpha"]], batch[col["sampler"]], batch[col["batch"]])
-            update["sampling_s"] = {**self.group.attrs.get("sampling_s", {}),
-                                    f"{key[0]!r}:{key[1]}:{key[2]}": float(sampling_s)}
+            update["sampling_s"] = {**self.group.attrs.get("sampling_s", {}), name: float(sampling_s)}
+        if failure is not None:
+            update["failed_batches"] = {**self.group.attrs.get("failed_batches", {}), name: failure}
         self.group.attrs.update(update)
         return new
 

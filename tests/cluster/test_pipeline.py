@@ -223,3 +223,50 @@ def test_corrupt_chunk_is_checked_repaired_and_redone_by_a_rerun(reference_run, 
     assert _solution_set(cfg.store) == expected
     assert subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store], capture_output=True,
                           timeout=120, check=False).returncode == 0
+
+
+def test_a_worker_that_cannot_be_created_fails_the_run_at_once(ray_local, tmp_path):
+    from cluster.pipeline import search_workers, store_writer
+    from cluster.run_config import RunError
+    cfg = _cfg(tmp_path, "ctor")
+    writer = store_writer(cfg, load_problem(cfg.problem))
+    t0 = time.perf_counter()
+    with pytest.raises(RunError, match=r"SearchWorker 0 is gone .*unknown problem 'no_such_problem'") as err:
+        run_pipeline(cfg, progress=None, actors=(writer, search_workers("no_such_problem", 1)))
+    assert time.perf_counter() - t0 < 60 and "\n" not in str(err.value)
+    assert SolutionStore.open(cfg.store).committed().batches == 0
+
+
+class _KillsItsProcess:
+    """Costates whose unpickling ends the process that receives them: a batch that kills its worker."""
+    def __reduce__(self):
+        return (os._exit, (3,))
+
+
+@pytest.mark.parametrize("poison", ["raises", "kills"])
+def test_a_batch_that_keeps_failing_is_recorded_failed_and_the_run_goes_on(ray_local, tmp_path, poison):
+    """Batch 1 at alpha 1.0 raises in the worker (costates of the wrong shape) or kills its worker on arrival,
+    every try: after batch_tries it is committed as failed (no rows, its samples counted, the cause stored) and
+    every other batch is the uninterrupted run's."""
+    from workers.samplers import draw
+    from workers.scenario import scenario_for
+    cfg = _cfg(tmp_path, poison, solutions_per_level=1000, sample_budget_per_level=900, batch_tries=2)
+    sc = scenario_for(cfg.problem)
+
+    def source(alpha, index, size, seed):
+        if alpha == 1.0 and index == 1:
+            return (np.zeros((size, 3)) if poison == "raises" else _KillsItsProcess()), None
+        return draw("act", sc, alpha, size, np.random.default_rng(seed)), None
+
+    summary = run_pipeline(cfg, progress=None, source=source)
+    store = SolutionStore.open(cfg.store)
+    batches = store.batches()
+    assert len(batches) == 6 and summary["levels"][1]["samples"] == 900
+    failed = store.group.attrs["failed_batches"]
+    assert list(failed) == ["1.0:0:1"]
+    assert ("raised 2 times: ValueError" if poison == "raises" else "killed its worker 2 times") in failed["1.0:0:1"]
+    bad = batches[(batches[:, B["alpha"]] == 1.0) & (batches[:, B["batch"]] == 1)][0]
+    assert bad[B["feasible"]] == 0 and bad[B["samples"]] == 300
+    ok = subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store], capture_output=True, timeout=120,
+                        check=False)
+    assert ok.returncode == 0
