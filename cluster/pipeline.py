@@ -43,7 +43,7 @@ class Level:
     samples: int = 0
     batches: int = 0            # committed
     finished: bool = False
-    done: dict = field(default_factory=dict)      # index -> (rows, batch row) waiting for its turn
+    done: dict = field(default_factory=dict)      # index -> (rows, batch row, sampling s, failure) to commit in turn
 
 
 def cause(exc: BaseException) -> str:

@@ -165,11 +165,15 @@ def heartbeat(lease: Lease) -> Lease:
 
 
 def release(lease: Lease) -> None:
-    """Give the lease back (only if it is still this run's)."""
+    """Give the lease back (only if it is still this run's). A store that cannot be written any more (read-only,
+    full) keeps it: the run's error is what the user needs, and a dead holder's lease is taken over anyway."""
     fs, path, _ = _location(lease.url)
-    rec = read_lease(lease.url)
-    if rec is not None and rec.get("token") == lease.token:
-        fs.rm(path)
+    try:
+        rec = read_lease(lease.url)
+        if rec is not None and rec.get("token") == lease.token:
+            fs.rm(path)
+    except OSError:
+        pass
 
 
 class Held:

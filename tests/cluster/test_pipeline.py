@@ -270,3 +270,64 @@ def test_a_batch_that_keeps_failing_is_recorded_failed_and_the_run_goes_on(ray_l
     ok = subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store], capture_output=True, timeout=120,
                         check=False)
     assert ok.returncode == 0
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 2 MiB tmpfs (root only: mount); skipped where mounting is not allowed."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)], capture_output=True,
+                      check=False).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def _fill(path: Path) -> None:
+    with open(path, "wb") as fh:
+        try:
+            while True:
+                fh.write(b"\0" * 65536)
+                fh.flush()
+        except OSError:
+            pass
+
+
+@pytest.mark.parametrize("fault", ["read_only", "disk_full"])
+def test_store_read_only_or_full_mid_run_stops_with_one_line_and_loses_nothing(reference_run, tmp_path, small_disk,
+                                                                               fault):
+    """The store's file system turns read-only (remount) or fills up after the first commit: the run stops
+    with one line naming the cause (exit 1), the committed rows are intact (`lowthrust check` clean), and once
+    the disk is writable again the rerun ends with the uninterrupted run's solution set."""
+    _, _, expected = reference_run
+    url = str(small_disk / "store.zarr")
+    small = tmp_path / "small.yaml"
+    small.write_text(SMOKE_TEXT.replace("solutions_per_level: 3", "solutions_per_level: 2")
+                     .replace("batch_size: 400", "batch_size: 300"))
+    cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", str(small), "--store", url]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and _committed_batches(url) < 1:
+        time.sleep(0.02)
+    if fault == "read_only":
+        subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True)
+    else:
+        _fill(small_disk / "filler")
+    _, err = proc.communicate(timeout=300)
+    committed = _committed_batches(url)
+    assert proc.returncode == 1, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("lowthrust: error: ") and "Traceback" not in err, err
+    assert ("Read-only file system" if fault == "read_only" else "No space left on device") in last, last
+    check = subprocess.run([sys.executable, "-m", "cluster.cli", "check", url], capture_output=True, text=True,
+                           timeout=120, check=False)
+    assert check.returncode == 0, check.stderr
+    if fault == "read_only":
+        subprocess.run(["mount", "-o", "remount,rw", str(small_disk)], check=True)
+    else:
+        (small_disk / "filler").unlink()
+    assert SolutionStore.open(url).committed().batches == committed >= 1
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+    assert res.returncode == 0, res.stderr
+    assert _solution_set(url) == expected
