@@ -24,6 +24,7 @@ RECENT_S = 300.0                      # the window of "solutions per minute over
 POINTS_PER_LEVEL = 3000               # scatter points sent per level (the Pareto front is computed on all)
 COSTATE_COLUMNS = [SOL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3", "lm")]
 KEPT = [SOL["alpha"], SOL["sampler"], SOL["tau_s"], SOL["dv_mps"], *COSTATE_COLUMNS]
+KEPT_NAMES = tuple(SOLUTION_COLUMNS[i] for i in KEPT)     # read by column: only their chunks
 
 
 def solution_tables(group: zarr.Group, prefix: str = "") -> list[str]:
@@ -98,7 +99,7 @@ class StoreView:
         c = store.committed()
         t = self.tables.setdefault(path, Table(path))
         if c.batches != len(t.batches):
-            t.batches = store.group["batches"][:c.batches]
+            t.batches = store.batches()
             t.config = _run_config(store)
         t.committed = c.solutions
 
@@ -107,8 +108,8 @@ class StoreView:
         are read)."""
         t = self.tables[path]
         if t.committed > len(t.rows):
-            new = SolutionStore.open(self.table_url(path)).group["solutions"][len(t.rows):t.committed]
-            t.rows = np.concatenate([t.rows, new[:, KEPT]])
+            new = SolutionStore.open(self.table_url(path)).columns("solutions", KEPT_NAMES, start=len(t.rows))
+            t.rows = np.concatenate([t.rows, new[:t.committed - len(t.rows)]])
         return t.rows
 
     def recent_rate(self, key) -> float | None:

@@ -49,8 +49,8 @@ def make_store(url: str, solutions: int, batches: int, seed: int = 0) -> None:
     rows[:, col["lm"]] = -1.0
     rows[:, col["tau_s"]] = rng.uniform(30, 70, len(rows)) / rows[:, col["alpha"]]
     rows[:, col["dv_mps"]] = 330 + 50 * rng.random(len(rows))
-    store.group["solutions"].append(rows, axis=0)
-    store.group["batches"].append(b, axis=0)
+    store.table("solutions").append(rows)
+    store.table("batches").append(b)
     store.group.attrs["committed"] = {"solutions": len(rows), "batches": batches}
 
 

@@ -72,6 +72,8 @@ def _build_parser() -> argparse.ArgumentParser:
     k.add_argument("store")
     k.add_argument("--repair", action="store_true",
                    help="move the committed counts back to the last intact batch so that a rerun redoes the rest")
+    mg = sub.add_parser("migrate", help="convert a schema-1 store (2-D tables) to schema 2 (column arrays) in place")
+    mg.add_argument("store")
     t = sub.add_parser("train", help="train the conditional diffusion model on a store's solutions")
     t.add_argument("--store", required=True)
     t.add_argument("--config", default="small", help="configs/trainer/<name>.yaml or a path")
@@ -110,7 +112,7 @@ def _build_parser() -> argparse.ArgumentParser:
     for p in (j, t, ev, ca):
         _dashboard_args(p, "--dashboard", None)
     from cluster.job import lease_option
-    for p in (j, ev, ca, k):
+    for p in (j, ev, ca, k, mg):
         lease_option(p)
     v = sub.add_parser("verify", help="re-propagate solutions with the independent DOP853 reference")
     v.add_argument("--problem", required=True)
@@ -298,6 +300,22 @@ def cmd_check(args) -> dict:
     raise CheckResult(out, result.exit_code)
 
 
+def cmd_migrate(args) -> dict:
+    from store.check import check_store
+    from store.lease import Held
+    from store.migrate import migrate_store
+
+    with Held(args.store, wait_s=args.wait_for_lease):
+        lines = migrate_store(args.store)
+    for line in lines:
+        print(f"migrated {line}", file=sys.stderr)
+    after = check_store(args.store)
+    print(after.summary(), file=sys.stderr)
+    if after.exit_code:
+        raise StoreError(after.summary())
+    return {"store": args.store, "migrated": lines, "status": "clean"}
+
+
 class CheckResult(Exception):
     def __init__(self, summary: dict, code: int):
         self.summary, self.code = summary, code
@@ -412,7 +430,8 @@ def _screen_plots(args, problem, alpha, rows) -> None:
 COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine, "verify": cmd_verify,
             "generate": cmd_generate, "evaluate": cmd_evaluate, "campaign": cmd_campaign,
             "report": cmd_report, "export": cmd_export, "train": cmd_train, "sample": cmd_sample,
-            "dashboard": cmd_dashboard, "check": cmd_check}
+            "dashboard": cmd_dashboard, "check": cmd_check,
+            "migrate": cmd_migrate}
 
 
 def main(argv=None) -> int:

@@ -17,9 +17,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import zarr
-from zarr.core.sync import sync
 
-from .zarr_store import BATCH_COLUMNS, KEY_COLUMNS, SOLUTION_COLUMNS, SolutionStore, StoreError, batch_key
+from .table import INT_FILL, Table
+from .zarr_store import (BATCH_COLUMNS, COLUMNS, KEY_COLUMNS, SOLUTION_COLUMNS, SolutionStore, StoreError,
+                         batch_key)
 
 _SOL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 _BAT = {n: i for i, n in enumerate(BATCH_COLUMNS)}
@@ -74,36 +75,53 @@ class StoreCheck:
                 + ("" if len(damaged) == 1 else f"; {len(damaged)} damaged groups"))
 
 
-def table_damage(arr: zarr.Array, n: int, table: str) -> tuple[list[Damage], np.ndarray | None]:
-    """Damage in the first n rows of one table and, when every chunk read, those rows."""
-    damage, parts = [], []
+def column_damage(arr: zarr.Array, present, n: int, name: str, required: bool) -> tuple[list[Damage],
+                                                                                      np.ndarray | None]:
+    """Damage in the first n rows of one column (chunks missing or unreadable; fills in a key column) and, when
+    every chunk read, those values. present: a callable listing its chunk keys; required: a key column (no
+    committed row leaves it empty)."""
     step = arr.chunks[0]
     if arr.shape[0] < n:
-        damage.append(Damage(table, arr.shape[0], f"array holds {arr.shape[0]} rows, {n} committed"))
-    for lo in range(0, min(n, arr.shape[0]), step):
-        hi = min(n, lo + step)
-        key = arr.metadata.encode_chunk_key((lo // step, 0))
-        span = f"chunk {key} (rows {lo}-{hi - 1})"
-        try:
-            present = sync(arr.store.exists(f"{arr.path}/{key}"))
-        except Exception as exc:                    # noqa: BLE001 - the backend's own failure is the finding
-            damage.append(Damage(table, lo, f"{span} cannot be listed ({type(exc).__name__}: {exc})"))
-            continue
-        if not present:
-            damage.append(Damage(table, lo, f"{span} missing"))
-            continue
-        try:
-            block = arr[lo:hi]
-        except Exception as exc:                    # noqa: BLE001 - any codec error means a corrupt chunk
-            damage.append(Damage(table, lo, f"{span} unreadable ({type(exc).__name__}: {str(exc)[:80]})"))
-            continue
-        bad = np.flatnonzero(~np.all(np.isfinite(block[:, KEY_COLUMNS[table]]), axis=1))
+        return [Damage(name, arr.shape[0], f"holds {arr.shape[0]} rows, {n} committed")], None
+    try:
+        present = present()
+    except Exception as exc:                        # noqa: BLE001 - the backend's own failure is the finding
+        return [Damage(name, 0, f"chunks cannot be listed ({type(exc).__name__}: {exc})")], None
+    damage = []
+    for lo in range(0, n, step):
+        key = arr.metadata.encode_chunk_key((lo // step,))
+        if key not in present:
+            damage.append(Damage(name, lo, f"chunk {key} (rows {lo}-{min(n, lo + step) - 1}) missing"))
+    try:
+        values = arr[:n]
+    except Exception:                               # noqa: BLE001 - a codec error: find the corrupt chunks
+        values = None
+        for lo in range(0, n, step):
+            key = arr.metadata.encode_chunk_key((lo // step,))
+            try:
+                arr[lo:min(n, lo + step)]
+            except Exception as exc:                # noqa: BLE001 - any codec error means a corrupt chunk
+                damage.append(Damage(name, lo, f"chunk {key} (rows {lo}-{min(n, lo + step) - 1}) unreadable "
+                                               f"({type(exc).__name__}: {str(exc)[:80]})"))
+    if values is not None and required and not damage:
+        bad = np.flatnonzero(~np.isfinite(values) if values.dtype.kind == "f" else values == INT_FILL)
         if len(bad):
-            damage.append(Damage(table, lo + int(bad[0]), f"fill values in {len(bad)} committed row(s) from "
-                                                          f"row {lo + int(bad[0])} ({span})"))
-        parts.append(block)
-    rows = np.concatenate(parts) if parts and not damage else None
-    return damage, rows
+            damage.append(Damage(name, int(bad[0]), f"fill values in {len(bad)} committed row(s) from row "
+                                                    f"{int(bad[0])}"))
+    return sorted(damage, key=lambda d: d.row), (values if not damage else None)
+
+
+def table_damage(group: zarr.Group, n: int, table: str) -> tuple[list[Damage], np.ndarray | None]:
+    """Damage in the first n rows of a table (every column) and, when there is none, those rows."""
+    t = Table(group)
+    keys = {COLUMNS[table][k] for k in KEY_COLUMNS[table]}
+    damage, out = [], np.empty((n, len(t.columns)))
+    for j, col in enumerate(t.columns):
+        d, values = column_damage(t.column(col), lambda: t.chunk_keys(col), n, f"{table}/{col}", col in keys)
+        damage += d
+        if values is not None:
+            out[:, j] = np.where(values == INT_FILL, np.nan, values) if values.dtype.kind == "i" else values
+    return sorted(damage, key=lambda d: d.row), (out if not damage else None)
 
 
 def check_group(group: zarr.Group, path: str) -> GroupCheck:
@@ -116,7 +134,7 @@ def check_group(group: zarr.Group, path: str) -> GroupCheck:
     first_bad_batch = min([d.row for d in bat_damage], default=n_bat)
     first_bad_sol = min([d.row for d in sol_damage], default=n_sol)
     if batches is None and first_bad_batch:
-        batches = group["batches"][:first_bad_batch]
+        batches = Table(group["batches"]).read(first_bad_batch)
     if batches is None:
         batches = np.zeros((0, len(BATCH_COLUMNS)))
     ids = [batch_key(r[_BAT["alpha"]], r[_BAT["sampler"]], r[_BAT["batch"]]) for r in batches]
@@ -131,7 +149,7 @@ def check_group(group: zarr.Group, path: str) -> GroupCheck:
     counts = batches[:first_bad_batch, _BAT["feasible"]].astype(int)
     offsets = np.r_[0, np.cumsum(counts)]
     if solutions is not None or first_bad_sol:
-        sol = solutions if solutions is not None else group["solutions"][:first_bad_sol]
+        sol = solutions if solutions is not None else Table(group["solutions"]).read(first_bad_sol)
         m = min(len(sol), int(offsets[-1]))
         expected = np.repeat(np.arange(len(counts)), counts)[:m]
         got = sol[:m]
@@ -204,9 +222,7 @@ def repair_store(url: str, result: StoreCheck) -> list[str]:
         sols, bats = g.intact
         group.attrs["committed"] = {"solutions": sols, "batches": bats}
         for name, n in (("solutions", sols), ("batches", bats)):
-            arr = group[name]
-            if arr.shape[0] != n:
-                arr.resize((n, arr.shape[1]))
+            Table(group[name]).resize(n)
         lines.append(f"{g.name}: committed {g.committed[1]} -> {bats} batches, {g.committed[0]} -> {sols} "
                      f"solution rows")
     return lines

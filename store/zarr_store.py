@@ -1,10 +1,12 @@
 """The solution store: a Zarr 3 group (a local directory by default, or any fsspec URL) with two tables and
 the run metadata. One process writes (the StoreWriter actor); any number read.
 
-Tables (2-D float64 arrays, column names in attributes, strings as integer codes):
+Tables (schema 2: a group of 1-D column arrays each, store/table.py; strings as integer codes labelled in the
+columns' attributes; xarray opens each table as a dataset):
   solutions  every column of the solution CSV plus sampler, batch index, seed, solver status, sample, ...
   batches    per batch: alpha, sampler, path, samples drawn, passed screening, solver attempts, converged,
              feasible, wall and CPU seconds, worker id, seed
+Schema 1 (one 2-D float64 array per table) is converted by `lowthrust migrate` (store/migrate.py).
 Consistency: rows are appended first, then the group attribute `committed` = {solutions: n, batches: m} is
 written; readers read only committed rows, and a writer that reopens the store cuts rows beyond the committed
 counts (what a crash mid-append left). A batch id (alpha, sampler, index) is committed at most once.
@@ -19,8 +21,9 @@ import numpy as np
 import zarr
 
 from .solution_csv import HEADER, record_rows
+from .table import Table
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 SAMPLERS = ("act", "us", "dm", "reuse", "jitter", "continuation")   # codes are indices: append only
 STATUSES = ("screened", "converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed",
             "stalled")                                                    # codes are indices: append only
@@ -29,11 +32,12 @@ SOLUTION_COLUMNS = HEADER + ("sampler", "batch", "seed", "status", "sample", "sc
                              "iterations", "optimal", "run")
 BATCH_COLUMNS = ("alpha", "sampler", "batch", "path", "seed", "samples", "passed", "attempts", "converged",
                  "feasible", "wall_s", "cpu_s", "worker")
-CHUNK_ROWS = 4096
+DIMENSIONS = {"solutions": "solution", "batches": "commit"}     # a batches row is one commit
 _S = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 _B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 # Columns no committed row leaves empty (others may be NaN by design, e.g. a continuation start's screening
 # violation): NaN there is a fill value, i.e. damage.
+COLUMNS = {"solutions": SOLUTION_COLUMNS, "batches": BATCH_COLUMNS}
 KEY_COLUMNS = {"solutions": [_S[c] for c in ("alpha", "sampler", "batch", "seed", "status", "sample")],
                "batches": [_B[c] for c in ("alpha", "sampler", "batch", "samples", "feasible", "cpu_s")]}
 
@@ -72,9 +76,7 @@ class SolutionStore:
     def open_group(cls, group: zarr.Group, url: str) -> SolutionStore:
         """A reader of an opened group; StoreError unless it is a committed store of this schema."""
         store = cls(group, url)
-        if group.attrs.get("schema_version") != SCHEMA_VERSION:
-            raise StoreError(f"store {url}: schema version {group.attrs.get('schema_version')!r}, "
-                             f"this code reads {SCHEMA_VERSION}")
+        _check_schema(group, url)
         if "committed" not in group.attrs:
             raise StoreError(f"store {url}: being created (no commit yet)")
         return store
@@ -103,10 +105,9 @@ class SolutionStore:
         except (ImportError, OSError, ValueError) as exc:
             raise StoreError(f"store {url}: unreachable ({exc})") from None
         if "schema_version" not in group.attrs:
-            group.create_array("solutions", shape=(0, len(SOLUTION_COLUMNS)), chunks=(CHUNK_ROWS,
-                               len(SOLUTION_COLUMNS)), dtype="float64", fill_value=np.nan)
-            group.create_array("batches", shape=(0, len(BATCH_COLUMNS)), chunks=(CHUNK_ROWS, len(BATCH_COLUMNS)),
-                               dtype="float64", fill_value=np.nan)
+            codes = {"sampler": SAMPLERS, "status": STATUSES, "path": PATHS}
+            Table.create(group, "solutions", SOLUTION_COLUMNS, DIMENSIONS["solutions"], codes)
+            Table.create(group, "batches", BATCH_COLUMNS, DIMENSIONS["batches"], codes)
             group.attrs.update({"schema_version": SCHEMA_VERSION, "problem_id": problem_id,
                                 "problem_version": problem_version, "solution_columns": list(SOLUTION_COLUMNS),
                                 "batch_columns": list(BATCH_COLUMNS), "samplers": list(SAMPLERS),
@@ -119,12 +120,13 @@ class SolutionStore:
         store._cut_to_committed()
         return store
 
+    def table(self, name: str) -> Table:
+        return Table(self.group[name])
+
     def _cut_to_committed(self) -> None:
         c = self.committed()
         for name, n in (("solutions", c.solutions), ("batches", c.batches)):
-            arr = self.group[name]
-            if arr.shape[0] != n:
-                arr.resize((n, arr.shape[1]))
+            self.table(name).resize(n)
 
     # -- reading ----------------------------------------------------------------------------------------------
     @property
@@ -147,12 +149,16 @@ class SolutionStore:
     def batches(self) -> np.ndarray:
         return self._rows("batches", self.committed().batches)
 
-    def _rows(self, table: str, n: int) -> np.ndarray:
-        """The first n rows of a table; a missing or corrupt chunk or fill values in them raise StoreError naming
-        the damage (store/check.py) instead of a codec traceback or NaN ids downstream."""
+    def _rows(self, table: str, n: int, columns: tuple[str, ...] | None = None, start: int = 0) -> np.ndarray:
+        """Rows start..n-1 of a table (all columns, or `columns`); a missing or corrupt chunk or fill values
+        raise StoreError naming the damage (store/check.py) instead of a codec traceback or NaN ids downstream."""
         try:
-            rows = self.group[table][:n]
-            if rows.shape[0] == n and np.all(np.isfinite(rows[:, KEY_COLUMNS[table]])):
+            t = self.table(table)
+            rows = t.read(n, columns, start)
+            key = [(columns or COLUMNS[table]).index(COLUMNS[table][k]) for k in KEY_COLUMNS[table]
+                   if COLUMNS[table][k] in (columns or COLUMNS[table])]
+            if (rows.shape[0] == n - start and np.all(np.isfinite(rows[:, key]))
+                    and t.chunks_present(n, columns, start)):
                 return rows
         except Exception:                   # noqa: BLE001 - any read failure is reported as the damage found
             pass
@@ -160,6 +166,11 @@ class SolutionStore:
         damage = table_damage(self.group[table], n, table)[0]
         raise StoreError(f"store {self.url}: damaged: {damage[0] if damage else table + ': unreadable'}; "
                          f"`lowthrust check {self.url}` lists it, `--repair` drops the damaged batches for a rerun")
+
+    def columns(self, table: str, names: tuple[str, ...], start: int = 0) -> np.ndarray:
+        """Committed rows start.. of some columns of a table (reads only their chunks)."""
+        c = self.committed()
+        return self._rows(table, c.solutions if table == "solutions" else c.batches, names, start)
 
     def committed_batches(self) -> set[tuple[float, int, int]]:
         b = self.batches()
@@ -186,9 +197,8 @@ class SolutionStore:
         """Append one batch's solution rows and its batches row, then commit both counts (and, for costates
         from a model, the seconds spent sampling them; for a batch that failed, why) in one attribute write."""
         c = self.committed()
-        if len(solutions):
-            self.group["solutions"].append(np.asarray(solutions, dtype=float), axis=0)
-        self.group["batches"].append(np.asarray(batch, dtype=float)[None, :], axis=0)
+        self.table("solutions").append(solutions)
+        self.table("batches").append(np.asarray(batch, dtype=float)[None, :])
         new = Committed(c.solutions + len(solutions), c.batches + 1)
         update = {"committed": {"solutions": new.solutions, "batches": new.batches}}
         key = batch_key(batch[_B["alpha"]], batch[_B["sampler"]], batch[_B["batch"]])
@@ -201,12 +211,18 @@ class SolutionStore:
         return new
 
 
+def _check_schema(group: zarr.Group, url: str) -> None:
+    version = group.attrs.get("schema_version")
+    if version == 1:
+        raise StoreError(f"store {url}: schema version 1 (2-D tables); convert it with `lowthrust migrate {url}`")
+    if version != SCHEMA_VERSION:
+        raise StoreError(f"store {url}: schema version {version!r}, this code reads {SCHEMA_VERSION}")
+
+
 def _check_identity(group: zarr.Group, url: str, problem_id: str, problem_version: int) -> None:
     """A store is usable for a run only if it has this schema and was made for this problem and version."""
     attrs = group.attrs
-    if attrs.get("schema_version") != SCHEMA_VERSION:
-        raise StoreError(f"store {url}: schema version {attrs.get('schema_version')!r}, this code writes "
-                         f"{SCHEMA_VERSION}")
+    _check_schema(group, url)
     if (attrs.get("problem_id"), attrs.get("problem_version")) != (problem_id, problem_version):
         raise StoreError(f"store {url}: made for problem {attrs.get('problem_id')} version "
                          f"{attrs.get('problem_version')}, not {problem_id} version {problem_version}")

@@ -192,6 +192,20 @@ def test_a_store_at_an_fsspec_url_is_served():
     assert {k: v["n"] for k, v in _get(port, "/api/scatter?table=(root)")[1].items()} == {"0.5": 200, "1": 200}
 
 
+def test_a_damaged_store_is_named_in_one_line_not_a_traceback(tmp_path):
+    """The dashboard, like every reader, reports a corrupt chunk as the store's one-line damage message."""
+    url = str(tmp_path / "damaged.zarr")
+    make_store(url)
+    chunk = tmp_path / "damaged.zarr" / "solutions" / "lr1" / "c" / "0"
+    chunk.write_bytes(chunk.read_bytes()[:10])
+    port = _free_port()
+    serve_in_thread(url, port=port)
+    assert _get(port, "/api/status")[1]["batches"] == 2             # the batches table is intact
+    code, body = _get(port, "/api/scatter?table=(root)")            # the plots read the solutions
+    assert code >= 400 and "Traceback" not in json.dumps(body)
+    assert "damaged: solutions/lr1: chunk c/0 (rows 0-399) unreadable" in body["error"], body
+
+
 def test_non_loopback_host_warns_and_a_bad_host_is_refused(capsys):
     check_host("127.0.0.1")
     check_host("::1")

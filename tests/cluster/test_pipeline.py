@@ -205,14 +205,14 @@ def test_corrupt_chunk_is_checked_repaired_and_redone_by_a_rerun(reference_run, 
     cfg0, _, expected = reference_run
     cfg = replace(cfg0, store=str(tmp_path / "corrupt.zarr"))
     shutil.copytree(cfg0.store, cfg.store)
-    chunk = Path(cfg.store) / "solutions" / "c" / "0" / "0"
+    chunk = Path(cfg.store) / "solutions" / "lr1" / "c" / "0"
     chunk.write_bytes(chunk.read_bytes()[:20])
     check = subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store], capture_output=True,
                            text=True, timeout=120, check=False)
     assert check.returncode == 1, check.stderr
     assert check.stderr.strip().splitlines() == [check.stderr.strip()]
-    assert "damaged: ./solutions: chunk c/0/0" in check.stderr and "unreadable" in check.stderr
-    with pytest.raises(Exception, match="damaged: solutions: chunk c/0/0"):
+    assert "damaged: ./solutions/lr1: chunk c/0" in check.stderr and "unreadable" in check.stderr
+    with pytest.raises(Exception, match="damaged: solutions/lr1: chunk c/0"):
         export_csv(cfg.store, str(tmp_path / "x.csv"))
     repair = subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store, "--repair"],
                             capture_output=True, text=True, timeout=120, check=False)

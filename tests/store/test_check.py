@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from store import zarr_store
+from store import table
 from store.check import check_store, repair_store
 from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore, StoreError
 
 S = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
-ROWS_PER_BATCH = (3, 0, 5, 4, 6, 2, 7, 3)            # 30 solution rows; chunks of 8 rows: c/0/0 ... c/3/0
+ROWS_PER_BATCH = (3, 0, 5, 4, 6, 2, 7, 3)            # 30 solution rows; chunks of 8 rows: c/0 ... c/3
 
 
 def _batch(index: int):
@@ -31,7 +31,7 @@ def _batch(index: int):
 
 
 def _make(path: Path, batches=range(len(ROWS_PER_BATCH)), monkeypatch=None) -> str:
-    monkeypatch.setattr(zarr_store, "CHUNK_ROWS", 8)
+    monkeypatch.setattr(table, "CHUNK_ROWS", 8)
     store = SolutionStore.create_or_open(str(path), "europa_dro", 1, {"test": True})
     for i in batches:
         store.append_batch(*_batch(i))
@@ -64,16 +64,21 @@ def test_clean_store_exit_0_with_one_line(store):
     assert json.loads(res.stdout)["status"] == "clean"
 
 
-def _truncate(url, table, chunk):
-    f = Path(url) / table / "c" / str(chunk) / "0"
+def _chunk(url, table, column, chunk) -> Path:
+    return Path(url) / table / column / "c" / str(chunk)
+
+
+def _truncate(url, table, column, chunk):
+    f = _chunk(url, table, column, chunk)
     f.write_bytes(f.read_bytes()[:9])
 
 
 @pytest.mark.parametrize("damage,words,intact", [
     # solution rows 8-15 belong to batches 2 (rows 3-7), 3 (8-11) and 4 (12-17): batches 0-2 stay
-    ("truncate", "solutions: chunk c/1/0 (rows 8-15) unreadable", (8, 3)),
-    ("delete", "solutions: chunk c/1/0 (rows 8-15) missing", (8, 3)),
-    ("nan", "solutions: fill values in 1 committed row(s) from row 13", (12, 4)),
+    ("truncate", "solutions/lr1: chunk c/1 (rows 8-15) unreadable", (8, 3)),
+    ("delete", "solutions/tau_s: chunk c/1 (rows 8-15) missing", (8, 3)),
+    ("nan", "solutions/batch: fill values in 1 committed row(s) from row 13", (12, 4)),
+    ("bitflip", "solutions/lr1: chunk c/1 (rows 8-15) unreadable", (8, 3)),
     ("duplicate", "committed twice (rows 2 and 8)", (30, 8)),
     ("orphan", "row(s) of batches not in the batches table, from row 30", (30, 8)),
 ])
@@ -81,13 +86,18 @@ def test_damage_is_named_repaired_and_the_rerun_restores_the_store(tmp_path, mon
     url = _make(tmp_path / "d.zarr", monkeypatch=monkeypatch)
     expected = SolutionStore.open(url).solutions()
     if damage == "truncate":
-        _truncate(url, "solutions", 1)
+        _truncate(url, "solutions", "lr1", 1)
+    elif damage == "bitflip":               # one flipped bit: the crc32c checksum catches it
+        f = _chunk(url, "solutions", "lr1", 1)
+        data = bytearray(f.read_bytes())
+        data[len(data) // 2] ^= 0x10
+        f.write_bytes(bytes(data))
     elif damage == "delete":
-        (Path(url) / "solutions" / "c" / "1" / "0").unlink()
+        _chunk(url, "solutions", "tau_s", 1).unlink()
     elif damage == "nan":
         import zarr
-        arr = zarr.open_array(f"{url}/solutions", mode="r+")
-        arr[13, S["batch"]] = np.nan
+        arr = zarr.open_array(f"{url}/solutions/batch", mode="r+")
+        arr[13] = -1                        # the integer columns' fill value
     elif damage == "duplicate":
         SolutionStore.create_or_open(url, "europa_dro", 1, {}).append_batch(*_batch(2))
     else:                                    # a commit whose rows name batch 99, its batches row batch 8
@@ -101,7 +111,7 @@ def test_damage_is_named_repaired_and_the_rerun_restores_the_store(tmp_path, mon
     assert result.groups[0].intact == intact
     # every reader turns it into that one line: the API, `lowthrust export`, `lowthrust check`
     if damage not in ("duplicate", "orphan"):
-        with pytest.raises(StoreError, match="damaged: solutions: "):
+        with pytest.raises(StoreError, match="damaged: solutions/"):
             SolutionStore.open(url).solutions()
         res = _cli("export", url, "--csv", str(tmp_path / "x.csv"))
         assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
@@ -127,9 +137,9 @@ def test_damage_is_named_repaired_and_the_rerun_restores_the_store(tmp_path, mon
 
 def test_damaged_batches_table_keeps_only_its_intact_prefix(tmp_path, monkeypatch):
     url = _make(tmp_path / "b.zarr", monkeypatch=monkeypatch)
-    (Path(url) / "batches" / "c" / "0" / "0").unlink()               # batches 0-7 all in chunk 0
+    _chunk(url, "batches", "feasible", 0).unlink()                  # batches 0-7 all in chunk 0
     result = check_store(url)
-    assert result.exit_code == 1 and "batches: chunk c/0/0 (rows 0-7) missing" in result.summary()
+    assert result.exit_code == 1 and "batches/feasible: chunk c/0 (rows 0-7) missing" in result.summary()
     assert result.groups[0].intact == (0, 0)
     repair_store(url, result)
     _resume(url)
@@ -160,7 +170,7 @@ def test_nested_groups_are_all_checked(tmp_path, monkeypatch):
     for name in ("methods/act", "methods/dm_w1"):
         _make(root / name, monkeypatch=monkeypatch)
     assert check_store(str(root)).exit_code == 0
-    _truncate(str(root / "methods" / "dm_w1"), "solutions", 2)
+    _truncate(str(root / "methods" / "dm_w1"), "solutions", "dv_mps", 2)
     result = check_store(str(root))
-    assert result.exit_code == 1 and "damaged: methods/dm_w1/solutions: chunk c/2/0" in result.summary()
+    assert result.exit_code == 1 and "damaged: methods/dm_w1/solutions/dv_mps: chunk c/2" in result.summary()
     assert [bool(g.damage) for g in result.groups] == [False, True]

@@ -1,0 +1,115 @@
+"""Soak: `lowthrust generate` for a fixed time with small batches; every minute the RSS of the driver, the
+writer and each worker and the batches committed; at the end the run is interrupted (SIGINT, as a user would),
+`lowthrust check` must find the store clean, and every level's committed batch indices must be 0..k-1 (none lost,
+none twice). One JSON object.
+
+    .venv/bin/python benchmarks/soak.py --minutes 30 --batch-size 200 --store /tmp/soak.zarr
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import psutil
+
+from store.zarr_store import BATCH_COLUMNS, SolutionStore
+
+B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
+ROLES = {"StoreWriter": "writer", "SearchWorker": "worker"}
+
+
+def processes(driver: psutil.Process) -> dict[str, psutil.Process]:
+    """The driver and the Ray actor processes of this run (titles ray::StoreWriter / ray::SearchWorker)."""
+    out = {"driver": driver}
+    for p in psutil.process_iter(["pid", "cmdline"]):
+        cmd = " ".join(p.info["cmdline"] or [])
+        for title, role in ROLES.items():
+            if cmd.startswith(f"ray::{title}"):
+                out[f"{role}_{p.info['pid']}"] = p
+    return out
+
+
+def committed_batches(url: str) -> int:
+    try:
+        return SolutionStore.open(url).committed().batches
+    except Exception:                                   # noqa: BLE001 - not created yet
+        return 0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--minutes", type=float, default=30.0)
+    ap.add_argument("--batch-size", type=int, default=200)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--store", default=None, help="default: a temporary directory, removed afterwards")
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="soak"))
+    url = args.store or str(tmp / "soak.zarr")
+    config = tmp / "soak.yaml"
+    config.write_text(f"problem: europa_dro\nalphas: [0.95, 1.0]\nsampler: act\nworkers: {args.workers}\n"
+                      f"solutions_per_level: 100000000\nsample_budget_per_level: 1000000000\n"
+                      f"batch_size: {args.batch_size}\nmax_inflight: {2 * args.workers}\nstore: {url}\nseed: 0\n")
+    log = open(tmp / "generate.log", "w")
+    proc = subprocess.Popen([sys.executable, "-m", "cluster.cli", "generate", "--config", str(config)],
+                            stdout=log, stderr=subprocess.STDOUT)
+    driver = psutil.Process(proc.pid)
+    t0 = time.time()
+    samples, last = [], None
+    while time.time() - t0 < 60 * args.minutes and proc.poll() is None:
+        time.sleep(5 if last is None else 60)
+        now = time.time() - t0
+        rss = {}
+        for name, p in processes(driver).items():
+            try:
+                rss[name] = round(p.memory_info().rss / 2**20, 1)
+            except psutil.Error:
+                pass
+        n = committed_batches(url)
+        samples.append({"minute": round(now / 60, 2), "batches": n, "rss_mib": rss})
+        last = n
+        print(json.dumps(samples[-1]), file=sys.stderr, flush=True)
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+    check = subprocess.run([sys.executable, "-m", "cluster.cli", "check", url], capture_output=True, text=True,
+                           check=False)
+    store = SolutionStore.open(url)
+    batches = store.batches()
+    gaps = {}
+    for alpha in np.unique(batches[:, B["alpha"]]):
+        idx = np.sort(batches[batches[:, B["alpha"]] == alpha, B["batch"]]).astype(int)
+        gaps[f"{alpha:g}"] = {"batches": len(idx), "contiguous_from_0": bool(np.array_equal(idx, np.arange(len(idx))))}
+    per_min = np.diff([s["batches"] for s in samples[1:]]) if len(samples) > 2 else np.array([])
+    roles = sorted({k.split("_")[0] for s in samples for k in s["rss_mib"]})
+    growth = {}
+    for role in roles:
+        # every process of the role, first sample after the first minute vs the last (warm-up excluded)
+        series = [sum(v for k, v in s["rss_mib"].items() if k.split("_")[0] == role) for s in samples[1:]]
+        if len(series) >= 2:
+            growth[role] = {"first_mib": series[0], "last_mib": series[-1], "max_mib": max(series),
+                            "growth_mib": round(series[-1] - series[0], 1)}
+    out = {"minutes": round((time.time() - t0) / 60, 1), "batch_size": args.batch_size, "workers": args.workers,
+           "batches": int(len(batches)), "solutions": store.committed().solutions,
+           "batches_per_minute": {"median": float(np.median(per_min)) if len(per_min) else None,
+                                  "min": float(per_min.min()) if len(per_min) else None,
+                                  "max": float(per_min.max()) if len(per_min) else None},
+           "rss": growth, "levels": gaps, "check_exit": check.returncode, "check": check.stderr.strip(),
+           "driver_exit": proc.returncode, "samples": samples}
+    print(json.dumps(out))
+    log.close()
+    if args.store is None:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,103 @@
+"""A table as a Zarr group of 1-D column arrays (store schema 2), the layout xarray opens as a dataset:
+`xarray.open_zarr(STORE, group="solutions")` gives one variable per column along dimension `solution`.
+
+Every column has the dimension name of its table, chunks of CHUNK_ROWS rows and a crc32c checksum after the
+Zstd compression of every chunk (a corrupt chunk fails its read instead of decoding to wrong numbers). Integer
+columns (codes, indices, counts) are int64 with fill value -1 (they are never negative), the others float64
+with fill NaN; code columns carry their labels as CF `flag_values` / `flag_meanings` attributes. `read`
+returns float64 rows with fills as NaN, the form every reader of the store uses."""
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import zarr
+from zarr.codecs import Crc32cCodec, ZstdCodec
+from zarr.core.sync import sync
+
+CHUNK_ROWS = 4096
+INT_FILL = -1
+# Every chunk of committed rows is written, even one holding only fills (a column that is NaN by design): a
+# missing chunk is then always damage, which `lowthrust check` can report. (Zarr's default skips them.)
+zarr.config.set({"array.write_empty_chunks": True})
+INTEGER_COLUMNS = {"sampler", "batch", "seed", "status", "sample", "iterations", "optimal", "run", "path",
+                   "samples", "passed", "attempts", "converged", "feasible", "worker"}
+
+
+class Table:
+    def __init__(self, group: zarr.Group):
+        self.group = group
+        self.columns: tuple[str, ...] = tuple(group.attrs["columns"])
+
+    @classmethod
+    def create(cls, parent: zarr.Group, name: str, columns: tuple[str, ...], dimension: str,
+               codes: dict[str, tuple[str, ...]]) -> Table:
+        group = parent.create_group(name, attributes={"columns": list(columns), "dimension": dimension})
+        for col in columns:
+            integer = col in INTEGER_COLUMNS
+            attrs = ({"flag_values": list(range(len(codes[col]))), "flag_meanings": " ".join(codes[col])}
+                     if col in codes else {})
+            group.create_array(col, shape=(0,), chunks=(CHUNK_ROWS,), dtype="int64" if integer else "float64",
+                               fill_value=INT_FILL if integer else np.nan, dimension_names=[dimension],
+                               compressors=[ZstdCodec(level=0), Crc32cCodec()], attributes=attrs)
+        return cls(group)
+
+    def column(self, name: str) -> zarr.Array:
+        return self.group[name]
+
+    def length(self) -> int:
+        """Rows every column holds (the shortest column: a crash mid-append leaves them uneven)."""
+        return min(self.group[c].shape[0] for c in self.columns)
+
+    def read(self, n: int, columns: tuple[str, ...] | None = None, start: int = 0) -> np.ndarray:
+        """Rows start..n-1 of `columns` (default all) as float64 (n - start, k), fills as NaN."""
+        cols = self.columns if columns is None else columns
+        out = np.empty((max(0, n - start), len(cols)))
+        for j, c in enumerate(cols):
+            values = self.group[c][start:n]
+            out[:, j] = np.where(values == INT_FILL, np.nan, values) if c in INTEGER_COLUMNS else values
+        return out
+
+    def chunk_keys(self, name: str) -> set[str]:
+        """The chunk keys a column holds in the store (one listing)."""
+        arr = self.group[name]
+        prefix = f"{arr.path}/"
+
+        async def listing():
+            return [k async for k in arr.store.list_prefix(prefix)]
+        return {k[len(prefix):] for k in sync(listing())}
+
+    def chunks_present(self, n: int, columns: tuple[str, ...] | None = None, start: int = 0) -> bool:
+        """Whether every chunk holding rows start..n-1 of `columns` (default all) exists (a missing one would
+        read as fill values)."""
+        for c in self.columns if columns is None else columns:
+            arr, keys = self.group[c], self.chunk_keys(c)
+            step = arr.chunks[0]
+            if any(arr.metadata.encode_chunk_key((i,)) not in keys for i in range(start // step, -(-n // step))):
+                return False
+        return True
+
+    def append(self, rows: np.ndarray) -> None:
+        """Append rows (k, columns) to every column, the columns concurrently (one commit rewrites every
+        column's metadata and last chunk: concurrent I/O makes it 2.3x faster than one column after another)."""
+        rows = np.asarray(rows, dtype=float).reshape(-1, len(self.columns))
+        if not len(rows):
+            return
+        arrays = [self.group[c]._async_array for c in self.columns]
+        n0 = min(a.shape[0] for a in arrays)
+        n = n0 + len(rows)
+
+        def values(j: int, c: str) -> np.ndarray:
+            v = rows[:, j]
+            return np.where(np.isfinite(v), v, INT_FILL).astype(np.int64) if c in INTEGER_COLUMNS else v
+
+        async def write():
+            await asyncio.gather(*[a.resize((n,)) for a in arrays])
+            await asyncio.gather(*[a.setitem(slice(n0, n), values(j, c))
+                                   for j, (a, c) in enumerate(zip(arrays, self.columns))])
+        sync(write())
+
+    def resize(self, n: int) -> None:
+        for c in self.columns:
+            if self.group[c].shape[0] != n:
+                self.group[c].resize((n,))
