@@ -18,7 +18,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import psutil
 
 from store.zarr_store import BATCH_COLUMNS, SolutionStore
 
@@ -26,14 +25,29 @@ B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 ROLES = {"StoreWriter": "writer", "SearchWorker": "worker"}
 
 
-def processes(driver: psutil.Process) -> dict[str, psutil.Process]:
-    """The driver and the Ray actor processes of this run (titles ray::StoreWriter / ray::SearchWorker)."""
+def rss_mib(pid: int) -> float | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return round(int(line.split()[1]) / 1024, 1)
+    except OSError:
+        return None
+    return None
+
+
+def processes(driver: int) -> dict[str, int]:
+    """The driver's and the Ray actor processes' pids (titles ray::StoreWriter / ray::SearchWorker; Linux /proc)."""
     out = {"driver": driver}
-    for p in psutil.process_iter(["pid", "cmdline"]):
-        cmd = " ".join(p.info["cmdline"] or [])
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
         for title, role in ROLES.items():
             if cmd.startswith(f"ray::{title}"):
-                out[f"{role}_{p.info['pid']}"] = p
+                out[f"{role}_{d.name}"] = int(d.name)
     return out
 
 
@@ -60,18 +74,12 @@ def main() -> None:
     log = open(tmp / "generate.log", "w")
     proc = subprocess.Popen([sys.executable, "-m", "cluster.cli", "generate", "--config", str(config)],
                             stdout=log, stderr=subprocess.STDOUT)
-    driver = psutil.Process(proc.pid)
     t0 = time.time()
     samples, last = [], None
     while time.time() - t0 < 60 * args.minutes and proc.poll() is None:
         time.sleep(5 if last is None else 60)
         now = time.time() - t0
-        rss = {}
-        for name, p in processes(driver).items():
-            try:
-                rss[name] = round(p.memory_info().rss / 2**20, 1)
-            except psutil.Error:
-                pass
+        rss = {name: v for name, pid in processes(proc.pid).items() if (v := rss_mib(pid)) is not None}
         n = committed_batches(url)
         samples.append({"minute": round(now / 60, 2), "batches": n, "rss_mib": rss})
         last = n
