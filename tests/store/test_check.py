@@ -1,14 +1,18 @@
 """`lowthrust check` and `--repair` on real Zarr directories: clean, damaged (truncated, missing and fill-value
 chunks, a batch committed twice, rows of no batch) and unusable stores; readers name the damage in one line;
 a repaired store takes the dropped batches again and ends equal to the undamaged one."""
+import io
 import json
 import subprocess
 import sys
+from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from cluster.cli import main
 from store import table
 from store.check import check_store, repair_store
 from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore, StoreError
@@ -39,8 +43,11 @@ def _make(path: Path, batches=range(len(ROWS_PER_BATCH)), monkeypatch=None) -> s
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "cluster.cli", *args], capture_output=True, text=True,
-                          timeout=120, check=False)
+    """`lowthrust ARGS` in this process (the same main() as the console script; one test runs the real one)."""
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        code = main(list(args))
+    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 @pytest.fixture
@@ -58,7 +65,8 @@ def _resume(url: str) -> None:
 
 
 def test_clean_store_exit_0_with_one_line(store):
-    res = _cli("check", store)
+    res = subprocess.run([sys.executable, "-m", "cluster.cli", "check", store], capture_output=True, text=True,
+                         timeout=120, check=False)
     assert res.returncode == 0, res.stderr
     assert res.stderr.strip() == f"store {store}: clean (1 table group(s), 30 solution rows, 8 batches)"
     assert json.loads(res.stdout)["status"] == "clean"

@@ -1,16 +1,18 @@
 """Schema 2 (one 1-D column array per table column) and `lowthrust migrate` from schema 1, on a schema-1 store
 written by the code before schema 2 (tests/data/schema1_smoke.zarr: `lowthrust generate` of
 configs/runs/smoke.yaml, 6 solutions, 13 batches)."""
+import io
 import json
 import shutil
-import subprocess
-import sys
+from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import zarr
 
+from cluster.cli import main
 from store import migrate
 from store.check import check_store
 from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, STATUSES, SolutionStore, StoreError
@@ -30,8 +32,11 @@ def old_store(tmp_path):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "cluster.cli", *args], capture_output=True, text=True,
-                          timeout=120, check=False)
+    """`lowthrust ARGS` in this process (the console script's main())."""
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        code = main(list(args))
+    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 def _equal(a, b):
