@@ -9,8 +9,10 @@ Faults: every actor restarts up to `actor_restarts` times and Ray retries a call
 store (cutting uncommitted rows) and the retried commit is dropped if it had landed. A batch that raises is
 retried by the driver up to `batch_tries` times, one that keeps killing its worker up to that many by Ray;
 then it is committed as failed (no solutions, its samples counted, the cause in the store's `failed_batches`)
-and the run goes on. An actor that cannot be created or has used its restarts, or a commit the store refuses
-(read-only, disk full), stops the run with a RunError: one line naming the actor, its node and the cause."""
+and the run goes on. An actor that cannot be created or has used its restarts, a commit the store refuses
+(read-only, disk full), or a worker that answers no health check for `unreachable_s` (its node gone and no room
+for its restart, where Ray would wait forever) stops the run with a RunError: one line naming the actor, its
+node and the cause."""
 from __future__ import annotations
 
 import re
@@ -71,8 +73,32 @@ def store_writer(cfg: RunConfig, problem, extra: dict | None = None):
 
 def search_workers(problem_id: str, count: int, restarts: int = RunConfig.actor_restarts,
                    tries: int = RunConfig.batch_tries) -> list:
-    return [ray.remote(num_cpus=1, max_restarts=restarts, max_task_retries=tries - 1)(SearchWorker).remote(
-        problem_id, i) for i in range(count)]
+    """SearchWorkers; their `pid` answers in its own thread (concurrency group `health`), also while a batch
+    runs, so the driver can tell a busy worker from an unreachable one."""
+    return [ray.remote(num_cpus=1, max_restarts=restarts, max_task_retries=tries - 1,
+                       concurrency_groups={"health": 1})(SearchWorker).remote(problem_id, i) for i in range(count)]
+
+
+class Health:
+    """When each worker last answered a health check; a worker silent for `unreachable_s` (its process and
+    node gone, and no node with room for its restart: Ray would wait for one forever) raises RunError."""
+
+    def __init__(self, workers: list, unreachable_s: float):
+        self.workers, self.unreachable_s = workers, unreachable_s
+        self.seen = {i: time.monotonic() for i in range(len(workers))}
+
+    def check(self, busy: set[int]) -> None:
+        refs = {i: self.workers[i].pid.options(concurrency_group="health").remote() for i in busy}
+        ready, _ = ray.wait(list(refs.values()), num_returns=len(refs), timeout=10.0)
+        now = time.monotonic()
+        for i, ref in refs.items():
+            if ref in ready:
+                _call(ref, f"SearchWorker {i}")
+                self.seen[i] = now
+            elif now - self.seen[i] > self.unreachable_s:
+                raise RunError(f"SearchWorker {i} has answered no health check for {now - self.seen[i]:.0f} s: "
+                               f"its process or node is gone and Ray has no node with room to restart it (add a "
+                               f"node, or rerun with fewer workers: committed batches are kept)")
 
 
 def _actors(cfg: RunConfig, problem):
@@ -168,6 +194,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
     t0 = time.perf_counter()
     pending: dict = {}
     turn = 0
+    health = Health(workers, cfg.unreachable_s)
 
     def launch() -> bool:
         nonlocal turn
@@ -194,8 +221,12 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
             pass
         if not pending:
             break
-        ready, _ = ray.wait(list(pending), num_returns=1)
+        ready, _ = ray.wait(list(pending), num_returns=1, timeout=min(30.0, cfg.unreachable_s / 3))
+        if not ready:
+            health.check({t.worker for t in pending.values()})
+            continue
         t = pending.pop(ready[0])
+        health.seen[t.worker] = time.monotonic()
         lv = t.level
         try:
             rows, batch = ray.get(ready[0])

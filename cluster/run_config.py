@@ -35,6 +35,8 @@ class RunConfig:
     solver_stall_evaluations: int | None = None     # None: the problem's search.solver_stall_evaluations
     actor_restarts: int = 20        # restarts of each actor (a killed process) before the run fails
     batch_tries: int = 3            # tries of a batch that raises or kills its worker before it is recorded failed
+    unreachable_s: float = 300.0    # a worker that answers no health check this long (its node gone, no room
+                                    # for its restart) stops the run
 
     @property
     def run_id(self) -> str:
@@ -46,6 +48,7 @@ class RunConfig:
         d.pop("max_inflight")
         d.pop("actor_restarts")                     # fault policy: how, not what, the run computes
         d.pop("batch_tries")
+        d.pop("unreachable_s")
         if d["solver_stall_evaluations"] is None:   # keys added later stay out of the id when unset
             d.pop("solver_stall_evaluations")
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
@@ -78,6 +81,7 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
                                   if top.has("solver_stall_evaluations") else None),
         actor_restarts=top.integer("actor_restarts", 0, 10_000, default=20),
         batch_tries=top.integer("batch_tries", 1, 100, default=3),
+        unreachable_s=top.number("unreachable_s", 0, 1e6, default=300.0, lo_open=True),
     )
     if cfg.sampler == "dm" and cfg.model is None:
         raise ConfigError(f"{path}: sampler 'dm' needs key 'model' (a checkpoint from `lowthrust train`)")

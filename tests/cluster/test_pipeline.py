@@ -1,6 +1,7 @@
 """The Ray service end to end on a real local Ray and a real Zarr directory: targets, exact-once commits
 through worker and writer crashes, resume, readers during writes, and bad input."""
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -331,3 +332,45 @@ def test_store_read_only_or_full_mid_run_stops_with_one_line_and_loses_nothing(r
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
     assert res.returncode == 0, res.stderr
     assert _solution_set(url) == expected
+
+
+def test_a_worker_node_removed_stops_the_run_in_one_line_and_the_rerun_completes(reference_run, tmp_path):
+    """A two-node cluster (a second raylet on this machine), one worker per node; the second node is killed
+    after the first commit. Its worker cannot be restarted (the head has no free CPU): the run stops within
+    `unreachable_s` with one line naming the worker, instead of waiting forever; a rerun on the head alone
+    resumes and ends with the uninterrupted run's solution set."""
+    from ray.cluster_utils import Cluster
+    _, _, expected = reference_run
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+    try:
+        second = cluster.add_node(num_cpus=1)
+        cluster.wait_for_nodes()
+        url = str(tmp_path / "nodes.zarr")
+        config = tmp_path / "nodes.yaml"
+        config.write_text(SMOKE_TEXT.replace("solutions_per_level: 3", "solutions_per_level: 2")
+                          .replace("batch_size: 400", "batch_size: 300") + "unreachable_s: 15\n")
+        cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", str(config), "--store", url,
+               "--address", cluster.address]
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.time() + 120
+        while time.time() < deadline and _committed_batches(url) < 1:
+            time.sleep(0.05)
+        cluster.remove_node(second, allow_graceful=False)
+        t0 = time.time()
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 1, err
+        last = err.strip().splitlines()[-1]
+        assert re.match(r"lowthrust: error: SearchWorker \d has answered no health check for \d+ s", last), last
+        assert time.time() - t0 < 120
+        assert check_store_exit(url) == 0
+        config.write_text(config.read_text().replace("workers: 2", "workers: 1"))
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+        assert res.returncode == 0, res.stderr
+        assert _solution_set(url) == expected
+    finally:
+        cluster.shutdown()
+
+
+def check_store_exit(url: str) -> int:
+    return subprocess.run([sys.executable, "-m", "cluster.cli", "check", url], capture_output=True,
+                          timeout=120, check=False).returncode
