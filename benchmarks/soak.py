@@ -1,5 +1,5 @@
 """Soak: `lowthrust generate` for a fixed time with small batches; every minute the RSS of the driver, the
-writer and each worker and the batches committed; at the end the run is interrupted (SIGINT, as a user would),
+writer and each worker and the batches committed; at the end the run is stopped with SIGTERM (as `ray job stop` or kill does),
 `lowthrust check` must find the store clean, and every level's committed batch indices must be 0..k-1 (none lost,
 none twice). One JSON object.
 
@@ -84,7 +84,7 @@ def main() -> None:
         samples.append({"minute": round(now / 60, 2), "batches": n, "rss_mib": rss})
         last = n
         print(json.dumps(samples[-1]), file=sys.stderr, flush=True)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGTERM)
     try:
         proc.wait(timeout=120)
     except subprocess.TimeoutExpired:

@@ -351,6 +351,9 @@ def main(argv=None) -> int:
     except RunError as exc:
         print(f"lowthrust campaign: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("lowthrust campaign: interrupted (committed batches are kept; rerun to resume)", file=sys.stderr)
+        return 130
     return 0
 
 

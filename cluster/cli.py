@@ -225,22 +225,12 @@ def cmd_search(args) -> dict:
 
 
 def cmd_generate(args) -> dict:
-    import ray
-
-    from cluster.job import prepare
+    from cluster.job import prepare, store_session
     from cluster.pipeline import run_pipeline
-    from store.lease import Held
     cfg = prepare(args.config, args.store)
-    with Held(cfg.store, wait_s=args.wait_for_lease):
+    with store_session(cfg.store, args.address, cfg.workers, args.wait_for_lease, ray_dashboard=True):
         _dashboard_beside(args, cfg.store)
-        if args.address:
-            ray.init(address=args.address)
-        else:
-            ray.init(num_cpus=max(cfg.workers, os.cpu_count() or 1))
-        try:
-            return run_pipeline(cfg)
-        finally:
-            ray.shutdown()
+        return run_pipeline(cfg)
 
 
 def cmd_evaluate(args) -> dict:
@@ -448,7 +438,7 @@ def main(argv=None) -> int:
         print(f"lowthrust: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("lowthrust: interrupted", file=sys.stderr)
+        print("lowthrust: interrupted (committed batches are kept; rerun to resume)", file=sys.stderr)
         return 130
     print(json.dumps(summary))
     return 0

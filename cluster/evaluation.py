@@ -295,6 +295,9 @@ def main(argv=None) -> int:
     except RunError as exc:
         print(f"lowthrust evaluate: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("lowthrust evaluate: interrupted (committed batches are kept; rerun to resume)", file=sys.stderr)
+        return 130
     return 0
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 from contextlib import contextmanager
 
@@ -30,18 +31,30 @@ def prepare(config: str, store: str | None):
 
 
 @contextmanager
-def store_session(store: str, address: str | None, workers: int, wait_s: float = 0.0):
+def store_session(store: str, address: str | None, workers: int, wait_s: float = 0.0,
+                  ray_dashboard: bool = False):
     """What one run that writes `store` holds: the store's lease (waiting up to wait_s for another run to end)
-    and a Ray session on the cluster at `address` (None: a local Ray with a CPU for every worker at least)."""
+    and a Ray session on the cluster at `address` (None: a local Ray with a CPU for every worker at least, and
+    Ray's own dashboard on 127.0.0.1:8265 if ray_dashboard)."""
     with Held(store, wait_s=wait_s):
         if address:
             ray.init(address=address)
         else:
-            ray.init(num_cpus=max(workers, os.cpu_count() or 1), include_dashboard=False)
+            ray.init(num_cpus=max(workers, os.cpu_count() or 1), include_dashboard=ray_dashboard)
+        stop_on_sigterm()
         try:
             yield
         finally:
             ray.shutdown()
+
+
+def stop_on_sigterm() -> None:
+    """SIGTERM (`ray job stop`, kill, a scheduler) stops a run as Ctrl-C does: KeyboardInterrupt, so the lease is
+    released and Ray shut down; every committed batch stays and a rerun resumes. Call it after ray.init, which
+    installs a handler of its own."""
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, stop)
 
 
 def lease_option(parser) -> None:
@@ -61,6 +74,7 @@ def main(argv=None) -> int:
         cfg = prepare(args.config, args.store)
         with Held(cfg.store, wait_s=args.wait_for_lease):
             ray.init(address=args.address)
+            stop_on_sigterm()
             print(json.dumps(run_pipeline(cfg)))
     except (ConfigError, StoreError, ValueError) as exc:
         print(f"lowthrust job: error: {exc}", file=sys.stderr)
@@ -68,6 +82,9 @@ def main(argv=None) -> int:
     except RunError as exc:
         print(f"lowthrust job: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("lowthrust job: interrupted (committed batches are kept; rerun to resume)", file=sys.stderr)
+        return 130
     return 0
 
 

@@ -7,12 +7,12 @@ resumed or retried run stores exactly the batches an uninterrupted run would.
 Faults: every actor restarts up to `actor_restarts` times and Ray retries a call on a restarted actor up to
 `batch_tries` - 1 times; a worker killed mid-batch has the batch redone, a writer killed mid-commit reopens the
 store (cutting uncommitted rows) and the retried commit is dropped if it had landed. A batch that raises is
-retried by the driver up to `batch_tries` times, one that keeps killing its worker up to that many by Ray;
-then it is committed as failed (no solutions, its samples counted, the cause in the store's `failed_batches`)
-and the run goes on. An actor that cannot be created or has used its restarts, a commit the store refuses
-(read-only, disk full), or a worker that answers no health check for `unreachable_s` (its node gone and no room
-for its restart, where Ray would wait forever) stops the run with a RunError: one line naming the actor, its
-node and the cause."""
+retried by the driver up to `batch_tries` times, one whose worker dies as often (each time after Ray's own
+retries, and once the worker answers again); then it is committed as failed (no solutions, its samples
+counted, the cause in the store's `failed_batches`) and the run goes on. An actor that cannot be created or
+has used its restarts, a commit the store refuses (read-only, disk full), or a worker that answers no health
+check for `unreachable_s` (its node gone and no room for its restart, where Ray would wait forever) stops the
+run with a RunError: one line naming the actor, its node and the cause."""
 from __future__ import annotations
 
 import re
@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import ray
-from ray.exceptions import RayActorError, RayTaskError
+from ray.exceptions import ActorDiedError, ActorUnavailableError, GetTimeoutError, RayActorError, RayTaskError
 
 from store.writer import StoreWriter
 from store.zarr_store import BATCH_COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS, batch_key
@@ -80,25 +80,52 @@ def search_workers(problem_id: str, count: int, restarts: int = RunConfig.actor_
 
 
 class Health:
-    """When each worker last answered a health check; a worker silent for `unreachable_s` (its process and
-    node gone, and no node with room for its restart: Ray would wait for one forever) raises RunError."""
+    """When each worker last answered (a health check or a batch); a worker silent for `unreachable_s` (its
+    process and node gone, and no node with room for its restart: Ray would wait for one forever) raises
+    RunError."""
 
     def __init__(self, workers: list, unreachable_s: float):
         self.workers, self.unreachable_s = workers, unreachable_s
         self.seen = {i: time.monotonic() for i in range(len(workers))}
 
+    def ping(self, i: int):
+        return self.workers[i].pid.options(concurrency_group="health").remote()
+
+    def answered(self, i: int, ref) -> bool:
+        try:
+            ray.get(ref, timeout=0)
+        except (ActorUnavailableError, GetTimeoutError):
+            return False
+        except ActorDiedError as exc:
+            raise RunError(f"SearchWorker {i} is gone (it could not be created or used its restarts): "
+                           f"{cause(exc)}") from None
+        self.seen[i] = time.monotonic()
+        return True
+
+    def fail_if_silent(self, i: int) -> None:
+        silent = time.monotonic() - self.seen[i]
+        if silent > self.unreachable_s:
+            raise RunError(f"SearchWorker {i} has answered no health check for {silent:.0f} s: its process or node "
+                           f"is gone and Ray has no node with room to restart it (add a node, or rerun with fewer "
+                           f"workers: committed batches are kept)")
+
     def check(self, busy: set[int]) -> None:
-        refs = {i: self.workers[i].pid.options(concurrency_group="health").remote() for i in busy}
-        ready, _ = ray.wait(list(refs.values()), num_returns=len(refs), timeout=10.0)
-        now = time.monotonic()
+        refs = {i: self.ping(i) for i in busy}
+        ray.wait(list(refs.values()), num_returns=len(refs), timeout=10.0)
         for i, ref in refs.items():
-            if ref in ready:
-                _call(ref, f"SearchWorker {i}")
-                self.seen[i] = now
-            elif now - self.seen[i] > self.unreachable_s:
-                raise RunError(f"SearchWorker {i} has answered no health check for {now - self.seen[i]:.0f} s: "
-                               f"its process or node is gone and Ray has no node with room to restart it (add a "
-                               f"node, or rerun with fewer workers: committed batches are kept)")
+            if not self.answered(i, ref):
+                self.fail_if_silent(i)
+
+    def wait_alive(self, i: int) -> None:
+        """Until worker i answers again (after it died mid-batch), or RunError once it is silent too long."""
+        self.seen[i] = time.monotonic()
+        while True:
+            ref = self.ping(i)
+            ray.wait([ref], timeout=10.0)
+            if self.answered(i, ref):
+                return
+            self.fail_if_silent(i)
+            time.sleep(1.0)
 
 
 def _actors(cfg: RunConfig, problem):
@@ -153,15 +180,22 @@ def _failed_batch(t: Try) -> tuple[np.ndarray, np.ndarray]:
             np.array([values.get(c, 0.0) for c in BATCH_COLUMNS], dtype=float))
 
 
-def _call(ref, actor: str):
-    """ray.get(ref), or a RunError naming the actor when its call raised, or it could not be created or has used
-    its restarts."""
-    try:
-        return ray.get(ref)
-    except RayTaskError as exc:
-        raise RunError(f"{actor}: {cause(exc)}") from None
-    except RayActorError as exc:
-        raise RunError(f"{actor} is gone (it could not be created or used its restarts): {cause(exc)}") from None
+def _call(make_ref, actor: str, patience_s: float):
+    """ray.get(make_ref()), calling again while the actor restarts (ActorUnavailableError; the writer's calls are
+    idempotent) for up to patience_s; a RunError naming the actor when its call raised, or it could not be
+    created or has used its restarts, or it stayed unavailable."""
+    t0 = time.monotonic()
+    while True:
+        try:
+            return ray.get(make_ref())
+        except RayTaskError as exc:
+            raise RunError(f"{actor}: {cause(exc)}") from None
+        except ActorUnavailableError as exc:
+            if time.monotonic() - t0 > patience_s:
+                raise RunError(f"{actor} has been unavailable for {patience_s:.0f} s: {cause(exc)}") from None
+            time.sleep(1.0)
+        except RayActorError as exc:
+            raise RunError(f"{actor} is gone (it could not be created or used its restarts): {cause(exc)}") from None
 
 
 def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) -> dict:
@@ -180,7 +214,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
     writer, workers, *sampler = actors or _actors(cfg, problem)
     if source is None and sampler:
         source = model_source(sampler[0])
-    state = _call(writer.state.remote(), f"StoreWriter of store {cfg.store}")
+    state = _call(writer.state.remote, f"StoreWriter of store {cfg.store}", cfg.unreachable_s)
     run = state["run"]
     levels = []
     for alpha in cfg.alphas:
@@ -237,9 +271,13 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
                 submit(t)
                 continue
             rows, batch, failure = *_failed_batch(t), f"raised {cfg.batch_tries} times: {cause(exc)}"
-        except RayActorError as exc:                 # its worker died; Ray restarted it and retried the batch
-            _call(workers[t.worker].pid.remote(), f"SearchWorker {t.worker}")     # gone for good: RunError
-            rows, batch, failure = *_failed_batch(t), f"killed its worker {cfg.batch_tries} times: {cause(exc)}"
+        except RayActorError as exc:                 # its worker died (Ray's own retries too): try it again
+            health.wait_alive(t.worker)              # RunError if it is gone for good or stays unreachable
+            t.tries += 1
+            if t.tries < cfg.batch_tries:
+                submit(t)
+                continue
+            rows, batch, failure = *_failed_batch(t), f"killed its worker in {t.tries} tries: {cause(exc)}"
         if failure and progress is not None:
             print(f"{cfg.sampler} alpha {lv.alpha:g}: batch {t.spec.index} {failure}; recorded as failed, the run "
                   f"goes on", file=progress, flush=True)
@@ -247,9 +285,9 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
         while lv.next_commit in lv.done:
             rows, batch, sampling_s, failure = lv.done.pop(lv.next_commit)
             if not lv.finished:
-                _call(writer.commit.remote(rows, batch, sampling_s, failure),
+                _call(lambda: writer.commit.remote(rows, batch, sampling_s, failure),
                       f"StoreWriter of store {cfg.store} (committing alpha {lv.alpha:g} batch {lv.next_commit}; "
-                      f"every earlier batch is committed)")
+                      f"every earlier batch is committed)", cfg.unreachable_s)
                 lv.solutions += len(rows)
                 lv.samples += int(batch[_BATCH["samples"]])
                 lv.batches += 1

@@ -265,7 +265,7 @@ def test_a_batch_that_keeps_failing_is_recorded_failed_and_the_run_goes_on(ray_l
     assert len(batches) == 6 and summary["levels"][1]["samples"] == 900
     failed = store.group.attrs["failed_batches"]
     assert list(failed) == ["1.0:0:1"]
-    assert ("raised 2 times: ValueError" if poison == "raises" else "killed its worker 2 times") in failed["1.0:0:1"]
+    assert ("raised 2 times: ValueError" if poison == "raises" else "killed its worker in 2 tries") in failed["1.0:0:1"]
     bad = batches[(batches[:, B["alpha"]] == 1.0) & (batches[:, B["batch"]] == 1)][0]
     assert bad[B["feasible"]] == 0 and bad[B["samples"]] == 300
     ok = subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store], capture_output=True, timeout=120,
