@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import zarr
 
+from store.check import solution_groups
 from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore, StoreError
 
 from .evaluation import BAT, SOL
@@ -25,14 +26,6 @@ POINTS_PER_LEVEL = 3000               # scatter points sent per level (the Paret
 COSTATE_COLUMNS = [SOL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3", "lm")]
 KEPT = [SOL["alpha"], SOL["sampler"], SOL["tau_s"], SOL["dv_mps"], *COSTATE_COLUMNS]
 KEPT_NAMES = tuple(SOLUTION_COLUMNS[i] for i in KEPT)     # read by column: only their chunks
-
-
-def solution_tables(group: zarr.Group, prefix: str = "") -> list[str]:
-    """Paths (relative to group, '' for itself) of every solution table below group."""
-    out = [prefix] if "committed" in group.attrs else []
-    for name, sub in sorted(group.groups()):
-        out += solution_tables(sub, f"{prefix}/{name}" if prefix else name)
-    return out
 
 
 @dataclass
@@ -73,7 +66,7 @@ class StoreView:
         self.attrs = dict(root.attrs)
         with warnings.catch_warnings():          # folders of checkpoints are not Zarr nodes
             warnings.simplefilter("ignore", zarr.errors.ZarrUserWarning)
-            paths = solution_tables(root)
+            paths = [path for path, _ in solution_groups(root)]
         self.kind = self.attrs.get("kind") or ("run" if "" in paths else "empty")
         self.error = None
         for path in paths:

@@ -30,17 +30,16 @@ import zarr
 
 from analysis.evaluation import BAT, SOL, costate_space
 from analysis.metrics import hypervolume, novel_mask
-from store.zarr_store import SAMPLERS, SolutionStore, StoreError
+from store.zarr_store import SAMPLERS, SolutionStore
 from trainer.synthetic import energy_distance
-from workers.config import ConfigError
 from workers.problem import load_problem
 
 from .campaign_config import CampaignConfig, load_campaign_config
 from .evaluation import Evaluation, verify_rows
 from .evaluation_config import check_group_store, check_inputs
-from .job import lease_option, store_session
+from .job import lease_option, run_entry, store_session
 from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
-from .run_config import RunConfig, RunError
+from .run_config import RunConfig
 
 
 class Campaign:
@@ -343,18 +342,8 @@ def main(argv=None) -> int:
     ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
     lease_option(ap)
     args = ap.parse_args(argv)
-    try:
-        print(json.dumps(campaign(args.config, args.store, args.address, wait_s=args.wait_for_lease)))
-    except (ConfigError, StoreError, ValueError) as exc:
-        print(f"lowthrust campaign: error: {exc}", file=sys.stderr)
-        return 2
-    except RunError as exc:
-        print(f"lowthrust campaign: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("lowthrust campaign: interrupted (committed batches are kept; rerun to resume)", file=sys.stderr)
-        return 130
-    return 0
+    return run_entry("lowthrust campaign",
+                     lambda: campaign(args.config, args.store, args.address, wait_s=args.wait_for_lease))
 
 
 if __name__ == "__main__":

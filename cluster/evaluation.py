@@ -25,17 +25,16 @@ import zarr
 
 from analysis.evaluation import costate_space, level_rows, method_metrics
 from analysis.metrics import distinct_mask, novel_mask
-from store.zarr_store import SolutionStore, StoreError
-from workers.config import ConfigError
+from store.zarr_store import SolutionStore
 from workers.problem import load_problem
 from workers.samplers import uniform_costates
 from workers.warm_starts import (continuation_starts, jitter_costates, neighbour_pool, reuse_costates,
                                  us_box)
 
 from .evaluation_config import EvaluationConfig, check_inputs, load_evaluation_config
-from .job import lease_option, store_session
+from .job import lease_option, run_entry, store_session
 from .pipeline import model_source, run_pipeline, sampler_actor, search_workers, store_writer
-from .run_config import RunConfig, RunError
+from .run_config import RunConfig
 
 
 
@@ -286,19 +285,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-report", action="store_true")
     lease_option(ap)
     args = ap.parse_args(argv)
-    try:
-        print(json.dumps(evaluate(args.config, args.store, args.address, not args.no_report,
-                                  wait_s=args.wait_for_lease)))
-    except (ConfigError, StoreError, ValueError) as exc:
-        print(f"lowthrust evaluate: error: {exc}", file=sys.stderr)
-        return 2
-    except RunError as exc:
-        print(f"lowthrust evaluate: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("lowthrust evaluate: interrupted (committed batches are kept; rerun to resume)", file=sys.stderr)
-        return 130
-    return 0
+    return run_entry("lowthrust evaluate", lambda: evaluate(args.config, args.store, args.address,
+                                                             not args.no_report, wait_s=args.wait_for_lease))
 
 
 if __name__ == "__main__":

@@ -63,6 +63,23 @@ def lease_option(parser) -> None:
                         help="wait this long for another run on the store to finish (default: refuse at once)")
 
 
+def run_entry(prog: str, run) -> int:
+    """A job entry's exit: run() printed as JSON (0); bad input one line (2); a run that cannot go on one line
+    (1); interrupted (130)."""
+    try:
+        print(json.dumps(run()))
+    except (ConfigError, StoreError, ValueError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except RunError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted (committed batches are kept; rerun to resume)", file=sys.stderr)
+        return 130
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cluster.job", description=__doc__)
     ap.add_argument("--config", required=True)
@@ -70,22 +87,12 @@ def main(argv=None) -> int:
     ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
     lease_option(ap)
     args = ap.parse_args(argv)
-    try:
+
+    def run():
         cfg = prepare(args.config, args.store)
-        with Held(cfg.store, wait_s=args.wait_for_lease):
-            ray.init(address=args.address)
-            stop_on_sigterm()
-            print(json.dumps(run_pipeline(cfg)))
-    except (ConfigError, StoreError, ValueError) as exc:
-        print(f"lowthrust job: error: {exc}", file=sys.stderr)
-        return 2
-    except RunError as exc:
-        print(f"lowthrust job: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("lowthrust job: interrupted (committed batches are kept; rerun to resume)", file=sys.stderr)
-        return 130
-    return 0
+        with store_session(cfg.store, args.address, cfg.workers, args.wait_for_lease):
+            return run_pipeline(cfg)
+    return run_entry("lowthrust job", run)
 
 
 if __name__ == "__main__":
