@@ -153,15 +153,16 @@ def _keys(batches):
     return sorted(map(tuple, batches[:, [B["alpha"], B["sampler"], B["batch"]]].tolist()))
 
 
-def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign_run):
+def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign_run, ray_address):
     """One campaign killed in its seed, its training, a round and its evaluation in turn (each rerun goes on to the
     next kill), then run to the end."""
     d, cfg, _, _ = campaign_run
     path = _write(d, name="killed")
     store = d / "killed.zarr"
+    join = ("--address", ray_address)
     for stage, killed_in in KILL_WHEN.items():
         before = _stages(store)
-        proc = _campaign("--config", path, start_new_session=True)
+        proc = _campaign("--config", path, *join, start_new_session=True)
         deadline = time.time() + 400
         while time.time() < deadline and proc.poll() is None and not killed_in(store):
             time.sleep(0.1)
@@ -171,7 +172,7 @@ def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign
         assert STAGE_RECORD[stage] not in after, f"the driver finished {stage} before the kill"
         assert all(after[k] == v for k, v in before.items()), "a finished stage was redone"
     before = _stages(store)
-    res = _campaign("--config", path)
+    res = _campaign("--config", path, *join)
     out, err = res.communicate(timeout=900)
     assert res.returncode == 0, err[-3000:]
     after = _stages(store)

@@ -122,12 +122,12 @@ def _evaluate(*args, **kw):
                             stderr=subprocess.PIPE, text=True, **kw)
 
 
-def test_kill_minus_9_and_rerun_finishes_without_duplicates(evaluated, training):
+def test_kill_minus_9_and_rerun_finishes_without_duplicates(evaluated, training, ray_address):
     d, store, trainer_cfg = training
     cfg, tables = evaluated
     path = _config(d, store, trainer_cfg, name="killed", model=cfg.model, methods=["act", "jitter", "dm"],
                    dm_guidance=[0])
-    proc = _evaluate("--config", path, "--no-report", start_new_session=True)
+    proc = _evaluate("--config", path, "--no-report", "--address", ray_address, start_new_session=True)
     act = d / "killed.zarr" / "methods" / "act"
     deadline = time.time() + 240
     while time.time() < deadline:                   # kill once the first method has committed a batch
@@ -139,7 +139,7 @@ def test_kill_minus_9_and_rerun_finishes_without_duplicates(evaluated, training)
         time.sleep(0.2)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    res = _evaluate("--config", path, "--no-report")
+    res = _evaluate("--config", path, "--no-report", "--address", ray_address)
     out, err = res.communicate(timeout=600)
     assert res.returncode == 0, err
     for label in ("act", "jitter", "dm_w0"):

@@ -18,6 +18,7 @@ from cluster.pipeline import _actors, run_pipeline
 from cluster.run_config import load_run_config
 from store.export import export_csv
 from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore
+from tests.cli import lowthrust
 from workers.problem import load_problem
 
 SMOKE = "configs/runs/smoke.yaml"
@@ -102,10 +103,12 @@ def test_kill_minus_9_loses_and_duplicates_nothing(reference_run, tmp_path, vict
     assert store.committed().solutions == int(store.batches()[:, B["feasible"]].sum())
 
 
-def test_a_second_run_is_refused_then_stop_and_rerun_resumes_without_duplicates(reference_run, tmp_path):
+def test_a_second_run_is_refused_then_stop_and_rerun_resumes_without_duplicates(reference_run, tmp_path,
+                                                                                ray_address):
     _, _, expected = reference_run
     url = str(tmp_path / "resume.zarr")
-    cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", SMOKE, "--store", url]
+    cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", SMOKE, "--store", url, "--address",
+           ray_address]
     small = tmp_path / "small.yaml"
     small.write_text(SMOKE_TEXT.replace("solutions_per_level: 3", "solutions_per_level: 2")
                      .replace("batch_size: 400", "batch_size: 300"))
@@ -208,22 +211,19 @@ def test_corrupt_chunk_is_checked_repaired_and_redone_by_a_rerun(reference_run, 
     shutil.copytree(cfg0.store, cfg.store)
     chunk = Path(cfg.store) / "solutions" / "lr1" / "c" / "0"
     chunk.write_bytes(chunk.read_bytes()[:20])
-    check = subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store], capture_output=True,
-                           text=True, timeout=120, check=False)
+    check = lowthrust("check", cfg.store)
     assert check.returncode == 1, check.stderr
     assert check.stderr.strip().splitlines() == [check.stderr.strip()]
     assert "damaged: ./solutions/lr1: chunk c/0" in check.stderr and "unreadable" in check.stderr
     with pytest.raises(Exception, match="damaged: solutions/lr1: chunk c/0"):
         export_csv(cfg.store, str(tmp_path / "x.csv"))
-    repair = subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store, "--repair"],
-                            capture_output=True, text=True, timeout=120, check=False)
+    repair = lowthrust("check", cfg.store, "--repair")
     assert repair.returncode == 0, repair.stderr
     kept = SolutionStore.open(cfg.store).batches()
     assert SolutionStore.open(cfg.store).committed().solutions == 0 and np.all(kept[:, B["feasible"]] == 0)
     run_pipeline(cfg, progress=None)
     assert _solution_set(cfg.store) == expected
-    assert subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store], capture_output=True,
-                          timeout=120, check=False).returncode == 0
+    assert lowthrust("check", cfg.store).returncode == 0
 
 
 def test_a_worker_that_cannot_be_created_fails_the_run_at_once(ray_local, tmp_path):
@@ -268,9 +268,7 @@ def test_a_batch_that_keeps_failing_is_recorded_failed_and_the_run_goes_on(ray_l
     assert ("raised 2 times: ValueError" if poison == "raises" else "killed its worker in 2 tries") in failed["1.0:0:1"]
     bad = batches[(batches[:, B["alpha"]] == 1.0) & (batches[:, B["batch"]] == 1)][0]
     assert bad[B["feasible"]] == 0 and bad[B["samples"]] == 300
-    ok = subprocess.run([sys.executable, "-m", "cluster.cli", "check", cfg.store], capture_output=True, timeout=120,
-                        check=False)
-    assert ok.returncode == 0
+    assert lowthrust("check", cfg.store).returncode == 0
 
 
 @pytest.fixture
@@ -297,7 +295,7 @@ def _fill(path: Path) -> None:
 
 @pytest.mark.parametrize("fault", ["read_only", "disk_full"])
 def test_store_read_only_or_full_mid_run_stops_with_one_line_and_loses_nothing(reference_run, tmp_path, small_disk,
-                                                                               fault):
+                                                                               fault, ray_address):
     """The store's file system turns read-only (remount) or fills up after the first commit: the run stops
     with one line naming the cause (exit 1), the committed rows are intact (`lowthrust check` clean), and once
     the disk is writable again the rerun ends with the uninterrupted run's solution set."""
@@ -306,7 +304,8 @@ def test_store_read_only_or_full_mid_run_stops_with_one_line_and_loses_nothing(r
     small = tmp_path / "small.yaml"
     small.write_text(SMOKE_TEXT.replace("solutions_per_level: 3", "solutions_per_level: 2")
                      .replace("batch_size: 400", "batch_size: 300"))
-    cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", str(small), "--store", url]
+    cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", str(small), "--store", url, "--address",
+           ray_address]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and _committed_batches(url) < 1:
@@ -321,8 +320,7 @@ def test_store_read_only_or_full_mid_run_stops_with_one_line_and_loses_nothing(r
     last = err.strip().splitlines()[-1]
     assert last.startswith("lowthrust: error: ") and "Traceback" not in err, err
     assert ("Read-only file system" if fault == "read_only" else "No space left on device") in last, last
-    check = subprocess.run([sys.executable, "-m", "cluster.cli", "check", url], capture_output=True, text=True,
-                           timeout=120, check=False)
+    check = lowthrust("check", url)
     assert check.returncode == 0, check.stderr
     if fault == "read_only":
         subprocess.run(["mount", "-o", "remount,rw", str(small_disk)], check=True)
@@ -362,7 +360,7 @@ def test_a_worker_node_removed_stops_the_run_in_one_line_and_the_rerun_completes
         last = err.strip().splitlines()[-1]
         assert re.match(r"lowthrust: error: SearchWorker \d has answered no health check for \d+ s", last), last
         assert time.time() - t0 < 120
-        assert check_store_exit(url) == 0
+        assert lowthrust("check", url).returncode == 0
         config.write_text(config.read_text().replace("workers: 2", "workers: 1"))
         res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
         assert res.returncode == 0, res.stderr
@@ -370,7 +368,3 @@ def test_a_worker_node_removed_stops_the_run_in_one_line_and_the_rerun_completes
     finally:
         cluster.shutdown()
 
-
-def check_store_exit(url: str) -> int:
-    return subprocess.run([sys.executable, "-m", "cluster.cli", "check", url], capture_output=True,
-                          timeout=120, check=False).returncode

@@ -1,18 +1,15 @@
 """`lowthrust check` and `--repair` on real Zarr directories: clean, damaged (truncated, missing and fill-value
 chunks, a batch committed twice, rows of no batch) and unusable stores; readers name the damage in one line;
 a repaired store takes the dropped batches again and ends equal to the undamaged one."""
-import io
 import json
 import subprocess
 import sys
-from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from cluster.cli import main
+from tests.cli import lowthrust
 from store import table
 from store.check import check_store, repair_store
 from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore, StoreError
@@ -42,12 +39,6 @@ def _make(path: Path, batches=range(len(ROWS_PER_BATCH)), monkeypatch=None) -> s
     return str(path)
 
 
-def _cli(*args):
-    """`lowthrust ARGS` in this process (the same main() as the console script; one test runs the real one)."""
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        code = main(list(args))
-    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 @pytest.fixture
@@ -121,13 +112,13 @@ def test_damage_is_named_repaired_and_the_rerun_restores_the_store(tmp_path, mon
     if damage not in ("duplicate", "orphan"):
         with pytest.raises(StoreError, match="damaged: solutions/"):
             SolutionStore.open(url).solutions()
-        res = _cli("export", url, "--csv", str(tmp_path / "x.csv"))
+        res = lowthrust("export", url, "--csv", str(tmp_path / "x.csv"))
         assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
         assert "damaged" in res.stderr and "Traceback" not in res.stderr
-    res = _cli("check", url)
+    res = lowthrust("check", url)
     assert res.returncode == 1 and len(res.stderr.strip().splitlines()) == 1, res.stderr
     # repair keeps the intact prefix, nothing before it changes; the rerun appends the rest
-    res = _cli("check", url, "--repair")
+    res = lowthrust("check", url, "--repair")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["status"] == "damaged" and out["status_after_repair"] == "clean"
@@ -163,7 +154,7 @@ def test_unusable_store_exit_2(tmp_path, monkeypatch, what):
     elif what == "metadata":
         _make(Path(url), monkeypatch=monkeypatch)
         (Path(url) / "zarr.json").write_text("{ not json")
-    res = _cli("check", url)
+    res = lowthrust("check", url)
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
     assert res.stderr.startswith(f"store {url}: unusable: ") and "Traceback" not in res.stderr
 

@@ -1,18 +1,15 @@
 """Schema 2 (one 1-D column array per table column) and `lowthrust migrate` from schema 1, on a schema-1 store
 written by the code before schema 2 (tests/data/schema1_smoke.zarr: `lowthrust generate` of
 configs/runs/smoke.yaml, 6 solutions, 13 batches)."""
-import io
 import json
 import shutil
-from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import zarr
 
-from cluster.cli import main
+from tests.cli import lowthrust
 from store import migrate
 from store.check import check_store
 from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, STATUSES, SolutionStore, StoreError
@@ -31,12 +28,6 @@ def old_store(tmp_path):
     return url, g["solutions"][:c["solutions"]], g["batches"][:c["batches"]]
 
 
-def _cli(*args):
-    """`lowthrust ARGS` in this process (the console script's main())."""
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        code = main(list(args))
-    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 def _equal(a, b):
@@ -47,14 +38,14 @@ def test_a_schema_1_store_is_refused_with_the_command_that_converts_it(old_store
     url, _, _ = old_store
     with pytest.raises(StoreError, match=f"schema version 1 .*lowthrust migrate {url}"):
         SolutionStore.open(url)
-    res = _cli("export", url, "--csv", url + ".csv")
+    res = lowthrust("export", url, "--csv", url + ".csv")
     assert res.returncode == 2 and "lowthrust migrate" in res.stderr and "Traceback" not in res.stderr
     assert check_store(url).exit_code == 2
 
 
 def test_migrate_keeps_every_value_and_xarray_opens_both_tables(old_store):
     url, solutions, batches = old_store
-    res = _cli("migrate", url)
+    res = lowthrust("migrate", url)
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["migrated"] == [".: schema 1 -> 2, 6 solution rows, 13 batches"]
     store = SolutionStore.open(url)
@@ -70,7 +61,7 @@ def test_migrate_keeps_every_value_and_xarray_opens_both_tables(old_store):
     bt = xr.open_zarr(url, group="batches", consolidated=False)
     assert dict(bt.sizes) == {"commit": 13} and set(bt.data_vars) == set(BATCH_COLUMNS)
     np.testing.assert_array_equal(bt["feasible"].values, batches[:, BATCH_COLUMNS.index("feasible")])
-    assert _cli("migrate", url).returncode == 0                    # nothing left to do: a no-op
+    assert lowthrust("migrate", url).returncode == 0                    # nothing left to do: a no-op
 
 
 def test_a_migration_stopped_after_the_copy_finishes_on_rerun(old_store, monkeypatch):

@@ -35,9 +35,10 @@ def test_fast_screening_agrees_with_slow_exact_run(europa_run):
     lam, fast = europa_run
     assert fast["feasible"].sum() >= 2
     # The exact run (10x finer grid, 200k-point target set, tol 1e-12, every candidate refined) on all
-    # samples the fast run saw within 20 delta, which includes every feasible one.
+    # samples the fast run saw within 6 delta (127 of 3000; its feasible ones are all within 1.2 delta); the
+    # benchmark's --exact-check (benchmarks/screening.py) runs the exact mode on every one of 10,000.
     p = load_problem("europa_dro")
-    near = np.flatnonzero(fast["coarse_min"] < 20 * p.delta)
+    near = np.flatnonzero(fast["coarse_min"] < 6 * p.delta)
     exact = Screener(build_scenario(p, samples=200_000), tol=1e-12, grid_dt=p.grid_dt / 10,
                      exact=True, lanes=1).screen(lam[near], 1.0)
     assert set(near[exact["feasible"]]) == set(np.flatnonzero(fast["feasible"]))
