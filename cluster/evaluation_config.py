@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from store.zarr_store import SolutionStore, StoreError
+from store.zarr_store import SolutionStore, StoreError, open_root
 from workers.config import ConfigError, Section, read_yaml
 from workers.problem import known_problems, load_problem
 
@@ -143,14 +143,10 @@ def check_inputs(cfg: EvaluationConfig) -> None:
 def check_group_store(url: str, kind: str, problem_id: str, problem_version: int) -> None:
     """A store of `kind` (evaluation, campaign) must be new (creatable) or one of that kind for this problem and
     version. Reads only; raises StoreError."""
-    import zarr
-    try:
-        group = zarr.open_group(url, mode="r")
-    except (FileNotFoundError, zarr.errors.GroupNotFoundError):
+    group = open_root(url, "r")
+    if group is None:
         SolutionStore.check(url, problem_id, problem_version)        # not there: must be creatable
         return
-    except (ImportError, OSError, ValueError) as exc:
-        raise StoreError(f"store {url}: unreachable ({exc})") from None
     attrs = group.attrs
     if attrs.get("kind") != kind:
         raise StoreError(f"store {url}: exists and is not a lowthrust {kind} store")

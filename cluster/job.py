@@ -13,6 +13,7 @@ import ray
 
 from cluster.pipeline import run_pipeline
 from cluster.run_config import RunError, load_run_config
+from store.backend import store_env
 from store.lease import Held
 from store.zarr_store import SolutionStore, StoreError
 from workers.config import ConfigError
@@ -35,10 +36,12 @@ def store_session(store: str, address: str | None, workers: int, wait_s: float =
                   ray_dashboard: bool = False):
     """What one run that writes `store` holds: the store's lease (waiting up to wait_s for another run to end)
     and a Ray session on the cluster at `address` (None: a local Ray with a CPU for every worker at least, and
-    Ray's own dashboard on 127.0.0.1:8265 if ray_dashboard)."""
+    Ray's own dashboard on 127.0.0.1:8265 if ray_dashboard). On a cluster, the actors get the store's
+    endpoint and credentials from the driver's environment (store.backend)."""
     with Held(store, wait_s=wait_s):
         if address:
-            ray.init(address=address)
+            env = store_env(store)
+            ray.init(address=address, runtime_env={"env_vars": env} if env else None)
         else:
             ray.init(num_cpus=max(workers, os.cpu_count() or 1), include_dashboard=ray_dashboard)
         stop_on_sigterm()

@@ -133,11 +133,10 @@ def acquire(url: str, command: str | None = None, stale_after_s: float = STALE_A
     while True:
         rec = read_lease(url)
         if rec is not None and why_free(rec, stale_after_s) is not None:
-            if local:
-                try:
-                    os.remove(path)
-                except FileNotFoundError:
-                    pass
+            try:
+                os.remove(path) if local else fs.rm_file(path)
+            except FileNotFoundError:
+                pass
             rec = None
         if rec is None and _write(fs, path, local, asdict(lease), exclusive=True):
             time.sleep(SETTLE_S)
@@ -165,14 +164,14 @@ def heartbeat(lease: Lease) -> Lease:
 
 
 def release(lease: Lease) -> None:
-    """Give the lease back (only if it is still this run's). A store that cannot be written any more (read-only,
-    full) keeps it: the run's error is what the user needs, and a dead holder's lease is taken over anyway."""
+    """Give the lease back (only if it is still this run's). A store that cannot be written or reached any more
+    (read-only, full, its server gone) keeps it: the run's error is what the user needs, and a dead holder's lease is taken over anyway."""
     fs, path, _ = _location(lease.url)
     try:
         rec = read_lease(lease.url)
         if rec is not None and rec.get("token") == lease.token:
             fs.rm(path)
-    except OSError:
+    except Exception:                     # noqa: BLE001 - any backend's error (botocore's are not OSErrors)
         pass
 
 
@@ -203,8 +202,8 @@ class Held:
                 if self.interrupt:                # a real signal: it also wakes a blocking wait
                     os.kill(os.getpid(), signal.SIGINT)
                 return
-            except OSError:               # a transient storage error: the next renewal tries again
-                continue
+            except Exception:             # noqa: BLE001 - a storage error of any backend: the next renewal
+                continue                  # tries again (the writer's own error stops the run if it persists)
 
     def check(self) -> None:
         if self.lost is not None:

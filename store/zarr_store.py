@@ -64,12 +64,9 @@ class SolutionStore:
     # -- opening ----------------------------------------------------------------------------------------------
     @classmethod
     def open(cls, url: str, mode: str = "r") -> SolutionStore:
-        try:
-            group = zarr.open_group(url, mode=mode)
-        except (FileNotFoundError, zarr.errors.GroupNotFoundError):
-            raise StoreError(f"store {url}: not found") from None
-        except (ImportError, OSError, ValueError) as exc:
-            raise StoreError(f"store {url}: unreachable ({exc})") from None
+        group = open_root(url, mode)
+        if group is None:
+            raise StoreError(f"store {url}: not found")
         return cls.open_group(group, url)
 
     @classmethod
@@ -85,12 +82,7 @@ class SolutionStore:
     def check(url: str, problem_id: str, problem_version: int) -> None:
         """Before any work: an existing store must be for this problem and schema; a new one must be creatable.
         Reads only; raises StoreError."""
-        try:
-            group = zarr.open_group(url, mode="r")
-        except (FileNotFoundError, zarr.errors.GroupNotFoundError):
-            group = None
-        except (ImportError, OSError, ValueError) as exc:
-            raise StoreError(f"store {url}: unreachable ({exc})") from None
+        group = open_root(url, "r")
         if group is None:
             _check_creatable(url)
             return
@@ -100,10 +92,7 @@ class SolutionStore:
     def create_or_open(cls, url: str, problem_id: str, problem_version: int, metadata: dict) -> SolutionStore:
         """Open the store for writing, creating it with `metadata` if it does not exist; refuse a store made
         for another problem, problem version or schema. Rows past the committed counts are cut."""
-        try:
-            group = zarr.open_group(url, mode="a")
-        except (ImportError, OSError, ValueError) as exc:
-            raise StoreError(f"store {url}: unreachable ({exc})") from None
+        group = open_root(url, "a")
         if "schema_version" not in group.attrs:
             codes = {"sampler": SAMPLERS, "status": STATUSES, "path": PATHS}
             Table.create(group, "solutions", SOLUTION_COLUMNS, DIMENSIONS["solutions"], codes)
@@ -228,6 +217,17 @@ def _check_identity(group: zarr.Group, url: str, problem_id: str, problem_versio
                          f"{attrs.get('problem_version')}, not {problem_id} version {problem_version}")
 
 
+def open_root(url: str, mode: str) -> zarr.Group | None:
+    """The root group at url, None if there is none; StoreError naming the backend's error otherwise (no
+    credentials, no such endpoint, no permission, a missing filesystem package)."""
+    try:
+        return zarr.open_group(url, mode=mode)
+    except (FileNotFoundError, zarr.errors.GroupNotFoundError):
+        return None
+    except Exception as exc:                        # noqa: BLE001 - each backend raises its own types
+        raise StoreError(f"store {url}: unreachable ({type(exc).__name__}: {exc})") from None
+
+
 def _check_creatable(url: str) -> None:
     import os
 
@@ -235,7 +235,7 @@ def _check_creatable(url: str) -> None:
     try:
         fs, path = fsspec.core.url_to_fs(url)
     except (ImportError, ValueError) as exc:
-        raise StoreError(f"store {url}: unreachable ({exc})") from None
+        raise StoreError(f"store {url}: unreachable ({type(exc).__name__}: {exc})") from None
     if fs.protocol in ("file", ("file", "local")) or "file" in fs.protocol:
         from .lease import NAME
         if os.path.exists(path) and (not os.path.isdir(path) or set(os.listdir(path)) - {NAME}):
@@ -246,10 +246,18 @@ def _check_creatable(url: str) -> None:
         if not os.access(parent, os.W_OK):
             raise StoreError(f"store {url}: cannot create it ({parent} is not writable)")
         return
+    # an object store has no directories: the store is creatable where its bucket (or a parent) exists
+    parents = []
+    parent = path.rstrip("/")
+    while os.path.dirname(parent) not in ("", parent):
+        parent = os.path.dirname(parent)
+        parents.append(parent)
     try:
-        fs.ls(os.path.dirname(path.rstrip("/")) or path)
+        if any(fs.exists(p) for p in parents if p != "/" or path.startswith("/")):
+            return
     except Exception as exc:                        # noqa: BLE001 - any backend error means unreachable
-        raise StoreError(f"store {url}: unreachable ({exc})") from None
+        raise StoreError(f"store {url}: unreachable ({type(exc).__name__}: {exc})") from None
+    raise StoreError(f"store {url}: cannot create it (bucket {path.lstrip('/').split('/')[0]!r} does not exist)")
 
 
 def solution_rows(records: dict, m0_kg: float, sampler: str, batch: int, seed: int, run: int,

@@ -1,12 +1,15 @@
 """The Ray service end to end on a real local Ray and a real Zarr directory: targets, exact-once commits
-through worker and writer crashes, resume, readers during writes, and bad input."""
+through worker and writer crashes, resume, readers during writes, bad input, and the faults of a store on a
+full or read-only disk, a removed node and an object store (a local S3-compatible server)."""
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import threading
 import time
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -23,6 +26,9 @@ from workers.problem import load_problem
 
 SMOKE = "configs/runs/smoke.yaml"
 SMOKE_TEXT = Path(SMOKE).read_text()
+# the smoke config as _cfg makes it, for the CLI runs (2 solutions per level, batches of 300)
+SMALL_TEXT = SMOKE_TEXT.replace("solutions_per_level: 3", "solutions_per_level: 2").replace("batch_size: 400",
+                                                                                           "batch_size: 300")
 KEY_COLUMNS = [SOLUTION_COLUMNS.index(c) for c in SOLUTION_COLUMNS if c not in ("solve_s", "run")]
 B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 
@@ -110,8 +116,7 @@ def test_a_second_run_is_refused_then_stop_and_rerun_resumes_without_duplicates(
     cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", SMOKE, "--store", url, "--address",
            ray_address]
     small = tmp_path / "small.yaml"
-    small.write_text(SMOKE_TEXT.replace("solutions_per_level: 3", "solutions_per_level: 2")
-                     .replace("batch_size: 400", "batch_size: 300"))
+    small.write_text(SMALL_TEXT)
     cmd[cmd.index(SMOKE)] = str(small)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
@@ -302,8 +307,7 @@ def test_store_read_only_or_full_mid_run_stops_with_one_line_and_loses_nothing(r
     _, _, expected = reference_run
     url = str(small_disk / "store.zarr")
     small = tmp_path / "small.yaml"
-    small.write_text(SMOKE_TEXT.replace("solutions_per_level: 3", "solutions_per_level: 2")
-                     .replace("batch_size: 400", "batch_size: 300"))
+    small.write_text(SMALL_TEXT)
     cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", str(small), "--store", url, "--address",
            ray_address]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -345,8 +349,7 @@ def test_a_worker_node_removed_stops_the_run_in_one_line_and_the_rerun_completes
         cluster.wait_for_nodes()
         url = str(tmp_path / "nodes.zarr")
         config = tmp_path / "nodes.yaml"
-        config.write_text(SMOKE_TEXT.replace("solutions_per_level: 3", "solutions_per_level: 2")
-                          .replace("batch_size: 400", "batch_size: 300") + "unreachable_s: 15\n")
+        config.write_text(SMALL_TEXT + "unreachable_s: 15\n")
         cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", str(config), "--store", url,
                "--address", cluster.address]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -368,3 +371,131 @@ def test_a_worker_node_removed_stops_the_run_in_one_line_and_the_rerun_completes
     finally:
         cluster.shutdown()
 
+
+
+@contextmanager
+def _s3_server():
+    """A local S3-compatible server (moto's, in its own process on 127.0.0.1) with a bucket `lowthrust`: its
+    process and the environment a client needs to reach it (what a user of MinIO sets)."""
+    s3fs = pytest.importorskip("s3fs")
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    server = subprocess.Popen([str(Path(sys.executable).with_name("moto_server")), "-H", "127.0.0.1", "-p",
+                               str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    env = {"AWS_ENDPOINT_URL": f"http://127.0.0.1:{port}", "AWS_ACCESS_KEY_ID": "lowthrust",
+           "AWS_SECRET_ACCESS_KEY": "lowthrust", "AWS_DEFAULT_REGION": "us-east-1"}
+    try:
+        deadline = time.time() + 60
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                assert time.time() < deadline and server.poll() is None, "the S3 server did not start"
+                time.sleep(0.2)
+        s3fs.S3FileSystem(endpoint_url=env["AWS_ENDPOINT_URL"], key="lowthrust", secret="lowthrust",
+                          skip_instance_cache=True).mkdir("lowthrust")
+        yield server, env
+    finally:
+        server.kill()
+        server.wait(timeout=30)
+
+
+@pytest.fixture(scope="module")
+def s3_server():
+    with _s3_server() as (_, env):
+        yield env
+
+
+def _use_s3(env: dict, monkeypatch) -> None:
+    """This process and the CLI runs it starts reach the S3 server at env; the session Ray's actors were started
+    without these variables: a run that joins it must hand them over (store.backend)."""
+    import s3fs
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    s3fs.S3FileSystem.clear_instance_cache()          # an instance made before these settings would keep its own
+
+
+@pytest.fixture
+def s3(s3_server, monkeypatch):
+    _use_s3(s3_server, monkeypatch)
+    yield
+    import s3fs
+    s3fs.S3FileSystem.clear_instance_cache()
+
+
+def test_an_s3_store_refuses_a_second_run_and_resumes_after_kill_minus_9(reference_run, tmp_path, s3, ray_address):
+    """The object-store backend: a second run is refused by the lease while the first writes; the first, killed
+    with -9 after two commits, leaves its lease to the rerun (its process is gone), which ends with the
+    uninterrupted local run's solution set, no batch twice; `lowthrust check` clean."""
+    _, _, expected = reference_run
+    small = tmp_path / "small.yaml"
+    small.write_text(SMALL_TEXT)
+    res = _generate("--config", str(small), "--store", "s3://no-such-bucket/run.zarr")
+    assert res.returncode == 2 and "cannot create it (bucket 'no-such-bucket' does not exist)" in res.stderr
+    url = f"s3://lowthrust/{tmp_path.name}/run.zarr"
+    cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", str(small), "--store", url, "--address",
+           ray_address]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and _committed_batches(url) < 1:
+        time.sleep(0.1)
+    second = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+    assert second.returncode == 2 and f"pid {proc.pid}" in second.stderr, second.stderr
+    while time.time() < deadline and _committed_batches(url) < 2:
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    assert _committed_batches(url) >= 2
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
+    assert res.returncode == 0, res.stderr
+    keys = [(r[B["alpha"]], r[B["batch"]]) for r in SolutionStore.open(url).batches()]
+    assert len(keys) == len(set(keys))
+    assert _solution_set(url) == expected
+    assert lowthrust("check", url).returncode == 0
+
+
+def test_an_s3_store_with_a_corrupt_object_is_named_repaired_and_redone(reference_run, tmp_path, s3, ray_address):
+    import fsspec
+    _, _, expected = reference_run
+    url = f"s3://lowthrust/{tmp_path.name}/run.zarr"
+    small = tmp_path / "small.yaml"
+    small.write_text(SMALL_TEXT)
+    cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", str(small), "--store", url, "--address",
+           ray_address]
+    assert subprocess.run(cmd, capture_output=True, timeout=600, check=False).returncode == 0
+    fs = fsspec.filesystem("s3")
+    key = f"{url[len('s3://'):]}/solutions/lr1/c/0"
+    fs.pipe_file(key, fs.cat_file(key)[:20])
+    check = lowthrust("check", url)
+    assert check.returncode == 1 and "damaged: ./solutions/lr1: chunk c/0" in check.stderr, check.stderr
+    assert lowthrust("check", url, "--repair").returncode == 0
+    assert subprocess.run(cmd, capture_output=True, timeout=600, check=False).returncode == 0
+    assert _solution_set(url) == expected
+    assert lowthrust("check", url).returncode == 0
+
+
+def test_the_object_store_going_away_mid_run_stops_in_one_line(tmp_path, monkeypatch, ray_address):
+    """The S3 server stops after the first commit: the run ends soon (exit 1) with one line naming the writer,
+    the batch it was committing and the endpoint it cannot reach; no hang, no traceback of the driver's."""
+    small = tmp_path / "small.yaml"
+    small.write_text(SMALL_TEXT)
+    url = "s3://lowthrust/gone.zarr"
+    with _s3_server() as (server, env):
+        _use_s3(env, monkeypatch)
+        proc = subprocess.Popen([sys.executable, "-m", "cluster.cli", "generate", "--config", str(small), "--store",
+                                 url, "--address", ray_address], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+        deadline = time.time() + 120
+        while time.time() < deadline and _committed_batches(url) < 1:
+            time.sleep(0.05)
+        server.kill()
+        t0 = time.time()
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 1, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith(f"lowthrust: error: StoreWriter of store {url} (committing alpha "), last
+    assert "every earlier batch is committed" in last and "Could not connect to the endpoint URL" in last, last
+    assert not any(line.startswith("Traceback") for line in err.splitlines()), err
+    assert time.time() - t0 < 120

@@ -10,6 +10,7 @@ import sys
 import threading
 import time
 
+import fsspec
 import pytest
 
 from store.lease import NAME, Held, LeaseError, acquire, heartbeat, read_lease, release
@@ -29,7 +30,13 @@ def test_a_second_run_is_refused_with_the_holder_named_then_gets_it_after_releas
         acquire(url, "lowthrust generate --config b.yaml")
     release(lease)
     assert read_lease(url) is None
-    assert acquire(url).token != lease.token
+    release(acquire(url))
+    # a lease left by a process that is gone (a run killed with -9) is taken over at once, as on a local path
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    fs, path = fsspec.core.url_to_fs(f"{url}/{NAME}")
+    fs.pipe_file(path, json.dumps(_record(dead.pid, socket.gethostname(), time.time())).encode())
+    assert acquire(url, wait_s=5).pid == os.getpid()
 
 
 def test_a_lease_whose_process_is_gone_is_taken_over_at_once(tmp_path):
