@@ -22,6 +22,7 @@ from cluster.run_config import load_run_config
 from store.export import export_csv
 from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore
 from tests.cli import lowthrust
+from tests.cluster.fault_table import Fault
 from workers.problem import load_problem
 
 SMOKE = "configs/runs/smoke.yaml"
@@ -78,10 +79,15 @@ def _committed_batches(url) -> int:
         return 0
 
 
-def _kill_after_first_commit(url, get_pid, done):
+def _kill_after_first_commit(url, get_pid, done, fault):
     while not done.is_set():
         if _committed_batches(url) >= 1:
+            fault.struck()
             os.kill(get_pid(), signal.SIGKILL)
+            fault.recovering()
+            while not done.is_set() and _committed_batches(url) <= fault.row["at_fault"]["batches"]:
+                time.sleep(0.05)
+            fault.recovered()                                            # the next commit after the kill
             return
         time.sleep(0.05)
 
@@ -94,8 +100,9 @@ def test_kill_minus_9_loses_and_duplicates_nothing(reference_run, tmp_path, vict
     writer, workers = _actors(cfg, problem)
     target = workers[0] if victim == "worker" else writer
     done = threading.Event()
+    fault = Fault(f"kill -9 of {'a SearchWorker' if victim == 'worker' else 'the StoreWriter'}", cfg.store)
     killer = threading.Thread(target=_kill_after_first_commit,
-                              args=(cfg.store, lambda: ray.get(target.pid.remote()), done))
+                              args=(cfg.store, lambda: ray.get(target.pid.remote()), done, fault))
     before = ray.get(target.pid.remote())
     killer.start()
     try:
@@ -107,6 +114,8 @@ def test_kill_minus_9_loses_and_duplicates_nothing(reference_run, tmp_path, vict
     assert _solution_set(cfg.store) == expected
     store = SolutionStore.open(cfg.store)
     assert store.committed().solutions == int(store.batches()[:, B["feasible"]].sum())
+    fault.stopped("nothing: the actor is restarted, its batch retried, the run completes")
+    fault.done()
 
 
 def test_a_second_run_is_refused_then_stop_and_rerun_resumes_without_duplicates(reference_run, tmp_path,
@@ -123,15 +132,23 @@ def test_a_second_run_is_refused_then_stop_and_rerun_resumes_without_duplicates(
     while time.time() < deadline and _committed_batches(url) < 1:
         time.sleep(0.1)
     # a second run on the same store while the first writes it: refused, naming the first, nothing written
+    concurrent = Fault("a second `generate` on the store while the first writes", url)
+    concurrent.struck()
     second = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
     assert second.returncode == 2 and len(second.stderr.strip().splitlines()) == 1, second.stderr
     assert f"written by another run: lowthrust generate --config {small}" in second.stderr
     assert f"pid {proc.pid}" in second.stderr
+    concurrent.stopped(second.stderr)
+    concurrent.done()
     while time.time() < deadline and _committed_batches(url) < 2:
         time.sleep(0.1)
+    fault = Fault("kill -9 of the driver, then a rerun", url)
+    fault.struck()
     proc.send_signal(signal.SIGKILL)      # stop the job hard: its lease is taken over at once (its pid is gone)
     proc.wait(timeout=60)
+    fault.stopped("the process is gone (exit -9); the rerun takes its lease over at once")
     first = SolutionStore.open(url).committed().batches
+    fault.recovering()
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
     assert res.returncode == 0, res.stderr
     store = SolutionStore.open(url)
@@ -139,6 +156,7 @@ def test_a_second_run_is_refused_then_stop_and_rerun_resumes_without_duplicates(
     keys = [(r[B["alpha"]], r[B["batch"]]) for r in batches]
     assert len(keys) == len(set(keys)) and len(keys) >= first
     assert _solution_set(url) == expected
+    fault.done()
 
 
 def test_reader_never_sees_uncommitted_rows(ray_local, tmp_path):
@@ -215,6 +233,8 @@ def test_corrupt_chunk_is_checked_repaired_and_redone_by_a_rerun(reference_run, 
     cfg = replace(cfg0, store=str(tmp_path / "corrupt.zarr"))
     shutil.copytree(cfg0.store, cfg.store)
     chunk = Path(cfg.store) / "solutions" / "lr1" / "c" / "0"
+    fault = Fault("a truncated chunk (solutions/lr1/c/0) in a finished store", cfg.store)
+    fault.struck()
     chunk.write_bytes(chunk.read_bytes()[:20])
     check = lowthrust("check", cfg.store)
     assert check.returncode == 1, check.stderr
@@ -222,13 +242,16 @@ def test_corrupt_chunk_is_checked_repaired_and_redone_by_a_rerun(reference_run, 
     assert "damaged: ./solutions/lr1: chunk c/0" in check.stderr and "unreadable" in check.stderr
     with pytest.raises(Exception, match="damaged: solutions/lr1: chunk c/0"):
         export_csv(cfg.store, str(tmp_path / "x.csv"))
+    fault.recovering()
     repair = lowthrust("check", cfg.store, "--repair")
     assert repair.returncode == 0, repair.stderr
+    fault.stopped(check.stderr)                                          # at_stop: what the repair kept
     kept = SolutionStore.open(cfg.store).batches()
     assert SolutionStore.open(cfg.store).committed().solutions == 0 and np.all(kept[:, B["feasible"]] == 0)
     run_pipeline(cfg, progress=None)
     assert _solution_set(cfg.store) == expected
     assert lowthrust("check", cfg.store).returncode == 0
+    fault.done()
 
 
 def test_a_worker_that_cannot_be_created_fails_the_run_at_once(ray_local, tmp_path):
@@ -264,6 +287,7 @@ def test_a_batch_that_keeps_failing_is_recorded_failed_and_the_run_goes_on(ray_l
             return (np.zeros((size, 3)) if poison == "raises" else _KillsItsProcess()), None
         return draw("act", sc, alpha, size, np.random.default_rng(seed)), None
 
+    fault = Fault(f"a batch that {poison} its worker's call on every try", cfg.store)
     summary = run_pipeline(cfg, progress=None, source=source)
     store = SolutionStore.open(cfg.store)
     batches = store.batches()
@@ -274,6 +298,8 @@ def test_a_batch_that_keeps_failing_is_recorded_failed_and_the_run_goes_on(ray_l
     bad = batches[(batches[:, B["alpha"]] == 1.0) & (batches[:, B["batch"]] == 1)][0]
     assert bad[B["feasible"]] == 0 and bad[B["samples"]] == 300
     assert lowthrust("check", cfg.store).returncode == 0
+    fault.stopped(f"failed_batches: {failed['1.0:0:1']}; the run completes")
+    fault.done()
 
 
 @pytest.fixture
@@ -314,6 +340,9 @@ def test_store_read_only_or_full_mid_run_stops_with_one_line_and_loses_nothing(r
     deadline = time.time() + 120
     while time.time() < deadline and _committed_batches(url) < 1:
         time.sleep(0.02)
+    row = Fault("the store's file system remounted read-only mid-run" if fault == "read_only" else
+                "the store's disk full mid-run (2 MiB tmpfs)", url)
+    row.struck()
     if fault == "read_only":
         subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True)
     else:
@@ -326,14 +355,17 @@ def test_store_read_only_or_full_mid_run_stops_with_one_line_and_loses_nothing(r
     assert ("Read-only file system" if fault == "read_only" else "No space left on device") in last, last
     check = lowthrust("check", url)
     assert check.returncode == 0, check.stderr
+    row.stopped(last)
     if fault == "read_only":
         subprocess.run(["mount", "-o", "remount,rw", str(small_disk)], check=True)
     else:
         (small_disk / "filler").unlink()
     assert SolutionStore.open(url).committed().batches == committed >= 1
+    row.recovering()
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
     assert res.returncode == 0, res.stderr
     assert _solution_set(url) == expected
+    row.done()
 
 
 def test_a_worker_node_removed_stops_the_run_in_one_line_and_the_rerun_completes(reference_run, tmp_path):
@@ -356,6 +388,8 @@ def test_a_worker_node_removed_stops_the_run_in_one_line_and_the_rerun_completes
         deadline = time.time() + 120
         while time.time() < deadline and _committed_batches(url) < 1:
             time.sleep(0.05)
+        fault = Fault("a worker node removed (second raylet killed), then a rerun on the head", url)
+        fault.struck()
         cluster.remove_node(second, allow_graceful=False)
         t0 = time.time()
         _, err = proc.communicate(timeout=300)
@@ -364,10 +398,13 @@ def test_a_worker_node_removed_stops_the_run_in_one_line_and_the_rerun_completes
         assert re.match(r"lowthrust: error: SearchWorker \d has answered no health check for \d+ s", last), last
         assert time.time() - t0 < 120
         assert lowthrust("check", url).returncode == 0
+        fault.stopped(f"{last} (after {time.time() - t0:.0f} s)")
         config.write_text(config.read_text().replace("workers: 2", "workers: 1"))
+        fault.recovering()
         res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
         assert res.returncode == 0, res.stderr
         assert _solution_set(url) == expected
+        fault.done()
     finally:
         cluster.shutdown()
 
@@ -445,15 +482,20 @@ def test_an_s3_store_refuses_a_second_run_and_resumes_after_kill_minus_9(referen
     assert second.returncode == 2 and f"pid {proc.pid}" in second.stderr, second.stderr
     while time.time() < deadline and _committed_batches(url) < 2:
         time.sleep(0.1)
+    fault = Fault("s3:// store: kill -9 of the driver, then a rerun", url)
+    fault.struck()
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)
     assert _committed_batches(url) >= 2
+    fault.stopped("the process is gone (exit -9); the rerun takes its lease over at once")
+    fault.recovering()
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
     assert res.returncode == 0, res.stderr
     keys = [(r[B["alpha"]], r[B["batch"]]) for r in SolutionStore.open(url).batches()]
     assert len(keys) == len(set(keys))
     assert _solution_set(url) == expected
     assert lowthrust("check", url).returncode == 0
+    fault.done()
 
 
 def test_an_s3_store_with_a_corrupt_object_is_named_repaired_and_redone(reference_run, tmp_path, s3, ray_address):
@@ -467,13 +509,18 @@ def test_an_s3_store_with_a_corrupt_object_is_named_repaired_and_redone(referenc
     assert subprocess.run(cmd, capture_output=True, timeout=600, check=False).returncode == 0
     fs = fsspec.filesystem("s3")
     key = f"{url[len('s3://'):]}/solutions/lr1/c/0"
+    fault = Fault("s3:// store: a truncated object (solutions/lr1/c/0)", url)
+    fault.struck()
     fs.pipe_file(key, fs.cat_file(key)[:20])
     check = lowthrust("check", url)
     assert check.returncode == 1 and "damaged: ./solutions/lr1: chunk c/0" in check.stderr, check.stderr
+    fault.recovering()
     assert lowthrust("check", url, "--repair").returncode == 0
+    fault.stopped(check.stderr)
     assert subprocess.run(cmd, capture_output=True, timeout=600, check=False).returncode == 0
     assert _solution_set(url) == expected
     assert lowthrust("check", url).returncode == 0
+    fault.done()
 
 
 def test_the_object_store_going_away_mid_run_stops_in_one_line(tmp_path, monkeypatch, ray_address):
@@ -490,6 +537,8 @@ def test_the_object_store_going_away_mid_run_stops_in_one_line(tmp_path, monkeyp
         deadline = time.time() + 120
         while time.time() < deadline and _committed_batches(url) < 1:
             time.sleep(0.05)
+        fault = Fault("s3:// store: the S3 server stopped mid-run", url)
+        fault.struck()
         server.kill()
         t0 = time.time()
     _, err = proc.communicate(timeout=600)
@@ -499,3 +548,5 @@ def test_the_object_store_going_away_mid_run_stops_in_one_line(tmp_path, monkeyp
     assert "every earlier batch is committed" in last and "Could not connect to the endpoint URL" in last, last
     assert not any(line.startswith("Traceback") for line in err.splitlines()), err
     assert time.time() - t0 < 120
+    fault.row["seen"] = f"{last} (after {time.time() - t0:.0f} s)"
+    fault.done(store_left=False)                                         # the server's state went with it
