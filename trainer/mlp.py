@@ -40,10 +40,15 @@ class MLPDenoiser(nn.Module):
         self.out = nn.Linear(width, length)
 
     def forward(self, z: torch.Tensor, n: torch.Tensor, alpha: torch.Tensor, drop: torch.Tensor) -> torch.Tensor:
-        c = self.class_mlp(alpha[:, None].float())
-        c = self.class_out(torch.where(drop[:, None], self.null.expand_as(c), c))
-        t = self.time_mlp(sinusoidal(n, self.time_dim))
-        x = self.inp(torch.cat([z[:, 0, :], t, c], dim=1))
+        # While sampling every row has the same (n, alpha, drop): embed it once and broadcast (a fifth of a
+        # pass's multiply-adds: the embeddings and their columns of the input layer).
+        k = 1 if bool((n == n[0]).all() and (alpha == alpha[0]).all() and (drop == drop[0]).all()) else len(n)
+        c = self.class_mlp(alpha[:k, None].float())
+        c = self.class_out(torch.where(drop[:k, None], self.null.expand_as(c), c))
+        t = self.time_mlp(sinusoidal(n[:k], self.time_dim))
+        w = self.inp.weight
+        x = F.linear(z[:, 0, :], w[:, :self.length]) + F.linear(torch.cat([t, c], dim=1), w[:, self.length:],
+                                                               self.inp.bias)
         e = t + c
         for block in self.blocks:
             x = block(x, e)

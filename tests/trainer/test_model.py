@@ -39,6 +39,20 @@ def test_mlp_denoiser_keeps_the_layout_and_uses_the_condition(length):
         assert not torch.allclose(net(z, n, a, keep), net(z, n, b, keep))
 
 
+def test_mlp_embeds_a_condition_shared_by_every_row_once_with_the_same_result():
+    """Sampling's batches share (n, alpha, drop): embedded once and broadcast, each row's output is the one it
+    gets embedded on its own (beside a row of another step)."""
+    torch.manual_seed(0)
+    net = MLPDenoiser(6, 32, 2, (8, 8), 8).eval()
+    z = torch.randn(5, 1, 6)
+    n, a, d = torch.full((5,), 17), torch.full((5,), 0.3), torch.zeros(5, dtype=torch.bool)
+    with torch.no_grad():
+        shared = net(z, n, a, d)
+        mixed = net(torch.cat([z, z[:1]]), torch.cat([n, torch.tensor([3])]), torch.cat([a, a[:1]]),
+                    torch.cat([d, d[:1]]))[:5]
+    torch.testing.assert_close(shared, mixed, rtol=1e-5, atol=1e-6)
+
+
 def test_mlp_fit_with_cosine_schedule_resumes_and_reloads(tmp_path):
     rng = np.random.default_rng(1)
     alphas = np.repeat([0.3, 0.9], 200)
