@@ -86,7 +86,8 @@ class Campaign:
                          batch_size=c.batch_size, max_inflight=c.max_inflight, store=store,
                          seed=c.seed + seed_offset, path=c.path, mode=c.mode, model=model,
                          dm_steps=c.dm_steps if sampler == "dm" else None,
-                         dm_guidance=c.dm_guidance if sampler == "dm" else None)
+                         dm_guidance=c.dm_guidance if sampler == "dm" else None,
+                         solver_stall_evaluations=c.dm_stall if sampler == "dm" else None)
 
     def pipeline(self, rc: RunConfig, stage: str) -> dict:
         writer = store_writer(rc, self.problem, {"campaign": self.cfg.source, "stage": stage})

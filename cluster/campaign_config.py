@@ -30,6 +30,8 @@ class CampaignConfig:
                                           # fraction of the costate ranges (0: all of them)
     dm_steps: int | None
     dm_guidance: float
+    dm_stall: int | None                  # upper path: SLSQP stall budget of the model's samples (None: the
+                                          # problem's search.solver_stall_evaluations)
     target: int                           # solutions per level (all samplers): a level that has them is left out
     min_novel_share: float                # stop after a round whose new solutions are less novel than this
     min_yield_ratio: float                # stop after a round whose model yield fell below this x the last one
@@ -76,8 +78,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     seed, rnd, stop = top.section("seed"), top.section("round"), top.section("stop")
     held, div = top.section("heldout"), top.section("diversity")
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
-    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "thin_fraction", "dm_steps", "dm_guidance"},
-          "round")
+    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "thin_fraction", "dm_steps", "dm_guidance",
+                "solver_stall_evaluations"}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")
     _only(div, {"alpha", "reference_solutions", "distinct_fraction", "hypervolume_reference"}, "diversity")
@@ -97,6 +99,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         act_share=rnd.number("act_share", 0.0, 10.0, default=0.0),
         thin_fraction=rnd.number("thin_fraction", 0.0, 0.5, default=0.0), dm_guidance=rnd.number("dm_guidance", 0.0, 100.0, default=0.0),
         dm_steps=rnd.integer("dm_steps", 1, 100_000) if rnd.has("dm_steps") else None,
+        dm_stall=(rnd.integer("solver_stall_evaluations", 0, 1_000_000) if rnd.has("solver_stall_evaluations")
+                  else None),
         target=stop.integer("solutions_per_level", 1),
         min_novel_share=stop.number("min_novel_share", 0.0, 1.0, default=0.0),
         min_yield_ratio=stop.number("min_yield_ratio", 0.0, 1.0, default=0.0),

@@ -19,6 +19,8 @@ round:
   thin_fraction: 1.0e-2              # collapse guard (see europa_laptop.yaml)
   dm_steps: 20
   dm_guidance: 1                     # the GTO evaluation's best at 0.5 (w = 3 at 0.8)
+  solver_stall_evaluations: 20       # a model sample's solve ends once it stalls 20 evaluations (as in
+                                     # configs/evaluations/gto_laptop.yaml: 68 -> 158 solutions per core-minute)
 stop:
   solutions_per_level: 300
   min_novel_share: 0.2

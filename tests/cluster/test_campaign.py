@@ -189,6 +189,8 @@ def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign
     ({"magic": 1}, "unknown key(s) in the campaign: magic"),
     ({"rounds": -1}, "key 'rounds' = -1"),
     ({"round": {"new_alphas": [0.97], "samples_per_level": 300}}, "is a training level"),
+    ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "solver_stall_evaluations": -1}},
+     "key 'round.solver_stall_evaluations' = -1"),
 ])
 def test_bad_campaign_config_is_one_line_exit_2_and_writes_nothing(tmp_path, change, message):
     path = _write(tmp_path, name="bad", **change)
@@ -209,3 +211,13 @@ def test_store_of_another_problem_is_refused(campaign_run, tmp_path):
     out, err = res.communicate(timeout=120)
     assert res.returncode == 2 and "a campaign of gto_halo" in err, err
     assert _listing(gto) == before
+
+
+def test_the_model_rounds_get_the_stall_budget_and_act_the_problems(tmp_path):
+    """round.solver_stall_evaluations (upper path) reaches the model's runs only; ACT's keep the problem's."""
+    path = _write(tmp_path, name="stall", round={"new_alphas": [0.925], "samples_per_level": 300,
+                                                 "solver_stall_evaluations": 20})
+    c = Campaign(load_campaign_config(path), progress=None)
+    assert c.run_config("dm", [0.9], 10, 10, "x", "m.pt").solver_stall_evaluations == 20
+    assert c.run_config("act", [0.9], 10, 10, "x").solver_stall_evaluations is None
+    assert load_campaign_config("configs/campaigns/gto_laptop.yaml").dm_stall == 20
