@@ -155,24 +155,36 @@ class Screener:
         lens = np.array([len(a[0]) for a in arcs], dtype=int)
         start = np.concatenate([[0], np.cumsum(lens)])
         states = np.concatenate([a[0] for a in arcs]) if n else np.zeros((0, 14))
-        rates = self._rates(states, tmax)
         sample_of = np.repeat(np.arange(n), lens)
         local = np.arange(len(states)) - start[sample_of]             # grid index of each state
-        cand = Candidates(states, rates, start, np.array([a[2] for a in arcs], dtype=object), np.full(n, np.inf))
-        speed = np.max(np.abs(rates), axis=1)
+        cand = Candidates(states, start, np.array([a[2] for a in arcs], dtype=object), np.full(n, np.inf))
         g = np.flatnonzero(local >= 1)                                 # tau_s > 0
-        # A match between grid points i-1/2 and i+1/2 is at most this much closer than grid point i.
-        margin = delta + GRID_SAFETY * self.grid_dt / 2 * np.maximum(speed[g], speed[g - 1]) + target.spacing_bound
+        half = GRID_SAFETY * self.grid_dt / 2
+        # A match between grid points i-1/2 and i+1/2 is at most this much closer than grid point i, per
+        # coordinate: the positions move with the velocities (in the states), the velocities with the
+        # accelerations (the costly half of the rates), which are therefore computed only where the positions
+        # pass (~15 % of the grid points on Europa) and at the neighbours the interpolation uses.
+        v = _abs_max(states[:, 3:6])
+        placed = target.near_box(states[g, 0:3], delta + half * np.maximum(v[g], v[g - 1]) + target.spacing_bound,
+                                 coords=slice(0, 3))
+        g = g[placed]
+        rates, speed = np.full((len(states), 6), np.nan), np.full(len(states), np.nan)    # NaN: never needed
+        # the interpolation's intervals around a point reach from its predecessor to two points after it
+        need = np.zeros(len(states) + 2, dtype=bool)
+        for shift in (-1, 0, 1, 2):
+            need[g + shift] = True
+        need = np.flatnonzero(need[:len(states)])
+        rates[need] = self._rates(states[need], tmax)
+        speed[need] = _abs_max(rates[need, 3:6])
+        margin = delta + half * np.maximum(np.maximum(v[g], v[g - 1]), np.maximum(speed[g], speed[g - 1])) \
+            + target.spacing_bound
         inside = target.near_box(states[g, 0:6], margin)
         near, margin = g[inside], margin[inside]
         if len(near) == 0:
             return cand
-        d, j = target.query(states[near, 0:6], upper=float(margin.max()))
-        # each sample's estimate counts only what came within its own largest margin
-        widest = np.zeros(n)
-        np.maximum.at(widest, sample_of[near], margin)
-        np.minimum.at(cand.coarse_min, sample_of[near], np.where(d < widest[sample_of[near]], d, np.inf))
+        d, j = target.query(states[near, 0:6], upper=margin)
         keep = d < margin
+        np.minimum.at(cand.coarse_min, sample_of[near[keep]], d[keep])
         near, d, j = near[keep], d[keep], j[keep]
         if len(near) == 0:
             return cand
@@ -280,6 +292,14 @@ class Screener:
         return out
 
 
+def _abs_max(a: np.ndarray) -> np.ndarray:
+    """max |a[:, i]| over the few columns of a (elementwise: numpy's reduction along a short axis is slower)."""
+    out = np.abs(a[:, 0])
+    for i in range(1, a.shape[1]):
+        np.maximum(out, np.abs(a[:, i]), out=out)
+    return out
+
+
 def _unscreened(lam0: np.ndarray, status: str) -> dict:
     """The screening result of samples not (yet) screened: no match, the given status."""
     n = len(lam0)
@@ -295,10 +315,10 @@ class Candidates:
     """The coarse pass of a batch: every sample's grid states end to end, and its valleys of candidate grid
     points (arrays, one entry per valley, called runs)."""
     states: np.ndarray                 # (N, 14): sample 0's grid states, then sample 1's, ...
-    rates: np.ndarray                  # (N, 6) d(r, v)/dt at those states
     start: np.ndarray                  # (n + 1,) index of each sample's first state; start[n] = N
     status: np.ndarray                 # (n,) how each propagation ended
-    coarse_min: np.ndarray             # (n,) smallest coarse distance within the sample's margin (inf: none)
+    coarse_min: np.ndarray             # (n,) smallest coarse distance of a grid point within its margin (inf:
+                                       # none, the sample has no candidate)
     sample: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))   # the run's sample
     first: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))    # its first state (index)
     lo: np.ndarray = field(default_factory=lambda: np.zeros(0))                   # tau_s range of the run

@@ -12,6 +12,8 @@ from scipy.spatial import cKDTree
 from . import cr3bp
 from .propagator import CoastFlow
 
+QUERY_GROUPS = 4            # per-point bounds: groups of similar bounds searched apart
+
 
 class TargetSet:
     def __init__(self, reference, tau_f_range: tuple[float, float], samples: int, mu: float,
@@ -51,11 +53,23 @@ class TargetSet:
         """d(terminal point)/d(tau_f) = -(ballistic flow) at that point."""
         return -cr3bp.coast_rhs(self.at(tau_f)[0], self.mu)
 
-    def near_box(self, points: np.ndarray, margin: np.ndarray | float) -> np.ndarray:
-        """Mask of points whose inf-distance to the set's bounding box is below margin (exact pre-filter)."""
-        m = np.asarray(margin)[..., None] if np.ndim(margin) else margin
-        return np.all((points > self.lower - m) & (points < self.upper + m), axis=1)
+    def near_box(self, points: np.ndarray, margin: np.ndarray | float, coords: slice = slice(None)) -> np.ndarray:
+        """Mask of points whose inf-distance to the set's bounding box is below margin (exact pre-filter); points
+        may hold only some coordinates of the states (coords)."""
+        lower, upper = self.lower[coords], self.upper[coords]
+        inside = np.ones(len(points), dtype=bool)
+        for i in range(points.shape[1]):          # column by column: cheaper than a reduction over a short axis
+            inside &= (points[:, i] > lower[i] - margin) & (points[:, i] < upper[i] + margin)
+        return inside
 
-    def query(self, points: np.ndarray, upper: float = np.inf):
-        """Nearest samples in the inf-norm: (distance, sample index); distance is inf (index = n) beyond upper."""
-        return self.tree.query(points, p=np.inf, distance_upper_bound=upper)
+    def query(self, points: np.ndarray, upper: np.ndarray | float = np.inf):
+        """Nearest samples in the inf-norm: (distance, sample index); distance is inf (index = n) beyond upper,
+        one bound for all points or one per point (then points are searched in QUERY_GROUPS groups of similar
+        bounds, each within its largest: the search's cost grows with its bound)."""
+        if np.ndim(upper) == 0:
+            return self.tree.query(points, p=np.inf, distance_upper_bound=upper)
+        d, j = np.empty(len(points)), np.empty(len(points), dtype=np.intp)
+        order = np.argsort(upper)
+        for part in np.array_split(order, min(QUERY_GROUPS, len(order))):
+            d[part], j[part] = self.tree.query(points[part], p=np.inf, distance_upper_bound=float(upper[part[-1]]))
+        return d, j
