@@ -42,7 +42,8 @@ class Level:
     next_submit: int = 0        # next batch index to launch
     next_commit: int = 0        # next batch index to commit (in order)
     solutions: int = 0
-    samples: int = 0
+    samples: int = 0            # committed
+    in_flight: int = 0          # samples of the batches launched and not yet committed
     batches: int = 0            # committed
     finished: bool = False
     done: dict = field(default_factory=dict)      # index -> (rows, batch row, sampling s, failure) to commit in turn
@@ -232,18 +233,21 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
 
     def launch() -> bool:
         nonlocal turn
-        open_levels = [lv for lv in levels if not lv.finished and lv.samples + (lv.next_submit - lv.next_commit)
-                       * cfg.batch_size < cfg.sample_budget_per_level]
+        # from what was drawn, not from batch indices: a store resumed with a larger budget (a campaign's next
+        # round) holds a short last batch, and its index times batch_size overstates what was drawn
+        open_levels = [lv for lv in levels
+                       if not lv.finished and lv.samples + lv.in_flight < cfg.sample_budget_per_level]
         if not open_levels:
             return False
         lv = open_levels[turn % len(open_levels)]
-        size = min(cfg.batch_size, cfg.sample_budget_per_level - lv.next_submit * cfg.batch_size)
+        size = min(cfg.batch_size, cfg.sample_budget_per_level - lv.samples - lv.in_flight)
         spec = BatchSpec(cfg.problem, lv.alpha, cfg.sampler, lv.next_submit, size,
                          batch_seed(cfg.seed, lv.alpha, cfg.sampler, lv.next_submit), run, path, delta, solve)
         # Costates from a source (e.g. the SamplerActor) reach the worker as a resolved argument.
         lam, sampling_s = source(lv.alpha, lv.next_submit, size, spec.seed) if source else (None, None)
         submit(Try(lv, spec, lam, sampling_s, turn % len(workers)))
         lv.next_submit += 1
+        lv.in_flight += size
         turn += 1
         return True
 
@@ -284,6 +288,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
         lv.done[t.spec.index] = (rows, batch, t.sampling_s, failure)
         while lv.next_commit in lv.done:
             rows, batch, sampling_s, failure = lv.done.pop(lv.next_commit)
+            lv.in_flight -= int(batch[_BATCH["samples"]])
             if not lv.finished:
                 _call(lambda: writer.commit.remote(rows, batch, sampling_s, failure),
                       f"StoreWriter of store {cfg.store} (committing alpha {lv.alpha:g} batch {lv.next_commit}; "

@@ -272,6 +272,20 @@ class _KillsItsProcess:
         return (os._exit, (3,))
 
 
+def test_a_run_resumed_with_a_larger_budget_draws_exactly_the_rest(ray_local, tmp_path):
+    """A campaign's next round resumes its levels with a larger sample budget: the short last batch of the first
+    run must not throw the next batches' sizes off (sized from batch indices they came out negative: every
+    later batch failed, and the level never reached its budget)."""
+    cfg = _cfg(tmp_path, "budget", alphas=(1.0,), solutions_per_level=10**6, sample_budget_per_level=300,
+               batch_size=250)
+    run_pipeline(cfg, progress=None)
+    summary = run_pipeline(replace(cfg, sample_budget_per_level=600), progress=None)
+    store = SolutionStore.open(cfg.store)
+    batches = store.batches()
+    assert batches[np.argsort(batches[:, B["batch"]]), B["samples"]].astype(int).tolist() == [250, 50, 250, 50]
+    assert summary["levels"][0]["samples"] == 600 and not store.group.attrs.get("failed_batches")
+
+
 @pytest.mark.parametrize("poison", ["raises", "kills"])
 def test_a_batch_that_keeps_failing_is_recorded_failed_and_the_run_goes_on(ray_local, tmp_path, poison):
     """Batch 1 at alpha 1.0 raises in the worker (costates of the wrong shape) or kills its worker on arrival,
