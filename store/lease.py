@@ -165,7 +165,8 @@ def heartbeat(lease: Lease) -> Lease:
 
 def release(lease: Lease) -> None:
     """Give the lease back (only if it is still this run's). A store that cannot be written or reached any more
-    (read-only, full, its server gone) keeps it: the run's error is what the user needs, and a dead holder's lease is taken over anyway."""
+    (read-only, full, its server gone) keeps it: the run's error is what the user needs, and a dead holder's
+    lease is taken over anyway."""
     fs, path, _ = _location(lease.url)
     try:
         rec = read_lease(lease.url)
