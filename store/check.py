@@ -146,6 +146,13 @@ def check_group(group: zarr.Group, path: str) -> GroupCheck:
             first_bad_batch = min(first_bad_batch, i)
             break
         seen[key] = i
+    negative = np.flatnonzero((batches[:first_bad_batch, _BAT["samples"]] < 0)
+                              | (batches[:first_bad_batch, _BAT["feasible"]] < 0))
+    if len(negative):
+        i = int(negative[0])
+        out.damage.append(Damage("batches", i, f"batch row {i}: {batches[i, _BAT['samples']]:g} samples, "
+                                               f"{batches[i, _BAT['feasible']]:g} solutions (negative counts)"))
+        first_bad_batch = i
     counts = batches[:first_bad_batch, _BAT["feasible"]].astype(int)
     offsets = np.r_[0, np.cumsum(counts)]
     if solutions is not None or first_bad_sol:

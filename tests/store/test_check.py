@@ -1,5 +1,5 @@
 """`lowthrust check` and `--repair` on real Zarr directories: clean, damaged (truncated, missing and fill-value
-chunks, a batch committed twice, rows of no batch) and unusable stores; readers name the damage in one line;
+chunks, a batch committed twice, rows of no batch, negative counts) and unusable stores; readers name the damage in one line;
 a repaired store takes the dropped batches again and ends equal to the undamaged one."""
 import json
 import subprocess
@@ -80,6 +80,7 @@ def _truncate(url, table, column, chunk):
     ("bitflip", "solutions/lr1: chunk c/1 (rows 8-15) unreadable", (8, 3)),
     ("duplicate", "committed twice (rows 2 and 8)", (30, 8)),
     ("orphan", "row(s) of batches not in the batches table, from row 30", (30, 8)),
+    ("negative", "batches: batch row 8: -150 samples, 0 solutions (negative counts)", (30, 8)),
 ])
 def test_damage_is_named_repaired_and_the_rerun_restores_the_store(tmp_path, monkeypatch, damage, words, intact):
     url = _make(tmp_path / "d.zarr", monkeypatch=monkeypatch)
@@ -99,6 +100,11 @@ def test_damage_is_named_repaired_and_the_rerun_restores_the_store(tmp_path, mon
         arr[13] = -1                        # the integer columns' fill value
     elif damage == "duplicate":
         SolutionStore.create_or_open(url, "europa_dro", 1, {}).append_batch(*_batch(2))
+    elif damage == "negative":               # a batch recorded with a negative sample count (a sizing bug did)
+        batch = _batch(5)[1]
+        batch[[B["batch"], B["samples"], B["feasible"]]] = (8, -150, 0)
+        SolutionStore.create_or_open(url, "europa_dro", 1, {}).append_batch(np.zeros((0, len(SOLUTION_COLUMNS))),
+                                                                           batch)
     else:                                    # a commit whose rows name batch 99, its batches row batch 8
         rows, batch = _batch(5)
         rows[:, S["batch"]], batch[B["batch"]] = 99, 8
@@ -109,7 +115,7 @@ def test_damage_is_named_repaired_and_the_rerun_restores_the_store(tmp_path, mon
     assert line.startswith(f"store {url}: damaged: ./") and words in line, line
     assert result.groups[0].intact == intact
     # every reader turns it into that one line: the API, `lowthrust export`, `lowthrust check`
-    if damage not in ("duplicate", "orphan"):
+    if damage not in ("duplicate", "orphan", "negative"):
         with pytest.raises(StoreError, match="damaged: solutions/"):
             SolutionStore.open(url).solutions()
         res = lowthrust("export", url, "--csv", str(tmp_path / "x.csv"))
@@ -127,7 +133,7 @@ def test_damage_is_named_repaired_and_the_rerun_restores_the_store(tmp_path, mon
     np.testing.assert_array_equal(store.solutions(), expected[:intact[0]])
     _resume(url)
     after = SolutionStore.open(url)
-    if damage in ("duplicate", "orphan"):
+    if damage in ("duplicate", "orphan", "negative"):
         assert after.committed().batches == 8
     else:
         np.testing.assert_array_equal(np.sort(after.solutions(), axis=0), np.sort(expected, axis=0))
