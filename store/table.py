@@ -28,6 +28,7 @@ class Table:
     def __init__(self, group: zarr.Group):
         self.group = group
         self.columns: tuple[str, ...] = tuple(group.attrs["columns"])
+        self._arrays: list | None = None      # append's open columns (resize updates them in place)
 
     @classmethod
     def create(cls, parent: zarr.Group, name: str, columns: tuple[str, ...], dimension: str,
@@ -83,7 +84,11 @@ class Table:
         rows = np.asarray(rows, dtype=float).reshape(-1, len(self.columns))
         if not len(rows):
             return
-        arrays = [self.group[c]._async_array for c in self.columns]
+        # Opened once and kept: each opening reads the column's metadata, ~40 reads a commit otherwise. Only
+        # the store's one writer appends, so nothing else changes them meanwhile.
+        if self._arrays is None:
+            self._arrays = [self.group[c]._async_array for c in self.columns]
+        arrays = self._arrays
         n0 = min(a.shape[0] for a in arrays)
         n = n0 + len(rows)
 

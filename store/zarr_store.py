@@ -60,6 +60,7 @@ class Committed:
 class SolutionStore:
     def __init__(self, group: zarr.Group, url: str):
         self.group, self.url = group, url
+        self._appenders: dict[str, Table] | None = None
 
     # -- opening ----------------------------------------------------------------------------------------------
     @classmethod
@@ -186,8 +187,10 @@ class SolutionStore:
         """Append one batch's solution rows and its batches row, then commit both counts (and, for costates
         from a model, the seconds spent sampling them; for a batch that failed, why) in one attribute write."""
         c = self.committed()
-        self.table("solutions").append(solutions)
-        self.table("batches").append(np.asarray(batch, dtype=float)[None, :])
+        if self._appenders is None:           # the writer's tables, kept open across its commits
+            self._appenders = {name: self.table(name) for name in ("solutions", "batches")}
+        self._appenders["solutions"].append(solutions)
+        self._appenders["batches"].append(np.asarray(batch, dtype=float)[None, :])
         new = Committed(c.solutions + len(solutions), c.batches + 1)
         update = {"committed": {"solutions": new.solutions, "batches": new.batches}}
         key = batch_key(batch[_B["alpha"]], batch[_B["sampler"]], batch[_B["batch"]])
