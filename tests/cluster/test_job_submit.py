@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from store.zarr_store import SolutionStore
+from tests.net import wait_for_port
 
 BIN = Path(sys.executable).parent
 TINY = """problem: europa_dro
@@ -47,14 +48,7 @@ def test_ray_job_submit_end_to_end(tmp_path):
     store = tmp_path / "job.zarr"
     try:
         config.write_text(TINY)
-        deadline = time.time() + 120
-        while True:
-            try:
-                socket.create_connection(("127.0.0.1", dash), timeout=1).close()
-                break
-            except OSError:
-                assert time.time() < deadline, "dashboard did not come up"
-                time.sleep(1)
+        wait_for_port(dash, 120, "the dashboard", poll_s=1)
         submit = [str(BIN / "ray"), "job", "submit", "--address", f"http://127.0.0.1:{dash}", "--working-dir", ".",
                   "--", "python", "-m", "cluster.job", "--config", str(config), "--store", str(store)]
         for _ in range(12):          # the dashboard answers before its job agent has registered

@@ -22,6 +22,7 @@ from cluster.run_config import load_run_config
 from store.export import export_csv
 from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore
 from tests.cli import lowthrust
+from tests.net import wait_for_port
 from tests.cluster.fault_table import Fault
 from workers.problem import load_problem
 
@@ -79,6 +80,23 @@ def _committed_batches(url) -> int:
         return 0
 
 
+def _generate_cmd(tmp_path, url: str, address: str, extra: str = "") -> list[str]:
+    """`lowthrust generate` of the small config (plus `extra` YAML) on url, joining the Ray at address."""
+    small = tmp_path / "small.yaml"
+    small.write_text(SMALL_TEXT + extra)
+    return [sys.executable, "-m", "cluster.cli", "generate", "--config", str(small), "--store", url, "--address",
+            address]
+
+
+def _start(cmd: list[str]) -> subprocess.Popen:
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_commits(url: str, n: int, deadline: float) -> None:
+    while time.time() < deadline and _committed_batches(url) < n:
+        time.sleep(0.05)
+
+
 def _kill_after_first_commit(url, get_pid, done, fault):
     while not done.is_set():
         if _committed_batches(url) >= 1:
@@ -122,15 +140,11 @@ def test_a_second_run_is_refused_then_stop_and_rerun_resumes_without_duplicates(
                                                                                 ray_address):
     _, _, expected = reference_run
     url = str(tmp_path / "resume.zarr")
-    cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", SMOKE, "--store", url, "--address",
-           ray_address]
+    cmd = _generate_cmd(tmp_path, url, ray_address)
     small = tmp_path / "small.yaml"
-    small.write_text(SMALL_TEXT)
-    cmd[cmd.index(SMOKE)] = str(small)
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = _start(cmd)
     deadline = time.time() + 120
-    while time.time() < deadline and _committed_batches(url) < 1:
-        time.sleep(0.1)
+    _wait_for_commits(url, 1, deadline)
     # a second run on the same store while the first writes it: refused, naming the first, nothing written
     concurrent = Fault("a second `generate` on the store while the first writes", url)
     concurrent.struck()
@@ -140,8 +154,7 @@ def test_a_second_run_is_refused_then_stop_and_rerun_resumes_without_duplicates(
     assert f"pid {proc.pid}" in second.stderr
     concurrent.stopped(second.stderr)
     concurrent.done()
-    while time.time() < deadline and _committed_batches(url) < 2:
-        time.sleep(0.1)
+    _wait_for_commits(url, 2, deadline)
     fault = Fault("kill -9 of the driver, then a rerun", url)
     fault.struck()
     proc.send_signal(signal.SIGKILL)      # stop the job hard: its lease is taken over at once (its pid is gone)
@@ -346,14 +359,9 @@ def test_store_read_only_or_full_mid_run_stops_with_one_line_and_loses_nothing(r
     the disk is writable again the rerun ends with the uninterrupted run's solution set."""
     _, _, expected = reference_run
     url = str(small_disk / "store.zarr")
-    small = tmp_path / "small.yaml"
-    small.write_text(SMALL_TEXT)
-    cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", str(small), "--store", url, "--address",
-           ray_address]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and _committed_batches(url) < 1:
-        time.sleep(0.02)
+    cmd = _generate_cmd(tmp_path, url, ray_address)
+    proc = _start(cmd)
+    _wait_for_commits(url, 1, time.time() + 120)
     row = Fault("the store's file system remounted read-only mid-run" if fault == "read_only" else
                 "the store's disk full mid-run (2 MiB tmpfs)", url)
     row.struck()
@@ -394,14 +402,10 @@ def test_a_worker_node_removed_stops_the_run_in_one_line_and_the_rerun_completes
         second = cluster.add_node(num_cpus=1)
         cluster.wait_for_nodes()
         url = str(tmp_path / "nodes.zarr")
-        config = tmp_path / "nodes.yaml"
-        config.write_text(SMALL_TEXT + "unreachable_s: 15\n")
-        cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", str(config), "--store", url,
-               "--address", cluster.address]
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        deadline = time.time() + 120
-        while time.time() < deadline and _committed_batches(url) < 1:
-            time.sleep(0.05)
+        cmd = _generate_cmd(tmp_path, url, cluster.address, "unreachable_s: 15\n")
+        config = tmp_path / "small.yaml"
+        proc = _start(cmd)
+        _wait_for_commits(url, 1, time.time() + 120)
         fault = Fault("a worker node removed (second raylet killed), then a rerun on the head", url)
         fault.struck()
         cluster.remove_node(second, allow_graceful=False)
@@ -437,14 +441,7 @@ def _s3_server():
     env = {"AWS_ENDPOINT_URL": f"http://127.0.0.1:{port}", "AWS_ACCESS_KEY_ID": "lowthrust",
            "AWS_SECRET_ACCESS_KEY": "lowthrust", "AWS_DEFAULT_REGION": "us-east-1"}
     try:
-        deadline = time.time() + 60
-        while True:
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=1).close()
-                break
-            except OSError:
-                assert time.time() < deadline and server.poll() is None, "the S3 server did not start"
-                time.sleep(0.2)
+        wait_for_port(port, 60, "the S3 server", server)
         s3fs.S3FileSystem(endpoint_url=env["AWS_ENDPOINT_URL"], key="lowthrust", secret="lowthrust",
                           skip_instance_cache=True).mkdir("lowthrust")
         yield server, env
@@ -481,21 +478,16 @@ def test_an_s3_store_refuses_a_second_run_and_resumes_after_kill_minus_9(referen
     with -9 after two commits, leaves its lease to the rerun (its process is gone), which ends with the
     uninterrupted local run's solution set, no batch twice; `lowthrust check` clean."""
     _, _, expected = reference_run
-    small = tmp_path / "small.yaml"
-    small.write_text(SMALL_TEXT)
-    res = _generate("--config", str(small), "--store", "s3://no-such-bucket/run.zarr")
-    assert res.returncode == 2 and "cannot create it (bucket 'no-such-bucket' does not exist)" in res.stderr
     url = f"s3://lowthrust/{tmp_path.name}/run.zarr"
-    cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", str(small), "--store", url, "--address",
-           ray_address]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd = _generate_cmd(tmp_path, url, ray_address)
+    res = _generate("--config", str(tmp_path / "small.yaml"), "--store", "s3://no-such-bucket/run.zarr")
+    assert res.returncode == 2 and "cannot create it (bucket 'no-such-bucket' does not exist)" in res.stderr
+    proc = _start(cmd)
     deadline = time.time() + 120
-    while time.time() < deadline and _committed_batches(url) < 1:
-        time.sleep(0.1)
+    _wait_for_commits(url, 1, deadline)
     second = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
     assert second.returncode == 2 and f"pid {proc.pid}" in second.stderr, second.stderr
-    while time.time() < deadline and _committed_batches(url) < 2:
-        time.sleep(0.1)
+    _wait_for_commits(url, 2, deadline)
     fault = Fault("s3:// store: kill -9 of the driver, then a rerun", url)
     fault.struck()
     proc.send_signal(signal.SIGKILL)
@@ -516,10 +508,7 @@ def test_an_s3_store_with_a_corrupt_object_is_named_repaired_and_redone(referenc
     import fsspec
     _, _, expected = reference_run
     url = f"s3://lowthrust/{tmp_path.name}/run.zarr"
-    small = tmp_path / "small.yaml"
-    small.write_text(SMALL_TEXT)
-    cmd = [sys.executable, "-m", "cluster.cli", "generate", "--config", str(small), "--store", url, "--address",
-           ray_address]
+    cmd = _generate_cmd(tmp_path, url, ray_address)
     assert subprocess.run(cmd, capture_output=True, timeout=600, check=False).returncode == 0
     fs = fsspec.filesystem("s3")
     key = f"{url[len('s3://'):]}/solutions/lr1/c/0"
@@ -540,17 +529,11 @@ def test_an_s3_store_with_a_corrupt_object_is_named_repaired_and_redone(referenc
 def test_the_object_store_going_away_mid_run_stops_in_one_line(tmp_path, monkeypatch, ray_address):
     """The S3 server stops after the first commit: the run ends soon (exit 1) with one line naming the writer,
     the batch it was committing and the endpoint it cannot reach; no hang, no traceback of the driver's."""
-    small = tmp_path / "small.yaml"
-    small.write_text(SMALL_TEXT)
     url = "s3://lowthrust/gone.zarr"
     with _s3_server() as (server, env):
         _use_s3(env, monkeypatch)
-        proc = subprocess.Popen([sys.executable, "-m", "cluster.cli", "generate", "--config", str(small), "--store",
-                                 url, "--address", ray_address], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True)
-        deadline = time.time() + 120
-        while time.time() < deadline and _committed_batches(url) < 1:
-            time.sleep(0.05)
+        proc = _start(_generate_cmd(tmp_path, url, ray_address))
+        _wait_for_commits(url, 1, time.time() + 120)
         fault = Fault("s3:// store: the S3 server stopped mid-run", url)
         fault.struck()
         server.kill()
