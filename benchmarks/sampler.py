@@ -20,7 +20,7 @@ import trainer
 from analysis.metrics import binomial_interval
 from cluster.local_search import search_costates
 from trainer.data import costates_from_features
-from trainer.train import Model
+from trainer.train import Model, native_bfloat16
 from workers.problem import load_problem
 
 N = 50_000
@@ -45,7 +45,7 @@ def main() -> None:
     out = {"model": args.model, "alpha": args.alpha, "samples": N, "threads": args.threads,
            "sample_steps": model.config.sample_steps,
            "projection": [model.config.projection_level, model.config.projection_steps],
-           "precision": model.config.sample_precision}
+           "precision": model.config.sample_precision, "native_bfloat16": native_bfloat16(torch.device("cpu"))}
     for name, (m, kw) in paths.items():
         t0 = time.perf_counter()
         x = m.sample(args.alpha, N, seed=args.seed, **kw)

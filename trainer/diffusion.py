@@ -49,13 +49,14 @@ class Diffusion:
     def sample(self, alpha: torch.Tensor, length: int, steps: int | None = None, guidance: float = 0.0,
                eta: float = 0.0, generator: torch.Generator | None = None, unconditional: bool = False,
                clip: bool = True, clip_denoised: bool = True, trace: dict | None = None,
-               projection: tuple[int, int] = (0, 0)) -> torch.Tensor:
+               projection: tuple[int, int] = (0, 0), temperature: float = 1.0) -> torch.Tensor:
         """Samples (B, L) for conditions alpha (B,): DDPM over all N steps when steps is None or N, else DDIM.
         Noise comes from `generator` on the CPU, so a seed gives the same samples on any device. trace: a dict
         that receives the predicted z0 at every step n (the reverse process, for figures).
         projection (n_c, K): then K times z <- E[z0 | z_{n_c} = z] (Tweedie's denoiser at the small step n_c),
         which pulls each sample toward the learned solution set along its normals: a feasible set about 1e-3
-        of the ranges thick rewards that precision more than the sampler's last step gives it."""
+        of the ranges thick rewards that precision more than the sampler's last step gives it.
+        temperature: the standard deviation of the initial noise z_N (the later steps' noise is not scaled)."""
         dev = next(self.net.parameters()).device
         b = alpha.shape[0]
         alpha = alpha.to(dev)
@@ -63,7 +64,7 @@ class Diffusion:
         def noise():
             return torch.randn((b, length), generator=generator).to(dev)
 
-        z = noise()
+        z = noise() * temperature
         cd = 1.0 if clip_denoised else None          # clip each step's z0 estimate to the feature bounds
         if unconditional:
             def eps_fn(z, n):

@@ -29,7 +29,21 @@ CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs" / "trainer"
 CHECKPOINT_VERSION = 4              # 4: noise_level_power and the sampling projection in the config
 ARCHS = ("unet", "mlp")
 LR_SCHEDULES = ("constant", "cosine")
-PRECISIONS = ("float32", "bfloat16")
+PRECISIONS = ("float32", "bfloat16", "auto")
+
+
+def native_bfloat16(device: torch.device) -> bool:
+    """Whether bfloat16 matrix products run in hardware here: a CUDA device that supports them, or a CPU with
+    AMX or AVX-512 BF16 units (Linux flags). Elsewhere autocast emulates them: 2.4x slower than float32 on an
+    AVX-512 Xeon without them, against 2.8x faster with AMX."""
+    if device.type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            flags = next((line for line in fh if line.startswith("flags")), "").split()
+    except OSError:
+        return False
+    return "amx_bf16" in flags or "avx512_bf16" in flags
 
 
 def _is_url(location) -> bool:
@@ -100,7 +114,9 @@ class TrainConfig:
     device: str
     threads: int
     # Last, with a default, so that version-4 checkpoints (saved before it existed) load as float32.
-    sample_precision: str = "float32"   # bfloat16: the denoiser under torch.autocast while sampling
+    sample_precision: str = "float32"   # bfloat16: the denoiser under torch.autocast while sampling; auto:
+                                        # bfloat16 where native_bfloat16, else float32
+    sample_temperature: float = 1.0     # sd of the initial noise z_N (DDIM, eta 0: < 1 draws nearer the modes)
 
 
 def _parse(sec: Section) -> TrainConfig:
@@ -135,7 +151,8 @@ def _parse(sec: Section) -> TrainConfig:
         validation_fraction=sec.number("validation_fraction", 0, 0.5),
         checkpoint_every=sec.integer("checkpoint_every", 1), seed=sec.integer("seed", 0),
         device=sec.string("device", ("auto", "cpu", "cuda")), threads=sec.integer("threads", 0, 1024),
-        sample_precision=sec.string("sample_precision", PRECISIONS))
+        sample_precision=sec.string("sample_precision", PRECISIONS),
+        sample_temperature=sec.number("sample_temperature", 0, 2, lo_open=True))
     if cfg.projection_level > cfg.diffusion_steps:
         raise sec.fail("projection_level", cfg.projection_level,
                        f"must be at most diffusion_steps = {cfg.diffusion_steps}")
@@ -226,15 +243,18 @@ class Model:
         eta = self.config.eta if eta is None else eta
         gen = torch.Generator().manual_seed(int(seed if seed is not None else torch.seed() % 2**63))
         self.net.eval()
+        device = next(self.net.parameters()).device
+        bf16 = self.config.sample_precision == "bfloat16" or (self.config.sample_precision == "auto"
+                                                              and native_bfloat16(device))
         out = []
         for start in range(0, n, batch):
             b = min(batch, n - start)
             a = torch.full((b,), float(self.alpha_unit(alpha)), dtype=torch.float32)
             steps_z0: dict | None = {} if trace is not None else None
-            with torch.autocast(next(self.net.parameters()).device.type, dtype=torch.bfloat16,
-                                enabled=self.config.sample_precision == "bfloat16"):
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
                 z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional,
-                                          trace=steps_z0, projection=projection).float()
+                                          trace=steps_z0, projection=projection,
+                                          temperature=self.config.sample_temperature).float()
             out.append(z.cpu().double().numpy())
             report(progress, "sample", start + b, n, f"samples {start + b}/{n}", " samples")
             if trace is not None:

@@ -22,6 +22,7 @@ eta: 0.0
 projection_level: 20
 projection_steps: 0
 sample_precision: float32      # or bfloat16 (autocast while sampling)
+sample_temperature: 1.0         # sd of the initial noise z_N (< 1: nearer the modes, less diverse)
 normalization_percentile: 0.1
 normalization_margin: 0.05
 validation_fraction: 0.1

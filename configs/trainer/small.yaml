@@ -22,8 +22,10 @@ sample_steps: 20               # DDIM steps (held out: 20 and 50 steps alike, 10
 eta: 0.0
 projection_level: 10           # Tweedie projections z <- E[z0 | z_n = z] at this step after sampling ...
 projection_steps: 10           # ... this many times (0: none); held out: 3.2 -> 5.3 % feasible
-sample_precision: bfloat16     # denoiser under bfloat16 autocast while sampling: held out 5.6 vs 5.3 %
-                               # at 2.8x the speed on this CPU (AMX); float32 where a CPU lacks bf16 units
+sample_precision: auto         # bfloat16 autocast where the CPU (AMX / AVX-512 BF16) or GPU has bf16 units, else
+                               # float32: held out 5.6 vs 5.3 % at 2.8x the speed with AMX; emulated (AVX-512
+                               # alone) it is 2.4x slower than float32
+sample_temperature: 1.0        # sd of the initial noise z_N (< 1: nearer the modes, less diverse)
 normalization_percentile: 0.1  # per-feature bounds at the 0.1 / 99.9 percentiles ...
 normalization_margin: 0.05     # ... widened by 5% of their range; rows outside are dropped (and counted)
 validation_fraction: 0.1       # 9:1 split

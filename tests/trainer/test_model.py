@@ -281,10 +281,34 @@ def test_bfloat16_sampling_runs_the_denoiser_in_bf16_and_returns_float(tiny_mode
         trainer.load_config({"sample_precision": "float16"})
 
 
+@pytest.mark.parametrize("native", [False, True])
+def test_auto_precision_is_bfloat16_only_where_the_hardware_has_it(tiny_model, monkeypatch, native):
+    model, _, _ = tiny_model
+    def at(prec):
+        return trainer.Model(model.net, dataclasses.replace(model.config, sample_precision=prec),
+                             model.normalizer, model.alpha_range, model.meta, model.history).sample(0.5, 50, seed=3)
+    monkeypatch.setattr("trainer.train.native_bfloat16", lambda device: native)
+    np.testing.assert_array_equal(at("auto"), at("bfloat16" if native else "float32"))
+
+
 def test_checkpoint_saved_before_sample_precision_loads_as_float32(tiny_model, tmp_path):
     model, _, _ = tiny_model
     state = model.state()
-    del state["config"]["sample_precision"]
+    del state["config"]["sample_precision"], state["config"]["sample_temperature"]
     path = tmp_path / "v4.pt"
     torch.save(state, path)
-    assert trainer.load(path).config.sample_precision == "float32"
+    loaded = trainer.load(path).config
+    assert (loaded.sample_precision, loaded.sample_temperature) == ("float32", 1.0)
+
+
+def test_sample_temperature_scales_the_initial_noise(tiny_model):
+    """DDIM with eta = 0 maps z_N to a sample deterministically: a cold start (z_N near 0) gives nearly one
+    point for every draw, the full temperature the learned spread."""
+    model, _, _ = tiny_model
+    def spread(t):
+        m = trainer.Model(model.net, dataclasses.replace(model.config, sample_temperature=t, eta=0.0),
+                          model.normalizer, model.alpha_range, model.meta, model.history)
+        return m.sample(0.5, 300, seed=4, projection=(0, 0)).std(axis=0).max()
+    assert spread(0.01) < 0.1 * spread(1.0)
+    with pytest.raises(ConfigError, match="sample_temperature"):
+        trainer.load_config({"sample_temperature": 0})
