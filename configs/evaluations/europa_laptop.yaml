@@ -7,7 +7,8 @@ training_run: configs/runs/europa_laptop_train.yaml
 model: out/models/europa_laptop.pt
 trainer: small                       # trainer config used when the model does not exist yet
 test_alphas: [0.9, 0.75]
-samples: 5000                        # initializations per method and test level
+samples: 20000                       # initializations per method and test level (5,000 left ACT with 5-7 solutions:
+                                     # its 95 % interval spanned 5x)
 methods: [us, act, reuse, jitter, continuation, dm]
 dm_guidance: [0, 1]                  # one DM row per guidance strength w (0.5 and 3 fell between / below:
                                      # docs/evaluation_europa_laptop, 10,000 each)
