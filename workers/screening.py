@@ -90,10 +90,12 @@ class Screener:
     def _rates(self, states: np.ndarray, tmax: float) -> np.ndarray:
         return cr3bp.state_rate(states, self.problem.mu, tmax, self.problem.c)
 
-    def refine(self, y_lo: np.ndarray, t_lo: float, t_hi: float, tau_s: float, tau_f: float, tmax: float,
-               delta: float, iters: int = 25) -> Match:
-        """Local refinement of (tau_s, tau_f) from a coarse match; the trajectory restarts from y_lo at t_lo and
-        tau_s stays in [t_lo, t_hi]. Gauss-Newton on the 2-norm first (cheap); then, unless the linearised
+    def refine(self, states: np.ndarray, times: np.ndarray, t_lo: float, t_hi: float, tau_s: float, tau_f: float,
+               tmax: float, delta: float, iters: int = 25) -> Match:
+        """Local refinement of (tau_s, tau_f) from a coarse match, tau_s in [t_lo, t_hi]; the trajectory at tau_s
+        restarts from the sample's last grid state (states at times) at or before it: a co-orbiting run is tens
+        of TU long (~34 on Europa's model samples), and restarting from its head made each of ~45 evaluations
+        integrate across it (77 ms per refinement). Gauss-Newton on the 2-norm first (cheap); then, unless the linearised
         bound min |.|_inf >= |residual|_2 / sqrt(6) already rules out delta, minimax steps on the inf-norm (in a
         flat co-orbiting valley the inf-norm has many shallow local minima: 6 steps stop short, 25 converge)."""
         target = self.scenario.target
@@ -101,7 +103,8 @@ class Screener:
         box = np.full(2, max(t_hi - t_lo, self.grid_dt))
 
         def evaluate(ts, tf):
-            y = self.flow.state_at(y_lo, t_lo, ts, tmax)
+            i = min(max(int(np.searchsorted(times, ts, side="right")) - 1, 0), len(states) - 1)
+            y = self.flow.state_at(states[i], float(times[i]), ts, tmax)
             term = target.at(tf)[0]
             return y, term, y[0:6] - term
 
@@ -127,7 +130,9 @@ class Screener:
                     if small:
                         break
                 else:
-                    trust = trust / 4
+                    # shrink below the step that failed: once converged, the step is rounding noise far inside
+                    # the trust range, and quartering only the range re-tried that same step ~20 times
+                    trust = trust * min(1.0, float(np.max(np.abs(step) / trust))) / 4
                     if trust[0] < 1e-12:
                         break
             return y, term, res, tau_s, tau_f
@@ -215,7 +220,7 @@ class Screener:
         order = np.lexsort((e, valley))
         best = order[np.searchsorted(valley[order], np.arange(len(heads)))]
         r = run[heads]
-        cand.sample, cand.first = s_pt[heads], near[run_heads[r]] - 1
+        cand.sample = s_pt[heads]
         cand.lo, cand.hi = lo[run_heads[r]], hi[run_tails[r]]
         cand.start_s, cand.start_f, cand.bound = tau_s[best], tau_f[best], e[best]
         return cand
@@ -282,8 +287,8 @@ class Screener:
         out["impact"] = np.array([st.startswith("impact") for st in c.status], dtype=bool)
         for q in np.flatnonzero(keep):
             k = c.sample[q]
-            m = self.refine(c.states[c.first[q]], c.lo[q], c.hi[q], float(c.start_s[q]), float(c.start_f[q]),
-                            tmax, delta)
+            m = self.refine(c.states[c.start[k]:c.start[k + 1]], times, c.lo[q], c.hi[q], float(c.start_s[q]),
+                            float(c.start_f[q]), tmax, delta)
             if m.delta < out["delta_min"][k]:
                 out["delta_min"][k], out["tau_s"][k], out["tau_f"][k] = m.delta, m.tau_s, m.tau_f
                 out["m_f"][k], out["terminal"][k] = m.y_tau_s[6], m.terminal
@@ -320,7 +325,6 @@ class Candidates:
     coarse_min: np.ndarray             # (n,) smallest coarse distance of a grid point within its margin (inf:
                                        # none, the sample has no candidate)
     sample: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))   # the run's sample
-    first: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))    # its first state (index)
     lo: np.ndarray = field(default_factory=lambda: np.zeros(0))                   # tau_s range of the run
     hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
     start_s: np.ndarray = field(default_factory=lambda: np.zeros(0))              # its nearest match
@@ -329,7 +333,7 @@ class Candidates:
 
     @property
     def nruns(self) -> int:
-        return len(self.first)
+        return len(self.sample)
 
 
 __all__ = ["DONE", "RESULT_FIELDS", "Candidates", "Match", "Screener", "minimax_step"]
