@@ -7,6 +7,7 @@ the checkpoint, resumable checkpoints."""
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import sys
 import time
@@ -38,6 +39,11 @@ def native_bfloat16(device: torch.device) -> bool:
     AVX-512 Xeon without them, against 2.8x faster with AMX."""
     if device.type == "cuda":
         return torch.cuda.is_bf16_supported()
+    return _cpu_has_bf16_units()
+
+
+@functools.cache
+def _cpu_has_bf16_units() -> bool:
     try:
         with open("/proc/cpuinfo") as fh:
             flags = next((line for line in fh if line.startswith("flags")), "").split()

@@ -95,8 +95,8 @@ class Screener:
         """Local refinement of (tau_s, tau_f) from a coarse match, tau_s in [t_lo, t_hi]; the trajectory at tau_s
         restarts from the sample's last grid state (states at times) at or before it: a co-orbiting run is tens
         of TU long (~34 on Europa's model samples), and restarting from its head made each of ~45 evaluations
-        integrate across it (77 ms per refinement). Gauss-Newton on the 2-norm first (cheap); then, unless the linearised
-        bound min |.|_inf >= |residual|_2 / sqrt(6) already rules out delta, minimax steps on the inf-norm (in a
+        integrate across it (77 ms per refinement). Gauss-Newton on the 2-norm first (cheap); then, unless the
+        linearised bound min |.|_inf >= |residual|_2 / sqrt(6) already rules out delta, minimax steps on the inf-norm (in a
         flat co-orbiting valley the inf-norm has many shallow local minima: 6 steps stop short, 25 converge)."""
         target = self.scenario.target
         # along a co-orbiting valley tau_f moves with tau_s: the same trust range for both
