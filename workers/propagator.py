@@ -171,6 +171,43 @@ def _optimal_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol:
     return ta
 
 
+class CompiledRate:
+    """d(r, v)/dt compiled with heyoka's cfunc, called on one state (n,) or many (..., n), with an optional
+    scalar parameter. The screening's refinement evaluates rates one state at a time, where numpy's per-call
+    overheads cost ~10x (and ~5x over a batch)."""
+
+    def __init__(self, cf):
+        self.cf = cf
+
+    def __call__(self, y: np.ndarray, par: float | None = None) -> np.ndarray:
+        y = np.asarray(y, dtype=float)
+        if y.ndim == 1:
+            return self.cf(np.ascontiguousarray(y), pars=None if par is None else np.array([par]))
+        flat = y.reshape(-1, y.shape[-1])
+        pars = None if par is None else np.full((1, len(flat)), par)
+        return self.cf(np.ascontiguousarray(flat.T), pars=pars).T.reshape(y.shape[:-1] + (6,))
+
+
+@lru_cache(maxsize=8)
+def state_rate(mu: float, c: float) -> CompiledRate:
+    """d(r, v)/dt of full 14-D states under the bang-bang law (thrust par[0] = Tmax where S > 0): the compiled
+    cr3bp.state_rate."""
+    ys = hy.make_vars(*STATE_NAMES)
+    r, v, m, lv, lm = ys[0:3], ys[3:6], ys[6], ys[10:13], ys[13]
+    g, _, _ = _gravity_exprs(r, v, mu)
+    nlv = hy.sqrt(lv[0] ** 2 + lv[1] ** 2 + lv[2] ** 2)
+    T = hy.select(hy.gt(nlv + lm * m / c, 0.0), hy.par[0], 0.0)
+    return CompiledRate(hy.cfunc(list(v) + [g[i] - T / m * lv[i] / nlv for i in range(3)], list(ys)))
+
+
+@lru_cache(maxsize=8)
+def coast_rate(mu: float) -> CompiledRate:
+    """The ballistic flow of 6-D states: the compiled cr3bp.coast_rhs."""
+    x = hy.make_vars(*STATE_NAMES[0:6])
+    g, _, _ = _gravity_exprs(x[0:3], x[3:6], mu)
+    return CompiledRate(hy.cfunc(list(x[3:6]) + g, list(x)))
+
+
 class CoastFlow:
     """6-D ballistic CR3BP flow (forward or backward in time)."""
 

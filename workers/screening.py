@@ -15,40 +15,54 @@ from itertools import combinations
 
 import numpy as np
 
-from . import cr3bp
 from .batch_flow import BatchFlow
-from .propagator import DONE, OptimalFlow
+from .propagator import DONE, OptimalFlow, state_rate
 from .scenario import Scenario
 
 RESULT_FIELDS = ("delta_min", "tau_s", "tau_f", "m_f", "dv_mps", "impact", "feasible")
 SUB_BATCH = 64             # samples screened together: 16-64 cost ~0.5 ms each in matching, 2,048 cost 1.4
+REFINE_GAIN = 1e-6         # a refinement stops once a step gains less than this share of delta
+REFINE_TRUST = 1e-9        # ... or once its trust range [TU] is this small: the state moves < 1e-9 NU
 GRID_SAFETY = 1.5          # the bound uses rates at grid points; rates between them may be a little larger
 
 
 def _vertex_triples() -> np.ndarray:
-    return np.array(list(combinations(range(16), 3)))
+    """Index triples of the minimax LP's 16 constraints that can meet in a vertex (three box rows cannot)."""
+    t = np.array(list(combinations(range(16), 3)))
+    return t[~np.all(t >= 12, axis=1)]
 
 
-_TRIPLES = _vertex_triples()
+_T0, _T1, _T2 = _vertex_triples().T
 
 
 def minimax_step(c: np.ndarray, A: np.ndarray, box: np.ndarray) -> np.ndarray:
     """argmin_p max_k |c_k + (A p)_k| subject to |p_j| <= box_j, for c (6,), A (6, 2): a 3-variable LP
-    (p, t) solved exactly by enumerating its vertices (three active constraints)."""
-    rows = np.zeros((16, 3))
-    rhs = np.zeros(16)
-    rows[0:6, 0:2], rows[0:6, 2], rhs[0:6] = A, -1.0, -c          # c + A p <= t
-    rows[6:12, 0:2], rows[6:12, 2], rhs[6:12] = -A, -1.0, c       # -(c + A p) <= t
-    rows[12:16, 0:2] = [[1, 0], [-1, 0], [0, 1], [0, -1]]
-    rhs[12:16] = [box[0], box[0], box[1], box[1]]
-    M, b = rows[_TRIPLES], rhs[_TRIPLES]
-    ok = np.abs(np.linalg.det(M)) > 1e-14
-    sol = np.linalg.solve(M[ok], b[ok][..., None])[..., 0]
-    feasible = np.all(sol @ rows.T <= rhs + 1e-12 * (1 + np.abs(rhs)), axis=1)
+    (p, t) solved exactly by enumerating its vertices (three active constraints), each by Cramer's rule written
+    out over all triples at once (numpy's batched det and solve of 3x3 systems cost 2.6x as much)."""
+    # constraint rows (x, y, z) . (p, t) <= rhs: c + A p <= t, -(c + A p) <= t, |p_j| <= box_j
+    x = np.concatenate([A[:, 0], -A[:, 0], [1.0, -1.0, 0.0, 0.0]])
+    y = np.concatenate([A[:, 1], -A[:, 1], [0.0, 0.0, 1.0, -1.0]])
+    z = np.concatenate([np.full(12, -1.0), np.zeros(4)])
+    rhs = np.concatenate([-c, c, [box[0], box[0], box[1], box[1]]])
+    x0, y0, z0, b0 = x[_T0], y[_T0], z[_T0], rhs[_T0]
+    x1, y1, z1, b1 = x[_T1], y[_T1], z[_T1], rhs[_T1]
+    x2, y2, z2, b2 = x[_T2], y[_T2], z[_T2], rhs[_T2]
+    c12x, c12y, c12z = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2      # row1 x row2
+    c20x, c20y, c20z = y2 * z0 - z2 * y0, z2 * x0 - x2 * z0, x2 * y0 - y2 * x0      # row2 x row0
+    c01x, c01y, c01z = y0 * z1 - z0 * y1, z0 * x1 - x0 * z1, x0 * y1 - y0 * x1      # row0 x row1
+    det = x0 * c12x + y0 * c12y + z0 * c12z
+    ok = np.abs(det) > 1e-14
+    inv = 1.0 / np.where(ok, det, 1.0)
+    px = (b0 * c12x + b1 * c20x + b2 * c01x) * inv
+    py = (b0 * c12y + b1 * c20y + b2 * c01y) * inv
+    t = (b0 * c12z + b1 * c20z + b2 * c01z) * inv
+    excess = np.abs(c + np.outer(px, A[:, 0]) + np.outer(py, A[:, 1])) - 1e-12 * (1 + np.abs(c))
+    feasible = ok & (excess.max(axis=1) <= t) & (np.abs(px) <= box[0] + 1e-12 * (1 + box[0])) \
+        & (np.abs(py) <= box[1] + 1e-12 * (1 + box[1]))
     if not feasible.any():
         return np.zeros(2)
-    best = sol[feasible][np.argmin(sol[feasible, 2])]
-    return best[0:2]
+    i = np.flatnonzero(feasible)[np.argmin(t[feasible])]
+    return np.array([px[i], py[i]])
 
 
 @dataclass
@@ -75,6 +89,7 @@ class Screener:
         self.exact = exact
         self.problem = scenario.problem
         self.flow = OptimalFlow(self.problem, tol)
+        self._state_rate = state_rate(self.problem.mu, self.problem.c)
         lanes = self.problem.lanes if lanes is None else lanes
         self.batch = BatchFlow(self.problem, lanes, tol) if lanes > 1 else None
         self.grid_dt = grid_dt or self.problem.grid_dt
@@ -88,7 +103,7 @@ class Screener:
 
     # -- one sample ------------------------------------------------------------------------------------------
     def _rates(self, states: np.ndarray, tmax: float) -> np.ndarray:
-        return cr3bp.state_rate(states, self.problem.mu, tmax, self.problem.c)
+        return self._state_rate(states, tmax)
 
     def refine(self, states: np.ndarray, times: np.ndarray, t_lo: float, t_hi: float, tau_s: float, tau_f: float,
                tmax: float, delta: float, iters: int = 25) -> Match:
@@ -96,8 +111,10 @@ class Screener:
         restarts from the sample's last grid state (states at times) at or before it: a co-orbiting run is tens
         of TU long (~34 on Europa's model samples), and restarting from its head made each of ~45 evaluations
         integrate across it (77 ms per refinement). Gauss-Newton on the 2-norm first (cheap); then, unless the
-        linearised bound min |.|_inf >= |residual|_2 / sqrt(6) already rules out delta, minimax steps on the inf-norm (in a
-        flat co-orbiting valley the inf-norm has many shallow local minima: 6 steps stop short, 25 converge)."""
+        linearised bound min |.|_inf >= |residual|_2 / sqrt(6) already rules out delta, minimax steps on the
+        inf-norm (in a flat co-orbiting valley the inf-norm has many shallow local minima: 6 steps stop short, up
+        to 25 converge). Each phase stops when a step gains under REFINE_GAIN delta: run to 25 steps or a 1e-12
+        trust range, 40 % of ~38 evaluations per refinement went to gains of ~1e-15."""
         target = self.scenario.target
         # along a co-orbiting valley tau_f moves with tau_s: the same trust range for both
         box = np.full(2, max(t_hi - t_lo, self.grid_dt))
@@ -124,16 +141,16 @@ class Screener:
                 tf_new = float(target.wrap(tau_f + step[1]))
                 y_new, term_new, res_new = evaluate(ts_new, tf_new)
                 keep_best(y_new, term_new, res_new, ts_new, tf_new)
-                if norm(res_new) < norm(res):
-                    small = abs(ts_new - tau_s) + abs(tf_new - tau_f) < 1e-11
+                gain = norm(res) - norm(res_new)
+                if gain > 0:
                     y, term, res, tau_s, tau_f = y_new, term_new, res_new, ts_new, tf_new
-                    if small:
+                    if gain < REFINE_GAIN * delta:      # converged (the tail gained ~1e-9 each step)
                         break
                 else:
                     # shrink below the step that failed: once converged, the step is rounding noise far inside
                     # the trust range, and quartering only the range re-tried that same step ~20 times
                     trust = trust * min(1.0, float(np.max(np.abs(step) / trust))) / 4
-                    if trust[0] < 1e-12:
+                    if trust[0] < REFINE_TRUST:
                         break
             return y, term, res, tau_s, tau_f
 
@@ -187,10 +204,8 @@ class Screener:
         near, margin = g[inside], margin[inside]
         if len(near) == 0:
             return cand
-        d, j = target.query(states[near, 0:6], upper=margin)
-        keep = d < margin
-        np.minimum.at(cand.coarse_min, sample_of[near[keep]], d[keep])
-        near, d, j = near[keep], d[keep], j[keep]
+        near, d, j = self._query_covering(states, near, margin, local)
+        np.minimum.at(cand.coarse_min, sample_of[near], d)
         if len(near) == 0:
             return cand
         # Each candidate grid point: the nearest match on the interpolated trajectory and target within a grid
@@ -207,7 +222,8 @@ class Screener:
         # One refinement per valley of e (runs of consecutive points split at interior local maxima), from its
         # lowest point's match, free to move over its whole run (near tangency the valley is long and flat, and
         # the inf-norm's minimum need not lie in the 2-norm's valley).
-        new_run = np.concatenate([[True], np.diff(near) > 1])
+        # a run: points whose intervals [t_i-1, t_i+1] overlap (every other point of a co-orbiting stretch)
+        new_run = np.concatenate([[True], (np.diff(near) > 2) | (np.diff(s_pt) != 0)])
         run = np.cumsum(new_run) - 1
         run_heads = np.flatnonzero(new_run)
         run_tails = np.append(run_heads[1:], len(near)) - 1
@@ -225,38 +241,71 @@ class Screener:
         cand.start_s, cand.start_f, cand.bound = tau_s[best], tau_f[best], e[best]
         return cand
 
-    def interpolated_match(self, times, X, F, offset, last_k, lo, hi, tau_s, tau_f, iters: int = 6):
-        """Gauss-Newton (Levenberg-damped, as a trajectory running alongside the target orbit makes the problem
-        nearly singular) for the nearest (tau_s in [lo, hi], tau_f) on the cubic Hermite interpolant of grid
-        states X (rates F; a sample's states start at offset, its last interval at offset + last_k), vectorised
-        over every start at once so numpy overheads are paid once. Returns |r|_2 / sqrt(6) <= min |r|_inf (the
-        interpolant is within ~1e-7 of the trajectory, far below delta) and the (tau_s, tau_f) reached."""
+    def _query_covering(self, states: np.ndarray, near: np.ndarray, margin: np.ndarray, local: np.ndarray):
+        """The k-d distances d and target samples j of the grid points among near (indices into the batch's
+        states, ascending) that must be searched, those with d < margin kept. The interpolated match of a
+        kept point i covers [t_i-1, t_i+1], so on a stretch near the target every other point suffices: even
+        points first, then each odd point whose neighbours were not both kept (halves the cost of the ~500
+        near points of a co-orbiting model sample)."""
         target = self.scenario.target
-        X, F = X[:, 0:6], F
-        for it in range(iters + 1):
-            kl = np.clip(np.searchsorted(times, tau_s, side="right") - 1, 0, last_k)
+
+        def search(idx, upper):
+            d, j = target.query(states[idx, 0:6], upper=upper)
+            keep = d < upper
+            return idx[keep], d[keep], j[keep]
+
+        even = local[near] % 2 == 0
+        kept, d, j = search(near[even], margin[even])
+        covered = np.zeros(len(states) + 1, dtype=bool)
+        covered[kept] = True
+        odd = near[~even]
+        own = ~(covered[odd - 1] & covered[odd + 1])
+        k2, d2, j2 = search(odd[own], margin[~even][own])
+        order = np.argsort(np.concatenate([kept, k2]), kind="stable")
+        return (np.concatenate([kept, k2])[order], np.concatenate([d, d2])[order],
+                np.concatenate([j, j2])[order])
+
+    def interpolated_match(self, times, X, F, offset, last_k, lo, hi, tau_s, tau_f, iters: int = 6):
+        """Levenberg-Marquardt for the nearest (tau_s in [lo, hi], tau_f) on the cubic Hermite interpolant of grid
+        states X (rates F; a sample's states start at offset, its last interval at offset + last_k), vectorised
+        over every start at once so numpy overheads are paid once. A step is kept only where it lowers the
+        distance (else the damping grows tenfold): a trajectory running alongside the target orbit makes the
+        problem nearly singular, and undamped steps along that valley bounce between the interval's ends,
+        stopping far above a minimum a few thousandths of a TU away. Returns |r|_2 / sqrt(6) <= min |r|_inf
+        (the interpolant is within ~1e-7 of the trajectory, far below delta) and the (tau_s, tau_f) reached."""
+        target = self.scenario.target
+        X = X[:, 0:6]
+
+        def residual(ts, tf):
+            kl = np.clip(np.searchsorted(times, ts, side="right") - 1, 0, last_k)
             k = offset + kl
             h = (times[kl + 1] - times[kl])[:, None]
-            s = (tau_s[:, None] - times[kl][:, None]) / h
+            s = (ts[:, None] - times[kl][:, None]) / h
             s2, s3 = s * s, s * s * s
             x = ((2 * s3 - 3 * s2 + 1) * X[k] + (s3 - 2 * s2 + s) * h * F[k]
                  + (3 * s2 - 2 * s3) * X[k + 1] + (s3 - s2) * h * F[k + 1])
-            y = target.at(tau_f)
-            r = x - y
-            if it == iters:
-                break
             xd = ((6 * s2 - 6 * s) / h * (X[k] - X[k + 1]) + (3 * s2 - 4 * s + 1) * F[k]
                   + (3 * s2 - 2 * s) * F[k + 1])
-            yd = -cr3bp.coast_rhs(y, self.problem.mu)
+            y = target.at(tf)
+            r = x - y
+            return r, np.sum(r * r, 1), xd, -target.coast(y)
+
+        r, n2, xd, yd = residual(tau_s, tau_f)
+        damping = np.full(len(tau_s), 1e-3)
+        for _ in range(iters):
             a11, a12, a22 = np.sum(xd * xd, 1), -np.sum(xd * yd, 1), np.sum(yd * yd, 1)
             b1, b2 = -np.sum(xd * r, 1), np.sum(yd * r, 1)
-            lam = 1e-6 * (a11 + a22)
-            det = (a11 + lam) * (a22 + lam) - a12 * a12
-            ds = ((a22 + lam) * b1 - a12 * b2) / det
-            df = ((a11 + lam) * b2 - a12 * b1) / det
-            tau_s = np.clip(tau_s + np.clip(ds, -self.grid_dt, self.grid_dt), lo, hi)
-            tau_f = target.wrap(tau_f + np.clip(df, -self.grid_dt, self.grid_dt))
-        return np.linalg.norm(r, axis=1) / np.sqrt(6), tau_s, tau_f
+            d11, d22 = a11 * (1 + damping), a22 * (1 + damping)
+            det = d11 * d22 - a12 * a12
+            ds = np.clip((d22 * b1 - a12 * b2) / det, -self.grid_dt, self.grid_dt)
+            df = np.clip((d11 * b2 - a12 * b1) / det, -self.grid_dt, self.grid_dt)
+            ts_new, tf_new = np.clip(tau_s + ds, lo, hi), target.wrap(tau_f + df)
+            r_new, n2_new, xd_new, yd_new = residual(ts_new, tf_new)
+            ok = n2_new < n2
+            tau_s, tau_f, n2 = np.where(ok, ts_new, tau_s), np.where(ok, tf_new, tau_f), np.where(ok, n2_new, n2)
+            r, xd, yd = (np.where(ok[:, None], new, old) for new, old in ((r_new, r), (xd_new, xd), (yd_new, yd)))
+            damping = np.where(ok, np.maximum(damping / 10, 1e-12), damping * 10)
+        return np.sqrt(n2 / 6), tau_s, tau_f
 
     # -- batches ---------------------------------------------------------------------------------------------
     def screen(self, lam0: np.ndarray, alpha: float, delta: float | None = None,

@@ -9,8 +9,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import cr3bp
-from .propagator import CoastFlow
+from .propagator import CoastFlow, coast_rate
 
 QUERY_GROUPS = 4            # per-point bounds: groups of similar bounds searched apart
 
@@ -20,6 +19,7 @@ class TargetSet:
                  period: float | None = None):
         self.reference = np.asarray(reference, dtype=float)
         self.mu = mu
+        self.coast = coast_rate(mu)               # the ballistic flow of 6-D states, compiled
         self.period = period                      # set for a periodic orbit: tau_f wraps modulo the period
         self.tau_f_range = (0.0, period) if period is not None else tuple(tau_f_range)
         lo, hi = self.tau_f_range
@@ -30,7 +30,7 @@ class TargetSet:
         self.lower = self.states.min(axis=0)
         self.upper = self.states.max(axis=0)
         # Largest inf-norm gap between a point of the arc and its nearest sample.
-        self.rates = -cr3bp.coast_rhs(self.states, mu)          # d(terminal point)/d(tau_f) at the samples
+        self.rates = -self.coast(self.states)         # d(terminal point)/d(tau_f) at the samples
         step = self.tau_f[1] - self.tau_f[0]
         self.spacing_bound = float(np.max(np.abs(self.rates)) * step / 2)
         # Bound on |d^2 (terminal point) / d tau_f^2|_inf, for the linearised screening bound.
@@ -51,7 +51,7 @@ class TargetSet:
 
     def rate(self, tau_f: float) -> np.ndarray:
         """d(terminal point)/d(tau_f) = -(ballistic flow) at that point."""
-        return -cr3bp.coast_rhs(self.at(tau_f)[0], self.mu)
+        return -self.coast(self.at(tau_f)[0])
 
     def near_box(self, points: np.ndarray, margin: np.ndarray | float, coords: slice = slice(None)) -> np.ndarray:
         """Mask of points whose inf-distance to the set's bounding box is below margin (exact pre-filter); points

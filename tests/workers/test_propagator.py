@@ -85,3 +85,22 @@ def test_short_switch_pair_found_by_both_propagators(gto):
         ref, switches = reference.propagate(y0, tau_s, p.mu, p.tmax(1.0), p.c, scan=scan)
         np.testing.assert_allclose(switches, arc.switch_times, atol=1e-8)
         assert np.max(np.abs(ref[0, 0:6] - arc(tau_s)[0, 0:6])) < 1e-7
+
+
+def test_compiled_rates_equal_the_numpy_ones(rng):
+    """propagator.state_rate / coast_rate (heyoka cfuncs) against cr3bp.state_rate / coast_rhs, on one state and
+    on a batch, with the engine on and off (S > 0 and S <= 0)."""
+    from workers import cr3bp
+    from workers.propagator import coast_rate, state_rate
+    mu, c, tmax = 2.5e-5, 5.256, 7e-4
+    y = rng.normal(size=(4, 25, 14))
+    y[..., 0] += 0.3
+    y[..., 6] = 0.5 + rng.random((4, 25))
+    on = cr3bp.switching_function(y, c) > 0
+    assert on.any() and (~on).any()
+    np.testing.assert_allclose(state_rate(mu, c)(y, tmax), cr3bp.state_rate(y, mu, tmax, c), rtol=1e-13,
+                               atol=1e-15)
+    np.testing.assert_allclose(state_rate(mu, c)(y[1, 3], tmax), cr3bp.state_rate(y[1, 3], mu, tmax, c),
+                               rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(coast_rate(mu)(y[..., 0:6]), cr3bp.coast_rhs(y[..., 0:6], mu), rtol=1e-13,
+                               atol=1e-15)

@@ -13,9 +13,11 @@ from workers.screening import Screener, minimax_step
 
 
 def test_minimax_step_matches_linprog(rng):
-    for _ in range(30):
+    for i in range(60):
         c, A = rng.normal(size=6), rng.normal(size=(6, 2))
         box = rng.uniform(0.1, 3.0, 2)
+        if i % 2:       # a co-orbiting valley: the trajectory's and the target's rates nearly opposite
+            A[:, 1] = -A[:, 0] * (1 + 1e-4 * rng.normal())
         p = minimax_step(c, A, box)
         # LP in (p1, p2, t): min t s.t. +-(c + A p) <= t, |p| <= box
         A_ub = np.vstack([np.c_[A, -np.ones(6)], np.c_[-A, -np.ones(6)]])
@@ -47,17 +49,20 @@ def test_fast_screening_agrees_with_slow_exact_run(europa_run):
     np.testing.assert_allclose(fast["tau_s"][near][both], exact["tau_s"][both], atol=1e-2)
 
 
-def test_co_orbiting_run_with_several_minima_is_found(europa):
+@pytest.mark.parametrize("alpha, seed, n, k, tau_s", [(0.15, 0, 2000, 1437, 269.25), (0.75, 5, 3000, 1702, 56.627)])
+def test_co_orbiting_run_with_several_minima_is_found(europa, alpha, seed, n, k, tau_s):
     """ACT sample 1437 (seed 0) at alpha = 0.15 runs alongside the target DRO for ~40 TU: its candidate run has
-    several local minima of the distance, and only the deepest (6.0e-5 at tau_s 269.25) is below delta."""
-    lam = draw("act", europa, 0.15, 2000, np.random.default_rng(0))[1437:1438]
-    fast = Screener(europa).screen(lam, 0.15)
+    several local minima of the distance, and only the deepest (6.0e-5 at tau_s 269.25) is below delta.
+    Sample 1702 (seed 5) at 0.75: its match (6.0e-5) lies 0.005 TU from a grid point whose interpolated match,
+    by undamped Gauss-Newton, bounced between its interval's ends and stopped at 7e-4."""
+    lam = draw("act", europa, alpha, n, np.random.default_rng(seed))[k:k + 1]
+    fast = Screener(europa).screen(lam, alpha)
     p = europa.problem
     exact = Screener(build_scenario(p, samples=200_000), tol=1e-12, grid_dt=p.grid_dt / 10, exact=True,
-                     lanes=1).screen(lam, 0.15)
+                     lanes=1).screen(lam, alpha)
     assert fast["feasible"][0] and exact["feasible"][0]
     assert fast["delta_min"][0] == pytest.approx(exact["delta_min"][0], abs=2e-6)
-    assert fast["tau_s"][0] == pytest.approx(269.25, abs=0.05)
+    assert fast["tau_s"][0] == pytest.approx(tau_s, abs=0.05)
 
 
 def test_feasible_samples_recheck_with_reference(europa, europa_run):
