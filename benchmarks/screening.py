@@ -1,9 +1,12 @@
 """Screening throughput on one core: one JSON line with ms per sample of the batch (SIMD-lane) screening and
 the share of it spent propagating; with --scalar the scalar-integrator screening of the same samples in the
 same run beside it (the ratio and whether both give the same feasible set); with --exact-check the slow exact
-run's feasible set (fine grid, dense target set, tolerance 1e-12, every candidate refined, scalar).
+run's feasible set (fine grid, dense target set, tolerance 1e-12, every candidate refined, scalar). With
+--sampler dm --model CKPT the samples are the model's (near-feasible ones, which run alongside the target for
+tens of TU: the costly case).
 
     .venv/bin/python benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000 --scalar --exact-check
+    .venv/bin/python benchmarks/screening.py --alpha 0.9 --samples 600 --sampler dm --model out/models/europa_laptop.pt
 """
 from __future__ import annotations
 
@@ -44,7 +47,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--problem", default="europa_dro")
     ap.add_argument("--alpha", type=float, default=1.0)
-    ap.add_argument("--sampler", default="act")
+    ap.add_argument("--sampler", default="act", help="act, us, or dm (with --model)")
+    ap.add_argument("--model", default=None, help="checkpoint the dm sampler draws from")
     ap.add_argument("--samples", type=int, default=10000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--delta", type=float, default=None)
@@ -53,11 +57,20 @@ def main() -> None:
     args = ap.parse_args()
     sc = scenario_for(args.problem)
     delta = sc.problem.delta if args.delta is None else args.delta
-    lam = draw(args.sampler, sc, args.alpha, args.samples, np.random.default_rng(args.seed))
+    if args.sampler == "dm":
+        if args.model is None:
+            ap.error("--sampler dm needs --model CHECKPOINT")
+        import trainer                                   # torch only for the model's samples
+        from trainer.data import costates_from_features
+        model = trainer.load(args.model, problem=args.problem, device="cpu")
+        lam = costates_from_features(sc.problem, model.sample(args.alpha, args.samples, seed=args.seed))
+    else:
+        lam = draw(args.sampler, sc, args.alpha, args.samples, np.random.default_rng(args.seed))
     batch = Screener(sc)
     batch.screen(lam[:batch.problem.lanes], args.alpha, delta)          # compile outside the timing
     result, figures = timed_screen(batch, lam, args.alpha, delta)
-    out = {"problem": args.problem, "alpha": args.alpha, "samples": args.samples, "lanes": batch.problem.lanes,
+    out = {"problem": args.problem, "alpha": args.alpha, "sampler": args.sampler, "samples": args.samples,
+           "lanes": batch.problem.lanes,
            **figures, "impacts": int(result["impact"].sum())}
     if args.scalar:
         scalar_result, scalar = timed_screen(Screener(sc, lanes=1), lam, args.alpha, delta)

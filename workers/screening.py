@@ -1,12 +1,13 @@
 """Preliminary screening (the paper's pseudo-code figure), made exact and fast.
 
-For each initial costate: propagate states and costates for tau_s,max under the bang-bang law; for every point of
-a coarse time grid query the k-d tree of the target set; every grid point whose distance could hide a match below
-delta (distance minus the grid's discretisation bound) starts a local refinement of (tau_s, tau_f) on the
-continuous trajectory and target arc. The result per sample: delta_c,min, tau_s, tau_f, terminal point, m_f, dv,
-impact flag; feasible if delta_c,min < delta. delta_c,min is exact (to the refinement's precision) wherever it
-decides feasibility; for a sample ruled out early it is an upper estimate, and inf when no grid point came within
-the search margin of the target.
+For each initial costate: propagate states and costates for tau_s,max under the bang-bang law; for the points of
+a coarse time grid near the target set (every other one along a stretch near it) query its k-d tree; every grid
+point whose distance could hide a match below delta (distance minus the grid's discretisation bound) is matched
+on the interpolated trajectory, and each valley of those matches below delta starts a local refinement of
+(tau_s, tau_f) on the continuous trajectory and target arc. The result per sample: delta_c,min, tau_s, tau_f,
+terminal point, m_f, dv, impact flag; feasible if delta_c,min < delta. delta_c,min is exact (to the refinement's
+precision) wherever it decides feasibility; for a sample ruled out early it is an upper estimate, and inf when no
+grid point came within the search margin of the target.
 """
 from __future__ import annotations
 
@@ -371,8 +372,8 @@ class Candidates:
     states: np.ndarray                 # (N, 14): sample 0's grid states, then sample 1's, ...
     start: np.ndarray                  # (n + 1,) index of each sample's first state; start[n] = N
     status: np.ndarray                 # (n,) how each propagation ended
-    coarse_min: np.ndarray             # (n,) smallest coarse distance of a grid point within its margin (inf:
-                                       # none, the sample has no candidate)
+    coarse_min: np.ndarray             # (n,) smallest coarse distance of a grid point searched within its
+                                       # margin (inf: none, the sample has no candidate)
     sample: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))   # the run's sample
     lo: np.ndarray = field(default_factory=lambda: np.zeros(0))                   # tau_s range of the run
     hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
