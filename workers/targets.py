@@ -66,6 +66,8 @@ class TargetSet:
         """Nearest samples in the inf-norm: (distance, sample index); distance is inf (index = n) beyond upper,
         one bound for all points or one per point (then points are searched in QUERY_GROUPS groups of similar
         bounds, each within its largest: the search's cost grows with its bound)."""
+        if len(points) == 0:
+            return np.zeros(0), np.zeros(0, dtype=np.intp)
         if np.ndim(upper) == 0:
             return self.tree.query(points, p=np.inf, distance_upper_bound=upper)
         d, j = np.empty(len(points)), np.empty(len(points), dtype=np.intp)

@@ -120,3 +120,17 @@ def test_gto_screening_passes_and_impacts(gto):
     ok = r["feasible"]
     assert np.all((r["tau_f"][ok] >= 5.0) & (r["tau_f"][ok] <= 11.0))
     assert np.all(r["delta_min"][ok] < 0.05)
+
+
+@pytest.mark.parametrize("k", [2, 3])
+def test_a_lone_grid_point_on_the_target_is_a_candidate(europa, k):
+    """One grid point (even or odd index: the search visits every other point of a stretch near the target)
+    lying on the target set, every other point far from it: one candidate run, its bound ~0."""
+    scr = Screener(europa)
+    times = scr.grid(2.0)
+    states = np.zeros((len(times), 14))
+    states[:, 0:3], states[:, 6], states[:, 10] = 5.0, 1.0, 1.0      # far away, engine state irrelevant
+    states[k, 0:6] = europa.target.states[100]
+    cand = scr.candidates([(states, times[-1], "done")], times, europa.problem.tmax(1.0), europa.problem.delta)
+    assert cand.nruns == 1 and cand.sample[0] == 0
+    assert cand.bound[0] < 1e-6 and cand.lo[0] <= times[k] <= cand.hi[0]
