@@ -90,7 +90,7 @@ class Screener:
         self.exact = exact
         self.problem = scenario.problem
         self.flow = OptimalFlow(self.problem, tol)
-        self._state_rate = state_rate(self.problem.mu, self.problem.c)
+        self._rates = state_rate(self.problem.mu, self.problem.c)      # d(r, v)/dt of full states, compiled
         lanes = self.problem.lanes if lanes is None else lanes
         self.batch = BatchFlow(self.problem, lanes, tol) if lanes > 1 else None
         self.grid_dt = grid_dt or self.problem.grid_dt
@@ -103,9 +103,6 @@ class Screener:
         return self._grids[tau_s_max]
 
     # -- one sample ------------------------------------------------------------------------------------------
-    def _rates(self, states: np.ndarray, tmax: float) -> np.ndarray:
-        return self._state_rate(states, tmax)
-
     def refine(self, states: np.ndarray, times: np.ndarray, t_lo: float, t_hi: float, tau_s: float, tau_f: float,
                tmax: float, delta: float, iters: int = 25) -> Match:
         """Local refinement of (tau_s, tau_f) from a coarse match, tau_s in [t_lo, t_hi]; the trajectory at tau_s
@@ -114,8 +111,8 @@ class Screener:
         integrate across it (77 ms per refinement). Gauss-Newton on the 2-norm first (cheap); then, unless the
         linearised bound min |.|_inf >= |residual|_2 / sqrt(6) already rules out delta, minimax steps on the
         inf-norm (in a flat co-orbiting valley the inf-norm has many shallow local minima: 6 steps stop short, up
-        to 25 converge). Each phase stops when a step gains under REFINE_GAIN delta: run to 25 steps or a 1e-12
-        trust range, 40 % of ~38 evaluations per refinement went to gains of ~1e-15."""
+        to 25 converge). Each phase stops when a step gains under REFINE_GAIN delta (run to 25 steps or a 1e-12
+        trust range instead, 40 % of ~38 evaluations per refinement went to gains of ~1e-15)."""
         target = self.scenario.target
         # along a co-orbiting valley tau_f moves with tau_s: the same trust range for both
         box = np.full(2, max(t_hi - t_lo, self.grid_dt))
@@ -134,7 +131,7 @@ class Screener:
                 best[:] = [d, Match(d, tau_s, tau_f, y, term)]
 
         def iterate(step_fn, norm, y, term, res, tau_s, tau_f):
-            trust = box.copy()
+            trust, current = box.copy(), norm(res)
             for _ in range(iters):
                 A = np.stack([self._rates(y, tmax), -target.rate(tau_f)], axis=1)
                 step = np.clip(step_fn(res, A, trust), -trust, trust)
@@ -142,9 +139,10 @@ class Screener:
                 tf_new = float(target.wrap(tau_f + step[1]))
                 y_new, term_new, res_new = evaluate(ts_new, tf_new)
                 keep_best(y_new, term_new, res_new, ts_new, tf_new)
-                gain = norm(res) - norm(res_new)
+                new = norm(res_new)
+                gain = current - new
                 if gain > 0:
-                    y, term, res, tau_s, tau_f = y_new, term_new, res_new, ts_new, tf_new
+                    y, term, res, tau_s, tau_f, current = y_new, term_new, res_new, ts_new, tf_new, new
                     if gain < REFINE_GAIN * delta:      # converged (the tail gained ~1e-9 each step)
                         break
                 else:
@@ -262,9 +260,9 @@ class Screener:
         odd = near[~even]
         own = ~(covered[odd - 1] & covered[odd + 1])
         k2, d2, j2 = search(odd[own], margin[~even][own])
-        order = np.argsort(np.concatenate([kept, k2]), kind="stable")
-        return (np.concatenate([kept, k2])[order], np.concatenate([d, d2])[order],
-                np.concatenate([j, j2])[order])
+        idx = np.concatenate([kept, k2])
+        order = np.argsort(idx, kind="stable")
+        return idx[order], np.concatenate([d, d2])[order], np.concatenate([j, j2])[order]
 
     def interpolated_match(self, times, X, F, offset, last_k, lo, hi, tau_s, tau_f, iters: int = 6):
         """Levenberg-Marquardt for the nearest (tau_s in [lo, hi], tau_f) on the cubic Hermite interpolant of grid
