@@ -50,6 +50,14 @@ class Campaign:
         self.problem = load_problem(cfg.problem)
         self.group = _open_root(cfg, self.problem)
         self._workers: list | None = None
+        self._sampler = None
+
+    @property
+    def sampler(self):
+        """The SamplerActor of every model stage (no CPU of its own: it stays through training)."""
+        if self._sampler is None:
+            self._sampler = sampler_actor()
+        return self._sampler
 
     @property
     def workers(self) -> list:
@@ -63,6 +71,12 @@ class Campaign:
         for w in self._workers or []:
             ray.kill(w)
         self._workers = None
+
+    def release(self) -> None:
+        self.release_workers()
+        if self._sampler is not None:
+            ray.kill(self._sampler)
+            self._sampler = None
 
     # -- bookkeeping ------------------------------------------------------------------------------------------
     def say(self, text: str) -> None:
@@ -92,14 +106,10 @@ class Campaign:
     def pipeline(self, rc: RunConfig, stage: str) -> dict:
         writer = store_writer(rc, self.problem, {"campaign": self.cfg.source, "stage": stage})
         try:
-            actors = (writer, self.workers)
-            if rc.sampler == "dm":
-                actors = actors + (sampler_actor(rc.model, rc.dm_steps, rc.dm_guidance),)
+            actors = (writer, self.workers) + ((self.sampler,) if rc.sampler == "dm" else ())
             return run_pipeline(rc, progress=self.progress, actors=actors)
         finally:
             ray.kill(writer)
-            if rc.sampler == "dm":
-                ray.kill(actors[2])
 
     def training_rows(self) -> tuple[np.ndarray, np.ndarray]:
         store = SolutionStore.open(self.cfg.url("training"))
@@ -270,7 +280,7 @@ class Campaign:
                                  report=f"{c.report.rstrip('/')}/evaluation")
         if not self.done("evaluate"):
             check_inputs(ev)
-            Evaluation(ev, self.progress, workers=self.workers).run_all()
+            Evaluation(ev, self.progress, workers=self.workers, sampler=self.sampler).run_all()
             from analysis.report import write_report
             self.finish("evaluate", {"report": str(write_report(ev.store, ev.report)), "model": model})
         return self.done("evaluate")
@@ -298,7 +308,7 @@ class Campaign:
             self.verify()
             self.evaluate(model)
         finally:
-            self.release_workers()
+            self.release()
         from analysis.campaign_report import write_campaign_report
         report = write_campaign_report(c.store, c.report)
         self.say(f"report: {report}")

@@ -133,23 +133,26 @@ def _actors(cfg: RunConfig, problem):
     writer = store_writer(cfg, problem)
     workers = search_workers(cfg.problem, cfg.workers, cfg.actor_restarts, cfg.batch_tries)
     if cfg.sampler == "dm":
-        return writer, workers, sampler_actor(cfg.model, cfg.dm_steps, cfg.dm_guidance)
+        return writer, workers, sampler_actor()
     return writer, workers
 
 
-def sampler_actor(model: str, steps: int | None = None, guidance: float | None = None):
-    """A SamplerActor for the checkpoint at `model` (on a GPU when the cluster has one); steps None: the model
-    config's."""
+def sampler_actor():
+    """A SamplerActor (on a GPU when the cluster has one); each of its calls names the model."""
     from trainer.actors import SamplerActor, gpu_request
     return ray.remote(num_cpus=0, num_gpus=gpu_request(), max_restarts=-1, max_task_retries=-1)(
-        SamplerActor).remote(model, ... if steps is None else steps, guidance)
+        SamplerActor).remote()
 
 
-def model_source(sampler):
-    """A costate source (see run_pipeline) drawing from a SamplerActor: the costates go to the worker and the
-    sampling seconds to the writer, both as object refs."""
+def model_source(sampler, model: str, steps: int | None = None, guidance: float | None = None):
+    """A costate source (see run_pipeline) drawing from a SamplerActor the checkpoint at `model` with DDIM
+    `steps` (None: its config's) and guidance: the costates go to the worker and the sampling seconds to the
+    writer, both as object refs."""
+    from trainer.actors import ModelSpec
+    spec = ModelSpec(model, ... if steps is None else steps, guidance)
+
     def source(alpha: float, index: int, size: int, seed: int):
-        return sampler.costates_timed.options(num_returns=2).remote(alpha, size, seed)
+        return sampler.costates_timed.options(num_returns=2).remote(spec, alpha, size, seed)
     return source
 
 
@@ -214,7 +217,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
     delta = problem.delta if path == "upper" else problem.feasibility_tolerance
     writer, workers, *sampler = actors or _actors(cfg, problem)
     if source is None and sampler:
-        source = model_source(sampler[0])
+        source = model_source(sampler[0], cfg.model, cfg.dm_steps, cfg.dm_guidance)
     state = _call(writer.state.remote, f"StoreWriter of store {cfg.store}", cfg.unreachable_s)
     run = state["run"]
     levels = []

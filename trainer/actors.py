@@ -4,6 +4,7 @@ has one (device auto)."""
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -70,22 +71,40 @@ def fit_in_actor(store_url: str, config, out: str, samplers=("act",), epochs: in
         ray.kill(actor)
 
 
+@dataclass(frozen=True)
+class ModelSpec:
+    """Which model a SamplerActor samples: a checkpoint (path or URL), DDIM steps (... the checkpoint config's,
+    None DDPM) and guidance w (None: the config's)."""
+    path: str
+    steps: object = ...             # int, None or ...
+    guidance: float | None = None
+
+
 class SamplerActor:
-    def __init__(self, model_path: str, steps=..., guidance: float | None = None):
-        self.model = load(model_path)
-        from workers.problem import load_problem
-        self.problem = load_problem(self.model.meta["problem"])
-        self.steps, self.guidance = steps, guidance
+    """Generates initial costates for the SearchWorkers (sampler `dm`). Each call names its model, so that one
+    actor serves every model of a campaign or evaluation in turn (a new actor costs seconds of torch import and
+    checkpoint load), and a restarted actor never samples a stale one; the last model loaded is kept."""
 
-    def costates(self, alpha: float, n: int, seed: int) -> np.ndarray:
-        x = self.model.sample(alpha, n, steps=self.steps, guidance=self.guidance, seed=seed)
-        return costates_from_features(self.problem, x)
+    def __init__(self):
+        self._path, self._model, self._problem = None, None, None
 
-    def costates_timed(self, alpha: float, n: int, seed: int) -> tuple[np.ndarray, float]:
+    def _load(self, path: str):
+        if path != self._path:
+            from workers.problem import load_problem
+            self._model = load(path)
+            self._problem, self._path = load_problem(self._model.meta["problem"]), path
+        return self._model
+
+    def costates(self, spec: ModelSpec, alpha: float, n: int, seed: int) -> np.ndarray:
+        x = self._load(spec.path).sample(alpha, n, steps=spec.steps, guidance=spec.guidance, seed=seed)
+        return costates_from_features(self._problem, x)
+
+    def costates_timed(self, spec: ModelSpec, alpha: float, n: int, seed: int) -> tuple[np.ndarray, float]:
         """(costates, cost of sampling them): call with num_returns=2. The cost is CPU seconds of this process
-        (core-seconds over all torch threads, as the workers' cpu_s) on a CPU, wall seconds on a GPU."""
-        on_cpu = next(self.model.net.parameters()).device.type == "cpu"
-        clock = time.process_time if on_cpu else time.perf_counter
+        (core-seconds over all torch threads, as the workers' cpu_s) on a CPU, wall seconds on a GPU; loading
+        the checkpoint is not counted."""
+        model = self._load(spec.path)
+        clock = time.process_time if next(model.net.parameters()).device.type == "cpu" else time.perf_counter
         t0 = clock()
-        lam = self.costates(alpha, n, seed)
+        lam = self.costates(spec, alpha, n, seed)
         return lam, clock() - t0

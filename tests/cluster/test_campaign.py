@@ -41,7 +41,7 @@ def _write(d, name="campaign", evaluation_over=None, **over):
                      "dm_steps": 5},
            "stop": {"solutions_per_level": 1000},
            "heldout": {"samples": 300},
-           "diversity": {"alpha": 1.0, "reference_solutions": 3, "distinct_fraction": 1e-3,
+           "diversity": {"alpha": 1.0, "reference_solutions": 2, "distinct_fraction": 1e-3,
                          "hypervolume_reference": [150, 450]},
            "evaluation": str(d / f"{name}_evaluation.yaml"),
            "workers": 2, "batch_size": 150, "max_inflight": 4, "rng_seed": 0, **over}

@@ -13,7 +13,10 @@ LEVELS = [0.0, 0.25, 0.5, 0.75, 1.0]
 def model():
     rng = np.random.default_rng(0)
     x = np.concatenate([synthetic.sample(a, 3000, rng) for a in LEVELS])
-    return trainer.fit(x, np.repeat(LEVELS, 3000), {"threads": 2}, progress=None)     # `small`, ~2 min
+    # `small` at half its width and a higher learning rate (6,000 steps, ~2 min here against ~6 at full width);
+    # its learned spreads are within 1.4x of the truth, the check's bound 1.8x
+    return trainer.fit(x, np.repeat(LEVELS, 3000), {"threads": 2, "mlp_width": 128, "learning_rate": 1e-3},
+                       progress=None)
 
 
 @pytest.mark.slow
