@@ -25,7 +25,7 @@ import zarr
 
 from analysis.evaluation import costate_space, level_rows, method_metrics
 from analysis.metrics import distinct_mask, novel_mask
-from store.zarr_store import SolutionStore
+from store.zarr_store import BATCH_COLUMNS, SolutionStore, StoreError
 from workers.problem import load_problem
 from workers.samplers import uniform_costates
 from workers.warm_starts import (continuation_starts, jitter_costates, neighbour_pool, reuse_costates,
@@ -60,12 +60,25 @@ def _open_group(cfg: EvaluationConfig, problem) -> zarr.Group:
 class Evaluation:
     """Runs the stages of one evaluation config on the connected Ray cluster."""
 
-    def __init__(self, cfg: EvaluationConfig, progress=sys.stderr, workers: list | None = None):
-        """workers: SearchWorkers to use (a campaign's); None: started after training, killed at the end."""
+    def __init__(self, cfg: EvaluationConfig, progress=sys.stderr, workers: list | None = None, sampler=None):
+        """workers, sampler: SearchWorkers and a SamplerActor to use (a campaign's); None: started when first
+        needed, killed at the end."""
         self.cfg, self.progress = cfg, progress
         self.problem = load_problem(cfg.problem)
-        self.workers = workers
-        self._own_workers = workers is None
+        self._workers, self._sampler = workers, sampler
+        self._own_workers, self._own_sampler = workers is None, sampler is None
+
+    @property
+    def workers(self) -> list:
+        if self._workers is None:
+            self._workers = search_workers(self.cfg.problem, self.cfg.workers)
+        return self._workers
+
+    @property
+    def sampler(self):
+        if self._sampler is None:
+            self._sampler = sampler_actor()
+        return self._sampler
 
     def say(self, text: str) -> None:
         if self.progress is not None:
@@ -91,6 +104,8 @@ class Evaluation:
                        mode=cfg.mode or ("feasible" if solving and cfg.path == "lower" else None),
                        model=cfg.model if sampler == "dm" else None, dm_steps=cfg.dm_steps, dm_guidance=guidance,
                        solver_stall_evaluations=cfg.solver_stall.get(sampler))
+        if _committed_samples(rc.store, alpha) >= budget:      # done before (a rerun): start no actor for it
+            return
         writer = store_writer(rc, self.problem, {"method": label, "evaluation": cfg.source})
         t0 = time.perf_counter()
         summary = run_pipeline(rc, progress=self.progress, actors=(writer, self.workers), source=source)
@@ -123,11 +138,8 @@ class Evaluation:
                             _slices(starts[pick], self.batch_size(len(pick))))
         if label.startswith("dm_w"):
             w = float(label[4:])
-            sampler = sampler_actor(cfg.model, cfg.dm_steps, w)
-            try:
-                return self.run(group, label, "dm", alpha, cfg.samples, model_source(sampler), guidance=w)
-            finally:
-                ray.kill(sampler)
+            return self.run(group, label, "dm", alpha, cfg.samples,
+                            model_source(self.sampler, cfg.model, cfg.dm_steps, w), guidance=w)
         raise ValueError(f"unknown method {label!r}")
 
     # -- stages -----------------------------------------------------------------------------------------------
@@ -180,8 +192,6 @@ class Evaluation:
                          "train: ")
         group = _open_group(cfg, self.problem)
         training = SolutionStore.open(cfg.training_store).solutions()
-        if self._own_workers:
-            self.workers = search_workers(cfg.problem, cfg.workers)
         labels = method_labels(cfg.methods, cfg.dm_guidance)
         bandwidth = self.choose_bandwidth(training) if "jitter" in labels else None
         group.attrs["jitter_bandwidth"] = bandwidth
@@ -191,8 +201,12 @@ class Evaluation:
                 self.method(label, alpha, pool, bandwidth)
         self.verify(group, labels)
         if self._own_workers:
-            for w in self.workers:
+            for w in self._workers or []:
                 ray.kill(w)
+            self._workers = None
+        if self._own_sampler and self._sampler is not None:
+            ray.kill(self._sampler)
+            self._sampler = None
         tables = evaluation_tables(cfg.store)
         group.attrs["results"] = tables
         return tables
@@ -203,6 +217,16 @@ def verify_rows(workers: list, rows: np.ndarray) -> np.ndarray:
     chunks = np.array_split(rows, max(1, min(len(rows), 8 * len(workers))))
     refs = [workers[i % len(workers)].verify.remote(c) for i, c in enumerate(chunks) if len(c)]
     return np.concatenate(ray.get(refs)) if refs else np.zeros(0)
+
+
+def _committed_samples(url: str, alpha: float) -> int:
+    """Initializations of the committed batches at alpha in the store at url (0 when it holds none yet)."""
+    try:
+        batches = SolutionStore.open(url).batches()
+    except StoreError:
+        return 0
+    return int(batches[np.isclose(batches[:, BATCH_COLUMNS.index("alpha")], alpha),
+                       BATCH_COLUMNS.index("samples")].sum())
 
 
 def cfg_seed(seed: int, alpha: float, label: str) -> int:

@@ -41,3 +41,27 @@ def test_trainer_and_sampler_actors_close_the_loop(ray_local, tmp_path):
     # the same config again resumes: nothing is redone
     again = run_pipeline(replace(cfg), progress=None)
     assert again["levels"][0]["batches"] == 2 and len(SolutionStore.open(cfg.store).batches()) == 2
+
+
+def test_one_sampler_serves_each_model_it_is_asked_for(tmp_path):
+    """Each call names its checkpoint: the actor switches models between calls (a campaign's rounds), and the
+    same spec and seed give the same costates as a sampler that only ever loaded that model."""
+    import trainer
+    from trainer.actors import ModelSpec, SamplerActor
+    rng = np.random.default_rng(0)
+    features = ["tau_s", "tau_f", "lr1", "lr2", "lv1", "lv2"]              # the Europa problem's model features
+    paths = []
+    for k, shift in enumerate((0.0, 0.5)):
+        x = rng.normal(size=(60, 6)) * 0.01 + np.array([50, 2, -0.4 + shift, 0, 0, -0.3])
+        m = trainer.fit(x, np.repeat([0.5, 1.0], 30), {**TINY, "epochs": 1}, problem="europa_dro",
+                        feature_names=features, progress=None)
+        paths.append(str(m.save(tmp_path / f"m{k}.pt")))
+    a, b = (ModelSpec(p, 5) for p in paths)
+    shared = SamplerActor()
+    first, second, first_again = (shared.costates(s, 0.75, 20, 7) for s in (a, b, a))
+    assert not np.allclose(first, second)
+    np.testing.assert_array_equal(first, first_again)
+    np.testing.assert_array_equal(second, SamplerActor().costates(b, 0.75, 20, 7))
+    lam, cost = shared.costates_timed(b, 0.75, 20, 7)
+    np.testing.assert_array_equal(lam, second)
+    assert cost >= 0

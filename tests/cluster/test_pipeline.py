@@ -505,12 +505,14 @@ def test_an_s3_store_refuses_a_second_run_and_resumes_after_kill_minus_9(referen
 
 
 def test_an_s3_store_with_a_corrupt_object_is_named_repaired_and_redone(reference_run, tmp_path, s3, ray_address):
+    """The uninterrupted run's store, uploaded (the S3 run itself is the test above), one object truncated."""
     import fsspec
-    _, _, expected = reference_run
+    cfg, _, expected = reference_run
     url = f"s3://lowthrust/{tmp_path.name}/run.zarr"
     cmd = _generate_cmd(tmp_path, url, ray_address)
-    assert subprocess.run(cmd, capture_output=True, timeout=600, check=False).returncode == 0
     fs = fsspec.filesystem("s3")
+    fs.put(cfg.store, url[len("s3://"):], recursive=True)
+    assert _solution_set(url) == expected and lowthrust("check", url).returncode == 0
     key = f"{url[len('s3://'):]}/solutions/lr1/c/0"
     fault = Fault("s3:// store: a truncated object (solutions/lr1/c/0)", url)
     fault.struck()
