@@ -54,7 +54,8 @@ class Campaign:
 
     @property
     def sampler(self):
-        """The SamplerActor of every model stage (no CPU of its own: it stays through training)."""
+        """The SamplerActor of the model stages between two trainings (a check and the next round use the same
+        model); released before training, which may need the GPU it holds."""
         if self._sampler is None:
             self._sampler = sampler_actor()
         return self._sampler
@@ -67,16 +68,11 @@ class Campaign:
             self._workers = search_workers(self.cfg.problem, self.cfg.workers)
         return self._workers
 
-    def release_workers(self) -> None:
-        for w in self._workers or []:
-            ray.kill(w)
-        self._workers = None
-
     def release(self) -> None:
-        self.release_workers()
-        if self._sampler is not None:
-            ray.kill(self._sampler)
-            self._sampler = None
+        """Kill the SearchWorkers and the SamplerActor (they start again when next used)."""
+        for actor in [*(self._workers or []), *([self._sampler] if self._sampler is not None else [])]:
+            ray.kill(actor)
+        self._workers, self._sampler = None, None
 
     # -- bookkeeping ------------------------------------------------------------------------------------------
     def say(self, text: str) -> None:
@@ -149,7 +145,7 @@ class Campaign:
         model = self.cfg.url("models", f"round_{r}.pt")
         if not self.done(f"train_{r}"):
             from trainer.actors import fit_in_actor
-            self.release_workers()
+            self.release()                      # the CPUs (and a GPU) the TrainerActor needs
             self.say(f"train {r}: {self.cfg.trainer} on {self.cfg.url('training')}")
             summary = fit_in_actor(self.cfg.url("training"), self.cfg.trainer, model, ("act", "us", "dm"), None,
                                    True, self.progress, f"train {r}: ", thin=self.cfg.thin_fraction)
