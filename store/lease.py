@@ -176,6 +176,10 @@ def release(lease: Lease) -> None:
         pass
 
 
+def _interrupt_main(signum, frame):
+    raise KeyboardInterrupt
+
+
 class Held:
     """The lease of a store for the duration of a `with` block, renewed every renew_s by a daemon thread. A lost
     lease interrupts the main thread (interrupt=True) and is raised as LeaseError on leaving the block."""
@@ -190,6 +194,11 @@ class Held:
 
     def __enter__(self) -> Held:
         self.lease = acquire(self.url, stale_after_s=self.stale_after_s, wait_s=self.wait_s)
+        # The interrupt comes as SIGUSR1 raising KeyboardInterrupt, not as SIGINT: a run started in the
+        # background (`cmd &`, nohup) inherits SIGINT ignored and would go on writing for minutes.
+        self._previous = None
+        if self.interrupt and threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGUSR1, _interrupt_main)
         self._thread = threading.Thread(target=self._renew, name="store-lease", daemon=True)
         self._thread.start()
         return self
@@ -201,7 +210,7 @@ class Held:
             except LeaseError as exc:         # another run writes the store now: stop this one
                 self.lost = exc
                 if self.interrupt:                # a real signal: it also wakes a blocking wait
-                    os.kill(os.getpid(), signal.SIGINT)
+                    os.kill(os.getpid(), signal.SIGINT if self._previous is None else signal.SIGUSR1)
                 return
             except Exception:             # noqa: BLE001 - a storage error of any backend: the next renewal
                 continue                  # tries again (the writer's own error stops the run if it persists)
@@ -213,6 +222,8 @@ class Held:
     def __exit__(self, exc_type, exc, tb) -> None:
         self._stop.set()
         self._thread.join(timeout=self.renew_s + 5)
+        if self._previous is not None:
+            signal.signal(signal.SIGUSR1, self._previous)
         if self.lost is None:
             release(self.lease)
         elif exc_type is None or exc_type is KeyboardInterrupt:

@@ -4,6 +4,7 @@ works on an fsspec URL."""
 import json
 import multiprocessing
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -99,10 +100,17 @@ def test_held_renews_and_releases_and_sees_a_stolen_lease(tmp_path):
             time.sleep(0.5)
             held.check()
     (tmp_path / "s.zarr" / NAME).unlink()
-    with pytest.raises(LeaseError, match="lost its lease"):         # the main thread is stopped
-        with Held(url, renew_s=0.1):
-            (tmp_path / "s.zarr" / NAME).write_text(json.dumps(_record(1, "node-8", time.time())))
-            time.sleep(30)
+    # the main thread is stopped at once, also in a run started in the background (SIGINT ignored)
+    sigint = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    t0 = time.time()
+    try:
+        with pytest.raises(LeaseError, match="lost its lease"):
+            with Held(url, renew_s=0.1):
+                (tmp_path / "s.zarr" / NAME).write_text(json.dumps(_record(1, "node-8", time.time())))
+                time.sleep(30)
+    finally:
+        signal.signal(signal.SIGINT, sigint)
+    assert time.time() - t0 < 10
     assert read_lease(url)["host"] == "node-8"           # the thief's lease is left alone
 
 
