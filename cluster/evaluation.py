@@ -23,9 +23,9 @@ import numpy as np
 import ray
 import zarr
 
-from analysis.evaluation import costate_space, level_rows, method_metrics
+from analysis.evaluation import BAT, costate_space, level_rows, method_metrics
 from analysis.metrics import distinct_mask, novel_mask
-from store.zarr_store import BATCH_COLUMNS, SolutionStore, StoreError
+from store.zarr_store import SolutionStore, StoreError
 from workers.problem import load_problem
 from workers.samplers import uniform_costates
 from workers.warm_starts import (continuation_starts, jitter_costates, neighbour_pool, reuse_costates,
@@ -225,8 +225,7 @@ def _committed_samples(url: str, alpha: float) -> int:
         batches = SolutionStore.open(url).batches()
     except StoreError:
         return 0
-    return int(batches[np.isclose(batches[:, BATCH_COLUMNS.index("alpha")], alpha),
-                       BATCH_COLUMNS.index("samples")].sum())
+    return int(batches[np.isclose(batches[:, BAT["alpha"]], alpha), BAT["samples"]].sum())
 
 
 def cfg_seed(seed: int, alpha: float, label: str) -> int:
@@ -242,7 +241,6 @@ def _slices(arr: np.ndarray, batch_size: int):
 
 def training_cost_s(training_store: str, model: str) -> tuple[float, float]:
     """(core-seconds that generated the training store, seconds that trained the model)."""
-    from analysis.evaluation import BAT
     from trainer.history import read_history
     gen = float(SolutionStore.open(training_store).batches()[:, BAT["cpu_s"]].sum())
     state = read_history(model)
