@@ -336,7 +336,9 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     val, tr = perm[:n_val], perm[n_val:]
     net = _net(cfg, features.shape[1]).to(device)
     ema = copy.deepcopy(net) if cfg.ema_decay > 0 else None
-    opt = torch.optim.AdamW(net.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay)
+    # fused: one kernel for all parameters instead of ~a dozen small ops per tensor (a 2-thread CPU step of
+    # `small`: 52 -> 31 ms; the per-tensor loop was a third of it)
+    opt = torch.optim.AdamW(net.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay, fused=True)
     history = {"train_loss": [], "val_loss": [], "val_loss_ma50": [], "epoch_s": []}
     start = 0
     state = read_checkpoint(checkpoint) if resume and checkpoint else None
@@ -350,6 +352,8 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     diffusion = Diffusion(net, CosineSchedule(cfg.diffusion_steps), cfg.p_uncond)
     zt, at = z[tr].to(device), a[tr].to(device)
     zv, av = z[val].to(device), a[val].to(device)
+    net_params = list(net.parameters())
+    ema_params = list(ema.parameters()) if ema is not None else []
     # a small training set gets more epochs, so that it still sees min_steps optimiser steps
     total = epochs or max(cfg.epochs, math.ceil(cfg.min_steps / math.ceil(len(zt) / cfg.batch_size)))
     steps_total = total * math.ceil(len(zt) / cfg.batch_size)
@@ -376,8 +380,7 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
             losses.append(loss.item())
             if ema is not None:
                 with torch.no_grad():
-                    for pe, p in zip(ema.parameters(), net.parameters()):
-                        pe.lerp_(p, 1 - cfg.ema_decay)
+                    torch._foreach_lerp_(ema_params, net_params, 1 - cfg.ema_decay)
         eval_net = ema if ema is not None else net
         eval_net.eval()
         with torch.no_grad():                    # fixed noise: comparable from epoch to epoch
