@@ -31,6 +31,8 @@ CHECKPOINT_VERSION = 4              # 4: noise_level_power and the sampling proj
 ARCHS = ("unet", "mlp")
 LR_SCHEDULES = ("constant", "cosine")
 PRECISIONS = ("float32", "bfloat16", "auto")
+HISTORY_EVERY_S = 1.0               # the live history (progress, dashboard) is rewritten at most this often: with
+                                    # 240 rows an epoch is one step, and its JSON grows with every epoch
 
 
 def native_bfloat16(device: torch.device) -> bool:
@@ -123,6 +125,7 @@ class TrainConfig:
     sample_precision: str = "float32"   # bfloat16: the denoiser under torch.autocast while sampling; auto:
                                         # bfloat16 where native_bfloat16, else float32
     sample_temperature: float = 1.0     # sd of the initial noise z_N (DDIM, eta 0: < 1 draws nearer the modes)
+    checkpoint_min_s: float = 0.0       # seconds at least between two resumable checkpoints (but the last)
 
 
 def _parse(sec: Section) -> TrainConfig:
@@ -158,7 +161,8 @@ def _parse(sec: Section) -> TrainConfig:
         checkpoint_every=sec.integer("checkpoint_every", 1), seed=sec.integer("seed", 0),
         device=sec.string("device", ("auto", "cpu", "cuda")), threads=sec.integer("threads", 0, 1024),
         sample_precision=sec.string("sample_precision", PRECISIONS),
-        sample_temperature=sec.number("sample_temperature", 0, 2, lo_open=True))
+        sample_temperature=sec.number("sample_temperature", 0, 2, lo_open=True),
+        checkpoint_min_s=sec.number("checkpoint_min_s", 0, 86_400))
     if cfg.projection_level > cfg.diffusion_steps:
         raise sec.fail("projection_level", cfg.projection_level,
                        f"must be at most diffusion_steps = {cfg.diffusion_steps}")
@@ -364,6 +368,7 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
         sched = None
     if state is not None and sched is not None:
         sched.load_state_dict(state["train"]["sched"])
+    saved_at = shown_at = time.perf_counter()
     for epoch in range(start, total):
         t0 = time.perf_counter()
         net.train()
@@ -393,15 +398,19 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
         report(progress, "train", epoch + 1, total, f"epoch {epoch + 1}/{total}: train "
                f"{history['train_loss'][-1]:.4f} val {vl:.4f} (ma50 {history['val_loss_ma50'][-1]:.4f}), "
                f"{history['epoch_s'][-1]:.1f} s", " epochs")
-        if checkpoint and (epoch + 1) % cfg.checkpoint_every and epoch + 1 < total:
-            write_history(checkpoint, history, meta, asdict(cfg), epoch + 1, total)   # live progress
-        elif checkpoint:
+        last = epoch + 1 == total
+        due = (epoch + 1) % cfg.checkpoint_every == 0 and time.perf_counter() - saved_at >= cfg.checkpoint_min_s
+        if checkpoint and (last or due):
             model = Model(ema if ema is not None else net, cfg, norm, alpha_range, meta, history)
             state = model.state()
             state["train"] = {"net": net.state_dict(), "opt": opt.state_dict(), "epoch": epoch + 1,
                               "epochs": total, "torch_rng": torch.get_rng_state(),
                               "sched": sched.state_dict() if sched is not None else None}
             write_checkpoint(state, checkpoint)
+            saved_at = shown_at = time.perf_counter()
+        elif checkpoint and time.perf_counter() - shown_at >= HISTORY_EVERY_S:
+            write_history(checkpoint, history, meta, asdict(cfg), epoch + 1, total)   # live progress
+            shown_at = time.perf_counter()
     final = ema if ema is not None else net
     if math.isnan(history["val_loss"][-1] if history["val_loss"] else 0.0):
         raise RuntimeError("training diverged (NaN validation loss)")

@@ -27,6 +27,7 @@ normalization_percentile: 0.1
 normalization_margin: 0.05
 validation_fraction: 0.1
 checkpoint_every: 1       # every epoch
+checkpoint_min_s: 0       # seconds at least between two (its epochs are long)
 seed: 0
 device: auto
 threads: 0

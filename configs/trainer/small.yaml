@@ -30,6 +30,8 @@ normalization_percentile: 0.1  # per-feature bounds at the 0.1 / 99.9 percentile
 normalization_margin: 0.05     # ... widened by 5% of their range; rows outside are dropped (and counted)
 validation_fraction: 0.1       # 9:1 split
 checkpoint_every: 10      # epochs between resumable checkpoints (and the last one)
+checkpoint_min_s: 30      # ... and seconds at least between two (240 rows make one-step epochs: every 10
+                          # epochs alone wrote 600 checkpoints of 21 MB in one training)
 seed: 0
 device: auto                   # auto: CUDA if present, else CPU
 threads: 0                     # torch CPU threads; 0 leaves torch's default

@@ -10,7 +10,7 @@ TINY = {"arch": "unet", "mlp_width": 16, "mlp_depth": 2, "lr_schedule": "constan
         "weight_decay": 0.0, "ema_decay": 0.0, "p_uncond": 0.1, "noise_level_power": 3.0, "guidance": 0.0, "sample_steps": 10, "eta": 0.0,
         "projection_level": 5, "projection_steps": 2, "sample_precision": "float32", "sample_temperature": 1.0,
         "normalization_percentile": 0.1, "normalization_margin": 0.05, "validation_fraction": 0.1,
-        "checkpoint_every": 1, "seed": 0, "device": "auto", "threads": 1}
+        "checkpoint_every": 1, "checkpoint_min_s": 0, "seed": 0, "device": "auto", "threads": 1}
 
 
 def make_store(path, n=400):

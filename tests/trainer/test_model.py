@@ -178,9 +178,15 @@ def test_checkpoints_every_k_epochs_and_at_the_end(monkeypatch):
 
     monkeypatch.setattr(train, "write_checkpoint", counting)
     rng = np.random.default_rng(0)
-    trainer.fit(rng.normal(size=(300, 6)), np.repeat([0.2, 1.0], 150), {**TINY, "epochs": 5, "checkpoint_every": 2},
+    trainer.fit(rng.normal(size=(300, 6)), np.repeat([0.2, 1.0], 150), {**TINY, "epochs": 5, "checkpoint_every": 2,
+                                                                      "checkpoint_min_s": 0},
                 checkpoint="memory://lowthrust-test/every.pt", progress=None)
     assert written == [2, 4, 5]
+    written.clear()            # checkpoint_min_s spaces them in time (tiny epochs): here only the last one
+    trainer.fit(rng.normal(size=(300, 6)), np.repeat([0.2, 1.0], 150),
+                {**TINY, "epochs": 5, "checkpoint_every": 1, "checkpoint_min_s": 3600},
+                checkpoint="memory://lowthrust-test/spaced.pt", progress=None)
+    assert written == [5]
 
 
 def test_checkpoint_from_older_code_is_refused_clearly(tiny_model, tmp_path):
