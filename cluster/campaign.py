@@ -33,6 +33,7 @@ from analysis.metrics import hypervolume, novel_mask
 from store.zarr_store import SAMPLERS, SolutionStore
 from trainer.synthetic import energy_distance
 from workers.problem import load_problem
+from workers.progress import report
 
 from .campaign_config import CampaignConfig, load_campaign_config
 from .evaluation import Evaluation, verify_rows
@@ -40,6 +41,8 @@ from .evaluation_config import check_group_store, check_inputs
 from .job import lease_option, run_entry, store_session
 from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
+
+VERIFY_BLOCK = 128           # training rows per worker re-checked between two records of the verification
 
 
 class Campaign:
@@ -255,18 +258,22 @@ class Campaign:
         return None
 
     def verify(self) -> dict:
-        """Every stored training solution re-checked with the DOP853 reference (a rerun checks only new rows)."""
+        """Every stored training solution re-checked with the DOP853 reference, recorded block by block (thousands
+        of rows take tens of minutes on a laptop: a stopped campaign resumes after the last recorded block, and a
+        rerun checks only new rows)."""
         rows, _ = self.training_rows()
         rec = dict(self.group.attrs.get("verification", {"checked": 0, "meet_tolerance": 0, "violation_max": 0.0}))
-        todo = rows[rec["checked"]:]
-        if len(todo):
-            v = verify_rows(self.workers, todo)
-            rec = {"checked": len(rows), "meet_tolerance": rec["meet_tolerance"] + int(np.sum(
+        start = rec["checked"]
+        while start < len(rows):
+            v = verify_rows(self.workers, rows[start:start + VERIFY_BLOCK * len(self.workers)])
+            start += len(v)
+            rec = {"checked": start, "meet_tolerance": rec["meet_tolerance"] + int(np.sum(
                 v <= self.problem.feasibility_tolerance)), "violation_max": max(rec["violation_max"], float(v.max())),
                 "tolerance": self.problem.feasibility_tolerance}
             self.group.attrs["verification"] = rec
-            self.say(f"verify: {rec['meet_tolerance']} of {rec['checked']} training solutions meet "
-                     f"{self.problem.feasibility_tolerance:g} with the DOP853 reference")
+            report(self.progress, "verify", rec["checked"], len(rows), f"verify: {rec['meet_tolerance']} of "
+                   f"{rec['checked']} training solutions meet {self.problem.feasibility_tolerance:g} with the DOP853 "
+                   f"reference", " solutions")
         return rec
 
     def evaluate(self, model: str) -> dict:

@@ -92,6 +92,44 @@ def test_every_training_solution_rechecks_with_the_reference(campaign_run):
     assert ver["checked"] == n and ver["meet_tolerance"] == n > 0
 
 
+def test_verification_is_recorded_block_by_block_and_resumes(campaign_run, tmp_path, monkeypatch):
+    """Stopped in its third block, the verification keeps the two blocks it finished and goes on after them."""
+    import dataclasses
+    import shutil
+
+    from cluster import campaign as campaign_module
+    d, cfg, _, _ = campaign_run
+    copy = dataclasses.replace(cfg, store=str(tmp_path / "copy.zarr"))
+    shutil.copytree(cfg.store, copy.store)
+    zarr.open_group(copy.store, mode="a").attrs["verification"] = {"checked": 0, "meet_tolerance": 0,
+                                                                   "violation_max": 0.0}
+    monkeypatch.setattr(campaign_module, "VERIFY_BLOCK", 2)          # 4 rows per block with 2 workers
+    seen, real, resumed = [], campaign_module.verify_rows, False
+
+    class Stopped(Exception):
+        pass
+
+    def stopping(workers, rows):
+        seen.append(len(rows))
+        if len(seen) == 3 and not resumed:
+            raise Stopped                                            # as a kill or a Ctrl-C in the third block
+        return real(workers, rows)
+
+    monkeypatch.setattr(campaign_module, "verify_rows", stopping)
+    c = Campaign(copy, progress=None)
+    try:
+        with pytest.raises(Stopped):
+            c.verify()
+        assert zarr.open_group(copy.store, mode="r").attrs["verification"]["checked"] == 8
+        seen.clear()
+        resumed = True
+        rec = c.verify()
+    finally:
+        c.release()                                                  # the session Ray's CPUs for the next test
+    n = len(SolutionStore.open(copy.url("training")).solutions())
+    assert rec["checked"] == rec["meet_tolerance"] == n and sum(seen) == n - 8
+
+
 def test_report_has_rounds_savings_and_figure(campaign_run):
     d, cfg, summary, _ = campaign_run
     text = open(summary["report"]).read()
