@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from workers.local_solve import LocalSolver
-from workers.reference import terminal_violation
+from workers.reference import terminal_violations
 from workers.samplers import draw
 from workers.scenario import scenario_for
 from workers.screening import Screener
@@ -66,7 +66,7 @@ def main() -> None:
             times.append(time.perf_counter() - t0)
             statuses.append(res.status)
             if res.status == "converged":
-                recheck.append(terminal_violation(sc, args.alpha, res.lam0, res.tau_s, res.terminal))
+                recheck.append(float(terminal_violations(sc, args.alpha, res.lam0, res.tau_s, res.terminal)[0]))
         conv = np.array(statuses) == "converged"
         out[g] = {"converged": int(conv.sum()), "convergence_rate": round(float(conv.mean()), 3),
                   "solve_s_median": round(float(np.median(times)), 3),

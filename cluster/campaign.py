@@ -42,7 +42,7 @@ from .job import lease_option, run_entry, store_session
 from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
 
-VERIFY_BLOCK = 128           # training rows per worker re-checked between two records of the verification
+VERIFY_BLOCK = 1024          # training rows per worker re-checked between two records of the verification
 
 
 class Campaign:

@@ -213,8 +213,9 @@ class Evaluation:
 
 
 def verify_rows(workers: list, rows: np.ndarray) -> np.ndarray:
-    """Each solution row's endpoint violation re-propagated with the DOP853 reference, spread over the workers."""
-    chunks = np.array_split(rows, max(1, min(len(rows), 8 * len(workers))))
+    """Each solution row's endpoint violation re-propagated with the DOP853 reference, one share per worker (the
+    reference integrates a share in lockstep: the larger, the cheaper per row)."""
+    chunks = np.array_split(rows, max(1, min(len(rows), len(workers))))
     refs = [workers[i % len(workers)].verify.remote(c) for i, c in enumerate(chunks) if len(c)]
     return np.concatenate(ray.get(refs)) if refs else np.zeros(0)
 

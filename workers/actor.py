@@ -10,7 +10,7 @@ import numpy as np
 
 from store.zarr_store import BATCH_COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS, solution_rows
 
-from .reference import terminal_violation
+from .reference import terminal_violations
 from .samplers import draw
 from .scenario import scenario_for
 from .search import Searcher, SolveSettings
@@ -66,8 +66,11 @@ def reference_violations(scenario, rows: np.ndarray) -> np.ndarray:
     """Terminal violation of solution rows (SOLUTION_COLUMNS) re-propagated with the independent DOP853
     reference (workers.reference)."""
     c = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
-    return np.array([terminal_violation(scenario, r[c["alpha"]], r[c["lr1"]:c["lm"] + 1], r[c["tau_s"]],
-                                        r[c["rf1"]:c["vf3"] + 1]) for r in np.atleast_2d(rows)])
+    rows = np.atleast_2d(rows)
+    if len(rows) == 0:
+        return np.zeros(0)
+    return terminal_violations(scenario, rows[:, c["alpha"]], rows[:, c["lr1"]:c["lm"] + 1], rows[:, c["tau_s"]],
+                               rows[:, c["rf1"]:c["vf3"] + 1])
 
 
 class SearchWorker:

@@ -65,24 +65,34 @@ def throttle(y: np.ndarray, c: float) -> np.ndarray:
     return (switching_function(y, c) > 0).astype(float)
 
 
-def optimal_rhs(y: np.ndarray, mu: float, tmax: float, c: float, sigma=None) -> np.ndarray:
-    """d/dt of the 14-D state+costate under the bang-bang law; sigma (throttle) defaults to S > 0."""
+def optimal_rhs(y: np.ndarray, mu: float, tmax, c: float, sigma=None) -> np.ndarray:
+    """d/dt of the 14-D state+costate (..., 14) under the bang-bang law; sigma (throttle) defaults to S > 0."""
     y = np.asarray(y, dtype=float)
-    r, v, m, lr, lv = y[..., R], y[..., V], y[..., M], y[..., LR], y[..., LV]
     if sigma is None:
         sigma = throttle(y, c)
+    rates = optimal_rhs_components(np.ascontiguousarray(np.moveaxis(y, -1, 0)), mu, tmax, c, sigma)
+    return np.stack(np.broadcast_arrays(*rates), axis=-1)
+
+
+def optimal_rhs_components(y, mu: float, tmax, c: float, sigma) -> list:
+    """optimal_rhs on the components y[0], ..., y[13] (arrays of one shape): the 14 rates. Written out component
+    by component, the costate rate -G lambda_v without forming G (3x3 matrices per state made a batch cost 6x as
+    much, and the DOP853 reference evaluates it ~15 times per step)."""
+    x, yy, z, vx, vy, vz, m, lrx, lry, lrz, lvx, lvy, lvz = y[:13]
     T = sigma * tmax
-    nlv = np.linalg.norm(lv, axis=-1)
-    u_hat = -lv / nlv[..., None]
-    G = gravity_gradient(r, mu)
-    out = np.empty_like(y)
-    out[..., R] = v
-    out[..., V] = gravity(r, v, mu) + (T / m)[..., None] * u_hat
-    out[..., M] = -T / c
-    out[..., LR] = -np.einsum("...ji,...j->...i", G, lv)
-    out[..., LV] = -lr - lv @ H_CORIOLIS
-    out[..., LM] = -nlv * T / m**2
-    return out
+    nlv = np.sqrt(lvx * lvx + lvy * lvy + lvz * lvz)
+    ax, ay, az = x + 2 * vy, yy - 2 * vx, 0.0                     # centrifugal + Coriolis
+    gx, gy, gz = lvx, lvy, 0.0                                    # G lambda_v: the diag(1, 1, 0) part
+    for cx, k in ((-mu, 1 - mu), (1 - mu, mu)):
+        px = x - cx
+        rho2 = px * px + yy * yy + z * z
+        a3 = k / (rho2 * np.sqrt(rho2))
+        ax, ay, az = ax - a3 * px, ay - a3 * yy, az - a3 * z
+        b = 3 * a3 / rho2 * (px * lvx + yy * lvy + z * lvz)
+        gx, gy, gz = gx - a3 * lvx + b * px, gy - a3 * lvy + b * yy, gz - a3 * lvz + b * z
+    f = T / (m * nlv)
+    return [vx, vy, vz, ax - f * lvx, ay - f * lvy, az - f * lvz, -T / c, -gx, -gy, -gz,
+            -lrx + 2 * lvy, -lry - 2 * lvx, -lrz, -nlv * T / (m * m)]
 
 
 def state_rate(y: np.ndarray, mu: float, tmax: float, c: float) -> np.ndarray:

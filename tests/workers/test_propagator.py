@@ -10,16 +10,15 @@ from workers.samplers import act_samples
 def _cross_check(scenario, alpha, n, horizon, rng):
     p = scenario.problem
     flow = OptimalFlow(p)
-    lam = act_samples(scenario, alpha, n, rng)
+    y0 = np.array([scenario.initial_full_state(l) for l in act_samples(scenario, alpha, n, rng)])
+    arcs = [flow.propagate(y, horizon, p.tmax(alpha)) for y in y0]
+    done = [k for k, arc in enumerate(arcs) if arc.status == "done"]   # impacting arcs end at the surface at
+    t = np.array([np.linspace(0.0, arcs[k].t_end, 9) for k in done])   # ~9 DU/TU: never solutions
+    refs, ref_switches = reference.propagate_many(y0[done], t[:, -1], p.mu, p.tmax(alpha), p.c, t_eval=t)
     checked = 0
-    for l in lam:
-        y0 = scenario.initial_full_state(l)
-        arc = flow.propagate(y0, horizon, p.tmax(alpha))
-        if arc.status != "done":        # impacting arcs end at the surface at ~9 DU/TU: never solutions
-            continue
-        t = np.linspace(0.0, arc.t_end, 9)
-        ref, switches = reference.propagate(y0, arc.t_end, p.mu, p.tmax(alpha), p.c, t_eval=t)
-        assert np.max(np.abs(arc(t)[:, 0:6] - ref[:, 0:6])) <= 1e-7
+    for k, ref, switches, tk in zip(done, refs, ref_switches, t):
+        arc = arcs[k]
+        assert np.max(np.abs(arc(tk)[:, 0:6] - ref[:, 0:6])) <= 1e-7
         assert len(switches) == len(arc.switch_times)
         if len(switches):
             assert np.max(np.abs(switches - arc.switch_times)) < 1e-7
@@ -32,11 +31,11 @@ def test_fast_propagator_matches_dop853_europa(europa, rng, alpha):
     # Full horizons at alpha = 1 and 0.55 (72 and 131 TU); at 0.15 the first 120 of 479 TU: beyond that the
     # flow is so sensitive that DOP853 at rtol 1e-12 and 1e-13 disagree with each other by more than 1e-7.
     horizon = min(europa.problem.tau_s_max(alpha), 120.0)
-    assert _cross_check(europa, alpha, 3, horizon, rng) >= 1
+    assert _cross_check(europa, alpha, 8, horizon, rng) >= 1
 
 
 def test_fast_propagator_matches_dop853_gto(gto, rng):
-    assert _cross_check(gto, 0.5, 6, 12.0, rng) >= 1
+    assert _cross_check(gto, 0.5, 12, 12.0, rng) >= 1
 
 
 def test_impacts_stop_at_the_surface(europa, rng):

@@ -71,9 +71,10 @@ def test_feasible_samples_recheck_with_reference(europa, europa_run):
     lam, fast = europa_run
     p = europa.problem
     flow = CoastFlow(p.mu)
-    for k in np.flatnonzero(fast["feasible"]):
-        y0 = europa.initial_full_state(lam[k])
-        ref, _ = reference.propagate(y0, fast["tau_s"][k], p.mu, p.tmax(1.0), p.c)
+    ok = np.flatnonzero(fast["feasible"])
+    refs, _ = reference.propagate_many([europa.initial_full_state(lam[k]) for k in ok], fast["tau_s"][ok], p.mu,
+                                       p.tmax(1.0), p.c)
+    for ref, k in zip(refs, ok):
         assert np.max(np.abs(ref[0, 0:6] - fast["terminal"][k])) < p.delta
         assert ref[0, 6] == pytest.approx(fast["m_f"][k], abs=1e-9)
         np.testing.assert_allclose(flow(fast["terminal"][k], fast["tau_f"][k]), europa.target.reference,

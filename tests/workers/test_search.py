@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from workers.reference import terminal_violation
+from workers.reference import terminal_violations
 from workers.samplers import draw
 from workers.search import Searcher, SolveSettings, search_stats
 
@@ -32,9 +32,9 @@ def test_upper_path_solves_every_candidate(gto_batch):
 
 def test_converged_solutions_recheck_with_reference(gto, gto_batch):
     _, _, records = gto_batch
-    for k in np.flatnonzero(records["status"] == "converged"):
-        v = terminal_violation(gto, 0.5, records["lam0"][k], records["tau_s"][k], records["terminal"][k])
-        assert v <= 1e-3
+    ok = records["status"] == "converged"
+    v = terminal_violations(gto, 0.5, records["lam0"][ok], records["tau_s"][ok], records["terminal"][ok])
+    assert len(v) and np.all(v <= 1e-3)
 
 
 def test_lower_path_keeps_screened_samples(europa):
