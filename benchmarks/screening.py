@@ -3,10 +3,13 @@ the share of it spent propagating; with --scalar the scalar-integrator screening
 same run beside it (the ratio and whether both give the same feasible set); with --exact-check the slow exact
 run's feasible set (fine grid, dense target set, tolerance 1e-12, every candidate refined, scalar). With
 --sampler dm --model CKPT the samples are the model's (near-feasible ones, which run alongside the target for
-tens of TU: the costly case).
+tens of TU: the costly case); with --bound-baseline the same samples screened with the candidates' lower bounds
+from |r|_2 / sqrt(6) alone beside it (the refinements the weighted bound saves).
 
     .venv/bin/python benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000 --scalar --exact-check
     .venv/bin/python benchmarks/screening.py --alpha 0.9 --samples 600 --sampler dm --model out/models/europa_laptop.pt
+    .venv/bin/python benchmarks/screening.py --alpha 0.9 --samples 2000 --sampler dm --bound-baseline \
+        --model out/campaigns/europa_laptop.zarr/models/round_2.pt
 """
 from __future__ import annotations
 
@@ -54,6 +57,8 @@ def main() -> None:
     ap.add_argument("--delta", type=float, default=None)
     ap.add_argument("--scalar", action="store_true", help="also screen with the scalar integrator (reference)")
     ap.add_argument("--exact-check", action="store_true", help="compare the feasible set with a slow exact run")
+    ap.add_argument("--bound-baseline", action="store_true",
+                    help="also screen with the candidates' bounds from |r|_2 / sqrt(6) alone (no weighted norm)")
     args = ap.parse_args()
     sc = scenario_for(args.problem)
     delta = sc.problem.delta if args.delta is None else args.delta
@@ -77,6 +82,11 @@ def main() -> None:
         out["scalar"] = scalar
         out["speedup_vs_scalar"] = round(scalar["ms_per_sample_per_core"] / figures["ms_per_sample_per_core"], 2)
         out["same_feasible_set_as_scalar"] = bool(np.array_equal(scalar_result["feasible"], result["feasible"]))
+    if args.bound_baseline:
+        base_result, base = timed_screen(Screener(sc, weighted_bound=False), lam, args.alpha, delta)
+        out["uniform_bound"] = base
+        out["speedup_vs_uniform_bound"] = round(base["ms_per_sample_per_core"] / figures["ms_per_sample_per_core"], 3)
+        out["same_feasible_set_as_uniform_bound"] = bool(np.array_equal(base_result["feasible"], result["feasible"]))
     if args.exact_check:
         t0 = time.perf_counter()
         exact = exact_feasible(args.problem, args.alpha, lam, delta)

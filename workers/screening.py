@@ -25,6 +25,8 @@ SUB_BATCH = 64             # samples screened together: 16-64 cost ~0.5 ms each 
 REFINE_GAIN = 1e-6         # a refinement stops once a step gains less than this share of delta
 REFINE_TRUST = 1e-9        # ... or once its trust range [TU] is this small: the state moves < 1e-9 NU
 GRID_SAFETY = 1.5          # the bound uses rates at grid points; rates between them may be a little larger
+WEIGHT_FLOOR = 0.05        # share of uniform weights in the weighted 2-norm of a candidate's lower bound
+WEIGHTED_ITERS = 3         # LM steps of that norm's minimisation, from the 2-norm's minimum
 
 
 def _vertex_triples() -> np.ndarray:
@@ -82,12 +84,14 @@ class Screener:
     """Holds the compiled flow and the target set of one scenario; screens batches of initial costates."""
 
     def __init__(self, scenario: Scenario, tol: float | None = None, grid_dt: float | None = None,
-                 exact: bool = False, lanes: int | None = None):
+                 exact: bool = False, lanes: int | None = None, weighted_bound: bool = True):
         """exact=True refines every candidate run (no linearised pre-filter): the slow reference mode.
         lanes: SIMD lanes of the coarse pass (default: the problem's; 1: the scalar integrator). The
-        refinement always uses the scalar flow at the same tolerance."""
+        refinement always uses the scalar flow at the same tolerance. weighted_bound=False: candidates' lower
+        bounds from |r|_2 / sqrt(6) alone (the baseline of benchmarks/screening.py --bound-baseline)."""
         self.scenario = scenario
         self.exact = exact
+        self.weighted_iters = WEIGHTED_ITERS if weighted_bound else 0
         self.problem = scenario.problem
         self.flow = OptimalFlow(self.problem, tol)
         self._rates = state_rate(self.problem.mu, self.problem.c)      # d(r, v)/dt of full states, compiled
@@ -217,7 +221,7 @@ class Screener:
         lo = times[loc - 1]
         hi = np.minimum(times[np.minimum(loc + 1, last)], t_stop)
         e, tau_s, tau_f = self.interpolated_match(times, states, rates, start[s_pt], last - 1, lo, hi,
-                                                  times[loc], target.tau_f[j])
+                                                  times[loc], target.tau_f[j], delta)
         # One refinement per valley of e (runs of consecutive points split at interior local maxima), from its
         # lowest point's match, free to move over its whole run (near tangency the valley is long and flat, and
         # the inf-norm's minimum need not lie in the 2-norm's valley).
@@ -264,18 +268,23 @@ class Screener:
         order = np.argsort(idx, kind="stable")
         return idx[order], np.concatenate([d, d2])[order], np.concatenate([j, j2])[order]
 
-    def interpolated_match(self, times, X, F, offset, last_k, lo, hi, tau_s, tau_f, iters: int = 6):
+    def interpolated_match(self, times, X, F, offset, last_k, lo, hi, tau_s, tau_f, delta: float, iters: int = 6):
         """Levenberg-Marquardt for the nearest (tau_s in [lo, hi], tau_f) on the cubic Hermite interpolant of grid
         states X (rates F; a sample's states start at offset, its last interval at offset + last_k), vectorised
         over every start at once so numpy overheads are paid once. A step is kept only where it lowers the
         distance (else the damping grows tenfold): a trajectory running alongside the target orbit makes the
         problem nearly singular, and undamped steps along that valley bounce between the interval's ends,
-        stopping far above a minimum a few thousandths of a TU away. Returns |r|_2 / sqrt(6) <= min |r|_inf
-        (the interpolant is within ~1e-7 of the trajectory, far below delta) and the (tau_s, tau_f) reached."""
+        stopping far above a minimum a few thousandths of a TU away. Returns a lower bound on min |r|_inf (the
+        interpolant is within ~1e-7 of the trajectory, far below delta) and the (tau_s, tau_f) reached.
+        The bound: |r|_inf^2 >= sum_k w_k r_k^2 for any weights w >= 0 summing to 1, so the minimum of each such
+        weighted 2-norm bounds the inf-norm's from below. Uniform weights give |r|_2 / sqrt(6); the residual of a
+        near miss is mostly one or two coordinates, and that bound sits 1.4-2.1x below the inf-norm minimum
+        (two in three of the model's refinements then ended above delta). A second pass minimises the weighted
+        norm with w_k proportional to r_k^2 at the first pass's minimum, which brings the bound near the inf-norm."""
         target = self.scenario.target
         X = X[:, 0:6]
 
-        def residual(ts, tf):
+        def residual(ts, tf, w):
             kl = np.clip(np.searchsorted(times, ts, side="right") - 1, 0, last_k)
             k = offset + kl
             h = (times[kl + 1] - times[kl])[:, None]
@@ -287,24 +296,41 @@ class Screener:
                   + (3 * s2 - 2 * s) * F[k + 1])
             y = target.at(tf)
             r = x - y
-            return r, np.sum(r * r, 1), xd, -target.coast(y)
+            return r, np.sum(w * r * r, 1), xd, -target.coast(y)
 
-        r, n2, xd, yd = residual(tau_s, tau_f)
-        damping = np.full(len(tau_s), 1e-3)
-        for _ in range(iters):
-            a11, a12, a22 = np.sum(xd * xd, 1), -np.sum(xd * yd, 1), np.sum(yd * yd, 1)
-            b1, b2 = -np.sum(xd * r, 1), np.sum(yd * r, 1)
-            d11, d22 = a11 * (1 + damping), a22 * (1 + damping)
-            det = d11 * d22 - a12 * a12
-            ds = np.clip((d22 * b1 - a12 * b2) / det, -self.grid_dt, self.grid_dt)
-            df = np.clip((d11 * b2 - a12 * b1) / det, -self.grid_dt, self.grid_dt)
-            ts_new, tf_new = np.clip(tau_s + ds, lo, hi), target.wrap(tau_f + df)
-            r_new, n2_new, xd_new, yd_new = residual(ts_new, tf_new)
-            ok = n2_new < n2
-            tau_s, tau_f, n2 = np.where(ok, ts_new, tau_s), np.where(ok, tf_new, tau_f), np.where(ok, n2_new, n2)
-            r, xd, yd = (np.where(ok[:, None], new, old) for new, old in ((r_new, r), (xd_new, xd), (yd_new, yd)))
-            damping = np.where(ok, np.maximum(damping / 10, 1e-12), damping * 10)
-        return np.sqrt(n2 / 6), tau_s, tau_f
+        def minimise(tau_s, tau_f, w, iters):
+            """LM on sum_k w_k r_k^2 from (tau_s, tau_f): its value reached, the point, the residual."""
+            r, n2, xd, yd = residual(tau_s, tau_f, w)
+            damping = np.full(len(tau_s), 1e-3)
+            for _ in range(iters):
+                a11, a12, a22 = np.sum(w * xd * xd, 1), -np.sum(w * xd * yd, 1), np.sum(w * yd * yd, 1)
+                b1, b2 = -np.sum(w * xd * r, 1), np.sum(w * yd * r, 1)
+                d11, d22 = a11 * (1 + damping), a22 * (1 + damping)
+                det = d11 * d22 - a12 * a12
+                ds = np.clip((d22 * b1 - a12 * b2) / det, -self.grid_dt, self.grid_dt)
+                df = np.clip((d11 * b2 - a12 * b1) / det, -self.grid_dt, self.grid_dt)
+                ts_new, tf_new = np.clip(tau_s + ds, lo, hi), target.wrap(tau_f + df)
+                r_new, n2_new, xd_new, yd_new = residual(ts_new, tf_new, w)
+                ok = n2_new < n2
+                tau_s, tau_f = np.where(ok, ts_new, tau_s), np.where(ok, tf_new, tau_f)
+                n2 = np.where(ok, n2_new, n2)
+                r, xd, yd = (np.where(ok[:, None], new, old) for new, old in ((r_new, r), (xd_new, xd), (yd_new, yd)))
+                damping = np.where(ok, np.maximum(damping / 10, 1e-12), damping * 10)
+            return n2, tau_s, tau_f, r
+
+        n2, tau_s, tau_f, r = minimise(tau_s, tau_f, np.full((1, 6), 1 / 6), iters)
+        bound = np.sqrt(n2)
+        near = np.flatnonzero(bound < delta)               # the only points the tighter bound can rule out
+        if self.weighted_iters and len(near):
+            r2 = r[near] ** 2
+            total = np.sum(r2, 1, keepdims=True)
+            # a share of uniform weight keeps the 2x2 system regular where one coordinate dominates (or r = 0)
+            w = (1 - WEIGHT_FLOOR) * np.divide(r2, total, out=np.full_like(r2, 1 / 6), where=total > 0) \
+                + WEIGHT_FLOOR / 6
+            lo, hi, offset, last_k = lo[near], hi[near], offset[near], last_k[near]
+            n2w = minimise(tau_s[near], tau_f[near], w, self.weighted_iters)[0]
+            bound[near] = np.maximum(bound[near], np.sqrt(n2w))
+        return bound, tau_s, tau_f
 
     # -- batches ---------------------------------------------------------------------------------------------
     def screen(self, lam0: np.ndarray, alpha: float, delta: float | None = None,

@@ -33,20 +33,52 @@ def europa_run(europa):
     return lam, Screener(europa).screen(lam, 1.0)
 
 
-def test_fast_screening_agrees_with_slow_exact_run(europa_run):
+@pytest.fixture(scope="module")
+def exact_near(europa_run):
+    """The exact run (10x finer grid, 200k-point target set, tol 1e-12, every candidate refined) on all samples
+    the fast run saw within 6 delta (127 of 3000; its feasible ones are all within 1.2 delta); the benchmark's
+    --exact-check (benchmarks/screening.py) runs the exact mode on every one of 10,000."""
     lam, fast = europa_run
-    assert fast["feasible"].sum() >= 2
-    # The exact run (10x finer grid, 200k-point target set, tol 1e-12, every candidate refined) on all
-    # samples the fast run saw within 6 delta (127 of 3000; its feasible ones are all within 1.2 delta); the
-    # benchmark's --exact-check (benchmarks/screening.py) runs the exact mode on every one of 10,000.
     p = load_problem("europa_dro")
     near = np.flatnonzero(fast["coarse_min"] < 6 * p.delta)
-    exact = Screener(build_scenario(p, samples=200_000), tol=1e-12, grid_dt=p.grid_dt / 10,
-                     exact=True, lanes=1).screen(lam[near], 1.0)
+    return near, Screener(build_scenario(p, samples=200_000), tol=1e-12, grid_dt=p.grid_dt / 10,
+                          exact=True, lanes=1).screen(lam[near], 1.0)
+
+
+def test_fast_screening_agrees_with_slow_exact_run(europa_run, exact_near):
+    lam, fast = europa_run
+    near, exact = exact_near
+    assert fast["feasible"].sum() >= 2
     assert set(near[exact["feasible"]]) == set(np.flatnonzero(fast["feasible"]))
     both = exact["feasible"]
     np.testing.assert_allclose(fast["delta_min"][near][both], exact["delta_min"][both], atol=2e-6)
     np.testing.assert_allclose(fast["tau_s"][near][both], exact["tau_s"][both], atol=1e-2)
+
+
+def test_candidate_bounds_are_below_the_exact_minimum_and_tighter_than_the_2_norm(europa, europa_run, exact_near):
+    """Each candidate's bound (the larger of |r|_2 / sqrt(6) and a weighted 2-norm's minimum on the interpolant)
+    never exceeds the exact run's delta_c,min, and the weighted norm raises it well above |r|_2 / sqrt(6), so
+    fewer hopeless candidates are refined."""
+    lam, _ = europa_run
+    near, exact = exact_near
+    p = europa.problem
+    s = Screener(europa)
+    times, tmax = s.grid(p.tau_s_max(1.0)), p.tmax(1.0)
+    arcs = s.propagate(lam[near], tmax, times)
+
+    def lowest_bound(screener):
+        c = screener.candidates(arcs, times, tmax, p.delta)
+        low = np.full(len(near), np.inf)
+        np.minimum.at(low, c.sample, c.bound)
+        return low
+
+    weighted, uniform = lowest_bound(s), lowest_bound(Screener(europa, weighted_bound=False))
+    seen = np.isfinite(weighted) & np.isfinite(exact["delta_min"])
+    assert seen.sum() >= 20
+    assert np.all(weighted[seen] <= exact["delta_min"][seen] + 1e-7)
+    assert np.all(weighted[seen] >= uniform[seen] - 1e-15)
+    close = seen & (uniform < p.delta)              # where the bound decides whether to refine
+    assert close.sum() >= 5 and np.median(weighted[close] / uniform[close]) > 1.3
 
 
 @pytest.mark.parametrize("alpha, seed, n, k, tau_s", [(0.15, 0, 2000, 1437, 269.25), (0.75, 5, 3000, 1702, 56.627)])
