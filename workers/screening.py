@@ -359,8 +359,14 @@ class Screener:
         out["coarse_min"] = c.coarse_min
         out["status"] = c.status
         out["impact"] = np.array([st.startswith("impact") for st in c.status], dtype=bool)
-        for q in np.flatnonzero(keep):
+        # Each sample's runs from the lowest bound up, a run skipped once the sample's best match is below its
+        # bound (it cannot hold a closer one): a co-orbiting model sample has ~3 runs below delta, and refining
+        # all of them cost 3x the one that decides. Only feasible samples skip runs, so feasibility is unchanged.
+        order = np.lexsort((c.bound, c.sample))
+        for q in order[keep[order]]:
             k = c.sample[q]
+            if not self.exact and c.bound[q] >= out["delta_min"][k]:
+                continue
             m = self.refine(c.states[c.start[k]:c.start[k + 1]], times, c.lo[q], c.hi[q], float(c.start_s[q]),
                             float(c.start_f[q]), tmax, delta)
             if m.delta < out["delta_min"][k]:
