@@ -17,12 +17,12 @@ from . import cr3bp
 
 RESTART_GUARD = 1e-9     # [TU] after a switch S is ~0: sign noise there is not a new switch
 N_STAGES = dop.N_STAGES
-A, B, C = dop.A, dop.B, dop.C
+A, B = dop.A, dop.B                                        # (autonomous: the stages' C unused)
 E3, E5, D = dop.E3, dop.E5, dop.D
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0           # scipy's step-size rule
 ERROR_EXPONENT = -1 / 8                                    # error estimator of order 7
-ROOT_ITERS = 60          # bisection halvings of a scan interval (<= 1 TU / 64): far below 1e-15 TU
-S_COMPONENTS = [cr3bp.M, 10, 11, 12, cr3bp.LM]             # what the switching function reads
+ROOT_ITERS = 60          # most root-finding iterations in a scan interval (regula falsi, bisection where it stalls)
+S_COMPONENTS = [cr3bp.M, *range(cr3bp.LV.start, cr3bp.LV.stop), cr3bp.LM]   # what S reads: m, lambda_v, lambda_m
 
 
 def propagate(y0, t_end: float, mu: float, tmax: float, c: float, rtol: float = 1e-12, atol: float = 1e-13,
