@@ -3,8 +3,9 @@
 For each initial costate: propagate states and costates for tau_s,max under the bang-bang law; for the points of
 a coarse time grid near the target set (every other one along a stretch near it) query its k-d tree; every grid
 point whose distance could hide a match below delta (distance minus the grid's discretisation bound) is matched
-on the interpolated trajectory, and each valley of those matches below delta starts a local refinement of
-(tau_s, tau_f) on the continuous trajectory and target arc. The result per sample: delta_c,min, tau_s, tau_f,
+on the interpolated trajectory, and each valley of those matches whose lower bound is below delta starts a local
+refinement of (tau_s, tau_f) on the continuous trajectory and target arc (lowest bound first; none whose bound
+the sample's best match already beats). The result per sample: delta_c,min, tau_s, tau_f,
 terminal point, m_f, dv, impact flag; feasible if delta_c,min < delta. delta_c,min is exact (to the refinement's
 precision) wherever it decides feasibility; for a sample ruled out early it is an upper estimate, and inf when no
 grid point came within the search margin of the target.
@@ -327,7 +328,7 @@ class Screener:
             # a share of uniform weight keeps the 2x2 system regular where one coordinate dominates (or r = 0)
             w = (1 - WEIGHT_FLOOR) * np.divide(r2, total, out=np.full_like(r2, 1 / 6), where=total > 0) \
                 + WEIGHT_FLOOR / 6
-            lo, hi, offset, last_k = lo[near], hi[near], offset[near], last_k[near]
+            lo, hi, offset, last_k = lo[near], hi[near], offset[near], last_k[near]   # what residual() reads
             n2w = minimise(tau_s[near], tau_f[near], w, self.weighted_iters)[0]
             bound[near] = np.maximum(bound[near], np.sqrt(n2w))
         return bound, tau_s, tau_f
