@@ -30,43 +30,51 @@ WEIGHT_FLOOR = 0.05        # share of uniform weights in the weighted 2-norm of 
 WEIGHTED_ITERS = 3         # LM steps of that norm's minimisation, from the 2-norm's minimum
 
 
-def _vertex_triples() -> np.ndarray:
-    """Index triples of the minimax LP's 16 constraints that can meet in a vertex (three box rows cannot)."""
-    t = np.array(list(combinations(range(16), 3)))
-    return t[~np.all(t >= 12, axis=1)]
+def _vertex_candidates():
+    """Index sets of the minimax LP's vertices, by which constraints are active. Interior of the box: three
+    residuals of equal magnitude, f_i = s_j f_j = s_l f_l (f_k = c_k + a_k . p; one sign fixed, as the flipped
+    system has the same p). On an edge p_e = +-box_e: two, f_i = s_k f_k. And the four corners."""
+    tri = np.array(list(combinations(range(6), 3)))
+    signs = np.array([(sj, sl) for sj in (1.0, -1.0) for sl in (1.0, -1.0)])
+    interior = (np.repeat(tri, len(signs), axis=0), np.tile(signs, (len(tri), 1)))
+    pairs = np.array(list(combinations(range(6), 2)))
+    edges = np.array([(e, side, i, k, sk) for e in (0, 1) for side in (1.0, -1.0) for i, k in pairs
+                      for sk in (1.0, -1.0)])
+    corners = np.array([(a, b) for a in (1.0, -1.0) for b in (1.0, -1.0)])
+    return interior, edges, corners
 
 
-_T0, _T1, _T2 = _vertex_triples().T
+(_TRI, _TRI_SIGNS), _EDGES, _CORNERS = _vertex_candidates()
+_I, _J, _L = _TRI.T
+_SJ, _SL = _TRI_SIGNS.T
+_E, _SIDE, _EI, _EK, _SK = _EDGES.T
+_E, _EI, _EK = _E.astype(int), _EI.astype(int), _EK.astype(int)
+_Q = 1 - _E                                            # the free variable along the edge
 
 
 def minimax_step(c: np.ndarray, A: np.ndarray, box: np.ndarray) -> np.ndarray:
     """argmin_p max_k |c_k + (A p)_k| subject to |p_j| <= box_j, for c (6,), A (6, 2): a 3-variable LP
-    (p, t) solved exactly by enumerating its vertices (three active constraints), each by Cramer's rule written
-    out over all triples at once (numpy's batched det and solve of 3x3 systems cost 2.6x as much)."""
-    # constraint rows (x, y, z) . (p, t) <= rhs: c + A p <= t, -(c + A p) <= t, |p_j| <= box_j
-    x = np.concatenate([A[:, 0], -A[:, 0], [1.0, -1.0, 0.0, 0.0]])
-    y = np.concatenate([A[:, 1], -A[:, 1], [0.0, 0.0, 1.0, -1.0]])
-    z = np.concatenate([np.full(12, -1.0), np.zeros(4)])
-    rhs = np.concatenate([-c, c, [box[0], box[0], box[1], box[1]]])
-    x0, y0, z0, b0 = x[_T0], y[_T0], z[_T0], rhs[_T0]
-    x1, y1, z1, b1 = x[_T1], y[_T1], z[_T1], rhs[_T1]
-    x2, y2, z2, b2 = x[_T2], y[_T2], z[_T2], rhs[_T2]
-    c12x, c12y, c12z = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2      # row1 x row2
-    c20x, c20y, c20z = y2 * z0 - z2 * y0, z2 * x0 - x2 * z0, x2 * y0 - y2 * x0      # row2 x row0
-    c01x, c01y, c01z = y0 * z1 - z0 * y1, z0 * x1 - x0 * z1, x0 * y1 - y0 * x1      # row0 x row1
-    det = x0 * c12x + y0 * c12y + z0 * c12z
+    (p, t) whose optimum lies at a vertex. Every vertex's p is computed at once (80 interior points, each a
+    2x2 system by Cramer's rule; 120 edge points, each one division; 4 corners) and the objective evaluated at
+    those inside the box: the smallest is the LP's optimum (204 candidates; enumerating all triples of the 16
+    constraints with a feasibility test each cost 2.5x as much)."""
+    u = A[_I] - _SJ[:, None] * A[_J]                 # f_i = s_j f_j  ->  u . p = g
+    v = A[_I] - _SL[:, None] * A[_L]                 # f_i = s_l f_l  ->  v . p = h
+    g, h = _SJ * c[_J] - c[_I], _SL * c[_L] - c[_I]
+    det = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
     ok = np.abs(det) > 1e-14
     inv = 1.0 / np.where(ok, det, 1.0)
-    px = (b0 * c12x + b1 * c20x + b2 * c01x) * inv
-    py = (b0 * c12y + b1 * c20y + b2 * c01y) * inv
-    t = (b0 * c12z + b1 * c20z + b2 * c01z) * inv
-    excess = np.abs(c + np.outer(px, A[:, 0]) + np.outer(py, A[:, 1])) - 1e-12 * (1 + np.abs(c))
-    feasible = ok & (excess.max(axis=1) <= t) & (np.abs(px) <= box[0] + 1e-12 * (1 + box[0])) \
-        & (np.abs(py) <= box[1] + 1e-12 * (1 + box[1]))
-    if not feasible.any():
-        return np.zeros(2)
-    i = np.flatnonzero(feasible)[np.argmin(t[feasible])]
-    return np.array([px[i], py[i]])
+    interior = np.stack([(g * v[:, 1] - u[:, 1] * h) * inv, (u[:, 0] * h - g * v[:, 0]) * inv], axis=1)[ok]
+    fixed = _SIDE * box[_E]                          # on the edge p_e = fixed: f_i = s_k f_k in the free p_q
+    coef = A[_EI, _Q] - _SK * A[_EK, _Q]
+    rhs = _SK * (c[_EK] + A[_EK, _E] * fixed) - (c[_EI] + A[_EI, _E] * fixed)
+    on = np.abs(coef) > 1e-14
+    q = rhs[on] / coef[on]
+    edge = np.where((_E[on] == 0)[:, None], np.stack([fixed[on], q], axis=1), np.stack([q, fixed[on]], axis=1))
+    P = np.concatenate([interior, edge, _CORNERS * box])
+    P = P[(np.abs(P[:, 0]) <= box[0] * (1 + 1e-12)) & (np.abs(P[:, 1]) <= box[1] * (1 + 1e-12))]
+    F = np.abs(c + P @ A.T).max(axis=1)
+    return P[np.argmin(F)]
 
 
 @dataclass
