@@ -58,7 +58,7 @@ def main() -> None:
     out["jacobian_rel_diff_max"] = float(max(np.abs(a - b).max() / np.abs(a).max()
                                              for a, b in zip(jac["finite_differences"], jac["variational"])))
     for g, solver in solvers.items():
-        times, statuses, recheck = [], [], []
+        times, statuses, converged = [], [], []
         for k in range(len(cand["tau_s"])):
             t0 = time.perf_counter()
             res = solver.solve(cand["lam0"][k], cand["tau_s"][k], cand["tau_f"][k], cand["terminal"][k],
@@ -66,13 +66,16 @@ def main() -> None:
             times.append(time.perf_counter() - t0)
             statuses.append(res.status)
             if res.status == "converged":
-                recheck.append(float(terminal_violations(sc, args.alpha, res.lam0, res.tau_s, res.terminal)[0]))
+                converged.append(res)
+        # one lockstep re-check of every converged solution (the reference is slow one trajectory at a time)
+        recheck = terminal_violations(sc, args.alpha, [r.lam0 for r in converged], [r.tau_s for r in converged],
+                                      [r.terminal for r in converged]) if converged else []
         conv = np.array(statuses) == "converged"
         out[g] = {"converged": int(conv.sum()), "convergence_rate": round(float(conv.mean()), 3),
                   "solve_s_median": round(float(np.median(times)), 3),
                   "solve_s_p90": round(float(np.percentile(times, 90)), 3),
                   "statuses": {s: statuses.count(s) for s in sorted(set(statuses))},
-                  "reference_violation_max": max(recheck) if recheck else None}
+                  "reference_violation_max": float(max(recheck)) if len(recheck) else None}
     out["solve_median_speedup"] = round(out["finite_differences"]["solve_s_median"]
                                         / out["variational"]["solve_s_median"], 2)
     print(json.dumps(out))

@@ -258,9 +258,8 @@ class Campaign:
         return None
 
     def verify(self) -> dict:
-        """Every stored training solution re-checked with the DOP853 reference, recorded block by block (thousands
-        of rows take tens of minutes on a laptop: a stopped campaign resumes after the last recorded block, and a
-        rerun checks only new rows)."""
+        """Every stored training solution re-checked with the DOP853 reference, recorded block by block (a stopped
+        campaign resumes after the last recorded block, and a rerun checks only new rows)."""
         rows, _ = self.training_rows()
         rec = dict(self.group.attrs.get("verification", {"checked": 0, "meet_tolerance": 0, "violation_max": 0.0}))
         start = rec["checked"]
