@@ -2,7 +2,7 @@
 data -> evaluate, validated on load with file, key, value and allowed range. Nothing is written here."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from workers.config import ConfigError, Section, read_yaml
@@ -40,7 +40,8 @@ class CampaignConfig:
     reference_solutions: int              # size of that ACT sample
     distinct_fraction: float
     hypervolume_reference: tuple[float, float]
-    evaluation: EvaluationConfig          # test levels, methods, budgets (its store, model and data: the campaign's)
+    evaluation: EvaluationConfig          # test levels, methods, budgets (its store, model and data: the campaign's;
+                                          # its samples per method: evaluation_samples where the campaign sets it)
     path: str | None
     mode: str | None
     workers: int
@@ -58,7 +59,7 @@ class CampaignConfig:
 
 
 _KEYS = {"problem", "store", "report", "seed", "trainer", "rounds", "round", "stop", "heldout", "diversity",
-         "evaluation", "path", "mode", "workers", "batch_size", "max_inflight", "rng_seed"}
+         "evaluation", "evaluation_samples", "path", "mode", "workers", "batch_size", "max_inflight", "rng_seed"}
 
 
 def _only(section: Section, keys: set[str], where: str) -> None:
@@ -90,6 +91,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     evaluation = load_evaluation_config(ev_path, store=f"{store.rstrip('/')}/evaluation")
     if evaluation.problem != problem_id:
         raise top.fail("evaluation", ev_path, f"evaluates {evaluation.problem}, not {problem_id}")
+    if top.has("evaluation_samples"):           # the campaign's own budget per method and test level
+        evaluation = replace(evaluation, samples=top.integer("evaluation_samples", 1, 10**9))
     cfg = CampaignConfig(
         source=str(path), problem=problem_id, store=store, report=top.string("report"),
         seed_sampler=seed.string("sampler", ("act", "us"), default="act"), seed_alphas=seed_alphas,

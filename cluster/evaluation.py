@@ -164,20 +164,26 @@ class Evaluation:
 
     def verify(self, group: zarr.Group, labels: list[str]) -> None:
         """Re-propagate every stored solution of every method with the DOP853 reference, on the workers; the
-        counts land in the group's `verification` attribute (a rerun skips what is recorded)."""
+        counts land in the group's `verification` attribute (a rerun skips what is recorded). The methods' rows
+        go in one batch: the reference's cost is per lockstep step, and ACT's tens of rows alone took 5-10 s."""
         done = dict(group.attrs.get("verification", {}))
         tol = self.problem.feasibility_tolerance
+        todo = {}
         for label in labels:
             rows = SolutionStore.open(f"{self.cfg.store.rstrip('/')}/methods/{label}").solutions()
-            if label in done and done[label]["solutions"] == len(rows):
-                continue
-            t0 = time.perf_counter()
-            v = verify_rows(self.workers, rows)
-            done[label] = {"solutions": len(rows), "meet_tolerance": int(np.sum(v <= tol)), "tolerance": tol,
-                           "violation_max": float(v.max()) if len(v) else None}
-            group.attrs["verification"] = done
-            self.say(f"verify {label}: {done[label]['meet_tolerance']} of {len(rows)} meet {tol:g} with the "
-                     f"DOP853 reference [{time.perf_counter() - t0:.0f} s]")
+            if not (label in done and done[label]["solutions"] == len(rows)):
+                todo[label] = rows
+        if not todo:
+            return
+        t0 = time.perf_counter()
+        v = verify_rows(self.workers, np.concatenate(list(todo.values())))
+        for label, part in zip(todo, np.split(v, np.cumsum([len(r) for r in todo.values()])[:-1])):
+            done[label] = {"solutions": len(part), "meet_tolerance": int(np.sum(part <= tol)), "tolerance": tol,
+                           "violation_max": float(part.max()) if len(part) else None}
+            self.say(f"verify {label}: {done[label]['meet_tolerance']} of {len(part)} meet {tol:g} with the "
+                     f"DOP853 reference")
+        group.attrs["verification"] = done
+        self.say(f"verified {len(v)} rows of {len(todo)} methods [{time.perf_counter() - t0:.0f} s]")
 
     def run_all(self) -> dict:
         cfg = self.cfg

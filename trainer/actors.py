@@ -18,6 +18,23 @@ def gpu_request() -> int:
     return 1 if ray.cluster_resources().get("GPU", 0) >= 1 else 0
 
 
+def trainer_cpus(wait_s: float = 10.0) -> int:
+    """CPUs the TrainerActor asks for: 1 beside a GPU, else every CPU of the largest node, or as many as are
+    free after waiting up to wait_s for them (a killed actor's CPUs come back within a second or so; at least 1,
+    so a busy cluster queues the trainer as before). Ray sets an actor's OMP_NUM_THREADS, and so torch's thread
+    count, to its CPU request: with 1 a CPU training ran on one thread while the rest of a laptop idled."""
+    import ray
+    if gpu_request():
+        return 1
+    most = max([1] + [int(n["Resources"].get("CPU", 0)) for n in ray.nodes() if n.get("Alive")])
+    deadline = time.monotonic() + wait_s
+    while True:
+        free = int(ray.available_resources().get("CPU", 0))
+        if free >= most or time.monotonic() > deadline:
+            return max(1, min(most, free))
+        time.sleep(0.2)
+
+
 class _LossReport:
     """Collects the per-epoch lines of fit(); the driver polls them in batches, not per step."""
 
@@ -55,7 +72,7 @@ def fit_in_actor(store_url: str, config, out: str, samplers=("act",), epochs: in
     per-epoch lines to `progress`; the checkpoint path or URL must be reachable from that node. The fit's
     summary with its history."""
     import ray
-    actor = ray.remote(num_cpus=1, num_gpus=gpu_request(), max_concurrency=2)(TrainerActor).remote(
+    actor = ray.remote(num_cpus=trainer_cpus(), num_gpus=gpu_request(), max_concurrency=2)(TrainerActor).remote(
         store_url, config, out)
     try:
         ref = actor.train.remote(tuple(samplers), epochs, resume, thin)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 
 import numpy as np
+import torch
 
 from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS, SolutionStore
 from workers.problem import MODEL_FEATURES, Problem, load_problem
@@ -63,7 +64,7 @@ def fit_store(url: str, config="small", out: str | None = None, samplers: tuple[
                    "dropped_outliers": model.meta["dropped_outliers"], "epochs": len(h["val_loss"]),
                    "val_loss": h["val_loss"][-1], "val_loss_ma50": h["val_loss_ma50"][-1],
                    "train_s": round(float(sum(h["epoch_s"])), 1),
-                   "device": str(next(model.net.parameters()).device)}
+                   "device": str(next(model.net.parameters()).device), "threads": torch.get_num_threads()}
 
 
 def costates_from_features(problem: Problem, x: np.ndarray) -> np.ndarray:

@@ -36,6 +36,8 @@ diversity:
   distinct_fraction: 1.0e-3
   hypervolume_reference: [150, 450]
 evaluation: configs/evaluations/europa_laptop.yaml   # its store, model and training data: the campaign's
+evaluation_samples: 8000             # initializations per method and test level here (the evaluation config's
+                                     # 20,000 took 27 of the demo's ~65 min on a 2-core laptop)
 workers: 2
 batch_size: 1000
 max_inflight: 4

@@ -43,7 +43,7 @@ def _write(d, name="campaign", evaluation_over=None, **over):
            "heldout": {"samples": 300},
            "diversity": {"alpha": 1.0, "reference_solutions": 2, "distinct_fraction": 1e-3,
                          "hypervolume_reference": [150, 450]},
-           "evaluation": str(d / f"{name}_evaluation.yaml"),
+           "evaluation": str(d / f"{name}_evaluation.yaml"), "evaluation_samples": 240,
            "workers": 2, "batch_size": 150, "max_inflight": 4, "rng_seed": 0, **over}
     path = d / f"{name}.yaml"
     path.write_text(yaml.safe_dump(cfg))
@@ -83,6 +83,9 @@ def test_every_stage_is_recorded_and_rounds_add_model_data(campaign_run):
     assert not np.any(np.isclose(batches[batches[:, B["sampler"]] == act, B["alpha"]], 0.97))   # test level unseen
     for r in (0, 1, 2):
         assert stages[f"check_{r}"]["levels"]["0.97"]["samples"] == 300
+    for method in ("act", "dm_w0"):                  # the campaign's evaluation_samples, not the evaluation's 300
+        ev = SolutionStore.open(cfg.url("evaluation", "methods", method)).batches()
+        assert ev[:, B["samples"]].sum() == 240, method
 
 
 def test_every_training_solution_rechecks_with_the_reference(campaign_run):
@@ -226,6 +229,7 @@ def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign
 @pytest.mark.parametrize("change,message", [
     ({"magic": 1}, "unknown key(s) in the campaign: magic"),
     ({"rounds": -1}, "key 'rounds' = -1"),
+    ({"evaluation_samples": 0}, "key 'evaluation_samples' = 0"),
     ({"round": {"new_alphas": [0.97], "samples_per_level": 300}}, "is a training level"),
     ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "solver_stall_evaluations": -1}},
      "key 'round.solver_stall_evaluations' = -1"),

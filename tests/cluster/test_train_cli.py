@@ -49,15 +49,17 @@ def test_train_then_sample(tmp_path):
 
 
 def test_train_in_a_trainer_actor_on_a_ray_cluster(ray_local, tmp_path):
-    """--address: the fit runs in a TrainerActor on the session's Ray; its epoch lines reach the caller."""
+    """--address: the fit runs in a TrainerActor on the session's Ray on all of the node's CPUs (Ray gives an
+    actor as many torch threads as CPUs it asks for); its epoch lines reach the caller."""
     _store(tmp_path / "s.zarr")
     cfg = tmp_path / "tiny.yaml"
-    cfg.write_text(yaml.safe_dump(TINY))
+    cfg.write_text(yaml.safe_dump({**TINY, "threads": 0}))      # 0: torch's default, the actor's CPUs
     res = _cli("train", "--store", str(tmp_path / "s.zarr"), "--config", str(cfg), "--out", str(tmp_path / "m.pt"),
                "--address", ray.get_runtime_context().gcs_address, "--loss-plot", str(tmp_path / "loss.png"))
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout.strip().splitlines()[-1])
     assert summary["samples"] == 400 and summary["epochs"] == 2 and summary["device"] == "cpu"
+    assert summary["threads"] == ray.cluster_resources()["CPU"] == 2
     assert "epoch 1/2" in res.stderr and "epoch 2/2" in res.stderr
     assert (tmp_path / "m.pt").is_file() and (tmp_path / "loss.png").stat().st_size > 1000
 
