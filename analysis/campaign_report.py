@@ -4,6 +4,7 @@ training, the samples and CPU time ACT alone would have needed, and a figure of 
 from __future__ import annotations
 
 import csv
+import os
 from pathlib import Path
 
 import numpy as np
@@ -131,7 +132,7 @@ def write_campaign_report(url: str, out_dir: str) -> Path:
     ev = stages.get("evaluate")
     if ev:
         lines += ["", "## Evaluation at the unseen levels", "",
-                  f"With the last model (`{ev['model']}`): [{ev['report']}]({Path(ev['report']).resolve()})"]
+                  f"With the last model (`{ev['model']}`): [{ev['report']}]({_link(ev['report'], out)})"]
     _plot_rounds(stages, tests, out / "rounds.png")
     lines += ["", "![rounds](rounds.png)", ""]
     path = out / "report.md"
@@ -141,6 +142,15 @@ def write_campaign_report(url: str, out_dir: str) -> Path:
 
 def _times(x) -> str:
     return "-" if x is None else f"{x:.1f}x"
+
+
+def _link(target: str, out: Path) -> str:
+    """target relative to the report's directory (the link survives the report being moved with it), or
+    absolute where the two share no root."""
+    try:
+        return os.path.relpath(Path(target).resolve(), out.resolve())
+    except ValueError:
+        return str(Path(target).resolve())
 
 
 def _plot_rounds(stages: dict, tests, path: Path) -> None:

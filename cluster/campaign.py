@@ -149,11 +149,16 @@ class Campaign:
         if not self.done(f"train_{r}"):
             from trainer.actors import fit_in_actor
             self.release()                      # the CPUs (and a GPU) the TrainerActor needs
-            self.say(f"train {r}: {self.cfg.trainer} on {self.cfg.url('training')}")
+            warm = (self.cfg.url("models", f"round_{r - 1}.pt"), self.cfg.retrain_steps) \
+                if r > 0 and self.cfg.retrain_steps else None
+            self.say(f"train {r}: {self.cfg.trainer} on {self.cfg.url('training')}"
+                     + (f", from round {r - 1}'s weights, {warm[1]} steps" if warm else ""))
             summary = fit_in_actor(self.cfg.url("training"), self.cfg.trainer, model, ("act", "us", "dm"), None,
-                                   True, self.progress, f"train {r}: ", thin=self.cfg.thin_fraction)
+                                   True, self.progress, f"train {r}: ", thin=self.cfg.thin_fraction,
+                                   warm_start=warm)
             self.finish(f"train_{r}", {"model": model, "samples": summary["samples"],
-                                       "val_loss": summary["val_loss"], "train_s": summary["train_s"]})
+                                       "val_loss": summary["val_loss"], "train_s": summary["train_s"],
+                                       "warm_start": warm[0] if warm else None})
         return model
 
     def check(self, r: int, model: str) -> dict:

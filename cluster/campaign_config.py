@@ -30,6 +30,8 @@ class CampaignConfig:
                                           # fraction of the costate ranges (0: all of them)
     dm_steps: int | None
     dm_guidance: float
+    retrain_steps: int | None             # retrains from round 1 on start from the last model's weights and take
+                                          # this many optimiser steps (None: each from scratch, min_steps)
     dm_stall: int | None                  # upper path: SLSQP stall budget of the model's samples (None: the
                                           # problem's search.solver_stall_evaluations)
     target: int                           # solutions per level (all samplers): a level that has them is left out
@@ -80,7 +82,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     held, div = top.section("heldout"), top.section("diversity")
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
     _only(rnd, {"new_alphas", "samples_per_level", "act_share", "thin_fraction", "dm_steps", "dm_guidance",
-                "solver_stall_evaluations"}, "round")
+                "solver_stall_evaluations", "retrain_steps"}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")
     _only(div, {"alpha", "reference_solutions", "distinct_fraction", "hypervolume_reference"}, "diversity")
@@ -102,6 +104,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         act_share=rnd.number("act_share", 0.0, 10.0, default=0.0),
         thin_fraction=rnd.number("thin_fraction", 0.0, 0.5, default=0.0), dm_guidance=rnd.number("dm_guidance", 0.0, 100.0, default=0.0),
         dm_steps=rnd.integer("dm_steps", 1, 100_000) if rnd.has("dm_steps") else None,
+        retrain_steps=(rnd.integer("retrain_steps", 1, 10**7) if rnd.raw("retrain_steps", None) is not None
+                       else None),
         dm_stall=(rnd.integer("solver_stall_evaluations", 0, 1_000_000) if rnd.has("solver_stall_evaluations")
                   else None),
         target=stop.integer("solutions_per_level", 1),

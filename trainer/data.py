@@ -53,12 +53,14 @@ def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation:
 
 
 def fit_store(url: str, config="small", out: str | None = None, samplers: tuple[str, ...] = ("act",),
-              resume: bool = False, epochs: int | None = None, progress=sys.stderr, thin: float = 0.0):
-    """Train on a store's solutions, checkpointing to `out` (path or URL) each epoch; (model, summary)."""
+              resume: bool = False, epochs: int | None = None, progress=sys.stderr, thin: float = 0.0,
+              warm_start: tuple[str, int] | None = None):
+    """Train on a store's solutions, checkpointing to `out` (path or URL) each epoch; (model, summary).
+    warm_start (checkpoint, steps): see trainer.train.fit."""
     features, alphas, problem = training_data(url, tuple(samplers), thin=thin)
     model = fit(features, alphas, config, alpha_range=problem.alpha_range, problem=problem.id,
                 feature_names=list(problem.features), checkpoint=out, resume=resume, progress=progress,
-                epochs=epochs)
+                epochs=epochs, warm_start=warm_start)
     h = model.history
     return model, {"model": model.save(out) if out else None, "problem": problem.id, "samples": len(features),
                    "dropped_outliers": model.meta["dropped_outliers"], "epochs": len(h["val_loss"]),

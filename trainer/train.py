@@ -310,10 +310,27 @@ def load(path: str | Path, problem: str | None = None, features: list[str] | Non
     return Model(net, cfg, norm, tuple(state["alpha_range"]), meta, state["history"])
 
 
+def _warm_weights(location: str | Path, net: torch.nn.Module, ema: torch.nn.Module | None) -> None:
+    """Load a checkpoint's (EMA) weights into net and ema; ConfigError if it is missing or another architecture."""
+    state = read_checkpoint(location)
+    if state is None:
+        raise ConfigError(f"{location}: no such checkpoint to warm-start from")
+    for target in (net, ema):
+        if target is None:
+            continue
+        try:
+            target.load_state_dict(state["weights"])
+        except RuntimeError as exc:
+            raise ConfigError(f"{location}: cannot warm-start from it, another architecture "
+                              f"({str(exc).splitlines()[0]})") from None
+
+
 def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=None, problem: str | None = None,
         feature_names: list[str] | None = None, checkpoint: str | Path | None = None, resume: bool = False,
-        progress=sys.stderr, epochs: int | None = None) -> Model:
-    """Train on features (n, L) in original units at conditions alphas (n,)."""
+        progress=sys.stderr, epochs: int | None = None, warm_start: tuple[str | Path, int] | None = None) -> Model:
+    """Train on features (n, L) in original units at conditions alphas (n,). warm_start (checkpoint, steps): start
+    from that checkpoint's weights (same architecture) and train `steps` optimiser steps at least instead of
+    min_steps (a retrain on a grown set); the normaliser is refitted to the new features either way."""
     cfg = load_config(config)
     features = np.asarray(features, dtype=float)
     alphas = np.asarray(alphas, dtype=float)
@@ -346,6 +363,12 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     history = {"train_loss": [], "val_loss": [], "val_loss_ma50": [], "epoch_s": []}
     start = 0
     state = read_checkpoint(checkpoint) if resume and checkpoint else None
+    min_steps = cfg.min_steps
+    if warm_start is not None:
+        min_steps = warm_start[1]
+        meta["warm_start"] = {"from": str(warm_start[0]), "steps": int(min_steps)}
+        if state is None:                        # a resumed warm start has its weights in its own checkpoint
+            _warm_weights(warm_start[0], net, ema)
     if state is not None:
         net.load_state_dict(state["train"]["net"])
         opt.load_state_dict(state["train"]["opt"])
@@ -359,8 +382,9 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     net_params = list(net.parameters())
     ema_params = list(ema.parameters()) if ema is not None else []
     # a small training set gets more epochs, so that it still sees min_steps optimiser steps
-    total = epochs or max(cfg.epochs, math.ceil(cfg.min_steps / math.ceil(len(zt) / cfg.batch_size)))
-    steps_total = total * math.ceil(len(zt) / cfg.batch_size)
+    per_epoch = math.ceil(len(zt) / cfg.batch_size)
+    total = epochs or max(1 if warm_start else cfg.epochs, math.ceil(min_steps / per_epoch))
+    steps_total = total * per_epoch
     if cfg.lr_schedule == "cosine":
         sched = torch.optim.lr_scheduler.LambdaLR(
             opt, lambda k: 0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(k, steps_total) / steps_total)))

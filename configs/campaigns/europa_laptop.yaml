@@ -23,6 +23,9 @@ round:
                                      # thinned 4.35 % (docs/campaign_europa_laptop)
   dm_steps: 20
   dm_guidance: 0
+  retrain_steps: null                # retrains from scratch; N: from the last model's weights, N steps (1,500 /
+                                     # 3,000 on this config's round 2: 2.8-5.7x cheaper, 0.9 down and 0.75 up,
+                                     # README "The closed loop")
 stop:
   solutions_per_level: 700           # a level with this many solutions (all samplers) gets no more samples,
                                      # and the model's solutions at a level stop there

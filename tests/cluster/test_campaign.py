@@ -38,7 +38,7 @@ def _write(d, name="campaign", evaluation_over=None, **over):
                     "sample_budget_per_level": 12000},
            "trainer": str(trainer_cfg), "rounds": 2,
            "round": {"new_alphas": [0.925], "samples_per_level": 300, "act_share": 0.5, "thin_fraction": 1e-2,
-                     "dm_steps": 5},
+                     "dm_steps": 5, "retrain_steps": 2},
            "stop": {"solutions_per_level": 1000},
            "heldout": {"samples": 300},
            "diversity": {"alpha": 1.0, "reference_solutions": 2, "distinct_fraction": 1e-3,
@@ -83,6 +83,8 @@ def test_every_stage_is_recorded_and_rounds_add_model_data(campaign_run):
     assert not np.any(np.isclose(batches[batches[:, B["sampler"]] == act, B["alpha"]], 0.97))   # test level unseen
     for r in (0, 1, 2):
         assert stages[f"check_{r}"]["levels"]["0.97"]["samples"] == 300
+    assert stages["train_0"]["warm_start"] is None                     # retrains start from the last model
+    assert [stages[f"train_{r}"]["warm_start"] for r in (1, 2)] == [cfg.url("models", f"round_{r}.pt") for r in (0, 1)]
     for method in ("act", "dm_w0"):                  # the campaign's evaluation_samples, not the evaluation's 300
         ev = SolutionStore.open(cfg.url("evaluation", "methods", method)).batches()
         assert ev[:, B["samples"]].sum() == 240, method
@@ -140,6 +142,7 @@ def test_report_has_rounds_savings_and_figure(campaign_run):
     assert (d / "campaign_report" / "rounds.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len((d / "campaign_report" / "rounds.csv").read_text().splitlines()) == 4      # header, rounds 0-2
     assert (d / "campaign_report" / "evaluation" / "report.md").exists()
+    assert "](evaluation/report.md)" in text                 # relative: the report directory can move
 
 
 def _listing(path) -> dict:

@@ -152,6 +152,27 @@ def test_training_resumes_from_its_checkpoint(tiny_model):
     assert more.history["val_loss"][:2] == model.history["val_loss"]
 
 
+def test_warm_start_begins_at_the_checkpoints_weights_and_takes_its_steps(tiny_model, tmp_path):
+    """A retrain from a checkpoint starts at its weights (at a learning rate of ~0 it ends there, where a fresh
+    net ends elsewhere), takes the steps asked (4 at 4 per epoch: one epoch, not the config's two) and records
+    where it started; a missing checkpoint or one of another architecture is refused by name."""
+    model, _, feats = tiny_model
+    ckpt = model.save(tmp_path / "m.pt")                   # (the fixture's own checkpoint is resumed elsewhere)
+    alphas = np.repeat([0.2, 0.6, 1.0], 300)
+    cfg = {**TINY, "learning_rate": 1e-9, "batch_size": 200}
+    fresh = trainer.fit(feats, alphas, {**cfg, "seed": 5}, alpha_range=(0.1, 1.0), progress=None)
+    warm = trainer.fit(feats, alphas, {**cfg, "seed": 5}, alpha_range=(0.1, 1.0), progress=None,
+                       warm_start=(ckpt, 4))
+    assert len(warm.history["val_loss"]) == 1 and warm.meta["warm_start"] == {"from": str(ckpt), "steps": 4}
+    old = model.net.state_dict()
+    assert all(torch.allclose(v, old[k], atol=1e-6) for k, v in warm.net.state_dict().items())
+    assert not all(torch.allclose(v, old[k], atol=1e-6) for k, v in fresh.net.state_dict().items())
+    with pytest.raises(ConfigError, match="another architecture"):
+        trainer.fit(feats, alphas, {**TINY, "arch": "mlp", "mlp_width": 16}, progress=None, warm_start=(ckpt, 4))
+    with pytest.raises(ConfigError, match="no such checkpoint"):
+        trainer.fit(feats, alphas, TINY, progress=None, warm_start=(tmp_path / "none.pt", 4))
+
+
 def test_checkpoints_go_to_urls_too(tiny_model):
     """fsspec URLs (here the in-process memory:// filesystem; s3:// and gs:// go the same way) for the model and
     for fit's per-epoch, resumable checkpoint."""

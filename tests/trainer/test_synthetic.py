@@ -13,9 +13,10 @@ LEVELS = [0.0, 0.25, 0.5, 0.75, 1.0]
 def model():
     rng = np.random.default_rng(0)
     x = np.concatenate([synthetic.sample(a, 3000, rng) for a in LEVELS])
-    # `small` at half its width and a higher learning rate (6,000 steps, ~2 min here against ~6 at full width);
-    # its learned spreads are within 1.4x of the truth, the check's bound 1.8x
-    return trainer.fit(x, np.repeat(LEVELS, 3000), {"threads": 2, "mlp_width": 128, "learning_rate": 1e-3},
+    # `small` at a quarter of its width and a higher learning rate (6,000 steps, ~80 s here against ~140 s at
+    # half width): its learned spreads are within 1.6x of the truth (the check's bound 1.8x), the weights within
+    # 0.04 (0.05), the energy distance 0.0064 (0.01)
+    return trainer.fit(x, np.repeat(LEVELS, 3000), {"threads": 2, "mlp_width": 64, "learning_rate": 1e-3},
                        progress=None)
 
 
