@@ -43,6 +43,11 @@ def novel_mask(x: np.ndarray, reference: np.ndarray, ranges: np.ndarray, fractio
     return d > fraction
 
 
+def novel_distinct_mask(x: np.ndarray, reference: np.ndarray, ranges: np.ndarray, fraction: float) -> np.ndarray:
+    """The distinct representatives of x (distinct_mask) that are also novel against reference (novel_mask)."""
+    return distinct_mask(x, ranges, fraction) & novel_mask(x, reference, ranges, fraction)
+
+
 def binomial_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Exact (Clopper-Pearson) interval of the success probability after k successes in n trials. For rare
     successes it is the paper's Poisson (Garwood) interval divided by n; unlike that one it stays inside [0, 1]

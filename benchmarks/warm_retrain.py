@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from analysis.evaluation import SOL, costate_space
-from analysis.metrics import distinct_mask, novel_mask
+from analysis.metrics import novel_distinct_mask
 from cluster.campaign_config import load_campaign_config
 from cluster.local_search import search_costates
 from store.zarr_store import SolutionStore
@@ -56,8 +56,7 @@ def main() -> None:
             run = search_costates(problem.id, lam, alpha, problem.feasibility_tolerance, args.workers, progress=None)
             ok = run.screened["feasible"]
             sol = lam[ok][:, [j - SOL["lr1"] for j in free]]
-            keep = distinct_mask(sol, ranges, cfg.distinct_fraction) & novel_mask(
-                sol, training[:, free], ranges, cfg.distinct_fraction)
+            keep = novel_distinct_mask(sol, training[:, free], ranges, cfg.distinct_fraction)
             print(json.dumps({"model": label, "round": r, "alpha": alpha, "samples": args.samples,
                               "feasible_pct": round(100 * ok.mean(), 2), "novel_distinct": int(keep.sum()),
                               "epochs": len(h["val_loss"]), "train_wall_s": None if wall is None else round(wall),

@@ -24,7 +24,7 @@ import ray
 import zarr
 
 from analysis.evaluation import BAT, costate_space, level_rows, method_metrics
-from analysis.metrics import distinct_mask, novel_mask
+from analysis.metrics import novel_distinct_mask
 from store.zarr_store import SolutionStore, StoreError
 from workers.problem import load_problem
 from workers.samplers import uniform_costates
@@ -154,9 +154,7 @@ class Evaluation:
             label = f"jitter_bw{bw:g}"
             self.method(label, h, pool, bw, group="selection")
             rows, _, _ = level_rows(SolutionStore.open(f"{cfg.store.rstrip('/')}/selection/{label}"), h)
-            keep = distinct_mask(rows[:, free], ranges, cfg.distinct_fraction) & novel_mask(
-                rows[:, free], pool[:, free], ranges, cfg.distinct_fraction)
-            scores[bw] = int(keep.sum())
+            scores[bw] = int(novel_distinct_mask(rows[:, free], pool[:, free], ranges, cfg.distinct_fraction).sum())
         best = max(cfg.jitter_bandwidths, key=lambda b: (scores[b], -b))
         self.say(f"jitter bandwidth {best:g} of the ranges (novel distinct at the holdout alpha {h:g}: "
                  f"{', '.join(f'{b:g}: {n}' for b, n in scores.items())})")
