@@ -242,10 +242,9 @@ class Campaign:
         at = new_r & np.isclose(rows[:, SOL["alpha"]], c.diversity_alpha)
         energy = (energy_distance(rows[at][:, free] / ranges, ref[:, free] / ranges, np.random.default_rng(0))
                   if at.sum() >= 2 and len(ref) >= 2 else None)
-        dm = [v["dm"] for v in per.values() if "dm" in v]
         record = {"levels": per, "added": int(new_r.sum()), "training_set": len(rows),
                   "novel_share": float(novel.mean()) if len(novel) else 0.0,
-                  "dm_yield_pct": 100 * sum(v["solutions"] for v in dm) / max(1, sum(v["samples"] for v in dm)),
+                  "dm_yield_pct": _dm_yield_pct({"levels": per}, [a for a, v in per.items() if "dm" in v]),
                   "energy_distance": energy, "marks": marks}
         self.say(f"round {r}: added {record['added']} ({100 * record['novel_share']:.0f} % novel), model yield "
                  f"{record['dm_yield_pct']:.2f} %, training set {record['training_set']}"
@@ -258,8 +257,15 @@ class Campaign:
         if now["novel_share"] < c.min_novel_share:
             return f"round {r}: novel share {now['novel_share']:.2f} < {c.min_novel_share}"
         before = self.done(f"round_{r - 1}") if r > 1 else None
-        if before and now["dm_yield_pct"] < c.min_yield_ratio * before["dm_yield_pct"]:
-            return f"round {r}: model yield {now['dm_yield_pct']:.2f} % < {c.min_yield_ratio} x round {r - 1}'s"
+        # over the levels both rounds sampled: a round at other levels (a new level alone, say, once the rest
+        # reached the target) has another yield for that reason alone
+        common = [a for a, lv in now["levels"].items()
+                  if "dm" in lv and "dm" in (before or {}).get("levels", {}).get(a, {})]
+        if common:
+            y_now, y_before = (_dm_yield_pct(rec, common) for rec in (now, before))
+            if y_now < c.min_yield_ratio * y_before:
+                return (f"round {r}: model yield {y_now:.2f} % < {c.min_yield_ratio} x round {r - 1}'s "
+                        f"{y_before:.2f} % at alpha {', '.join(common)}")
         return None
 
     def verify(self) -> dict:
@@ -320,6 +326,12 @@ class Campaign:
         report = write_campaign_report(c.store, c.report)
         self.say(f"report: {report}")
         return {"store": c.store, "report": str(report), "stopped": self.group.attrs["stopped"]}
+
+
+def _dm_yield_pct(record: dict, levels: list[str]) -> float:
+    """A round record's model solutions per model sample over the given levels, in percent."""
+    dm = [record["levels"][a]["dm"] for a in levels]
+    return 100 * sum(v["solutions"] for v in dm) / max(1, sum(v["samples"] for v in dm))
 
 
 def _samples_per_level(batches: np.ndarray, sampler: str) -> dict:

@@ -229,6 +229,23 @@ def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign
         assert keys == _keys(_committed_batches(cfg.url(part))), part
 
 
+def test_the_yield_rule_compares_the_levels_both_rounds_sampled(tmp_path):
+    """A round at the new level alone (the others at their target) is not stopped for its lower yield than a
+    round at every level: only the levels both rounds sampled count."""
+    cfg = load_campaign_config(_write(tmp_path, name="rule", stop={"solutions_per_level": 1000,
+                                                                   "min_yield_ratio": 0.5}))
+    c = Campaign(cfg, progress=None)
+
+    def rec(solutions):
+        return {"novel_share": 1.0, "levels": {a: {"dm": {"samples": 1000, "solutions": k}}
+                                               for a, k in solutions.items()}}
+
+    c.group.attrs["stages"] = {"round_2": rec({"0.9": 500, "0.925": 50}), "round_3": rec({"0.925": 100})}
+    assert c.stop_reason(3) is None                   # 5 -> 10 % at 0.925 (27.5 -> 10 % over all levels)
+    c.group.attrs["stages"] = {"round_2": rec({"0.9": 500, "0.925": 50}), "round_3": rec({"0.9": 200, "0.925": 20})}
+    assert c.stop_reason(3) == "round 3: model yield 11.00 % < 0.5 x round 2's 27.50 % at alpha 0.9, 0.925"
+
+
 @pytest.mark.parametrize("change,message", [
     ({"magic": 1}, "unknown key(s) in the campaign: magic"),
     ({"rounds": -1}, "key 'rounds' = -1"),
