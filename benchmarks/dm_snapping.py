@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from analysis.evaluation import SOL
-from cluster.local_search import search_costates
+from cluster.local_search import feasible_at
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
 from trainer.train import load
@@ -35,11 +35,6 @@ class BlendedDenoiser(torch.nn.Module):
     def forward(self, z, n, alpha, drop):
         a1, a2 = torch.full_like(alpha, self.u1), torch.full_like(alpha, self.u2)
         return (1 - self.t) * self.inner(z, n, a1, drop) + self.t * self.inner(z, n, a2, drop)
-
-
-def feasible_at(problem, lam: np.ndarray, alpha: float, workers: int) -> np.ndarray:
-    return search_costates(problem.id, lam, alpha, problem.feasibility_tolerance, workers,
-                           progress=None).screened["feasible"]
 
 
 def main() -> None:

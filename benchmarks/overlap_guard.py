@@ -16,17 +16,12 @@ import time
 import numpy as np
 
 from analysis.evaluation import SOL
-from cluster.local_search import search_costates
+from cluster.local_search import feasible_at
 from store.zarr_store import SAMPLERS, SolutionStore
 from trainer.data import costates_from_features, thin_model_rows
 from trainer.train import fit
 from workers.problem import load_problem
 from workers.warm_starts import LAM
-
-
-def feasible(problem, lam: np.ndarray, alpha: float, workers: int) -> np.ndarray:
-    return search_costates(problem.id, lam, alpha, problem.feasibility_tolerance, workers,
-                           progress=None).screened["feasible"]
 
 
 def main() -> None:
@@ -54,7 +49,7 @@ def main() -> None:
         idx = np.flatnonzero((alphas == level) & model_rows)
         for j in (i - 1, i + 1):
             if 0 <= j < len(levels) and len(idx):
-                shared[idx[feasible(problem, rows[idx][:, LAM], float(levels[j]), args.workers)]] = True
+                shared[idx[feasible_at(problem, rows[idx][:, LAM], float(levels[j]), args.workers)]] = True
         per_level[f"{level:g}"] = {"model_rows": len(idx), "feasible_at_a_neighbour": int(shared[idx].sum())}
     print(json.dumps({"rows": len(rows), "shared": int(shared.sum()), "levels": per_level,
                       "screening_s": round(time.perf_counter() - t0, 1)}), flush=True)
@@ -64,7 +59,7 @@ def main() -> None:
         model = fit(features[keep], rows[keep, SOL["alpha"]], args.trainer, alpha_range=problem.alpha_range,
                     problem=problem.id, feature_names=list(problem.features), progress=None)
         train_s = time.perf_counter() - t0
-        held = {f"{a:g}": round(100 * float(feasible(
+        held = {f"{a:g}": round(100 * float(feasible_at(
             problem, costates_from_features(problem, model.sample(a, args.samples, seed=args.seed)), a,
             args.workers).mean()), 2) for a in args.test_alphas}
         print(json.dumps({"training": name, "rows": int(keep.sum()), "train_s": round(train_s),

@@ -66,3 +66,10 @@ def search_costates(problem: str, lam: np.ndarray, alpha: float, delta: float | 
                    f"samples {done}/{samples}, passed screening {passed}{solved}", " samples")
     all_screened = {k: np.concatenate([s[k] for s in screened]) for k in screened[0]}
     return SearchRun(all_screened, concat_records(records), time.perf_counter() - t0, cpu, workers)
+
+
+def feasible_at(problem, lam: np.ndarray, alpha: float, workers: int) -> np.ndarray:
+    """Mask of the initial costates lam (n, 7) that screen feasible at alpha at the problem's feasibility tolerance
+    (the lower path's test of a solution), over `workers` local processes; problem: a loaded Problem."""
+    return search_costates(problem.id, lam, alpha, problem.feasibility_tolerance, workers,
+                           progress=None).screened["feasible"]
