@@ -27,7 +27,7 @@ import yaml
 
 from analysis.evaluation import SOL, costate_space
 from analysis.metrics import distinct_mask, novel_mask
-from cluster.local_search import search_costates
+from cluster.local_search import feasible_at
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
 from trainer.train import CONFIG_DIR, PRECISIONS, Model, fit
@@ -125,9 +125,7 @@ def main() -> None:
                 "epochs_trained": len(model.history["val_loss"]), "training_solutions": int(keep.sum())}
         print(f"{name}: trained {train_s:.0f} s, val {model.history['val_loss'][-1]:.4f}", file=sys.stderr)
     lam = np.concatenate([c["lam"] for c in candidates.values()])
-    run = search_costates(problem.id, lam, args.holdout, problem.feasibility_tolerance, args.workers,
-                          progress=None)
-    feasible = run.screened["feasible"]
+    feasible = feasible_at(problem, lam, args.holdout, args.workers)
     offset = 0
     results = []
     for label, c in candidates.items():

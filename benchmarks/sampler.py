@@ -18,7 +18,7 @@ import torch
 
 import trainer
 from analysis.metrics import binomial_interval
-from cluster.local_search import search_costates
+from cluster.local_search import feasible_at
 from trainer.data import costates_from_features
 from trainer.train import Model, native_bfloat16
 from workers.problem import load_problem
@@ -52,9 +52,8 @@ def main() -> None:
         seconds = time.perf_counter() - t0
         row = {"seconds": round(seconds, 2), "samples_per_s": round(N / seconds)}
         if args.screen:
-            run = search_costates(problem.id, costates_from_features(problem, x[:args.screen]), args.alpha,
-                                  problem.feasibility_tolerance, args.workers, progress=None)
-            k = int(run.screened["feasible"].sum())
+            k = int(feasible_at(problem, costates_from_features(problem, x[:args.screen]), args.alpha,
+                                args.workers).sum())
             lo, hi = binomial_interval(k, args.screen)
             row.update({"screened": args.screen, "feasible": k, "feasible_pct": round(100 * k / args.screen, 2),
                         "feasible_pct_95": [round(100 * lo, 2), round(100 * hi, 2)]})

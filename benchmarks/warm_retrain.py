@@ -19,7 +19,7 @@ import numpy as np
 from analysis.evaluation import SOL, costate_space
 from analysis.metrics import novel_distinct_mask
 from cluster.campaign_config import load_campaign_config
-from cluster.local_search import search_costates
+from cluster.local_search import feasible_at
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features, fit_store
 from trainer.train import load
@@ -53,8 +53,7 @@ def main() -> None:
         for alpha in cfg.evaluation.test_alphas:
             x = model.sample(alpha, args.samples, steps=cfg.dm_steps, guidance=cfg.dm_guidance, seed=args.seed)
             lam = costates_from_features(problem, x)
-            run = search_costates(problem.id, lam, alpha, problem.feasibility_tolerance, args.workers, progress=None)
-            ok = run.screened["feasible"]
+            ok = feasible_at(problem, lam, alpha, args.workers)
             sol = lam[ok][:, [j - SOL["lr1"] for j in free]]
             keep = novel_distinct_mask(sol, training[:, free], ranges, cfg.distinct_fraction)
             print(json.dumps({"model": label, "round": r, "alpha": alpha, "samples": args.samples,
