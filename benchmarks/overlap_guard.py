@@ -18,7 +18,8 @@ import numpy as np
 from analysis.evaluation import SOL
 from cluster.local_search import feasible_at
 from store.zarr_store import SAMPLERS, SolutionStore
-from trainer.data import costates_from_features, thin_model_rows
+from trainer.data import costates_from_features
+from trainer.rows import thin_model_rows
 from trainer.train import fit
 from workers.problem import load_problem
 from workers.warm_starts import LAM

@@ -6,11 +6,14 @@
     round r   the SamplerActor's costates at every training level (the seed's and new ones in between) that
               lacks the per-level target, screened / solved by the SearchWorkers into the same training store
               (sampler dm), beside ACT samples as a collapse guard; then train r and check r on the union
+    guard r   (round.overlap_guard) the model's rows that would enter training, screened at the neighbouring
+              training levels: those feasible there too stay out of train r and later
     evaluate  `lowthrust evaluate` at the test levels with the last model, and the report
 
 Layout under the campaign store URL: training/ (one solution store: every round's solutions, rounds told apart
 by the batch ranges recorded here), heldout/round_R/ (the checks), reference/ (held-out ACT solutions at one
-level, for the energy distance), models/round_R.pt, evaluation/. The root group's attributes record every
+level, for the energy distance), overlap_guard/ (a table: each guarded model row's id and whether it is shared
+with a neighbouring level), models/round_R.pt, evaluation/. The root group's attributes record every
 finished stage with its figures, so a rerun continues at the first unfinished one and never redoes a finished
 batch (the pipeline resumes inside a stage).
 
@@ -30,10 +33,13 @@ import zarr
 
 from analysis.evaluation import BAT, SOL, costate_space
 from analysis.metrics import hypervolume, novel_mask
+from store.table import Table
 from store.zarr_store import SAMPLERS, SolutionStore
+from trainer.rows import model_row_keys, training_rows
 from trainer.synthetic import energy_distance
 from workers.problem import load_problem
 from workers.progress import report
+from workers.warm_starts import LAM
 
 from .campaign_config import CampaignConfig, load_campaign_config
 from .evaluation import Evaluation, verify_rows
@@ -43,6 +49,8 @@ from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
 
 VERIFY_BLOCK = 1024          # training rows per worker re-checked between two records of the verification
+GUARD_COLUMNS = ("alpha", "batch", "sample", "shared")   # a model row's id (model_row_keys) and its verdict
+TRAINING_SAMPLERS = ("act", "us", "dm")
 
 
 class Campaign:
@@ -151,15 +159,72 @@ class Campaign:
             self.release()                      # the CPUs (and a GPU) the TrainerActor needs
             warm = (self.cfg.url("models", f"round_{r - 1}.pt"), self.cfg.retrain_steps) \
                 if r > 0 and self.cfg.retrain_steps else None
+            exclude = self.guarded()
             self.say(f"train {r}: {self.cfg.trainer} on {self.cfg.url('training')}"
-                     + (f", from round {r - 1}'s weights, {warm[1]} steps" if warm else ""))
-            summary = fit_in_actor(self.cfg.url("training"), self.cfg.trainer, model, ("act", "us", "dm"), None,
+                     + (f", from round {r - 1}'s weights, {warm[1]} steps" if warm else "")
+                     + (f", without {len(exclude)} model rows shared with a neighbouring level"
+                        if exclude is not None else ""))
+            summary = fit_in_actor(self.cfg.url("training"), self.cfg.trainer, model, TRAINING_SAMPLERS, None,
                                    True, self.progress, f"train {r}: ", thin=self.cfg.thin_fraction,
-                                   warm_start=warm)
+                                   warm_start=warm, exclude=exclude)
             self.finish(f"train_{r}", {"model": model, "samples": summary["samples"],
                                        "val_loss": summary["val_loss"], "train_s": summary["train_s"],
-                                       "warm_start": warm[0] if warm else None})
+                                       "warm_start": warm[0] if warm else None,
+                                       "excluded": None if exclude is None else len(exclude)})
         return model
+
+    def guard_table(self) -> Table:
+        if "overlap_guard" not in self.group:
+            return Table.create(self.group, "overlap_guard", GUARD_COLUMNS, "row", {})
+        return Table(self.group["overlap_guard"])
+
+    def guarded(self) -> np.ndarray | None:
+        """Ids (model_row_keys) of the model rows the overlap guard keeps out of training (None: no guard)."""
+        if not self.cfg.overlap_guard:
+            return None
+        t = self.guard_table()
+        rows = t.read(t.length())
+        return rows[rows[:, 3] > 0, :3]
+
+    def guard(self, r: int) -> dict | None:
+        """The overlap guard before train r: each model row that would enter training (thinned) and no earlier
+        guard screened, screened at the training levels next to its own; feasible at one of them, it stays out.
+        The model crowds into the costates feasible at two levels 0.1 apart and loses the levels in between
+        (benchmarks/overlap_guard.py). Verdicts land in the table before the stage is recorded, so a rerun
+        screens only the rows it lacks."""
+        stage = f"guard_{r}"
+        if not self.cfg.overlap_guard or self.done(stage):
+            return self.done(stage)
+        c, t0 = self.cfg, time.perf_counter()
+        table = self.guard_table()
+        seen = {tuple(k) for k in table.read(table.length())[:, :3].tolist()}
+        rows = training_rows(self.training_rows()[0], TRAINING_SAMPLERS, thin=c.thin_fraction)
+        rows = rows[rows[:, SOL["sampler"]] == SAMPLERS.index("dm")]
+        keys = model_row_keys(rows)
+        new = np.array([tuple(k) not in seen for k in keys.tolist()], dtype=bool)
+        rows, keys = rows[new], keys[new]
+        levels = list(c.levels)
+        shared = np.zeros(len(rows), dtype=bool)
+        jobs = []                                         # (row indices, ref of their feasibility at a neighbour)
+        for i, a in enumerate(levels):
+            idx = np.flatnonzero(np.isclose(rows[:, SOL["alpha"]], a))
+            for j in (i - 1, i + 1):
+                if 0 <= j < len(levels) and len(idx):
+                    for part in np.array_split(idx, len(self.workers)):
+                        if len(part):
+                            w = self.workers[len(jobs) % len(self.workers)]
+                            jobs.append((part, w.feasible_at.remote(rows[part][:, LAM], levels[j])))
+        self.say(f"guard {r}: {len(rows)} model rows screened at their neighbouring levels")
+        for n, (part, ref) in enumerate(jobs, 1):
+            shared[part] |= ray.get(ref)
+            report(self.progress, "guard", n, len(jobs), f"guard {r}: {n}/{len(jobs)} screenings", " screenings")
+        table.append(np.column_stack([keys, shared]))
+        per = {f"{a:g}": {"screened": int(at.sum()), "shared": int(shared[at].sum())}
+               for a in levels if (at := np.isclose(rows[:, SOL["alpha"]], a)).any()}
+        record = self.finish(stage, {"screened": len(rows), "shared": int(shared.sum()), "levels": per,
+                                     "screen_s": round(time.perf_counter() - t0, 1)})
+        self.say(f"guard {r}: {record['shared']} of {record['screened']} shared with a neighbouring level")
+        return record
 
     def check(self, r: int, model: str) -> dict:
         """The round-r model's held-out feasibility at each test level."""
@@ -312,6 +377,7 @@ class Campaign:
                     if record is None:
                         stopped = f"round {r}: every level has {c.target} solutions"
                         break
+                self.guard(r)
                 model = self.train(r)
                 self.check(r, model)
                 stopped = self.stop_reason(r)

@@ -28,6 +28,9 @@ class CampaignConfig:
     act_share: float                      # ACT samples beside the model's, as a share of them
     thin_fraction: float                  # collapse guard: the model's rows enter training thinned at this
                                           # fraction of the costate ranges (0: all of them)
+    overlap_guard: bool                   # the model's rows that also screen feasible at a neighbouring training
+                                          # level stay out of training (the model crowds into that overlap and
+                                          # loses the levels in between: README "The closed loop")
     dm_steps: int | None
     dm_guidance: float
     retrain_steps: int | None             # retrains from round 1 on start from the last model's weights and take
@@ -81,8 +84,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     seed, rnd, stop = top.section("seed"), top.section("round"), top.section("stop")
     held, div = top.section("heldout"), top.section("diversity")
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
-    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "thin_fraction", "dm_steps", "dm_guidance",
-                "solver_stall_evaluations", "retrain_steps"}, "round")
+    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "thin_fraction", "overlap_guard", "dm_steps",
+                "dm_guidance", "solver_stall_evaluations", "retrain_steps"}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")
     _only(div, {"alpha", "reference_solutions", "distinct_fraction", "hypervolume_reference"}, "diversity")
@@ -102,7 +105,9 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         trainer=top.string("trainer"), rounds=top.integer("rounds", 0, 1000),
         new_alphas=new_alphas, round_samples=rnd.integer("samples_per_level", 1),
         act_share=rnd.number("act_share", 0.0, 10.0, default=0.0),
-        thin_fraction=rnd.number("thin_fraction", 0.0, 0.5, default=0.0), dm_guidance=rnd.number("dm_guidance", 0.0, 100.0, default=0.0),
+        thin_fraction=rnd.number("thin_fraction", 0.0, 0.5, default=0.0),
+        overlap_guard=rnd.boolean("overlap_guard", default=False),
+        dm_guidance=rnd.number("dm_guidance", 0.0, 100.0, default=0.0),
         dm_steps=rnd.integer("dm_steps", 1, 100_000) if rnd.has("dm_steps") else None,
         retrain_steps=(rnd.integer("retrain_steps", 1, 10**7) if rnd.raw("retrain_steps", None) is not None
                        else None),

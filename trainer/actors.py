@@ -57,10 +57,10 @@ class TrainerActor:
         self.report = _LossReport()
 
     def train(self, samplers=("act",), epochs: int | None = None, resume: bool = True, thin: float = 0.0,
-              warm_start: tuple[str, int] | None = None) -> dict:
+              warm_start: tuple[str, int] | None = None, exclude: np.ndarray | None = None) -> dict:
         """Fit and write the checkpoint; a restarted actor resumes from the last epoch's checkpoint."""
         model, summary = fit_store(self.store_url, self.config, self.out, tuple(samplers), resume, epochs,
-                                   progress=self.report, thin=thin, warm_start=warm_start)
+                                   progress=self.report, thin=thin, warm_start=warm_start, exclude=exclude)
         return {**summary, "history": model.history}
 
     def progress(self, since: int = 0) -> list[str]:
@@ -69,7 +69,7 @@ class TrainerActor:
 
 def fit_in_actor(store_url: str, config, out: str, samplers=("act",), epochs: int | None = None,
                  resume: bool = False, progress=None, prefix: str = "", thin: float = 0.0,
-                 warm_start: tuple[str, int] | None = None) -> dict:
+                 warm_start: tuple[str, int] | None = None, exclude: np.ndarray | None = None) -> dict:
     """Fit in a TrainerActor on the connected Ray cluster (on a GPU node when there is one), relaying its
     per-epoch lines to `progress`; the checkpoint path or URL must be reachable from that node. The fit's
     summary with its history."""
@@ -77,7 +77,7 @@ def fit_in_actor(store_url: str, config, out: str, samplers=("act",), epochs: in
     actor = ray.remote(num_cpus=trainer_cpus(), num_gpus=gpu_request(), max_concurrency=2)(TrainerActor).remote(
         store_url, config, out)
     try:
-        ref = actor.train.remote(tuple(samplers), epochs, resume, thin, warm_start)
+        ref = actor.train.remote(tuple(samplers), epochs, resume, thin, warm_start, exclude)
         seen, done = 0, []
         while not done:
             done, _ = ray.wait([ref], timeout=2.0)

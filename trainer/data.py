@@ -8,45 +8,23 @@ import sys
 import numpy as np
 import torch
 
-from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS, SolutionStore
+from store.zarr_store import SOLUTION_COLUMNS, SolutionStore
 from workers.problem import MODEL_FEATURES, Problem, load_problem
 
+from .rows import training_rows
 from .train import fit
 
 _COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 LAMBDA = MODEL_FEATURES[2:]                      # lambda_r0, lambda_v0
 
 
-def thin_model_rows(rows: np.ndarray, fraction: float) -> np.ndarray:
-    """Mask of solution rows keeping every row of the other samplers and, per level, only the model's (sampler
-    dm) rows farther than `fraction` of the costate ranges (inf-norm) from every row kept before them: a closed
-    loop trained on all its own samples sharpens onto them and loses the unseen levels (docs: the campaign)."""
-    from analysis.evaluation import costate_space
-    from analysis.metrics import distinct_mask
-    model = rows[:, _COL["sampler"]] == SAMPLERS.index("dm")
-    keep = ~model
-    free, ranges = costate_space(rows)
-    alphas = np.round(rows[:, _COL["alpha"]], 9)
-    for a in np.unique(alphas[model]):
-        level = np.flatnonzero(alphas == a)
-        order = level[np.argsort(model[level], kind="stable")]          # the other samplers' rows first
-        keep[order[distinct_mask(rows[order][:, free], ranges, fraction)]] = True
-    return keep
-
-
 def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation: float | None = None,
-                  thin: float = 0.0):
-    """(features (n, L), alphas (n,), problem) of the committed solutions in the store at url; thin > 0: the
-    model's own rows thinned as thin_model_rows does."""
+                  thin: float = 0.0, exclude: np.ndarray | None = None):
+    """(features (n, L), alphas (n,), problem) of the committed solutions in the store at url that training_rows
+    keeps."""
     store = SolutionStore.open(url)
     problem = load_problem(store.problem_id)
-    rows = store.solutions()
-    mask = np.isin(rows[:, _COL["sampler"]], [SAMPLERS.index(s) for s in samplers])
-    if max_violation is not None:
-        mask &= rows[:, _COL["violation"]] <= max_violation
-    rows = rows[mask]
-    if thin > 0 and len(rows):
-        rows = rows[thin_model_rows(rows, thin)]
+    rows = training_rows(store.solutions(), samplers, max_violation, thin, exclude)
     if len(rows) == 0:
         raise ValueError(f"store {url}: no solutions from samplers {', '.join(samplers)}")
     return rows[:, [_COL[f] for f in problem.features]], rows[:, _COL["alpha"]], problem
@@ -54,10 +32,10 @@ def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation:
 
 def fit_store(url: str, config="small", out: str | None = None, samplers: tuple[str, ...] = ("act",),
               resume: bool = False, epochs: int | None = None, progress=sys.stderr, thin: float = 0.0,
-              warm_start: tuple[str, int] | None = None):
+              warm_start: tuple[str, int] | None = None, exclude: np.ndarray | None = None):
     """Train on a store's solutions, checkpointing to `out` (path or URL) each epoch; (model, summary).
-    warm_start (checkpoint, steps): see trainer.train.fit."""
-    features, alphas, problem = training_data(url, tuple(samplers), thin=thin)
+    warm_start (checkpoint, steps): see trainer.train.fit; thin, exclude: see training_data."""
+    features, alphas, problem = training_data(url, tuple(samplers), thin=thin, exclude=exclude)
     model = fit(features, alphas, config, alpha_range=problem.alpha_range, problem=problem.id,
                 feature_names=list(problem.features), checkpoint=out, resume=resume, progress=progress,
                 epochs=epochs, warm_start=warm_start)

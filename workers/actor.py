@@ -85,5 +85,11 @@ class SearchWorker:
         """Terminal violation of each solution row (SOLUTION_COLUMNS) re-propagated with the DOP853 reference."""
         return reference_violations(self.searcher.scenario, rows)
 
+    def feasible_at(self, lam: np.ndarray, alpha: float) -> np.ndarray:
+        """Mask of the initial costates lam (n, 7) that screen feasible at alpha at the problem's feasibility
+        tolerance (the test a stored solution passed at its own level)."""
+        problem = self.searcher.scenario.problem
+        return self.searcher.run(np.asarray(lam, float), alpha, problem.feasibility_tolerance, None)[0]["feasible"]
+
     def pid(self) -> int:
         return os.getpid()

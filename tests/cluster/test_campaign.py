@@ -14,12 +14,17 @@ import pytest
 import yaml
 import zarr
 
-from cluster.campaign import Campaign
+from cluster.campaign import TRAINING_SAMPLERS, Campaign
 from cluster.campaign_config import load_campaign_config
-from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SolutionStore
+from store.table import Table
+from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore
 from tests.cluster.synthetic_store import TINY
+from trainer.rows import model_row_keys, training_rows
+from workers.search import Searcher
+from workers.warm_starts import LAM
 
 B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
+S = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 
 
 def _write(d, name="campaign", evaluation_over=None, **over):
@@ -38,7 +43,7 @@ def _write(d, name="campaign", evaluation_over=None, **over):
                     "sample_budget_per_level": 12000},
            "trainer": str(trainer_cfg), "rounds": 2,
            "round": {"new_alphas": [0.925], "samples_per_level": 300, "act_share": 0.5, "thin_fraction": 1e-2,
-                     "dm_steps": 5, "retrain_steps": 2},
+                     "overlap_guard": True, "dm_steps": 5, "retrain_steps": 2},
            "stop": {"solutions_per_level": 1000},
            "heldout": {"samples": 300},
            "diversity": {"alpha": 1.0, "reference_solutions": 2, "distinct_fraction": 1e-3,
@@ -88,6 +93,81 @@ def test_every_stage_is_recorded_and_rounds_add_model_data(campaign_run):
     for method in ("act", "dm_w0"):                  # the campaign's evaluation_samples, not the evaluation's 300
         ev = SolutionStore.open(cfg.url("evaluation", "methods", method)).batches()
         assert ev[:, B["samples"]].sum() == 240, method
+
+
+def _rescreen_at_neighbours(searcher, levels, row) -> bool:
+    """Whether a solution row screens feasible at a training level next to its own, with a Searcher of this
+    process (apart from the campaign's actors)."""
+    i = levels.index(next(a for a in levels if np.isclose(a, row[S["alpha"]])))
+    tol = searcher.scenario.problem.feasibility_tolerance
+    return any(searcher.run(row[LAM][None], levels[j], tol, None)[0]["feasible"][0]
+               for j in (i - 1, i + 1) if 0 <= j < len(levels))
+
+
+def test_the_overlap_guard_screens_every_model_row_training_uses_once(campaign_run, europa):
+    """guard_r screens each model row that training would use (thinned) once; its verdicts re-screen the same here,
+    and every training after it leaves out the rows shared with a neighbouring level."""
+    d, cfg, _, _ = campaign_run
+    group = zarr.open_group(cfg.store, mode="r")
+    stages = group.attrs["stages"]
+    table = Table(group["overlap_guard"])
+    verdicts = table.read(table.length())
+    keys = [tuple(k) for k in verdicts[:, :3].tolist()]
+    assert len(keys) == len(set(keys)) == stages["guard_1"]["screened"] + stages["guard_2"]["screened"] > 0
+    assert "guard_0" not in stages and stages["train_0"]["excluded"] == 0     # the seed holds no model rows
+    rows = SolutionStore.open(cfg.url("training")).solutions()
+    thinned = training_rows(rows, TRAINING_SAMPLERS, thin=cfg.thin_fraction)
+    model = thinned[thinned[:, S["sampler"]] == SAMPLERS.index("dm")]
+    assert set(map(tuple, model_row_keys(model).tolist())) == set(keys)      # every one screened, no other
+    shared = verdicts[:, 3] > 0
+    assert stages["train_2"]["samples"] == len(thinned) - shared.sum()
+    assert stages["train_2"]["excluded"] == shared.sum()
+    by_key = {tuple(k): row for k, row in zip(model_row_keys(model).tolist(), model)}
+    searcher = Searcher(europa)
+    for k, verdict in list(zip(keys, shared))[:8]:
+        assert _rescreen_at_neighbours(searcher, list(cfg.levels), by_key[k]) == verdict, k
+
+
+def test_the_overlap_guard_finds_model_rows_feasible_at_a_neighbour(campaign_run, tmp_path, europa):
+    """Model rows planted at 0.925 with the costates of ACT solutions at 0.95 (so feasible there) are shared; the
+    campaign's own model rows beside them get the verdicts a re-screening here gives; a rerun of the stage
+    screens nothing again."""
+    _, done_cfg, _, _ = campaign_run
+    cfg = load_campaign_config(_write(tmp_path, name="planted"))
+    rows = SolutionStore.open(done_cfg.url("training")).solutions()
+    act, dm = SAMPLERS.index("act"), SAMPLERS.index("dm")
+    planted = rows[(rows[:, S["sampler"]] == act) & np.isclose(rows[:, S["alpha"]], 0.95)].copy()
+    planted[:, S["alpha"]], planted[:, S["sampler"]], planted[:, S["batch"]] = 0.925, dm, 0
+    planted[:, S["sample"]] = np.arange(len(planted))
+    own = rows[rows[:, S["sampler"]] == dm].copy()
+    own[:, S["batch"]] += 1000                                     # batch ids apart from the planted batch's
+    store = SolutionStore.create_or_open(cfg.url("training"), "europa_dro", 1, {"test": True})
+    for batch_rows in [planted] + [own[np.isclose(own[:, S["alpha"]], a)] for a in cfg.levels]:
+        if len(batch_rows):
+            batch = np.zeros(len(BATCH_COLUMNS))
+            batch[[B["alpha"], B["sampler"], B["batch"], B["feasible"]]] = (
+                batch_rows[0, S["alpha"]], dm, batch_rows[0, S["batch"]], len(batch_rows))
+            store.append_batch(batch_rows, batch)
+    campaign = Campaign(cfg, progress=None)
+    try:
+        record = campaign.guard(1)
+        assert campaign.guard(1) == record                         # recorded: not screened again
+    finally:
+        campaign.release()
+    table = Table(zarr.open_group(cfg.store, mode="r")["overlap_guard"])
+    verdicts = table.read(table.length())
+    used = training_rows(SolutionStore.open(cfg.url("training")).solutions(), TRAINING_SAMPLERS,
+                         thin=cfg.thin_fraction)
+    assert sorted(map(tuple, verdicts[:, :3].tolist())) == sorted(map(tuple, model_row_keys(used).tolist()))
+    assert len(verdicts) == record["screened"]
+    at = np.isclose(verdicts[:, 0], 0.925) & (verdicts[:, 1] == 0)
+    assert at.sum() > 0 and np.all(verdicts[at, 3] > 0)
+    assert record["levels"]["0.925"]["shared"] >= at.sum()
+    by_key = {tuple(k): r for k, r in zip(model_row_keys(own).tolist(), own)}
+    searcher = Searcher(europa)
+    for k, verdict in list(zip(map(tuple, verdicts[~at, :3].tolist()), verdicts[~at, 3] > 0))[:8]:
+        assert _rescreen_at_neighbours(searcher, list(cfg.levels), by_key[k]) == verdict, k
+    assert len(campaign.guarded()) == int(np.sum(verdicts[:, 3] > 0))
 
 
 def test_every_training_solution_rechecks_with_the_reference(campaign_run):

@@ -3,7 +3,7 @@ per level against what was kept before them."""
 import numpy as np
 
 from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS
-from trainer.data import thin_model_rows
+from trainer.rows import thin_model_rows
 
 C = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 

@@ -1,0 +1,54 @@
+"""Which stored solution rows a model trains on: the samplers', the model's own thinned (the closed loop's collapse
+guard) and those the campaign's overlap guard keeps out; torch-free, so that the campaign driver selects rows
+without loading torch."""
+from __future__ import annotations
+
+import numpy as np
+
+from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS
+
+_COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
+
+
+def thin_model_rows(rows: np.ndarray, fraction: float) -> np.ndarray:
+    """Mask of solution rows keeping every row of the other samplers and, per level, only the model's (sampler
+    dm) rows farther than `fraction` of the costate ranges (inf-norm) from every row kept before them: a closed
+    loop trained on all its own samples sharpens onto them and loses the unseen levels (docs: the campaign)."""
+    from analysis.evaluation import costate_space
+    from analysis.metrics import distinct_mask
+    model = rows[:, _COL["sampler"]] == SAMPLERS.index("dm")
+    keep = ~model
+    free, ranges = costate_space(rows)
+    alphas = np.round(rows[:, _COL["alpha"]], 9)
+    for a in np.unique(alphas[model]):
+        level = np.flatnonzero(alphas == a)
+        order = level[np.argsort(model[level], kind="stable")]          # the other samplers' rows first
+        keep[order[distinct_mask(rows[order][:, free], ranges, fraction)]] = True
+    return keep
+
+
+def model_row_keys(rows: np.ndarray) -> np.ndarray:
+    """The id (alpha, batch, sample) of each solution row (k, 3): unique among one sampler's rows of a store."""
+    return np.column_stack([np.round(rows[:, _COL["alpha"]], 9), rows[:, _COL["batch"]], rows[:, _COL["sample"]]])
+
+
+def excluded_mask(rows: np.ndarray, exclude: np.ndarray) -> np.ndarray:
+    """Mask of the model's (sampler dm) rows whose id (model_row_keys) is one of exclude (k, 3)."""
+    ids = {tuple(k) for k in np.asarray(exclude, float).reshape(-1, 3).tolist()}
+    model = rows[:, _COL["sampler"]] == SAMPLERS.index("dm")
+    return model & np.array([tuple(k) in ids for k in model_row_keys(rows).tolist()], dtype=bool)
+
+
+def training_rows(rows: np.ndarray, samplers: tuple[str, ...] = ("act",), max_violation: float | None = None,
+                  thin: float = 0.0, exclude: np.ndarray | None = None) -> np.ndarray:
+    """The solution rows a model trains on: those of the samplers, within max_violation; thin > 0: the model's
+    own rows thinned as thin_model_rows does; exclude: ids (model_row_keys) of model rows left out after that."""
+    mask = np.isin(rows[:, _COL["sampler"]], [SAMPLERS.index(s) for s in samplers])
+    if max_violation is not None:
+        mask &= rows[:, _COL["violation"]] <= max_violation
+    rows = rows[mask]
+    if thin > 0 and len(rows):
+        rows = rows[thin_model_rows(rows, thin)]
+    if exclude is not None and len(rows):        # after thinning: the campaign's guard screens the thinned rows
+        rows = rows[~excluded_mask(rows, exclude)]
+    return rows
