@@ -214,7 +214,7 @@ class Campaign:
                         if len(part):
                             w = self.workers[len(jobs) % len(self.workers)]
                             jobs.append((part, w.feasible_at.remote(rows[part][:, LAM], levels[j])))
-        self.say(f"guard {r}: {len(rows)} model rows screened at their neighbouring levels")
+        self.say(f"guard {r}: screening {len(rows)} model rows at their neighbouring levels")
         for n, (part, ref) in enumerate(jobs, 1):
             shared[part] |= ray.get(ref)
             report(self.progress, "guard", n, len(jobs), f"guard {r}: {n}/{len(jobs)} screenings", " screenings")

@@ -21,10 +21,11 @@ round:
                                      # than 1 % of the ranges from those kept before them (ACT first); trained
                                      # on all of them the model lost the unseen levels (0.9: 2.0 -> 0.45 %),
                                      # thinned 4.35 % (docs/campaign_europa_laptop)
-  overlap_guard: true                # the model's (thinned) rows that also screen feasible at a neighbouring
-                                     # training level stay out of training: the model crowds into that overlap
-                                     # and loses the levels between (benchmarks/overlap_guard.py: 0.75 4.20 ->
-                                     # 6.93 %, 0.9 11.27 -> 12.87 %)
+  overlap_guard: false               # true: the model's (thinned) rows that also screen feasible at a
+                                     # neighbouring training level stay out of training. On a fixed training
+                                     # set it helped (benchmarks/overlap_guard.py: 0.75 4.20 -> 6.93 %, 0.9
+                                     # 11.27 -> 12.87 %); in the loop (one demo run each) the round-2 model fell
+                                     # to 8.30 / 2.40 % against 10.80 / 4.05 % (README "The closed loop")
   dm_steps: 20
   dm_guidance: 0
   retrain_steps: null                # retrains from scratch; N: from the last model's weights, N steps (1,500 /

@@ -17,7 +17,7 @@ round:
   samples_per_level: 200000
   act_share: 0.1
   thin_fraction: 1.0e-2              # collapse guard (see europa_laptop.yaml)
-  overlap_guard: true                # (see europa_laptop.yaml)
+  overlap_guard: false               # (see europa_laptop.yaml)
 stop:
   solutions_per_level: 27000
   min_novel_share: 0.2
