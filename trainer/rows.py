@@ -41,8 +41,12 @@ def excluded_mask(rows: np.ndarray, exclude: np.ndarray) -> np.ndarray:
 
 def training_rows(rows: np.ndarray, samplers: tuple[str, ...] = ("act",), max_violation: float | None = None,
                   thin: float = 0.0, exclude: np.ndarray | None = None) -> np.ndarray:
-    """The solution rows a model trains on: those of the samplers, within max_violation; thin > 0: the model's
-    own rows thinned as thin_model_rows does; exclude: ids (model_row_keys) of model rows left out after that."""
+    """The solution rows a model trains on, in the order of their ids (alpha, sampler, batch, sample), not the
+    store's (that follows the workers' commit order, and with it a training's batches, thinning and result: two
+    campaign runs of one config trained different models on the same rows): those of the samplers, within
+    max_violation; thin > 0: the model's own rows thinned as thin_model_rows does; exclude: ids (model_row_keys)
+    of model rows left out after that."""
+    rows = rows[np.lexsort([rows[:, _COL[c]] for c in ("sample", "batch", "sampler", "alpha")])]
     mask = np.isin(rows[:, _COL["sampler"]], [SAMPLERS.index(s) for s in samplers])
     if max_violation is not None:
         mask &= rows[:, _COL["violation"]] <= max_violation

@@ -3,7 +3,7 @@ per level against what was kept before them."""
 import numpy as np
 
 from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS
-from trainer.rows import thin_model_rows
+from trainer.rows import thin_model_rows, training_rows
 
 C = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 
@@ -28,3 +28,16 @@ def test_thinning_keeps_other_samplers_and_spreads_the_model_rows(rng):
     assert keep[250:290].sum() >= 35                             # spread model rows mostly kept
     assert not keep[290:390].any()                               # the cluster's copies of kept spread rows
     assert 1 <= keep[390:].sum() <= 5                            # another level: thinned on its own
+
+
+def test_training_rows_do_not_depend_on_the_stores_row_order(rng):
+    """The store's order is the workers' commit order: the same rows in another order train the same model."""
+    lam = rng.uniform(0, 1, (300, 4))
+    rows = np.vstack([_rows(rng, 0.7, "act", lam[:100]), _rows(rng, 0.7, "dm", lam[100:200] * 1e-3 + lam[:100]),
+                      _rows(rng, 0.8, "dm", lam[200:])])
+    rows[:, C["batch"]] = rng.integers(0, 5, len(rows))
+    rows[:, C["sample"]] = np.arange(len(rows))
+    shuffled = rows[rng.permutation(len(rows))]
+    first = training_rows(rows, ("act", "dm"), thin=1e-2)
+    assert 100 < len(first) < len(rows)                                  # the thinning dropped some model rows
+    np.testing.assert_array_equal(first, training_rows(shuffled, ("act", "dm"), thin=1e-2))
