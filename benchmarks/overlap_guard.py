@@ -19,7 +19,7 @@ from analysis.evaluation import SOL
 from cluster.local_search import feasible_at
 from store.zarr_store import SAMPLERS, SolutionStore
 from trainer.data import costates_from_features
-from trainer.rows import thin_model_rows
+from trainer.rows import neighbour_screenings, thin_model_rows
 from trainer.train import fit
 from workers.problem import load_problem
 from workers.warm_starts import LAM
@@ -43,15 +43,14 @@ def main() -> None:
     alphas = np.round(rows[:, SOL["alpha"]], 9)
     levels = np.unique(alphas)
     model_rows = rows[:, SOL["sampler"]] == SAMPLERS.index("dm")
+    model = np.flatnonzero(model_rows)
     shared = np.zeros(len(rows), dtype=bool)
-    per_level = {}
     t0 = time.perf_counter()
-    for i, level in enumerate(levels):
-        idx = np.flatnonzero((alphas == level) & model_rows)
-        for j in (i - 1, i + 1):
-            if 0 <= j < len(levels) and len(idx):
-                shared[idx[feasible_at(problem, rows[idx][:, LAM], float(levels[j]), args.workers)]] = True
-        per_level[f"{level:g}"] = {"model_rows": len(idx), "feasible_at_a_neighbour": int(shared[idx].sum())}
+    for idx, neighbour in neighbour_screenings(alphas[model], levels):
+        idx = model[idx]
+        shared[idx[feasible_at(problem, rows[idx][:, LAM], neighbour, args.workers)]] = True
+    per_level = {f"{level:g}": {"model_rows": int(at.sum()), "feasible_at_a_neighbour": int(shared[at].sum())}
+                 for level in levels for at in [(alphas == level) & model_rows]}
     print(json.dumps({"rows": len(rows), "shared": int(shared.sum()), "levels": per_level,
                       "screening_s": round(time.perf_counter() - t0, 1)}), flush=True)
     features = rows[:, [SOL[f] for f in problem.features]]

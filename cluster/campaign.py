@@ -35,7 +35,7 @@ from analysis.evaluation import BAT, SOL, costate_space
 from analysis.metrics import hypervolume, novel_mask
 from store.table import Table
 from store.zarr_store import SAMPLERS, SolutionStore
-from trainer.rows import model_row_keys, training_rows
+from trainer.rows import model_row_keys, neighbour_screenings, training_rows
 from trainer.synthetic import energy_distance
 from workers.problem import load_problem
 from workers.progress import report
@@ -203,24 +203,20 @@ class Campaign:
         keys = model_row_keys(rows)
         new = np.array([tuple(k) not in seen for k in keys.tolist()], dtype=bool)
         rows, keys = rows[new], keys[new]
-        levels = list(c.levels)
         shared = np.zeros(len(rows), dtype=bool)
         jobs = []                                         # (row indices, ref of their feasibility at a neighbour)
-        for i, a in enumerate(levels):
-            idx = np.flatnonzero(np.isclose(rows[:, SOL["alpha"]], a))
-            for j in (i - 1, i + 1):
-                if 0 <= j < len(levels) and len(idx):
-                    for part in np.array_split(idx, len(self.workers)):
-                        if len(part):
-                            w = self.workers[len(jobs) % len(self.workers)]
-                            jobs.append((part, w.feasible_at.remote(rows[part][:, LAM], levels[j])))
+        for idx, neighbour in neighbour_screenings(rows[:, SOL["alpha"]], c.levels):
+            for part in np.array_split(idx, len(self.workers)):
+                if len(part):
+                    w = self.workers[len(jobs) % len(self.workers)]
+                    jobs.append((part, w.feasible_at.remote(rows[part][:, LAM], neighbour)))
         self.say(f"guard {r}: screening {len(rows)} model rows at their neighbouring levels")
         for n, (part, ref) in enumerate(jobs, 1):
             shared[part] |= ray.get(ref)
             report(self.progress, "guard", n, len(jobs), f"guard {r}: {n}/{len(jobs)} screenings", " screenings")
         table.append(np.column_stack([keys, shared]))
         per = {f"{a:g}": {"screened": int(at.sum()), "shared": int(shared[at].sum())}
-               for a in levels if (at := np.isclose(rows[:, SOL["alpha"]], a)).any()}
+               for a in c.levels if (at := np.isclose(rows[:, SOL["alpha"]], a)).any()}
         record = self.finish(stage, {"screened": len(rows), "shared": int(shared.sum()), "levels": per,
                                      "screen_s": round(time.perf_counter() - t0, 1)})
         self.say(f"guard {r}: {record['shared']} of {record['screened']} shared with a neighbouring level")

@@ -39,6 +39,16 @@ def excluded_mask(rows: np.ndarray, exclude: np.ndarray) -> np.ndarray:
     return model & np.array([tuple(k) in ids for k in model_row_keys(rows).tolist()], dtype=bool)
 
 
+def neighbour_screenings(alphas: np.ndarray, levels) -> list[tuple[np.ndarray, float]]:
+    """Where the overlap guard screens rows at levels alphas (n,): (indices of the rows at a training level, a level
+    next to it in `levels`, ascending) for each level and neighbour."""
+    out = []
+    for i, a in enumerate(levels):
+        idx = np.flatnonzero(np.isclose(alphas, a))
+        out += [(idx, float(levels[j])) for j in (i - 1, i + 1) if 0 <= j < len(levels) and len(idx)]
+    return out
+
+
 def training_rows(rows: np.ndarray, samplers: tuple[str, ...] = ("act",), max_violation: float | None = None,
                   thin: float = 0.0, exclude: np.ndarray | None = None) -> np.ndarray:
     """The solution rows a model trains on, in the order of their ids (alpha, sampler, batch, sample), not the
