@@ -27,13 +27,18 @@ LAMBDA0_ROW = 7               # lambda_r0 is y[7]; the decision costates are row
 
 class SensitivityFlow:
     """y(t) and dy(t)/dlambda_0[free] for one problem and one set of free costates (indices into the 7-vector
-    lambda_0 = (lambda_r, lambda_v, lambda_m)); one compiled integrator per (problem, free, tol)."""
+    lambda_0 = (lambda_r, lambda_v, lambda_m)); one compiled integrator per (problem, free, tol, compact).
 
-    def __init__(self, problem: Problem, free, tol: float):
+    compact: heyoka's compact mode, which compiles the 14 + 14k equations in ~1 s instead of 40-130 s (a cold
+    disk cache, this 2-core machine) and integrates them ~1.3x slower: for a few Jacobians in a fresh process,
+    not for a worker's thousands of solves."""
+
+    def __init__(self, problem: Problem, free, tol: float, compact: bool = False):
         self.problem = problem
         self.free = tuple(int(i) for i in free)
         self.k = len(self.free)
-        self.ta = _sensitivity_integrator(problem.mu, problem.c, problem.radii, problem.dry_mass, tol, self.free)
+        self.ta = _sensitivity_integrator(problem.mu, problem.c, problem.radii, problem.dry_mass, tol, self.free,
+                                            compact)
         self.phi0 = np.zeros((14, self.k))
         self.phi0[[LAMBDA0_ROW + i for i in self.free], range(self.k)] = 1.0
 
@@ -68,7 +73,8 @@ def _saltation(state: np.ndarray, k: int, c: float, tmax: float, dsigma: float) 
 
 
 @lru_cache(maxsize=8)
-def _sensitivity_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, free: tuple):
+def _sensitivity_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, free: tuple,
+                            compact: bool):
     ys = hy.make_vars(*STATE_NAMES)
     rhs, aux = optimal_rhs_exprs(ys, mu, c)
     k = len(free)
@@ -98,7 +104,8 @@ def _sensitivity_integrator(mu: float, c: float, radii: tuple, dry_mass: float, 
     down = hy.event_direction.negative          # impacts and the dry mass stop it, as in the propagator
     t_events = [hy.t_event(switch, callback=on_switch)] + [
         hy.t_event(e, callback=stop, direction=down) for e in stops.values()]
-    return hy.taylor_adaptive(sys, [1.0] * len(sys), t_events=t_events, pars=[0.0, 0.0], tol=tol)
+    return hy.taylor_adaptive(sys, [1.0] * len(sys), t_events=t_events, pars=[0.0, 0.0], tol=tol,
+                            compact_mode=compact)
 
 
 __all__ = ["SensitivityFlow"]

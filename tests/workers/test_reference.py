@@ -25,15 +25,19 @@ def test_componentwise_rhs_equals_the_matrix_form(rng):
 
 def test_one_throttle_arc_equals_scipy_dop853(gto):
     """With no switch (|lambda_v| = 10: full thrust throughout) the lockstep integrator is scipy's DOP853, step
-    for step: the same states to rounding."""
+    for step: at scipy's own step times the states agree to rounding (a different step sequence would leave the
+    dense output's ~1e-12 error there), and over the arc's ~640 steps only that rounding grows."""
     p = gto.problem
     y0 = gto.initial_full_state(np.r_[0.0, 0.0, 0.0, -10.0, 0.0, 0.0, -1.0])
-    t = np.linspace(0.0, 3.0, 7)
-    ours, switches = reference.propagate(y0, 3.0, p.mu, p.tmax(1.0), p.c, t_eval=t)
     theirs = solve_ivp(lambda _t, y: cr3bp.optimal_rhs(y, p.mu, p.tmax(1.0), p.c, 1.0), (0.0, 3.0), y0,
-                       method="DOP853", rtol=1e-12, atol=1e-13, t_eval=t).y.T
+                       method="DOP853", rtol=1e-12, atol=1e-13)
+    steps = theirs.t[1:]
+    ours, switches = reference.propagate(y0, 3.0, p.mu, p.tmax(1.0), p.c, t_eval=steps)
     assert len(switches) == 0
-    np.testing.assert_allclose(ours, theirs, rtol=1e-12, atol=1e-13)
+    # each component's error against its largest value on the arc: rounding, 1e-16 over the first steps, grown to
+    # 5e-13 at t = 3 (numpy 2.4.6) as the costates grow ~400x; the dense output between other steps is ~1e-12
+    error = np.abs(ours - theirs.y.T[1:]) / np.abs(theirs.y.T[1:]).max(axis=0)
+    assert error[:10].max() < 1e-15 and error.max() < 5e-12, (error[:10].max(), error.max())
 
 
 def test_a_batch_equals_each_trajectory_alone(europa, rng):

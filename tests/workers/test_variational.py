@@ -11,12 +11,14 @@ from workers.samplers import draw
 from workers.variational import SensitivityFlow
 
 TOL = 1e-15            # both integrations: the finite differences' error is then the h^2 truncation
+# heyoka's compact mode: the same equations and saltation compiled in ~1 s instead of 80-130 s at this tolerance
+# (a cold disk cache); the solver's own (default) integrator is checked in tests/workers/test_local_solve.py
 
 
 def _flows(scenario):
     p = dataclasses.replace(scenario.problem, fast_math=False)
     free = [0, 1, 3, 4] if p.planar else [0, 1, 2, 3, 4, 5]
-    return p, free, OptimalFlow(p, TOL), SensitivityFlow(p, free, TOL)
+    return p, free, OptimalFlow(p, TOL), SensitivityFlow(p, free, TOL, compact=True)
 
 
 def _central(flow, scenario, lam, free, t, tmax, h):
