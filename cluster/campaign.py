@@ -65,8 +65,9 @@ class Campaign:
 
     @property
     def sampler(self):
-        """The SamplerActor of the model stages between two trainings (a check and the next round use the same
-        model); released before training, which may need the GPU it holds."""
+        """The SamplerActor of the model stages (each call names its model); released before a training on a
+        cluster with a GPU, which the TrainerActor may need. On CPUs it holds none and stays (a new one costs
+        seconds of torch import)."""
         if self._sampler is None:
             self._sampler = sampler_actor()
         return self._sampler
@@ -79,11 +80,14 @@ class Campaign:
             self._workers = search_workers(self.cfg.problem, self.cfg.workers)
         return self._workers
 
-    def release(self) -> None:
-        """Kill the SearchWorkers and the SamplerActor (they start again when next used)."""
-        for actor in [*(self._workers or []), *([self._sampler] if self._sampler is not None else [])]:
+    def release(self, sampler: bool = True) -> None:
+        """Kill the SearchWorkers and (unless `sampler` is false) the SamplerActor; they start again when next
+        used."""
+        for actor in [*(self._workers or []), *([self._sampler] if sampler and self._sampler is not None else [])]:
             ray.kill(actor)
-        self._workers, self._sampler = None, None
+        self._workers = None
+        if sampler:
+            self._sampler = None
 
     # -- bookkeeping ------------------------------------------------------------------------------------------
     def say(self, text: str) -> None:
@@ -155,8 +159,8 @@ class Campaign:
     def train(self, r: int) -> str:
         model = self.cfg.url("models", f"round_{r}.pt")
         if not self.done(f"train_{r}"):
-            from trainer.actors import fit_in_actor
-            self.release()                      # the CPUs (and a GPU) the TrainerActor needs
+            from trainer.actors import fit_in_actor, gpu_request
+            self.release(sampler=bool(gpu_request()))     # the CPUs (and a GPU) the TrainerActor needs
             warm = (self.cfg.url("models", f"round_{r - 1}.pt"), self.cfg.retrain_steps) \
                 if r > 0 and self.cfg.retrain_steps else None
             exclude = self.guarded()
