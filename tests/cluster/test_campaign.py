@@ -279,7 +279,7 @@ def _keys(batches):
 
 def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign_run, ray_address):
     """One campaign killed in its seed, its training, a round and its evaluation in turn (each rerun goes on to the
-    next kill), then run to the end."""
+    next kill), then run to the end: the uninterrupted run's batches and, every stage being seeded, its solutions."""
     d, cfg, _, _ = campaign_run
     path = _write(d, name="killed")
     store = d / "killed.zarr"
@@ -307,6 +307,14 @@ def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign
         keys = _keys(_committed_batches(str(store / part)))
         assert len(keys) == len(set(keys)), part
         assert keys == _keys(_committed_batches(cfg.url(part))), part
+    # every stage is seeded (samplers, training, the rows it trains on sorted): the same solutions, to the bit
+    killed, uninterrupted = (_sorted_rows(SolutionStore.open(url).solutions())
+                             for url in (str(store / "training"), cfg.url("training")))
+    assert len(killed) > 0 and np.array_equal(killed, uninterrupted)
+
+
+def _sorted_rows(rows):
+    return rows[np.lexsort(rows[:, [S["alpha"], S["sampler"], S["batch"], S["sample"]]].T[::-1])]
 
 
 def test_the_yield_rule_compares_the_levels_both_rounds_sampled(tmp_path):
