@@ -63,7 +63,8 @@ class LocalSolver:
     """SLSQP over (tau_s, [tau_f], lambda_r0, lambda_v0); one per process (nlopt objects are not picklable,
     so the optimiser is built inside `solve`)."""
 
-    def __init__(self, scenario: Scenario, tol: float = SOLVE_TOL):
+    def __init__(self, scenario: Scenario, tol: float = SOLVE_TOL, compact: bool = False):
+        """compact: the variational integrator in heyoka's compact mode (see SensitivityFlow)."""
         self.scenario = scenario
         self.problem = scenario.problem
         exact = dataclasses.replace(self.problem, fast_math=False)
@@ -74,7 +75,7 @@ class LocalSolver:
         # At a looser tolerance the variational Jacobian is cheaper and still more accurate than the finite
         # differences, but SLSQP's hard (many-iteration) solves then converge less often: 13 vs 17 of 20 GTO
         # candidates at 1e-9 (benchmarks/local_solve.py), 16 at 1e-13.
-        self.sensitivity = (SensitivityFlow(exact, self.lam_idx, tol)
+        self.sensitivity = (SensitivityFlow(exact, self.lam_idx, tol, compact)
                             if self.problem.solver_gradient == "variational" else None)
 
     # -- the map decision vector -> constraint residuals, with its Jacobian -------------------------------------

@@ -53,8 +53,10 @@ def test_optimal_mode_mass_at_least_the_feasible_one(europa_solution, solver):
 
 @pytest.mark.parametrize("gradient", ["finite_differences", "variational"])
 def test_jacobian_matches_central_differences(europa, europa_solution, gradient):
+    # compact: the variational equations compiled in ~1 s instead of ~45 s (a cold cache); the same Jacobian
     solver = LocalSolver(dataclasses.replace(europa, problem=dataclasses.replace(europa.problem,
-                                                                                 solver_gradient=gradient)))
+                                                                                 solver_gradient=gradient)),
+                         compact=True)
     lam, r = europa_solution
     tmax = europa.problem.tmax(1.0)
     x = np.r_[r["tau_s"][0], r["tau_f"][0], lam[solver.lam_idx]]
