@@ -290,6 +290,8 @@ def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign
         deadline = time.time() + 400
         while time.time() < deadline and proc.poll() is None and not killed_in(store):
             time.sleep(0.1)
+        assert proc.poll() is None, f"the driver exited ({proc.returncode}) before its {stage} was killed: " \
+            + proc.communicate()[1][-3000:]
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
         after = _stages(store)
