@@ -83,10 +83,11 @@ class Campaign:
     def release(self, sampler: bool = True) -> None:
         """Kill the SearchWorkers and (unless `sampler` is false) the SamplerActor; they start again when next
         used."""
-        for actor in [*(self._workers or []), *([self._sampler] if sampler and self._sampler is not None else [])]:
+        for actor in self._workers or []:
             ray.kill(actor)
         self._workers = None
-        if sampler:
+        if sampler and self._sampler is not None:
+            ray.kill(self._sampler)
             self._sampler = None
 
     # -- bookkeeping ------------------------------------------------------------------------------------------

@@ -49,6 +49,11 @@ def neighbour_screenings(alphas: np.ndarray, levels) -> list[tuple[np.ndarray, f
     return out
 
 
+def by_id(rows: np.ndarray) -> np.ndarray:
+    """Solution rows in the order of their ids (alpha, sampler, batch, sample)."""
+    return rows[np.lexsort([rows[:, _COL[c]] for c in ("sample", "batch", "sampler", "alpha")])]
+
+
 def training_rows(rows: np.ndarray, samplers: tuple[str, ...] = ("act",), max_violation: float | None = None,
                   thin: float = 0.0, exclude: np.ndarray | None = None) -> np.ndarray:
     """The solution rows a model trains on, in the order of their ids (alpha, sampler, batch, sample), not the
@@ -56,7 +61,7 @@ def training_rows(rows: np.ndarray, samplers: tuple[str, ...] = ("act",), max_vi
     campaign runs of one config trained different models on the same rows): those of the samplers, within
     max_violation; thin > 0: the model's own rows thinned as thin_model_rows does; exclude: ids (model_row_keys)
     of model rows left out after that."""
-    rows = rows[np.lexsort([rows[:, _COL[c]] for c in ("sample", "batch", "sampler", "alpha")])]
+    rows = by_id(rows)
     mask = np.isin(rows[:, _COL["sampler"]], [SAMPLERS.index(s) for s in samplers])
     if max_violation is not None:
         mask &= rows[:, _COL["violation"]] <= max_violation

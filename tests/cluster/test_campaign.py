@@ -19,7 +19,7 @@ from cluster.campaign_config import load_campaign_config
 from store.table import Table
 from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore
 from tests.cluster.synthetic_store import TINY
-from trainer.rows import model_row_keys, training_rows
+from trainer.rows import by_id, model_row_keys, training_rows
 from workers.search import Searcher
 from workers.warm_starts import LAM
 
@@ -310,13 +310,9 @@ def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign
         assert len(keys) == len(set(keys)), part
         assert keys == _keys(_committed_batches(cfg.url(part))), part
     # every stage is seeded (samplers, training, the rows it trains on sorted): the same solutions, to the bit
-    killed, uninterrupted = (_sorted_rows(SolutionStore.open(url).solutions())
+    killed, uninterrupted = (by_id(SolutionStore.open(url).solutions())
                              for url in (str(store / "training"), cfg.url("training")))
     assert len(killed) > 0 and np.array_equal(killed, uninterrupted)
-
-
-def _sorted_rows(rows):
-    return rows[np.lexsort(rows[:, [S["alpha"], S["sampler"], S["batch"], S["sample"]]].T[::-1])]
 
 
 def test_the_yield_rule_compares_the_levels_both_rounds_sampled(tmp_path):
