@@ -21,6 +21,17 @@ BAT = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 LAM = [SOL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3")]
 
 
+def dm_label(guidance: float, interpolation: str | None = None) -> str:
+    """The method label of a DM row: dm_w<w>, with _<alpha_interpolation> where the evaluation sets it."""
+    return f"dm_w{guidance:g}" + (f"_{interpolation}" if interpolation else "")
+
+
+def dm_setting(label: str) -> tuple[float, str | None]:
+    """(guidance w, alpha_interpolation or None for the model's own) of a DM row's label (dm_label)."""
+    w, _, interpolation = label.removeprefix("dm_w").partition("_")
+    return float(w), interpolation or None
+
+
 def costate_space(training: np.ndarray) -> tuple[list[int], np.ndarray]:
     """Columns of the costates that vary in the training set, and their ranges (1st-99th percentile span)."""
     lam = training[:, LAM]

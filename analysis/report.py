@@ -16,7 +16,7 @@ import zarr
 
 from store.zarr_store import SolutionStore
 
-from .evaluation import SOL
+from .evaluation import SOL, dm_setting
 from .metrics import pareto_mask
 from .plots import _save, plot_loss, plot_transfer
 
@@ -155,7 +155,7 @@ def _level_figures(url: str, cfg: dict, alpha: float, alpha_s: str, table: dict,
         rows = groups[f"DM ({dm})"]
         best = rows[np.argmin(rows[:, SOL["dv_mps"]])]
         figs.append(plot_transfer(scenario_for(cfg["problem"]), alpha, best, out / f"transfer_alpha_{alpha_s}.png"))
-        figs.append(_plot_reverse_process(cfg, alpha, float(dm[4:]), out / f"reverse_process_alpha_{alpha_s}.png"))
+        figs.append(_plot_reverse_process(cfg, alpha, *dm_setting(dm), out / f"reverse_process_alpha_{alpha_s}.png"))
     return figs
 
 
@@ -218,8 +218,8 @@ def _plot_costates(problem: str, groups: dict, title: str, path: Path) -> Path:
     return _save(fig, path)
 
 
-def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, path: Path, shown_steps: int = 5,
-                          screened: int = 600) -> Path:
+def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, interpolation: str | None, path: Path,
+                          shown_steps: int = 5, screened: int = 600) -> Path:
     """The model's predicted z0 (in costate space) at selected diffusion steps n, as the paper's figure: 3,000
     samples at alpha with the evaluation's sampler, one of them followed (red) with its propagated trajectory in
     the last row; the followed sample is the first of the first `screened` whose final sample screens feasible
@@ -234,7 +234,7 @@ def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, path: Path, 
     p = scenario.problem
     steps = cfg.get("dm_steps") or model.config.sample_steps
     trace: dict = {}
-    x = model.sample(alpha, 3000, steps=steps, guidance=guidance, seed=0, trace=trace)
+    x = model.sample(alpha, 3000, steps=steps, guidance=guidance, seed=0, trace=trace, interpolation=interpolation)
     r = Screener(scenario).screen(costates_from_features(p, x[:screened]), alpha)
     feasible = np.flatnonzero(r["feasible"])
     k = int(feasible[0]) if len(feasible) else 0
@@ -277,7 +277,8 @@ def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, path: Path, 
     proj = (f" + {model.config.projection_steps} projections at n = {model.config.projection_level}"
             if model.config.projection_level and model.config.projection_steps else "")
     fig.suptitle(f"reverse diffusion at alpha = {alpha:g} ({sampler} of {model.config.diffusion_steps} steps{proj}, "
-                 f"w = {guidance:g}): predicted z0 and the followed sample's trajectory\n"
+                 f"w = {guidance:g}, alpha interpolation {interpolation or model.config.alpha_interpolation}): "
+                 "predicted z0 and the followed sample's trajectory\n"
                  "(green: its final coast; black: target orbit)")
     return _save(fig, path)
 

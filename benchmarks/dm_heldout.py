@@ -7,7 +7,7 @@ sample at the held-out level; the validation loss is reported beside it.
     .venv/bin/python benchmarks/dm_heldout.py --store out/runs/europa_laptop.zarr --holdout 0.7 \\
         --variant small --variant mlp=configs/trainer/mlp.yaml,min_steps=4000 --samples 3000 [--steps 20 50]
         [--guidance 0 1] [--projection-steps 0 5 10] [--precision float32 bfloat16] [--temperature 0.8 1]
-        [--jitter 0.001 0.003]
+        [--interpolation none linear] [--jitter 0.001 0.003]
         [--train-fractions 0.25 0.5 1] [--workers 2] [--out results.json]
 
 A variant is NAME[=CONFIG][,key=value...]: a trainer config (name or path) with overrides. --train-fractions
@@ -30,7 +30,7 @@ from analysis.metrics import distinct_mask, novel_mask
 from cluster.local_search import feasible_at
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
-from trainer.train import CONFIG_DIR, PRECISIONS, Model, fit
+from trainer.train import CONFIG_DIR, INTERPOLATIONS, PRECISIONS, Model, fit
 from workers.config import read_yaml
 from workers.problem import load_problem
 from workers.warm_starts import jitter_costates, neighbour_pool, reuse_costates
@@ -72,6 +72,8 @@ def main() -> None:
                     help="sample every row at each of these sample_precision values (default: the config's)")
     ap.add_argument("--temperature", type=float, nargs="+", default=None,
                     help="sample every row at each of these sample_temperature values (default: the config's)")
+    ap.add_argument("--interpolation", nargs="+", choices=INTERPOLATIONS, default=None,
+                    help="sample every row with each of these alpha_interpolation values (default: the config's)")
     ap.add_argument("--jitter", type=float, nargs="*", default=[1e-3, 3e-3])
     ap.add_argument("--fraction", type=float, default=1e-3, help="distinct/novel radius (fraction of ranges)")
     ap.add_argument("--train-fractions", type=float, nargs="+", default=[1.0])
@@ -108,16 +110,19 @@ def main() -> None:
         projections = args.projection_steps or [model.config.projection_steps]
         precisions = args.precision or [model.config.sample_precision]
         temperatures = args.temperature or [model.config.sample_temperature]
-        for steps, w, k, prec, temp in [(s, w, k, p, t) for s in args.steps for w in args.guidance
-                                        for k in projections for p in precisions for t in temperatures]:
+        interpolations = args.interpolation or [model.config.alpha_interpolation]
+        for steps, w, k, prec, temp, ip in [(s, w, k, p, t, i) for s in args.steps for w in args.guidance
+                                            for k in projections for p in precisions for t in temperatures
+                                            for i in interpolations]:
             sampler = Model(model.net, dataclasses.replace(model.config, sample_precision=prec,
-                                                           sample_temperature=temp),
+                                                           sample_temperature=temp, alpha_interpolation=ip),
                             model.normalizer, model.alpha_range, model.meta, model.history)
             t0 = time.perf_counter()
             x = sampler.sample(args.holdout, args.samples, steps=None if steps == 0 else steps, guidance=w,
                                seed=args.seed, projection=(model.config.projection_level if k else 0, k))
             label = (f"{name}/s{steps}/w{w:g}" + (f"/p{k}" if args.projection_steps else "")
-                     + (f"/{prec}" if args.precision else "") + (f"/t{temp:g}" if args.temperature else ""))
+                     + (f"/{prec}" if args.precision else "") + (f"/t{temp:g}" if args.temperature else "")
+                     + (f"/{ip}" if args.interpolation else ""))
             candidates[label] = {
                 "lam": costates_from_features(problem, x), "sampling_s": time.perf_counter() - t0,
                 "train_s": train_s, "val_loss": model.history["val_loss"][-1],

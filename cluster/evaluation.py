@@ -23,7 +23,7 @@ import numpy as np
 import ray
 import zarr
 
-from analysis.evaluation import BAT, costate_space, level_rows, method_metrics
+from analysis.evaluation import BAT, costate_space, dm_label, dm_setting, level_rows, method_metrics
 from analysis.metrics import novel_distinct_mask
 from store.zarr_store import SolutionStore, StoreError
 from workers.problem import load_problem
@@ -38,11 +38,11 @@ from .run_config import RunConfig
 
 
 
-def method_labels(methods, dm_guidance) -> list[str]:
-    """Store group names of the methods in config order (the DM once per guidance w)."""
+def method_labels(methods, dm_guidance, dm_interpolation=(None,)) -> list[str]:
+    """Store group names of the methods in config order (the DM once per guidance w and alpha_interpolation)."""
     out = []
     for m in methods:
-        out += [f"dm_w{w:g}" for w in dm_guidance] if m == "dm" else [m]
+        out += [dm_label(w, ip) for w in dm_guidance for ip in dm_interpolation] if m == "dm" else [m]
     return out
 
 
@@ -137,9 +137,9 @@ class Evaluation:
             return self.run(group, label, "continuation", alpha, len(pick),
                             _slices(starts[pick], self.batch_size(len(pick))))
         if label.startswith("dm_w"):
-            w = float(label[4:])
+            w, interpolation = dm_setting(label)
             return self.run(group, label, "dm", alpha, cfg.samples,
-                            model_source(self.sampler, cfg.model, cfg.dm_steps, w), guidance=w)
+                            model_source(self.sampler, cfg.model, cfg.dm_steps, w, interpolation), guidance=w)
         raise ValueError(f"unknown method {label!r}")
 
     # -- stages -----------------------------------------------------------------------------------------------
@@ -196,7 +196,7 @@ class Evaluation:
                          "train: ")
         group = _open_group(cfg, self.problem)
         training = SolutionStore.open(cfg.training_store).solutions()
-        labels = method_labels(cfg.methods, cfg.dm_guidance)
+        labels = method_labels(cfg.methods, cfg.dm_guidance, cfg.dm_interpolation)
         bandwidth = self.choose_bandwidth(training) if "jitter" in labels else None
         group.attrs["jitter_bandwidth"] = bandwidth
         for alpha in cfg.test_alphas:
@@ -271,7 +271,7 @@ def evaluation_tables(url: str) -> dict:
     space = costate_space(training)
     for alpha in cfg["test_alphas"]:
         out["levels"][f"{alpha:g}"] = {}
-    for label in method_labels(cfg["methods"], cfg["dm_guidance"]):
+    for label in method_labels(cfg["methods"], cfg["dm_guidance"], cfg.get("dm_interpolation") or (None,)):
         if label not in group["methods"]:
             continue
         store = SolutionStore.open(f"{url.rstrip('/')}/methods/{label}")

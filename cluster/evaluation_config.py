@@ -26,6 +26,7 @@ class EvaluationConfig:
     samples: int                        # initializations per method and level
     methods: tuple[str, ...]
     dm_guidance: tuple[float, ...]
+    dm_interpolation: tuple[str | None, ...]    # alpha_interpolation values swept (None: the model's own)
     dm_steps: int | None
     jitter_bandwidths: tuple[float, ...]
     jitter_holdout: float
@@ -73,6 +74,7 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         samples=top.integer("samples", 1, 10**9),
         methods=tuple(dict.fromkeys(methods)),
         dm_guidance=top.number_list("dm_guidance", 0, 100) if top.has("dm_guidance") else (0.0,),
+        dm_interpolation=_interpolations(top),
         dm_steps=top.integer("dm_steps", 1, 100_000) if top.raw("dm_steps", None) is not None else None,
         jitter_bandwidths=(top.number_list("jitter_bandwidths", 1e-9, 1.0) if top.has("jitter_bandwidths")
                            else (1e-3,)),
@@ -92,6 +94,21 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
     if unknown:
         raise ConfigError(f"{path}: unknown key(s): {', '.join(sorted(unknown))}")
     return cfg
+
+
+def _interpolations(top: Section) -> tuple[str | None, ...]:
+    """`dm_interpolation`: the model's alpha_interpolation values to sweep, one DM row per guidance w and value
+    (absent: the checkpoint config's, one row per w)."""
+    if not top.has("dm_interpolation"):
+        return (None,)
+    from trainer.train import INTERPOLATIONS
+    values = top.raw("dm_interpolation")
+    if not isinstance(values, list) or not values:
+        raise top.fail("dm_interpolation", values, f"must be a non-empty list of: {', '.join(INTERPOLATIONS)}")
+    for i, v in enumerate(values):
+        if v not in INTERPOLATIONS:
+            raise top.fail(f"dm_interpolation[{i}]", v, f"allowed values: {', '.join(INTERPOLATIONS)}")
+    return tuple(dict.fromkeys(values))
 
 
 def _stall_budgets(top: Section) -> dict:

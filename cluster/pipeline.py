@@ -144,12 +144,13 @@ def sampler_actor():
         SamplerActor).remote()
 
 
-def model_source(sampler, model: str, steps: int | None = None, guidance: float | None = None):
+def model_source(sampler, model: str, steps: int | None = None, guidance: float | None = None,
+                 interpolation: str | None = None):
     """A costate source (see run_pipeline) drawing from a SamplerActor the checkpoint at `model` with DDIM
-    `steps` (None: its config's) and guidance: the costates go to the worker and the sampling seconds to the
-    writer, both as object refs."""
+    `steps`, guidance and alpha_interpolation (None: its config's): the costates go to the worker and the
+    sampling seconds to the writer, both as object refs."""
     from trainer.actors import ModelSpec
-    spec = ModelSpec(model, ... if steps is None else steps, guidance)
+    spec = ModelSpec(model, ... if steps is None else steps, guidance, interpolation)
 
     def source(alpha: float, index: int, size: int, seed: int):
         return sampler.costates_timed.options(num_returns=2).remote(spec, alpha, size, seed)

@@ -35,31 +35,39 @@ class Diffusion:
         zn = self.schedule.q_sample(z0, n, eps)
         return F.mse_loss(self.net(zn[:, None, :], n, alpha, drop)[:, 0, :], eps)
 
-    def _eps(self, z: torch.Tensor, n: int, alpha: torch.Tensor, guidance: float) -> torch.Tensor:
+    def _eps(self, z: torch.Tensor, n: int, mix: list[tuple[torch.Tensor, float]], guidance: float) -> torch.Tensor:
+        """The guided noise prediction; its conditional part sum_i c_i eps(z, n, alpha_i) over mix [(alpha_i (B,),
+        c_i)] (one term: the plain condition). One denoiser call per term, each with a single (n, alpha) for all
+        rows, which the MLP embeds once."""
         b = z.shape[0]
         nn_ = torch.full((b,), n, dtype=torch.long, device=z.device)
+        keep = torch.zeros(b, dtype=torch.bool, device=z.device)
+        cond = sum(c * self.net(z[:, None, :], nn_, a, keep)[:, 0, :] for a, c in mix)
         if guidance == 0:
-            return self.net(z[:, None, :], nn_, alpha, torch.zeros(b, dtype=torch.bool, device=z.device))[:, 0, :]
-        both = self.net(torch.cat([z, z])[:, None, :], torch.cat([nn_, nn_]), torch.cat([alpha, alpha]),
-                        torch.cat([torch.zeros(b, dtype=torch.bool), torch.ones(b, dtype=torch.bool)]).to(z.device))
-        cond, uncond = both[:b, 0, :], both[b:, 0, :]
+            return cond
+        uncond = self.net(z[:, None, :], nn_, mix[0][0], ~keep)[:, 0, :]
         return (guidance + 1) * cond - guidance * uncond
 
     @torch.no_grad()
     def sample(self, alpha: torch.Tensor, length: int, steps: int | None = None, guidance: float = 0.0,
                eta: float = 0.0, generator: torch.Generator | None = None, unconditional: bool = False,
                clip: bool = True, clip_denoised: bool = True, trace: dict | None = None,
-               projection: tuple[int, int] = (0, 0), temperature: float = 1.0) -> torch.Tensor:
+               projection: tuple[int, int] = (0, 0), temperature: float = 1.0,
+               mix: list[tuple[float, float]] | None = None) -> torch.Tensor:
         """Samples (B, L) for conditions alpha (B,): DDPM over all N steps when steps is None or N, else DDIM.
         Noise comes from `generator` on the CPU, so a seed gives the same samples on any device. trace: a dict
         that receives the predicted z0 at every step n (the reverse process, for figures).
         projection (n_c, K): then K times z <- E[z0 | z_{n_c} = z] (Tweedie's denoiser at the small step n_c),
         which pulls each sample toward the learned solution set along its normals: a feasible set about 1e-3
         of the ranges thick rewards that precision more than the sampler's last step gives it.
-        temperature: the standard deviation of the initial noise z_N (the later steps' noise is not scaled)."""
+        temperature: the standard deviation of the initial noise z_N (the later steps' noise is not scaled).
+        mix [(alpha_i, c_i)]: the conditional noise prediction as sum_i c_i eps(z, n, alpha_i) instead of at alpha
+        (conditions in the units of alpha; see Model.condition_mix)."""
         dev = next(self.net.parameters()).device
         b = alpha.shape[0]
         alpha = alpha.to(dev)
+        terms = [(alpha, 1.0)] if mix is None else [(torch.full((b,), a, dtype=alpha.dtype, device=dev), c)
+                                                    for a, c in mix]
 
         def noise():
             return torch.randn((b, length), generator=generator).to(dev)
@@ -72,7 +80,7 @@ class Diffusion:
                                 torch.ones(b, dtype=torch.bool, device=dev))[:, 0, :]
         else:
             def eps_fn(z, n):
-                return self._eps(z, n, alpha, guidance)
+                return self._eps(z, n, terms, guidance)
         def eps_traced(z, n):
             eps = eps_fn(z, n)
             if trace is not None:

@@ -29,6 +29,7 @@ from .unet1d import UNet1D
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs" / "trainer"
 CHECKPOINT_VERSION = 4              # 4: noise_level_power and the sampling projection in the config
 ARCHS = ("unet", "mlp")
+INTERPOLATIONS = ("none", "linear")
 LR_SCHEDULES = ("constant", "cosine")
 PRECISIONS = ("float32", "bfloat16", "auto")
 HISTORY_EVERY_S = 1.0               # the live history (progress, dashboard) is rewritten at most this often: with
@@ -126,6 +127,8 @@ class TrainConfig:
                                         # bfloat16 where native_bfloat16, else float32
     sample_temperature: float = 1.0     # sd of the initial noise z_N (DDIM, eta 0: < 1 draws nearer the modes)
     checkpoint_min_s: float = 0.0       # seconds at least between two resumable checkpoints (but the last)
+    alpha_interpolation: str = "none"   # linear: between two training levels, the conditional noise prediction is
+                                        # interpolated between theirs (Model.condition_mix)
 
 
 def _parse(sec: Section) -> TrainConfig:
@@ -162,7 +165,8 @@ def _parse(sec: Section) -> TrainConfig:
         device=sec.string("device", ("auto", "cpu", "cuda")), threads=sec.integer("threads", 0, 1024),
         sample_precision=sec.string("sample_precision", PRECISIONS),
         sample_temperature=sec.number("sample_temperature", 0, 2, lo_open=True),
-        checkpoint_min_s=sec.number("checkpoint_min_s", 0, 86_400))
+        checkpoint_min_s=sec.number("checkpoint_min_s", 0, 86_400),
+        alpha_interpolation=sec.string("alpha_interpolation", INTERPOLATIONS))
     if cfg.projection_level > cfg.diffusion_steps:
         raise sec.fail("projection_level", cfg.projection_level,
                        f"must be at most diffusion_steps = {cfg.diffusion_steps}")
@@ -236,15 +240,33 @@ class Model:
         lo, hi = self.alpha_range
         return (np.asarray(alpha, dtype=float) - lo) / (hi - lo if hi > lo else 1.0)
 
+    def condition_mix(self, alpha: float, interpolation: str | None = None) -> list[tuple[float, float]]:
+        """The conditions [(alpha_i, c_i)] (normalised) whose noise predictions, weighted by c_i, make the model's at
+        alpha. With alpha_interpolation linear and alpha strictly between two training levels, those two levels
+        by linear interpolation: a feasible set about 1e-3 of the ranges thick moves with alpha, and the denoiser
+        near it is close to a projection onto it, which interpolates between neighbouring levels where the
+        network's own dependence on an unseen alpha does not (held out at 0.75 / 0.9: 5.6 / 13.9 -> 7.4 /
+        21.3 % feasible, w 0 / 1, README "Between training levels"). Else alpha itself. interpolation: none or
+        linear instead of the config's."""
+        levels = np.asarray(self.meta.get("levels") or [], dtype=float)
+        below, above = levels[levels < alpha - 1e-9], levels[levels > alpha + 1e-9]
+        on_level = np.isclose(levels, alpha, rtol=0, atol=1e-9).any()
+        if (interpolation or self.config.alpha_interpolation) == "none" or on_level or not len(below) or not len(above):
+            return [(float(self.alpha_unit(alpha)), 1.0)]
+        lo, hi = below.max(), above.min()
+        c = (alpha - lo) / (hi - lo)
+        return [(float(self.alpha_unit(lo)), float(1 - c)), (float(self.alpha_unit(hi)), float(c))]
+
     def sample(self, alpha: float, n: int, steps: int | None = ..., guidance: float | None = None,
                seed: int | None = None, eta: float | None = None, unconditional: bool = False,
                batch: int = 4096, trace: dict | None = None, projection: tuple[int, int] | None = None,
-               progress=None) -> np.ndarray:
+               progress=None, interpolation: str | None = None) -> np.ndarray:
         """n samples (n, L) in original units for thrust level alpha; steps: DDIM steps (None: DDPM, all N;
         default: the config's), guidance w (default: the config's); trace: a dict that receives the predicted
         z0 at every diffusion step n, in original units (n <= batch); projection (n_c, K): Tweedie projections
         after the last step (default: the config's projection_level, projection_steps; (0, 0): none);
-        progress: a stream for one progress update per batch. The n samples are drawn in batches of `batch`,
+        progress: a stream for one progress update per batch; interpolation: alpha_interpolation instead of the
+        config's (condition_mix). The n samples are drawn in batches of `batch`,
         whose activations stay in the CPU's cache (4096: 1.6x faster than 50,000 at once on this machine)."""
         steps = self.config.sample_steps if steps is ... else steps
         if projection is None:
@@ -264,7 +286,8 @@ class Model:
             with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
                 z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional,
                                           trace=steps_z0, projection=projection,
-                                          temperature=self.config.sample_temperature).float()
+                                          temperature=self.config.sample_temperature,
+                                          mix=self.condition_mix(alpha, interpolation)).float()
             out.append(z.cpu().double().numpy())
             report(progress, "sample", start + b, n, f"samples {start + b}/{n}", " samples")
             if trace is not None:

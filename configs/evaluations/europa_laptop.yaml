@@ -12,6 +12,9 @@ samples: 20000                       # initializations per method and test level
 methods: [us, act, reuse, jitter, continuation, dm]
 dm_guidance: [0, 1]                  # one DM row per guidance strength w (0.5 and 3 fell between / below:
                                      # docs/evaluation_europa_laptop, 10,000 each)
+dm_interpolation: [none, linear]     # and per alpha_interpolation: the network at the unseen
+                                     # alpha, or linear between the two training levels around it
+                                     # (the model's default: trainer config `small`)
 dm_steps: 20                         # DDIM steps (null: the model config's)
 jitter_bandwidths: [3.0e-4, 1.0e-3, 3.0e-3, 1.0e-2]   # Gaussian sd as a fraction of each costate's range
 jitter_holdout: 0.7                  # training level held out to choose the bandwidth (from 0.6 and 0.8)

@@ -8,6 +8,7 @@ test_alphas: [0.15, 0.55, 0.95]
 samples: 300000
 methods: [us, act, reuse, jitter, dm]
 dm_guidance: [0, 0.5, 1, 3]
+dm_interpolation: [none, linear]     # and per alpha_interpolation
 dm_steps: null
 jitter_bandwidths: [3.0e-4, 1.0e-3, 3.0e-3, 1.0e-2]
 jitter_holdout: 0.5

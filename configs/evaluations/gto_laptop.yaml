@@ -8,6 +8,8 @@ test_alphas: [0.8, 0.5]
 samples: 1500                        # initializations per method and level (the DM's are nearly all solved)
 methods: [us, act, reuse, jitter, continuation, dm]
 dm_guidance: [1, 3]                  # w = 0 fell below both at 0.8 and matched w = 1 at 0.5 (2,000 each)
+dm_interpolation: [none, linear]     # and per alpha_interpolation (held out on the campaign's
+                                     # round-2 model, screening pass at 0.8: w 1 6.7 % none, 0.7 % linear)
 dm_steps: 20
 jitter_bandwidths: [3.0e-3, 1.0e-2, 3.0e-2]
 jitter_holdout: 0.4

@@ -9,6 +9,7 @@ test_alphas: [0.05, 0.45, 0.95]
 samples: 100000
 methods: [us, act, reuse, jitter, continuation, dm]
 dm_guidance: [0, 0.5, 1, 3]
+dm_interpolation: [none, linear]     # and per alpha_interpolation
 dm_steps: null
 jitter_bandwidths: [1.0e-3, 3.0e-3, 1.0e-2, 3.0e-2]
 jitter_holdout: 0.5

@@ -23,6 +23,7 @@ projection_level: 20
 projection_steps: 0
 sample_precision: float32      # or bfloat16 (autocast while sampling)
 sample_temperature: 1.0         # sd of the initial noise z_N (< 1: nearer the modes, less diverse)
+alpha_interpolation: none       # the network at the unseen alpha itself (the paper); linear: Model.condition_mix
 normalization_percentile: 0.1
 normalization_margin: 0.05
 validation_fraction: 0.1

@@ -24,6 +24,7 @@ projection_level: 20           # Tweedie projections z <- E[z0 | z_n = z] at thi
 projection_steps: 0            # ... this many times (0: none)
 sample_precision: float32      # or bfloat16 (autocast while sampling)
 sample_temperature: 1.0         # sd of the initial noise z_N (< 1: nearer the modes, less diverse)
+alpha_interpolation: none       # the network at the unseen alpha itself; linear: Model.condition_mix
 normalization_percentile: 0.1  # per-feature bounds at the 0.1 / 99.9 percentiles ...
 normalization_margin: 0.05     # ... widened by 5% of their range; rows outside are dropped (and counted)
 validation_fraction: 0.1       # 9:1 split

@@ -9,6 +9,7 @@ TINY = {"arch": "unet", "mlp_width": 16, "mlp_depth": 2, "lr_schedule": "constan
         "diffusion_steps": 50, "batch_size": 256, "epochs": 2, "min_steps": 0, "learning_rate": 1e-3,
         "weight_decay": 0.0, "ema_decay": 0.0, "p_uncond": 0.1, "noise_level_power": 3.0, "guidance": 0.0, "sample_steps": 10, "eta": 0.0,
         "projection_level": 5, "projection_steps": 2, "sample_precision": "float32", "sample_temperature": 1.0,
+        "alpha_interpolation": "linear",
         "normalization_percentile": 0.1, "normalization_margin": 0.05, "validation_fraction": 0.1,
         "checkpoint_every": 1, "checkpoint_min_s": 0, "seed": 0, "device": "auto", "threads": 1}
 

@@ -48,6 +48,8 @@ def test_one_sampler_serves_each_model_it_is_asked_for(tmp_path):
     same spec and seed give the same costates as a sampler that only ever loaded that model."""
     import trainer
     from trainer.actors import ModelSpec, SamplerActor
+    from trainer.data import costates_from_features
+    from workers.problem import load_problem
     rng = np.random.default_rng(0)
     features = ["tau_s", "tau_f", "lr1", "lr2", "lv1", "lv2"]              # the Europa problem's model features
     paths = []
@@ -65,3 +67,10 @@ def test_one_sampler_serves_each_model_it_is_asked_for(tmp_path):
     lam, cost = shared.costates_timed(b, 0.75, 20, 7)
     np.testing.assert_array_equal(lam, second)
     assert cost >= 0
+    # the spec's alpha_interpolation overrides the checkpoint's: 0.75 lies between its levels 0.5 and 1.0
+    none, linear = (shared.costates(ModelSpec(paths[1], 5, None, ip), 0.75, 20, 7) for ip in ("none", "linear"))
+    assert not np.allclose(none, linear)
+    model = trainer.load(paths[1])
+    for ip, lam in (("none", none), ("linear", linear)):
+        x = model.sample(0.75, 20, steps=5, seed=7, interpolation=ip)
+        np.testing.assert_array_equal(lam, costates_from_features(load_problem("europa_dro"), x))

@@ -152,6 +152,14 @@ def test_kill_minus_9_and_rerun_finishes_without_duplicates(evaluated, training,
     assert np.array_equal(np.sort(a[:, S["lr1"]]), np.sort(ref[:, S["lr1"]]))
 
 
+def test_dm_rows_are_one_per_guidance_and_interpolation_and_their_labels_say_which():
+    from analysis.evaluation import dm_setting
+    labels = method_labels(["act", "dm"], [0, 1.5], ["none", "linear"])
+    assert labels == ["act", "dm_w0_none", "dm_w0_linear", "dm_w1.5_none", "dm_w1.5_linear"]
+    assert [dm_setting(x) for x in labels[1:]] == [(0, "none"), (0, "linear"), (1.5, "none"), (1.5, "linear")]
+    assert method_labels(["dm"], [1]) == ["dm_w1"] and dm_setting("dm_w1") == (1.0, None)
+
+
 @pytest.mark.parametrize("change,message", [
     ({"training_store": "/nonexistent/train.zarr"}, "not found"),
     ({"model": "/nonexistent/model.pt", "trainer": None}, "no such checkpoint"),
@@ -161,6 +169,7 @@ def test_kill_minus_9_and_rerun_finishes_without_duplicates(evaluated, training,
     ({"problem": "gto_halo"}, "holds europa_dro solutions"),
     ({"solver_stall": {"dm": 20, "magic": 3}}, "key 'solver_stall.magic' = 3: not a method"),
     ({"solver_stall": -1}, "key 'solver_stall' = -1"),
+    ({"dm_interpolation": ["linear", "cubic"]}, "dm_interpolation[1]' = 'cubic': allowed values: none, linear"),
 ])
 def test_bad_evaluation_config_is_one_line_exit_2_and_writes_nothing(training, evaluated, change, message):
     d, store, trainer_cfg = training

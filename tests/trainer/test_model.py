@@ -282,7 +282,7 @@ def test_projection_is_tweedies_denoiser():
     # perturb the sampler's output by hand: the projection pulls it back to c
     z = c + 0.05 * torch.randn(64, 3, generator=torch.Generator().manual_seed(2))
     nn_ = torch.full((64,), 10, dtype=torch.long)
-    out = sched.predict_z0(z, nn_, diff._eps(z, 10, a, 0.0))
+    out = sched.predict_z0(z, nn_, diff._eps(z, 10, [(a, 1.0)], 0.0))
     assert torch.allclose(out, c.expand(64, 3), atol=1e-5)
     projected = diff.sample(a, 3, steps=5, generator=torch.Generator().manual_seed(1), projection=(10, 2))
     assert torch.allclose(projected, c.expand(64, 3), atol=1e-5)
@@ -339,3 +339,48 @@ def test_sample_temperature_scales_the_initial_noise(tiny_model):
     assert spread(0.01) < 0.1 * spread(1.0)
     with pytest.raises(ConfigError, match="sample_temperature"):
         trainer.load_config({"sample_temperature": 0})
+
+
+def test_condition_mix_interpolates_between_the_bracketing_training_levels(tiny_model):
+    model, _, _ = tiny_model                        # trained at 0.2, 0.6, 1.0; alpha_range (0.1, 1.0)
+    def mix(alpha, how="linear"):
+        return trainer.Model(model.net, dataclasses.replace(model.config, alpha_interpolation=how),
+                             model.normalizer, model.alpha_range, model.meta, model.history).condition_mix(alpha)
+    unit = model.alpha_unit
+    np.testing.assert_allclose(mix(0.5), [(unit(0.2), 0.25), (unit(0.6), 0.75)])
+    np.testing.assert_allclose(mix(0.8), [(unit(0.6), 0.5), (unit(1.0), 0.5)])
+    for alpha in (0.6, 0.1, 0.15):                  # a training level, outside the levels: alpha itself
+        np.testing.assert_allclose(mix(alpha), [(unit(alpha), 1.0)])
+    np.testing.assert_allclose(mix(0.5, "none"), [(unit(0.5), 1.0)])
+    with pytest.raises(ConfigError, match="alpha_interpolation"):
+        trainer.load_config({"alpha_interpolation": "cubic"})
+
+
+@pytest.mark.parametrize("guidance", [0.0, 1.0])
+def test_sampling_with_a_condition_mix_uses_the_mixed_noise_prediction(guidance):
+    """Data on a point c(alpha) = alpha v (the exact eps; dropped condition: the point 0): DDIM with the mix
+    [(0.2, 1/2), (0.6, 1/2)] lands on c(0.4) whatever alpha it is given, and guidance w scales the mixed
+    conditional prediction against the unconditional one ((w + 1) c(0.4) - w 0)."""
+    from trainer.diffusion import Diffusion
+    from trainer.schedule import CosineSchedule
+
+    sched = CosineSchedule(100)
+    v = torch.tensor([0.5, -0.25, 1.0])
+
+    class Line(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.w = torch.nn.Parameter(torch.zeros(1))
+
+        def forward(self, z, n, alpha, drop):
+            ab = sched.alpha_bars[n - 1].float()[:, None, None]
+            c = torch.where(drop[:, None], 0.0, alpha[:, None]) * v
+            return (z - ab.sqrt() * c[:, None, :]) / (1 - ab).sqrt() + 0 * self.w
+
+    diff = Diffusion(Line(), sched)
+    out = diff.sample(torch.full((32,), 0.9), 3, steps=10, guidance=guidance, clip=False, clip_denoised=False,
+                      generator=torch.Generator().manual_seed(0), mix=[(0.2, 0.5), (0.6, 0.5)])
+    assert torch.allclose(out, (guidance + 1) * 0.4 * v.expand(32, 3), atol=1e-4)
+    plain = diff.sample(torch.full((32,), 0.9), 3, steps=10, clip=False, clip_denoised=False,
+                        generator=torch.Generator().manual_seed(0))
+    assert torch.allclose(plain, 0.9 * v.expand(32, 3), atol=1e-4)
