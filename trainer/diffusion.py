@@ -1,6 +1,7 @@
 """Conditional DDPM around a denoiser: the eps-prediction loss with the condition dropped with probability
 p_uncond (classifier-free guidance training), and guided sampling
     eps_bar = (w + 1) eps(z, n, alpha) - w eps(z, n, empty)
+(eps(z, n, alpha) optionally a weighted sum over several conditions: `mix`, between training levels)
 by DDPM ancestral steps (all N) or DDIM (any number of steps, eta), with the final samples clipped to the
 feature bounds ([-1, 1] in normalised units) and, by default, each step's z0 estimate clipped too (as diffusers'
 clip_sample)."""
