@@ -245,13 +245,17 @@ class Model:
         alpha. With alpha_interpolation linear and alpha strictly between two training levels, those two levels
         by linear interpolation: a feasible set about 1e-3 of the ranges thick moves with alpha, and the denoiser
         near it is close to a projection onto it, which interpolates between neighbouring levels where the
-        network's own dependence on an unseen alpha does not (held out at 0.75 / 0.9: 5.6 / 13.9 -> 7.4 /
-        21.3 % feasible, w 0 / 1, README "Between training levels"). Else alpha itself. interpolation: none or
-        linear instead of the config's."""
+        network's own dependence on an unseen alpha does not (Europa, the level 0.8 held out of training: 10.7 ->
+        16.2 % feasible at w 0; the unseen 0.9 at w 1: 13.9 -> 21.3 %; README "Between training levels", where
+        GTO's wide 0.6-1.0 gap goes the other way). Else alpha itself. interpolation: none or linear instead of
+        the config's."""
+        how = interpolation or self.config.alpha_interpolation
+        if how not in INTERPOLATIONS:
+            raise ValueError(f"alpha_interpolation {how!r}: allowed values: {', '.join(INTERPOLATIONS)}")
         levels = np.asarray(self.meta.get("levels") or [], dtype=float)
         below, above = levels[levels < alpha - 1e-9], levels[levels > alpha + 1e-9]
         on_level = np.isclose(levels, alpha, rtol=0, atol=1e-9).any()
-        if (interpolation or self.config.alpha_interpolation) == "none" or on_level or not len(below) or not len(above):
+        if how == "none" or on_level or not len(below) or not len(above):
             return [(float(self.alpha_unit(alpha)), 1.0)]
         lo, hi = below.max(), above.min()
         c = (alpha - lo) / (hi - lo)

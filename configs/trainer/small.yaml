@@ -27,8 +27,8 @@ sample_precision: auto         # bfloat16 autocast where the CPU (AMX / AVX-512 
                                # alone) it is 2.4x slower than float32
 sample_temperature: 1.0        # sd of the initial noise z_N (< 1: nearer the modes, less diverse)
 alpha_interpolation: linear    # between two training levels: their noise predictions interpolated linearly
-                               # (Model.condition_mix; held out 0.75 / 0.9 on the demo store: 5.6 -> 7.4 % at w 0,
-                               # 13.9 -> 21.3 % at w 1); none: the network at the unseen alpha itself
+                               # (Model.condition_mix; Europa 0.8 held out of training: 10.7 -> 16.2 % at w 0; GTO's
+                               # 0.6-1.0 gap: worse); none: the network at the unseen alpha itself
 normalization_percentile: 0.1  # per-feature bounds at the 0.1 / 99.9 percentiles ...
 normalization_margin: 0.05     # ... widened by 5% of their range; rows outside are dropped (and counted)
 validation_fraction: 0.1       # 9:1 split

@@ -321,11 +321,12 @@ def test_auto_precision_is_bfloat16_only_where_the_hardware_has_it(tiny_model, m
 def test_checkpoint_saved_before_sample_precision_loads_as_float32(tiny_model, tmp_path):
     model, _, _ = tiny_model
     state = model.state()
-    del state["config"]["sample_precision"], state["config"]["sample_temperature"]
+    for key in ("sample_precision", "sample_temperature", "alpha_interpolation"):
+        del state["config"][key]
     path = tmp_path / "v4.pt"
     torch.save(state, path)
     loaded = trainer.load(path).config
-    assert (loaded.sample_precision, loaded.sample_temperature) == ("float32", 1.0)
+    assert (loaded.sample_precision, loaded.sample_temperature, loaded.alpha_interpolation) == ("float32", 1.0, "none")
 
 
 def test_sample_temperature_scales_the_initial_noise(tiny_model):
@@ -352,6 +353,8 @@ def test_condition_mix_interpolates_between_the_bracketing_training_levels(tiny_
     for alpha in (0.6, 0.1, 0.15):                  # a training level, outside the levels: alpha itself
         np.testing.assert_allclose(mix(alpha), [(unit(alpha), 1.0)])
     np.testing.assert_allclose(mix(0.5, "none"), [(unit(0.5), 1.0)])
+    with pytest.raises(ValueError, match="alpha_interpolation 'cubic'"):
+        mix(0.5, "cubic")
     with pytest.raises(ConfigError, match="alpha_interpolation"):
         trainer.load_config({"alpha_interpolation": "cubic"})
 
