@@ -59,8 +59,9 @@ def read_lease(url: str) -> dict | None:
     """The lease record at url, or None if the store has none."""
     fs, path, _ = _location(url)
     try:
-        with fs.open(path, "r") as f:
-            return json.loads(f.read())
+        # one whole-object GET: a file handle's ranged read is conditional on the ETag seen when it opened, and
+        # the holder's heartbeat rewrites the lease in between (s3fs FileExpired in a second run's check)
+        return json.loads(fs.cat_file(path))
     except FileNotFoundError:
         return None
     except (json.JSONDecodeError, UnicodeDecodeError):
