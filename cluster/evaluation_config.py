@@ -60,19 +60,13 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         raise ConfigError(f"{path}: give either 'training_run' (its store is the training store) or "
                           f"'training_store', not both")
     training_store = training.store if training is not None else top.string("training_store")
-    methods = top.raw("methods")
-    if not isinstance(methods, list) or not methods:
-        raise top.fail("methods", methods, f"must be a non-empty list of: {', '.join(METHODS)}")
-    for i, m in enumerate(methods):
-        if m not in METHODS:
-            raise top.fail(f"methods[{i}]", m, f"allowed values: {', '.join(METHODS)}")
     path_kind = top.string("path", ("lower", "upper"), default=problem.path)
     cfg = EvaluationConfig(
         source=str(path), problem=problem_id, training=training, training_store=training_store,
         model=top.string("model"), trainer=top.string("trainer") if top.has("trainer") else None,
         test_alphas=top.number_list("test_alphas", lo, hi, "thrust levels"),
         samples=top.integer("samples", 1, 10**9),
-        methods=tuple(dict.fromkeys(methods)),
+        methods=_choice_list(top, "methods", METHODS),
         dm_guidance=top.number_list("dm_guidance", 0, 100) if top.has("dm_guidance") else (0.0,),
         dm_interpolation=_interpolations(top),
         dm_steps=top.integer("dm_steps", 1, 100_000) if top.raw("dm_steps", None) is not None else None,
@@ -102,12 +96,17 @@ def _interpolations(top: Section) -> tuple[str | None, ...]:
     if not top.has("dm_interpolation"):
         return (None,)
     from trainer.train import INTERPOLATIONS
-    values = top.raw("dm_interpolation")
+    return _choice_list(top, "dm_interpolation", INTERPOLATIONS)
+
+
+def _choice_list(top: Section, key: str, choices: tuple[str, ...]) -> tuple[str, ...]:
+    """A non-empty list of values from choices, duplicates dropped, in config order."""
+    values = top.raw(key)
     if not isinstance(values, list) or not values:
-        raise top.fail("dm_interpolation", values, f"must be a non-empty list of: {', '.join(INTERPOLATIONS)}")
+        raise top.fail(key, values, f"must be a non-empty list of: {', '.join(choices)}")
     for i, v in enumerate(values):
-        if v not in INTERPOLATIONS:
-            raise top.fail(f"dm_interpolation[{i}]", v, f"allowed values: {', '.join(INTERPOLATIONS)}")
+        if v not in choices:
+            raise top.fail(f"{key}[{i}]", v, f"allowed values: {', '.join(choices)}")
     return tuple(dict.fromkeys(values))
 
 
