@@ -25,8 +25,10 @@ browser:
 	  chromium >/dev/null || { apt-get update -q >/dev/null && apt-get install -y -q --no-install-recommends \
 	  chromium >/dev/null; }; } || echo "chromium not installed: the headless-browser test will be skipped"; }
 
+# Two pytest processes, each test file whole in one (its module fixtures built once), each with its own local Ray:
+# on 2 cores 950 s against ~1,300 s in one process (the suite waits on process and actor start-ups).
 test: setup browser
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 --dist loadfile
 
 bench: setup
 	$(PY) benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000 --scalar

@@ -4,7 +4,8 @@ import ray
 
 @pytest.fixture(scope="session")
 def ray_local():
-    """One local Ray for the whole session (no dashboard): 2 CPUs for two SearchWorkers."""
+    """One local Ray for the whole session (no dashboard): 2 CPUs for two SearchWorkers. `make test` runs two
+    pytest-xdist processes, each a session of its own with its own Ray."""
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield
     ray.shutdown()
