@@ -147,6 +147,9 @@ def levels(view: StoreView) -> list[dict]:
             samples, core_min = int(sel[:, BAT["samples"]].sum()), float(sel[:, BAT["cpu_s"]].sum() / 60)
             cfg = t.config.get(sampler, {})
             target, budget = cfg.get("solutions_per_level"), cfg.get("sample_budget_per_level")
+            if cfg.get("level_budgets"):                  # per level (a campaign's ACT guard)
+                near = np.isclose(cfg.get("alphas", []), a)
+                budget = cfg["level_budgets"][int(np.argmax(near))] if near.any() else budget
             recent = view.recent_rate((t.path, float(a), sampler))
             progress = None
             if target:

@@ -8,11 +8,12 @@ sample at the held-out level; the validation loss is reported beside it.
         --variant small --variant mlp=configs/trainer/mlp.yaml,min_steps=4000 --samples 3000 [--steps 20 50]
         [--guidance 0 1] [--projection-steps 0 5 10] [--precision float32 bfloat16] [--temperature 0.8 1]
         [--interpolation none linear] [--jitter 0.001 0.003]
-        [--train-fractions 0.25 0.5 1] [--workers 2] [--out results.json]
+        [--train-fractions 0.25 0.5 1] [--workers 2] [--out results.json] [--save DIR]
 
 A variant is NAME[=CONFIG][,key=value...]: a trainer config (name or path) with overrides. --train-fractions
 trains each variant on that share of every training level (a learning curve: label NAME@F); novelty is always
-against the whole stored set. One JSON line per row, then a markdown table on stderr.
+against the whole stored set. --save writes each trained model to DIR/NAME.pt (benchmarks/sampler.py times it).
+One JSON line per row, then a markdown table on stderr.
 """
 from __future__ import annotations
 
@@ -81,6 +82,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--save", default=None, help="directory for the trained models (NAME.pt)")
     args = ap.parse_args()
 
     store = SolutionStore.open(args.store)
@@ -107,6 +109,8 @@ def main() -> None:
         model = fit(feats[keep], train_rows[keep, SOL["alpha"]], cfg, alpha_range=problem.alpha_range,
                     problem=problem.id, feature_names=list(problem.features), progress=None)
         train_s = time.perf_counter() - t0
+        if args.save:
+            model.save(f"{args.save.rstrip('/')}/{name}.pt")
         projections = args.projection_steps or [model.config.projection_steps]
         precisions = args.precision or [model.config.sample_precision]
         temperatures = args.temperature or [model.config.sample_temperature]

@@ -5,6 +5,10 @@ path); and for each, the feasible share of the first --screen samples, screened 
 tolerance, a local process pool) with its 95 % interval. Use an alpha the model never saw.
 
     .venv/bin/python benchmarks/sampler.py --model out/models/europa_laptop.pt --alpha 0.9 [--screen 5000]
+        [--steps 10 --projection-steps 5 --interpolation none]
+
+--steps, --projection-steps and --interpolation replace the checkpoint's sample_steps, projection_steps and
+alpha_interpolation on both paths (a model trained before a change of the defaults, timed with the new ones).
 """
 from __future__ import annotations
 
@@ -20,7 +24,7 @@ import trainer
 from analysis.metrics import binomial_interval
 from cluster.local_search import feasible_at
 from trainer.data import costates_from_features
-from trainer.train import Model, native_bfloat16
+from trainer.train import INTERPOLATIONS, Model, native_bfloat16
 from workers.problem import load_problem
 
 N = 50_000
@@ -34,9 +38,16 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--steps", type=int, default=None, help="DDIM steps instead of the checkpoint's")
+    ap.add_argument("--projection-steps", type=int, default=None, help="Tweedie projections instead of its")
+    ap.add_argument("--interpolation", choices=INTERPOLATIONS, default=None)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     model = trainer.load(args.model, device="cpu")
+    override = {k: v for k, v in (("sample_steps", args.steps), ("projection_steps", args.projection_steps),
+                                  ("alpha_interpolation", args.interpolation)) if v is not None}
+    model = Model(model.net, dataclasses.replace(model.config, **override), model.normalizer, model.alpha_range,
+                  model.meta, model.history)
     problem = load_problem(model.meta["problem"])
     reference = Model(model.net, dataclasses.replace(model.config, sample_precision="float32"), model.normalizer,
                       model.alpha_range, model.meta, model.history)
@@ -45,6 +56,7 @@ def main() -> None:
     out = {"model": args.model, "alpha": args.alpha, "samples": N, "threads": args.threads,
            "sample_steps": model.config.sample_steps,
            "projection": [model.config.projection_level, model.config.projection_steps],
+           "interpolation": model.config.alpha_interpolation, "mix": model.condition_mix(args.alpha),
            "precision": model.config.sample_precision, "native_bfloat16": native_bfloat16(torch.device("cpu"))}
     for name, (m, kw) in paths.items():
         t0 = time.perf_counter()

@@ -105,7 +105,7 @@ class Campaign:
         return stages[stage]
 
     def run_config(self, sampler: str, alphas, solutions: int, budget: int, store: str, model=None,
-                   seed_offset: int = 0) -> RunConfig:
+                   seed_offset: int = 0, level_budgets: tuple[int, ...] | None = None) -> RunConfig:
         c = self.cfg
         return RunConfig(source=c.source, problem=c.problem, alphas=tuple(alphas), sampler=sampler,
                          workers=c.workers, solutions_per_level=solutions, sample_budget_per_level=budget,
@@ -113,7 +113,8 @@ class Campaign:
                          seed=c.seed + seed_offset, path=c.path, mode=c.mode, model=model,
                          dm_steps=c.dm_steps if sampler == "dm" else None,
                          dm_guidance=c.dm_guidance if sampler == "dm" else None,
-                         solver_stall_evaluations=c.dm_stall if sampler == "dm" else None)
+                         solver_stall_evaluations=c.dm_stall if sampler == "dm" else None,
+                         level_budgets=level_budgets)
 
     def pipeline(self, rc: RunConfig, stage: str) -> dict:
         writer = store_writer(rc, self.problem, {"campaign": self.cfg.source, "stage": stage})
@@ -269,9 +270,10 @@ class Campaign:
                                       seed_offset=10 + r), stage)
         act_n = int(round(c.act_share * c.round_samples))
         seeded = self.done("seed")["samples"] if c.seed_sampler == "act" else {}
-        for a in short if act_n else ():
-            self.pipeline(self.run_config("act", (a,), 10**9, seeded.get(f"{a:.9g}", 0) + r * act_n,
-                                          c.url("training")), stage)
+        if act_n:                     # one run: its levels' batches in parallel, each level to its own budget
+            budgets = tuple(seeded.get(f"{a:.9g}", 0) + r * act_n for a in short)
+            self.pipeline(self.run_config("act", short, 10**9, max(budgets), c.url("training"),
+                                          level_budgets=budgets), stage)
         return self.finish(stage, self.round_metrics(r, marks, short))
 
     def round_metrics(self, r: int, marks: dict, levels: list[float]) -> dict:

@@ -39,6 +39,7 @@ _BATCH = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 @dataclass
 class Level:
     alpha: float
+    budget: int                 # samples at most
     next_submit: int = 0        # next batch index to launch
     next_commit: int = 0        # next batch index to commit (in order)
     solutions: int = 0
@@ -223,12 +224,12 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
     run = state["run"]
     levels = []
     for alpha in cfg.alphas:
-        lvl = Level(alpha)
+        lvl = Level(alpha, cfg.budget(alpha))
         prev = state["levels"].get(batch_key(alpha, SAMPLERS.index(cfg.sampler), 0)[:2])
         if prev:
             lvl.next_submit = lvl.next_commit = max(prev["batches"]) + 1
             lvl.solutions, lvl.samples, lvl.batches = prev["solutions"], prev["samples"], len(prev["batches"])
-        lvl.finished = lvl.solutions >= cfg.solutions_per_level or lvl.samples >= cfg.sample_budget_per_level
+        lvl.finished = lvl.solutions >= cfg.solutions_per_level or lvl.samples >= lvl.budget
         levels.append(lvl)
     t0 = time.perf_counter()
     pending: dict = {}
@@ -240,11 +241,11 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
         # from what was drawn, not from batch indices: a store resumed with a larger budget (a campaign's next
         # round) holds a short last batch, and its index times batch_size overstates what was drawn
         open_levels = [lv for lv in levels
-                       if not lv.finished and lv.samples + lv.in_flight < cfg.sample_budget_per_level]
+                       if not lv.finished and lv.samples + lv.in_flight < lv.budget]
         if not open_levels:
             return False
         lv = open_levels[turn % len(open_levels)]
-        size = min(cfg.batch_size, cfg.sample_budget_per_level - lv.samples - lv.in_flight)
+        size = min(cfg.batch_size, lv.budget - lv.samples - lv.in_flight)
         spec = BatchSpec(cfg.problem, lv.alpha, cfg.sampler, lv.next_submit, size,
                          batch_seed(cfg.seed, lv.alpha, cfg.sampler, lv.next_submit), run, path, delta, solve)
         # Costates from a source (e.g. the SamplerActor) reach the worker as a resolved argument.
@@ -301,13 +302,13 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
                 lv.samples += int(batch[_BATCH["samples"]])
                 lv.batches += 1
                 lv.finished = (lv.solutions >= cfg.solutions_per_level
-                               or lv.samples >= cfg.sample_budget_per_level)
+                               or lv.samples >= lv.budget)
                 # the run is done when every level has its solutions or spent its budget, whichever first
                 share = sum(1.0 if v.finished else max(v.solutions / cfg.solutions_per_level,
-                                                       v.samples / cfg.sample_budget_per_level) for v in levels)
+                                                       v.samples / v.budget) for v in levels)
                 report(progress, f"{cfg.sampler} {cfg.run_id}", round(share, 4), len(levels),
                        f"{cfg.sampler} alpha {lv.alpha:g}: batch {lv.next_commit} committed, {lv.solutions}/"
-                       f"{cfg.solutions_per_level} solutions, {lv.samples}/{cfg.sample_budget_per_level} "
+                       f"{cfg.solutions_per_level} solutions, {lv.samples}/{lv.budget} "
                        f"samples{' (done)' if lv.finished else ''}", " levels")
             lv.next_commit += 1
         if all(lv.finished for lv in levels):

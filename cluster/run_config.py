@@ -33,6 +33,8 @@ class RunConfig:
     dm_steps: int | None = None         # DDIM steps (None: the model config's)
     dm_guidance: float | None = None
     solver_stall_evaluations: int | None = None     # None: the problem's search.solver_stall_evaluations
+    level_budgets: tuple[int, ...] | None = None    # per alpha instead of sample_budget_per_level (a campaign's
+                                                    # ACT guard: one run over levels seeded unequally); not YAML
     actor_restarts: int = 20        # restarts of each actor (a killed process) before the run fails
     batch_tries: int = 3            # tries of a batch that raises or kills its worker before it is recorded failed
     unreachable_s: float = 300.0    # a worker that answers no health check this long (its node gone, no room
@@ -49,9 +51,16 @@ class RunConfig:
         d.pop("actor_restarts")                     # fault policy: how, not what, the run computes
         d.pop("batch_tries")
         d.pop("unreachable_s")
-        if d["solver_stall_evaluations"] is None:   # keys added later stay out of the id when unset
-            d.pop("solver_stall_evaluations")
+        for key in ("solver_stall_evaluations", "level_budgets"):
+            if d[key] is None:                      # keys added later stay out of the id when unset
+                d.pop(key)
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
+
+    def budget(self, alpha: float) -> int:
+        """The sample budget of level alpha."""
+        if self.level_budgets is None:
+            return self.sample_budget_per_level
+        return self.level_budgets[self.alphas.index(alpha)]
 
 
 def load_run_config(path: str, store: str | None = None) -> RunConfig:
@@ -85,7 +94,7 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
     )
     if cfg.sampler == "dm" and cfg.model is None:
         raise ConfigError(f"{path}: sampler 'dm' needs key 'model' (a checkpoint from `lowthrust train`)")
-    unknown = set(top.data) - {f for f in RunConfig.__dataclass_fields__ if f != "source"}
+    unknown = set(top.data) - {f for f in RunConfig.__dataclass_fields__ if f not in ("source", "level_budgets")}
     if unknown:
         raise ConfigError(f"{path}: unknown key(s): {', '.join(sorted(unknown))}")
     return cfg
