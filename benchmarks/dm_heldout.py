@@ -8,12 +8,13 @@ sample at the held-out level; the validation loss is reported beside it.
         --variant small --variant mlp=configs/trainer/mlp.yaml,min_steps=4000 --samples 3000 [--steps 20 50]
         [--guidance 0 1] [--projection-steps 0 5 10] [--precision float32 bfloat16] [--temperature 0.8 1]
         [--interpolation none linear] [--jitter 0.001 0.003]
-        [--train-fractions 0.25 0.5 1] [--workers 2] [--out results.json] [--save DIR]
+        [--train-fractions 0.25 0.5 1] [--workers 2] [--out results.json] [--save DIR] [--delta problem]
 
 A variant is NAME[=CONFIG][,key=value...]: a trainer config (name or path) with overrides. --train-fractions
 trains each variant on that share of every training level (a learning curve: label NAME@F); novelty is always
 against the whole stored set. --save writes each trained model to DIR/NAME.pt (benchmarks/sampler.py times it).
-One JSON line per row, then a markdown table on stderr.
+--delta problem screens at the problem's search delta (the upper path's candidates, e.g. GTO's) instead of its
+feasibility tolerance. One JSON line per row, then a markdown table on stderr.
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ import yaml
 
 from analysis.evaluation import SOL, costate_space
 from analysis.metrics import distinct_mask, novel_mask
-from cluster.local_search import feasible_at
+from cluster.local_search import search_costates
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
 from trainer.train import CONFIG_DIR, INTERPOLATIONS, PRECISIONS, Model, fit
@@ -82,6 +83,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--delta", choices=("feasibility", "problem"), default="feasibility")
     ap.add_argument("--save", default=None, help="directory for the trained models (NAME.pt)")
     args = ap.parse_args()
 
@@ -134,7 +136,8 @@ def main() -> None:
                 "epochs_trained": len(model.history["val_loss"]), "training_solutions": int(keep.sum())}
         print(f"{name}: trained {train_s:.0f} s, val {model.history['val_loss'][-1]:.4f}", file=sys.stderr)
     lam = np.concatenate([c["lam"] for c in candidates.values()])
-    feasible = feasible_at(problem, lam, args.holdout, args.workers)
+    delta = problem.feasibility_tolerance if args.delta == "feasibility" else None
+    feasible = search_costates(problem.id, lam, args.holdout, delta, args.workers, progress=None).screened["feasible"]
     offset = 0
     results = []
     for label, c in candidates.items():
