@@ -1,8 +1,8 @@
 # The default for a 2-core CPU, chosen by novel verified solutions at a level held out of a real store
 # (benchmarks/dm_heldout.py): the MLP denoiser (trainer/mlp.py), features and step/alpha embeddings concatenated.
 arch: mlp                      # residual MLP denoiser (trainer/mlp.py)
-mlp_width: 128                 # mlp only: hidden width (held out, 128 vs 256: Europa 0.8 14.0 vs 15.1 % novel
-                               # distinct, GTO 0.4 4.6 vs 2.0 %; a third of the sampling, half the training) ...
+mlp_width: 256                 # mlp only: hidden width (128: GTO 0.4 held out 4.6 vs 2.0 %, Europa 0.8 14.0 vs
+                               # 15.1 %, but the whole demo loop lost at its unseen levels: README) ...
 mlp_depth: 4                   # ... and residual blocks
 encoder_input_dim: 16
 encoder_dims: [16, 32, 32]
