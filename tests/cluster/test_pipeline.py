@@ -215,6 +215,7 @@ def _listing(path):
     ("problem: mars\nalphas: [1.0]\n", "known problems"),
     (SMOKE_TEXT.replace("alphas: [0.95, 1.0]", "alphas: [0.95, 2.0]"), "alphas[1]"),
     (SMOKE_TEXT.replace("workers: 2", "workers: 0"), "key 'workers' = 0"),
+    (SMOKE_TEXT + "level_budgets: [10, 20]\n", "unknown key(s): level_budgets"),     # the campaign's, not YAML
 ])
 def test_bad_run_config_fails_before_work(tmp_path, text, message):
     path = tmp_path / "bad.yaml"
