@@ -180,9 +180,7 @@ class Campaign:
         return model
 
     def guard_table(self) -> Table:
-        if "overlap_guard" not in self.group:
-            return Table.create(self.group, "overlap_guard", GUARD_COLUMNS, "row", {})
-        return Table(self.group["overlap_guard"])
+        return Table.open_or_create(self.group, "overlap_guard", GUARD_COLUMNS, "row", {})
 
     def guarded(self) -> np.ndarray | None:
         """Ids (model_row_keys) of the model rows the overlap guard keeps out of training (None: no guard)."""

@@ -33,7 +33,9 @@ class Table:
     @classmethod
     def create(cls, parent: zarr.Group, name: str, columns: tuple[str, ...], dimension: str,
                codes: dict[str, tuple[str, ...]]) -> Table:
-        group = parent.create_group(name, attributes={"columns": list(columns), "dimension": dimension})
+        """A new empty table `name` of parent, replacing whatever is there (callers create a table only where none
+        is complete). Its `columns` attribute is written last: a table without it is one a crash left half made."""
+        group = parent.create_group(name, overwrite=True, attributes={"dimension": dimension})
         for col in columns:
             integer = col in INTEGER_COLUMNS
             attrs = ({"flag_values": list(range(len(codes[col]))), "flag_meanings": " ".join(codes[col])}
@@ -41,7 +43,16 @@ class Table:
             group.create_array(col, shape=(0,), chunks=(CHUNK_ROWS,), dtype="int64" if integer else "float64",
                                fill_value=INT_FILL if integer else np.nan, dimension_names=[dimension],
                                compressors=[ZstdCodec(level=0), Crc32cCodec()], attributes=attrs)
+        group.attrs["columns"] = list(columns)
         return cls(group)
+
+    @classmethod
+    def open_or_create(cls, parent: zarr.Group, name: str, columns: tuple[str, ...], dimension: str,
+                       codes: dict[str, tuple[str, ...]]) -> Table:
+        """The table `name` of parent; created when absent or half made (a driver killed in Table.create)."""
+        if name in parent and "columns" in parent[name].attrs:
+            return cls(parent[name])
+        return cls.create(parent, name, columns, dimension, codes)
 
     def column(self, name: str) -> zarr.Array:
         return self.group[name]
