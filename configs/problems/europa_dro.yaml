@@ -88,5 +88,6 @@ model:
 propagation:
   tol: 1.0e-10                      # heyoka Taylor tolerance (fast propagator; vs DOP853 <= 1e-7 over 72-131 TU)
   fast_math: true                   # LLVM fast-math in the compiled flow: ~1.5x faster, checked against DOP853
-  lanes: 8                          # screening on heyoka's batch integrator, one sample per SIMD lane (8
-                                    # doubles with AVX-512; 8 beat 4 here); 1: the scalar integrator
+  lanes: auto                       # screening on heyoka's batch integrator, one sample per SIMD lane: auto
+                                    # = heyoka.recommended_simd_size() (AVX-512 8, AVX2 4; Europa alpha 1 on
+                                    # AVX2 4 lanes 1.35 ms per sample, 8 1.48, scalar 2.12); 1: scalar

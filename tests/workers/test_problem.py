@@ -87,3 +87,14 @@ def test_unknown_solver_gradient_names_the_allowed_ones(tmp_path):
     path = _write(tmp_path, lambda d: d["search"].update(solver_gradient="adjoint"))
     with pytest.raises(ConfigError, match=r"search.solver_gradient.*adjoint.*variational, finite_differences"):
         load_problem(str(path))
+
+
+def test_lanes_auto_is_the_cpu_simd_width_and_a_bad_value_is_named(tmp_path):
+    import heyoka
+    assert load_problem("europa_dro").lanes == heyoka.recommended_simd_size()
+    path = _write(tmp_path, lambda d: d["propagation"].update(lanes="fast"))
+    with pytest.raises(ConfigError, match=r"'propagation.lanes' = 'fast': must be 'auto' or an integer in \[1, 64\]"):
+        load_problem(str(path))
+    path = _write(tmp_path, lambda d: d["propagation"].update(lanes=0))
+    with pytest.raises(ConfigError, match=r"key 'propagation.lanes' = 0: allowed range \[1, 64\]"):
+        load_problem(str(path))
