@@ -26,7 +26,7 @@ browser:
 	  chromium >/dev/null; }; } || echo "chromium not installed: the headless-browser test will be skipped"; }
 
 # Two pytest processes, each test file whole in one (its module fixtures built once), each with its own local Ray:
-# on 2 cores 950 s against ~1,300 s in one process (the suite waits on process and actor start-ups).
+# from a fresh clone on 2 cores 749 s against 1,316 s in one process (the suite waits on process and actor start-ups).
 test: setup browser
 	$(PY) -m pytest -q -n 2 --dist loadfile
 
