@@ -206,13 +206,14 @@ def load_problem(name_or_path: str) -> Problem:
     prop = top.section("propagation")
     tol = prop.number("tol", 1e-16, 1e-6)
     fast_math = prop.boolean("fast_math")
-    if prop.raw("lanes") == "auto":           # the CPU's SIMD width in doubles (AVX-512 8, AVX2 4)
+    lanes = prop.raw("lanes")
+    if lanes == "auto":                       # the CPU's SIMD width in doubles (AVX-512 8, AVX2 4)
         import heyoka
         lanes = int(heyoka.recommended_simd_size())
-    elif isinstance(prop.raw("lanes"), int) and not isinstance(prop.raw("lanes"), bool):
+    elif isinstance(lanes, int) and not isinstance(lanes, bool):
         lanes = prop.integer("lanes", 1, 64)
     else:
-        raise prop.fail("lanes", prop.raw("lanes"), "must be 'auto' or an integer in [1, 64]")
+        raise prop.fail("lanes", lanes, "must be 'auto' or an integer in [1, 64]")
 
     return Problem(
         id=pid, version=version, source=str(path), mu=mu, du_km=du_km, tu_s=tu_s, radii=radii, m0_kg=m0,
