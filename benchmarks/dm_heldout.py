@@ -12,8 +12,9 @@ sample at the held-out level; the validation loss is reported beside it.
 
 A variant is NAME[=CONFIG][,key=value...]: a trainer config (name or path) with overrides. --train-fractions
 trains each variant on that share of every training level (a learning curve: label NAME@F); novelty is always
-against the whole stored set. --save writes each trained model to DIR/NAME.pt (benchmarks/sampler.py times it).
---delta problem screens at the problem's search delta (the upper path's candidates, e.g. GTO's) instead of its
+against the whole stored set. --save writes each trained model to DIR/NAME.pt (benchmarks/sampler.py times it);
+--load DIR samples those models instead of training them (sampler settings swept on the same weights). --delta
+problem screens at the problem's search delta (the upper path's candidates, e.g. GTO's) instead of its
 feasibility tolerance. One JSON line per row, then a markdown table on stderr.
 """
 from __future__ import annotations
@@ -26,6 +27,8 @@ import time
 
 import numpy as np
 import yaml
+
+import trainer
 
 from analysis.evaluation import SOL, costate_space
 from analysis.metrics import distinct_mask, novel_mask
@@ -85,6 +88,7 @@ def main() -> None:
     ap.add_argument("--out", default=None)
     ap.add_argument("--delta", choices=("feasibility", "problem"), default="feasibility")
     ap.add_argument("--save", default=None, help="directory for the trained models (NAME.pt)")
+    ap.add_argument("--load", default=None, help="directory of models saved by --save: NAME.pt, not retrained")
     args = ap.parse_args()
 
     store = SolutionStore.open(args.store)
@@ -108,8 +112,11 @@ def main() -> None:
         cfg["threads"] = args.threads
         keep = subsample_levels(train_rows[:, SOL["alpha"]], frac, args.seed)
         t0 = time.perf_counter()
-        model = fit(feats[keep], train_rows[keep, SOL["alpha"]], cfg, alpha_range=problem.alpha_range,
-                    problem=problem.id, feature_names=list(problem.features), progress=None)
+        if args.load:
+            model = trainer.load(f"{args.load.rstrip('/')}/{name}.pt", problem=problem.id, device="cpu")
+        else:
+            model = fit(feats[keep], train_rows[keep, SOL["alpha"]], cfg, alpha_range=problem.alpha_range,
+                        problem=problem.id, feature_names=list(problem.features), progress=None)
         train_s = time.perf_counter() - t0
         if args.save:
             model.save(f"{args.save.rstrip('/')}/{name}.pt")
