@@ -46,6 +46,13 @@ class StoreError(ValueError):
     """The store cannot be used for this run: message names the URL and why."""
 
 
+def by_id(rows: np.ndarray) -> np.ndarray:
+    """Solution rows in the order of their ids (alpha, sampler, batch, sample), not the store's: that follows the
+    workers' commit order, so anything drawn from the rows by position (a training's batches, a baseline's pool)
+    would differ between two runs of one config."""
+    return rows[np.lexsort([rows[:, _S[c]] for c in ("sample", "batch", "sampler", "alpha")])]
+
+
 def batch_key(alpha: float, sampler_code: int, index: int) -> tuple[float, int, int]:
     """The id of a batch: (alpha, sampler code, batch index)."""
     return (round(float(alpha), 9), int(sampler_code), int(index))

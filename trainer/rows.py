@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS
+from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS, by_id
 
 _COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 
@@ -47,11 +47,6 @@ def neighbour_screenings(alphas: np.ndarray, levels) -> list[tuple[np.ndarray, f
         idx = np.flatnonzero(np.isclose(alphas, a))
         out += [(idx, float(levels[j])) for j in (i - 1, i + 1) if 0 <= j < len(levels) and len(idx)]
     return out
-
-
-def by_id(rows: np.ndarray) -> np.ndarray:
-    """Solution rows in the order of their ids (alpha, sampler, batch, sample)."""
-    return rows[np.lexsort([rows[:, _COL[c]] for c in ("sample", "batch", "sampler", "alpha")])]
 
 
 def training_rows(rows: np.ndarray, samplers: tuple[str, ...] = ("act",), max_violation: float | None = None,

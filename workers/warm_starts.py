@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from store.zarr_store import SOLUTION_COLUMNS
+from store.zarr_store import SOLUTION_COLUMNS, by_id
 
 _COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 LAM = [_COL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3", "lm")]
@@ -33,11 +33,12 @@ def neighbour_levels(levels, alpha: float) -> tuple[float, float]:
 
 
 def neighbour_pool(rows: np.ndarray, alpha: float, exclude: tuple[float, ...] = ()) -> np.ndarray:
-    """Solution rows of the two training levels around alpha (levels in `exclude` are not training levels)."""
+    """Solution rows of the two training levels around alpha (levels in `exclude` are not training levels), in
+    the order of their ids: JITTER and CONTINUATION draw from the pool by position."""
     a = np.round(rows[:, _COL["alpha"]], 9)
     levels = [x for x in np.unique(a) if not np.any(np.isclose(x, exclude))]
     lo, hi = neighbour_levels(levels, alpha)
-    return rows[np.isclose(a, lo) | np.isclose(a, hi)]
+    return by_id(rows[np.isclose(a, lo) | np.isclose(a, hi)])
 
 
 def free_costates(pool: np.ndarray) -> np.ndarray:

@@ -17,9 +17,9 @@ import zarr
 from cluster.campaign import TRAINING_SAMPLERS, Campaign
 from cluster.campaign_config import load_campaign_config
 from store.table import Table
-from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore
+from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore, by_id
 from tests.cluster.synthetic_store import TINY
-from trainer.rows import by_id, model_row_keys, training_rows
+from trainer.rows import model_row_keys, training_rows
 from workers.search import Searcher
 from workers.warm_starts import LAM
 

@@ -36,6 +36,19 @@ def test_pool_excludes_a_held_out_level():
     assert sorted(set(pool[:, C["alpha"]])) == [0.6, 0.8]
 
 
+def test_pool_and_jitter_do_not_depend_on_the_stores_row_order():
+    """The store holds rows in the workers' commit order, which differs between two runs of one config: the pool
+    comes in id order, so JITTER's draws (by position) are the same from either."""
+    rows = _rows([0.6, 0.7, 0.8])
+    rows[:, C["batch"]] = np.tile(np.repeat(np.arange(5), 10), 3)
+    rows[:, C["sample"]] = np.tile(np.arange(10), 15)
+    shuffled = rows[np.random.default_rng(3).permutation(len(rows))]
+    assert not np.array_equal(shuffled, rows)
+    assert np.array_equal(neighbour_pool(shuffled, 0.75), neighbour_pool(rows, 0.75))
+    draws = [jitter_costates(neighbour_pool(r, 0.75), 1e-3, 100, np.random.default_rng(5)) for r in (rows, shuffled)]
+    assert np.array_equal(*draws)
+
+
 def test_reuse_box_and_jitter_keep_planar_costates_and_lambda_m():
     pool = _rows([0.8, 1.0])
     assert np.array_equal(reuse_costates(pool), pool[:, C["lr1"]:C["lm"] + 1])
