@@ -9,7 +9,9 @@ Faults: every actor restarts up to `actor_restarts` times and Ray retries a call
 store (cutting uncommitted rows) and the retried commit is dropped if it had landed. A batch that raises is
 retried by the driver up to `batch_tries` times, one whose worker dies as often (each time after Ray's own
 retries, and once the worker answers again); then it is committed as failed (no solutions, its samples
-counted, the cause in the store's `failed_batches`) and the run goes on. An actor that cannot be created or
+counted, the cause in the store's `failed_batches`) and the run goes on. A worker's death fails every batch
+queued on it, so a batch it killed would take the others down with it: each batch a death failed is rerun
+alone on an idle worker, and only deaths in such lone runs count as its tries. An actor that cannot be created or
 has used its restarts, a commit the store refuses (read-only, disk full), or a worker that answers no health
 check for `unreachable_s` (its node gone and no room for its restart, where Ray would wait forever) stops the
 run with a RunError: one line naming the actor, its node and the cause."""
@@ -168,13 +170,15 @@ def _code_version() -> str:
 
 @dataclass
 class Try:
-    """A batch in flight: its level, spec, costates (or their ref), sampling seconds, worker and failed tries."""
+    """A batch in flight: its level, spec, costates (or their ref), sampling seconds, worker and failed tries;
+    alone: it runs with nothing else queued on its worker (after a death failed it among others)."""
     level: Level
     spec: BatchSpec
     lam: object
     sampling_s: object
     worker: int
     tries: int = 0
+    alone: bool = False
 
 
 def _failed_batch(t: Try) -> tuple[np.ndarray, np.ndarray]:
@@ -233,6 +237,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
         levels.append(lvl)
     t0 = time.perf_counter()
     pending: dict = {}
+    alone: list[Try] = []        # batches a worker's death failed, waiting for an idle worker to run alone
     turn = 0
     health = Health(workers, cfg.unreachable_s)
 
@@ -250,7 +255,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
                          batch_seed(cfg.seed, lv.alpha, cfg.sampler, lv.next_submit), run, path, delta, solve)
         # Costates from a source (e.g. the SamplerActor) reach the worker as a resolved argument.
         lam, sampling_s = source(lv.alpha, lv.next_submit, size, spec.seed) if source else (None, None)
-        submit(Try(lv, spec, lam, sampling_s, turn % len(workers)))
+        submit(Try(lv, spec, lam, sampling_s, shared[turn % len(shared)]))
         lv.next_submit += 1
         lv.in_flight += size
         turn += 1
@@ -259,8 +264,20 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
     def submit(t: Try) -> None:
         pending[workers[t.worker].run_batch.remote(t.spec, t.lam)] = t
 
+    def submit_alone() -> None:
+        """The batches a death failed, each on a worker with nothing queued, which takes no other until done."""
+        busy = {p.worker for p in pending.values()}
+        for w in range(len(workers)):
+            if alone and w not in busy:
+                t = alone.pop(0)
+                t.worker, t.alone = w, True
+                submit(t)
+
     while True:
-        while len(pending) < cfg.max_inflight and launch():
+        submit_alone()
+        shared = [w for w in range(len(workers)) if not any(p.alone and p.worker == w for p in pending.values())]
+        # no new batch while one waits to run alone: the workers must drain for it
+        while not alone and shared and len(pending) < cfg.max_inflight and launch():
             pass
         if not pending:
             break
@@ -282,9 +299,10 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
             rows, batch, failure = *_failed_batch(t), f"raised {cfg.batch_tries} times: {cause(exc)}"
         except RayActorError as exc:                 # its worker died (Ray's own retries too): try it again
             health.wait_alive(t.worker)              # RunError if it is gone for good or stays unreachable
-            t.tries += 1
+            if t.alone:                              # it alone was on the worker: the death is its own
+                t.tries += 1
             if t.tries < cfg.batch_tries:
-                submit(t)
+                alone.append(t)
                 continue
             rows, batch, failure = *_failed_batch(t), f"killed its worker in {t.tries} tries: {cause(exc)}"
         if failure and progress is not None:

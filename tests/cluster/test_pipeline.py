@@ -304,7 +304,8 @@ def test_a_run_resumed_with_a_larger_budget_draws_exactly_the_rest(ray_local, tm
 def test_a_batch_that_keeps_failing_is_recorded_failed_and_the_run_goes_on(ray_local, tmp_path, poison):
     """Batch 1 at alpha 1.0 raises in the worker (costates of the wrong shape) or kills its worker on arrival,
     every try: after batch_tries it is committed as failed (no rows, its samples counted, the cause stored) and
-    every other batch is the uninterrupted run's."""
+    every other batch is the uninterrupted run's. Its worker's deaths also fail the batch running or queued
+    with it (on the code before lone reruns, 1 run in 4 recorded 1.0 batches 0 and 2 failed too)."""
     from workers.samplers import draw
     from workers.scenario import scenario_for
     cfg = _cfg(tmp_path, poison, solutions_per_level=1000, sample_budget_per_level=900, batch_tries=2)
