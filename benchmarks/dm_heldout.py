@@ -29,7 +29,6 @@ import numpy as np
 import yaml
 
 import trainer
-
 from analysis.evaluation import SOL, costate_space
 from analysis.metrics import distinct_mask, novel_mask
 from cluster.local_search import search_costates
