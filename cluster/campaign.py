@@ -113,6 +113,7 @@ class Campaign:
                          seed=c.seed + seed_offset, path=c.path, mode=c.mode, model=model,
                          dm_steps=c.dm_steps if sampler == "dm" else None,
                          dm_guidance=c.dm_guidance if sampler == "dm" else None,
+                         dm_interpolation=c.dm_interpolation if sampler == "dm" else None,
                          solver_stall_evaluations=c.dm_stall if sampler == "dm" else None,
                          level_budgets=level_budgets)
 

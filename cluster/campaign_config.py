@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from trainer import INTERPOLATIONS
 from workers.config import ConfigError, Section, read_yaml
 from workers.problem import known_problems, load_problem
 
@@ -33,6 +34,7 @@ class CampaignConfig:
                                           # loses the levels in between: README "The closed loop")
     dm_steps: int | None
     dm_guidance: float
+    dm_interpolation: str | None      # the model's alpha_interpolation in the rounds and checks (None: its own)
     retrain_steps: int | None             # retrains from round 1 on start from the last model's weights and take
                                           # this many optimiser steps (None: each from scratch, min_steps)
     dm_stall: int | None                  # upper path: SLSQP stall budget of the model's samples (None: the
@@ -85,7 +87,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     held, div = top.section("heldout"), top.section("diversity")
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
     _only(rnd, {"new_alphas", "samples_per_level", "act_share", "thin_fraction", "overlap_guard", "dm_steps",
-                "dm_guidance", "solver_stall_evaluations", "retrain_steps"}, "round")
+                "dm_guidance", "dm_interpolation", "solver_stall_evaluations", "retrain_steps"}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")
     _only(div, {"alpha", "reference_solutions", "distinct_fraction", "hypervolume_reference"}, "diversity")
@@ -108,6 +110,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         thin_fraction=rnd.number("thin_fraction", 0.0, 0.5, default=0.0),
         overlap_guard=rnd.boolean("overlap_guard", default=False),
         dm_guidance=rnd.number("dm_guidance", 0.0, 100.0, default=0.0),
+        dm_interpolation=(rnd.string("dm_interpolation", INTERPOLATIONS) if rnd.has("dm_interpolation")
+                          else None),
         dm_steps=rnd.integer("dm_steps", 1, 100_000) if rnd.has("dm_steps") else None,
         retrain_steps=(rnd.integer("retrain_steps", 1, 10**7) if rnd.raw("retrain_steps", None) is not None
                        else None),

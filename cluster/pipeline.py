@@ -223,7 +223,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
     delta = problem.delta if path == "upper" else problem.feasibility_tolerance
     writer, workers, *sampler = actors or _actors(cfg, problem)
     if source is None and sampler:
-        source = model_source(sampler[0], cfg.model, cfg.dm_steps, cfg.dm_guidance)
+        source = model_source(sampler[0], cfg.model, cfg.dm_steps, cfg.dm_guidance, cfg.dm_interpolation)
     state = _call(writer.state.remote, f"StoreWriter of store {cfg.store}", cfg.unreachable_s)
     run = state["run"]
     levels = []

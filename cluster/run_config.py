@@ -6,6 +6,7 @@ import json
 from dataclasses import asdict, dataclass
 
 from store.zarr_store import SAMPLERS
+from trainer import INTERPOLATIONS
 from workers.config import ConfigError, read_yaml
 from workers.problem import known_problems, load_problem
 
@@ -32,6 +33,7 @@ class RunConfig:
     model: str | None = None            # checkpoint for sampler dm
     dm_steps: int | None = None         # DDIM steps (None: the model config's)
     dm_guidance: float | None = None
+    dm_interpolation: str | None = None  # alpha_interpolation between training levels (None: the model config's)
     solver_stall_evaluations: int | None = None     # None: the problem's search.solver_stall_evaluations
     level_budgets: tuple[int, ...] | None = None    # per alpha instead of sample_budget_per_level (a campaign's
                                                     # ACT guard: one run over levels seeded unequally); not YAML
@@ -51,7 +53,7 @@ class RunConfig:
         d.pop("actor_restarts")                     # fault policy: how, not what, the run computes
         d.pop("batch_tries")
         d.pop("unreachable_s")
-        for key in ("solver_stall_evaluations", "level_budgets"):
+        for key in ("solver_stall_evaluations", "level_budgets", "dm_interpolation"):
             if d[key] is None:                      # keys added later stay out of the id when unset
                 d.pop(key)
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
@@ -86,6 +88,8 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
         model=top.string("model") if top.has("model") else None,
         dm_steps=top.integer("dm_steps", 1, 100_000) if top.has("dm_steps") else None,
         dm_guidance=top.number("dm_guidance", 0, 100) if top.has("dm_guidance") else None,
+        dm_interpolation=(top.string("dm_interpolation", INTERPOLATIONS) if top.has("dm_interpolation")
+                          else None),
         solver_stall_evaluations=(top.integer("solver_stall_evaluations", 0, 1_000_000)
                                   if top.has("solver_stall_evaluations") else None),
         actor_restarts=top.integer("actor_restarts", 0, 10_000, default=20),

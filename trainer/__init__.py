@@ -1,6 +1,7 @@
 """Conditional diffusion model over initial costates: `fit`, `load`, `Model` (see trainer/train.py). Imported
 lazily, so that torch-free parts (trainer.history, read by the dashboard) do not load torch."""
 __all__ = ["Model", "fit", "load", "load_config"]
+INTERPOLATIONS = ("none", "linear")     # alpha_interpolation values (Model.condition_mix); torch-free
 
 
 def __getattr__(name):

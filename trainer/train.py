@@ -20,6 +20,7 @@ import torch
 from workers.config import ConfigError, Section, read_yaml
 from workers.progress import report
 
+from . import INTERPOLATIONS
 from .diffusion import Diffusion
 from .history import write_history
 from .mlp import MLPDenoiser
@@ -29,7 +30,6 @@ from .unet1d import UNet1D
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs" / "trainer"
 CHECKPOINT_VERSION = 4              # 4: noise_level_power and the sampling projection in the config
 ARCHS = ("unet", "mlp")
-INTERPOLATIONS = ("none", "linear")
 LR_SCHEDULES = ("constant", "cosine")
 PRECISIONS = ("float32", "bfloat16", "auto")
 HISTORY_EVERY_S = 1.0               # the live history (progress, dashboard) is rewritten at most this often: with

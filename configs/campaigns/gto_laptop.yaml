@@ -19,6 +19,9 @@ round:
   thin_fraction: 1.0e-2              # collapse guard (see europa_laptop.yaml)
   dm_steps: 20
   dm_guidance: 1                     # the GTO evaluation's best at 0.5 (w = 3 at 0.8)
+  dm_interpolation: none             # the network at the level itself, not small's linear mix: on GTO the mix
+                                     # lost the evaluation (0.5: 323 vs 532 /min; 0.8: 11-40 vs 167) and, in the
+                                     # rounds and checks, the loop (README "The closed loop", GTO)
   solver_stall_evaluations: 20       # a model sample's solve ends once it stalls 20 evaluations (as in
                                      # configs/evaluations/gto_laptop.yaml: 68 -> 158 solutions per core-minute)
 stop:

@@ -17,6 +17,7 @@ round:
   act_share: 0.1
   thin_fraction: 1.0e-2              # collapse guard (see europa_laptop.yaml)
   dm_guidance: 1
+  dm_interpolation: none             # as configs/campaigns/gto_laptop.yaml
 stop:
   solutions_per_level: 27000
   min_novel_share: 0.2

@@ -339,6 +339,8 @@ def test_the_yield_rule_compares_the_levels_both_rounds_sampled(tmp_path):
     ({"round": {"new_alphas": [0.97], "samples_per_level": 300}}, "is a training level"),
     ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "solver_stall_evaluations": -1}},
      "key 'round.solver_stall_evaluations' = -1"),
+    ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "dm_interpolation": "cubic"}},
+     "key 'round.dm_interpolation' = 'cubic': allowed values: none, linear"),
 ])
 def test_bad_campaign_config_is_one_line_exit_2_and_writes_nothing(tmp_path, change, message):
     path = _write(tmp_path, name="bad", **change)
@@ -362,10 +364,15 @@ def test_store_of_another_problem_is_refused(campaign_run, tmp_path):
 
 
 def test_the_model_rounds_get_the_stall_budget_and_act_the_problems(tmp_path):
-    """round.solver_stall_evaluations (upper path) reaches the model's runs only; ACT's keep the problem's."""
+    """round.solver_stall_evaluations (upper path) and round.dm_interpolation reach the model's runs (rounds and
+    checks) only; ACT's keep the problem's budget; unset, the model samples with its own config's interpolation."""
     path = _write(tmp_path, name="stall", round={"new_alphas": [0.925], "samples_per_level": 300,
-                                                 "solver_stall_evaluations": 20})
+                                                 "solver_stall_evaluations": 20, "dm_interpolation": "none"})
     c = Campaign(load_campaign_config(path), progress=None)
-    assert c.run_config("dm", [0.9], 10, 10, "x", "m.pt").solver_stall_evaluations == 20
-    assert c.run_config("act", [0.9], 10, 10, "x").solver_stall_evaluations is None
-    assert load_campaign_config("configs/campaigns/gto_laptop.yaml").dm_stall == 20
+    dm, act = c.run_config("dm", [0.9], 10, 10, "x", "m.pt"), c.run_config("act", [0.9], 10, 10, "x")
+    assert (dm.solver_stall_evaluations, dm.dm_interpolation) == (20, "none")
+    assert (act.solver_stall_evaluations, act.dm_interpolation) == (None, None)
+    plain = Campaign(load_campaign_config(_write(tmp_path, name="plain")), progress=None)
+    assert plain.run_config("dm", [0.9], 10, 10, "x", "m.pt").dm_interpolation is None
+    gto = load_campaign_config("configs/campaigns/gto_laptop.yaml")
+    assert (gto.dm_stall, gto.dm_interpolation) == (20, "none")
