@@ -1,10 +1,17 @@
-"""Local-solve timing from a fixed set of screened GTO candidates, for each SLSQP gradient in the same run
-(variational equations with saltation beside central finite differences, the reference): the Jacobian's time
-and its agreement, median and 90th-percentile solve time and the convergence rate, as one JSON line.
-Candidates: ACT samples (seed) screened at the problem's delta until `--candidates` have passed; every solve is
-single-threaded in this process.
+"""Local-solve timing from a fixed set of screened candidates, for each solver setting (SLSQP gradient and the
+solve's integrator tolerance) in the same run: the Jacobian's time and its agreement with the reference setting
+(the first: central finite differences at 1e-13 by default), the solve time distribution, evaluations, the
+convergence rate and converged solutions per core-minute of solving, as one JSON line.
+
+Candidates: ACT samples (seed) screened at the problem's delta until `--candidates` have passed, or (`--model`)
+the diffusion model's samples at alpha, screened the same way (the evaluation's DM starts). Every solve is
+single-threaded in this process; times are this process's CPU time. Settings are GRADIENT:TOL, GRADIENT one of
+finite_differences, variational (the first variational setting at a tolerance compiles ~1-3 min once per
+machine, then heyoka's disk cache).
 
     .venv/bin/python benchmarks/local_solve.py --alpha 0.5 --candidates 20 --mode feasible
+    .venv/bin/python benchmarks/local_solve.py --alpha 0.5 --candidates 100 --model M.pt --guidance 1 \\
+        --stall 20 --settings finite_differences:1e-13 variational:1e-9
 """
 from __future__ import annotations
 
@@ -15,6 +22,9 @@ import time
 
 import numpy as np
 
+from trainer import INTERPOLATIONS
+from trainer.data import costates_from_features
+from trainer.train import load
 from workers.local_solve import LocalSolver
 from workers.reference import terminal_violations
 from workers.samplers import draw
@@ -22,63 +32,94 @@ from workers.scenario import scenario_for
 from workers.screening import Screener
 
 
-def candidates(scenario, alpha: float, wanted: int, seed: int) -> dict:
+def candidates(scenario, alpha: float, wanted: int, seed: int, model=None, guidance: float = 0.0,
+               interpolation: str | None = None) -> dict:
     screener = Screener(scenario)
     rng = np.random.default_rng(seed)
     parts = []
     while sum(int(p["feasible"].sum()) for p in parts) < wanted:
-        r = screener.screen(draw("act", scenario, alpha, 500, rng), alpha)
+        if model is None:
+            lam = draw("act", scenario, alpha, 500, rng)
+        else:
+            lam = costates_from_features(scenario.problem, model.sample(alpha, 500, guidance=guidance,
+                                                                        seed=int(rng.integers(2**31)),
+                                                                        interpolation=interpolation))
+        r = screener.screen(lam, alpha)
         parts.append({k: v[r["feasible"]] for k, v in r.items()})
     return {k: np.concatenate([p[k] for p in parts])[:wanted] for k in parts[0]}
 
 
+def setting(text: str) -> tuple[str, float]:
+    gradient, _, tol = text.partition(":")
+    if gradient not in ("finite_differences", "variational"):
+        raise argparse.ArgumentTypeError(f"{text!r}: the gradient must be finite_differences or variational")
+    return gradient, float(tol) if tol else None
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--problem", default="gto_halo")
     ap.add_argument("--alpha", type=float, default=0.5)
     ap.add_argument("--candidates", type=int, default=20)
     ap.add_argument("--mode", default="feasible", choices=("feasible", "optimal"))
+    ap.add_argument("--model", help="a checkpoint: its screened samples at alpha are the starts (default: ACT)")
+    ap.add_argument("--guidance", type=float, default=0.0)
+    ap.add_argument("--interpolation", choices=INTERPOLATIONS, help="the model's alpha_interpolation instead of "
+                    "its config's")
+    ap.add_argument("--stall", type=int, help="SLSQP stall budget [evaluations] (default: the problem's)")
+    ap.add_argument("--settings", type=setting, nargs="+",
+                    default=[("finite_differences", None), ("variational", None)],
+                    help="GRADIENT[:TOL] (TOL default: the problem's search.solver_tol)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     sc = scenario_for(args.problem)
-    cand = candidates(sc, args.alpha, args.candidates, args.seed)
-    solvers = {g: LocalSolver(dataclasses.replace(sc, problem=dataclasses.replace(sc.problem, solver_gradient=g)))
-               for g in ("finite_differences", "variational")}
-    out = {"problem": args.problem, "alpha": args.alpha, "mode": args.mode, "candidates": len(cand["tau_s"]),
-           "tolerance": sc.problem.feasibility_tolerance}
+    model = load(args.model, problem=sc.problem.id) if args.model else None
+    cand = candidates(sc, args.alpha, args.candidates, args.seed, model, args.guidance, args.interpolation)
+    n = len(cand["tau_s"])
+    solvers = {f"{g}:{tol or sc.problem.solver_tol:g}": LocalSolver(
+        dataclasses.replace(sc, problem=dataclasses.replace(sc.problem, solver_gradient=g)), tol=tol)
+        for g, tol in args.settings}
+    out = {"problem": args.problem, "alpha": args.alpha, "mode": args.mode, "starts": "dm" if model else "act",
+           "candidates": n, "tolerance": sc.problem.feasibility_tolerance}
+    tmax = sc.problem.tmax(args.alpha)
     jac = {}
-    for g, solver in solvers.items():
-        jac[g], t0 = [], time.perf_counter()
-        for k in range(len(cand["tau_s"])):
+    for name, solver in solvers.items():
+        jac[name], t0 = [], time.process_time()
+        for k in range(n):
             x = np.r_[cand["tau_s"][k], cand["tau_f"][k], cand["lam0"][k][solver.lam_idx]]
-            jac[g].append(solver.residuals(x, cand["lam0"][k], cand["terminal"][k], sc.problem.tmax(args.alpha),
-                                           False)[2])
-        out[f"jacobian_ms_{g}"] = round(1e3 * (time.perf_counter() - t0) / len(cand["tau_s"]), 2)
-    out["jacobian_speedup"] = round(out["jacobian_ms_finite_differences"] / out["jacobian_ms_variational"], 2)
-    out["jacobian_rel_diff_max"] = float(max(np.abs(a - b).max() / np.abs(a).max()
-                                             for a, b in zip(jac["finite_differences"], jac["variational"])))
-    for g, solver in solvers.items():
-        times, statuses, converged = [], [], []
-        for k in range(len(cand["tau_s"])):
-            t0 = time.perf_counter()
-            res = solver.solve(cand["lam0"][k], cand["tau_s"][k], cand["tau_f"][k], cand["terminal"][k],
-                               args.alpha, mode=args.mode)
-            times.append(time.perf_counter() - t0)
-            statuses.append(res.status)
-            if res.status == "converged":
-                converged.append(res)
+            jac[name].append(solver.residuals(x, cand["lam0"][k], cand["terminal"][k], tmax, False)[2])
+        out[name] = {"evaluation_ms": round(1e3 * (time.process_time() - t0) / n, 2)}
+    first = next(iter(solvers))
+    for name, solver in solvers.items():
+        res = out[name]
+        res["jacobian_rel_diff_max"] = float(max(np.abs(a - b).max() / np.abs(a).max()
+                                                 for a, b in zip(jac[first], jac[name])))
+        times, statuses, evaluations, converged = [], [], [], []
+        for k in range(n):
+            t0 = time.process_time()
+            r = solver.solve(cand["lam0"][k], cand["tau_s"][k], cand["tau_f"][k], cand["terminal"][k],
+                             args.alpha, mode=args.mode, stall=args.stall)
+            times.append(time.process_time() - t0)
+            statuses.append(r.status)
+            evaluations.append(r.evaluations)
+            if r.status == "converged":
+                converged.append(r)
         # one lockstep re-check of every converged solution (the reference is slow one trajectory at a time)
         recheck = terminal_violations(sc, args.alpha, [r.lam0 for r in converged], [r.tau_s for r in converged],
                                       [r.terminal for r in converged]) if converged else []
-        conv = np.array(statuses) == "converged"
-        out[g] = {"converged": int(conv.sum()), "convergence_rate": round(float(conv.mean()), 3),
-                  "solve_s_median": round(float(np.median(times)), 3),
-                  "solve_s_p90": round(float(np.percentile(times, 90)), 3),
-                  "statuses": {s: statuses.count(s) for s in sorted(set(statuses))},
-                  "reference_violation_max": float(max(recheck)) if len(recheck) else None}
-    out["solve_median_speedup"] = round(out["finite_differences"]["solve_s_median"]
-                                        / out["variational"]["solve_s_median"], 2)
+        verified = int(np.sum(np.asarray(recheck) <= sc.problem.feasibility_tolerance))
+        res.update({"converged": len(converged), "convergence_rate": round(len(converged) / n, 3),
+                    "reference_verified": verified,
+                    "solve_s_median": round(float(np.median(times)), 4),
+                    "solve_s_p90": round(float(np.percentile(times, 90)), 4),
+                    "evaluations_median": float(np.median(evaluations)),
+                    "verified_per_core_minute": round(60 * verified / sum(times), 1),
+                    "statuses": {s: statuses.count(s) for s in sorted(set(statuses))},
+                    "reference_violation_max": float(max(recheck)) if len(recheck) else None})
+        res["evaluation_speedup"] = round(out[first]["evaluation_ms"] / res["evaluation_ms"], 2)
+        res["solve_median_speedup"] = round(out[first]["solve_s_median"] / res["solve_s_median"], 2)
     print(json.dumps(out))
+
 
 if __name__ == "__main__":
     main()

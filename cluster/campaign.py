@@ -115,6 +115,8 @@ class Campaign:
                          dm_guidance=c.dm_guidance if sampler == "dm" else None,
                          dm_interpolation=c.dm_interpolation if sampler == "dm" else None,
                          solver_stall_evaluations=c.dm_stall if sampler == "dm" else None,
+                         solver_gradient=c.dm_gradient if sampler == "dm" else None,
+                         solver_tol=c.dm_solver_tol if sampler == "dm" else None,
                          level_budgets=level_budgets)
 
     def pipeline(self, rc: RunConfig, stage: str) -> dict:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from trainer import INTERPOLATIONS
 from workers.config import ConfigError, Section, read_yaml
-from workers.problem import known_problems, load_problem
+from workers.problem import SOLVER_GRADIENTS, known_problems, load_problem
 
 from .evaluation_config import EvaluationConfig, load_evaluation_config
 
@@ -39,6 +39,9 @@ class CampaignConfig:
                                           # this many optimiser steps (None: each from scratch, min_steps)
     dm_stall: int | None                  # upper path: SLSQP stall budget of the model's samples (None: the
                                           # problem's search.solver_stall_evaluations)
+    dm_gradient: str | None               # upper path: SLSQP gradient of the model's samples (None: the
+                                          # problem's search.solver_gradient)
+    dm_solver_tol: float | None           # upper path: their solves' integrator tolerance (None: search.solver_tol)
     target: int                           # solutions per level (all samplers): a level that has them is left out
     min_novel_share: float                # stop after a round whose new solutions are less novel than this
     min_yield_ratio: float                # stop after a round whose model yield fell below this x the last one
@@ -87,7 +90,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     held, div = top.section("heldout"), top.section("diversity")
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
     _only(rnd, {"new_alphas", "samples_per_level", "act_share", "thin_fraction", "overlap_guard", "dm_steps",
-                "dm_guidance", "dm_interpolation", "solver_stall_evaluations", "retrain_steps"}, "round")
+                "dm_guidance", "dm_interpolation", "solver_stall_evaluations", "solver_gradient", "solver_tol",
+                "retrain_steps"}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")
     _only(div, {"alpha", "reference_solutions", "distinct_fraction", "hypervolume_reference"}, "diversity")
@@ -117,6 +121,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
                        else None),
         dm_stall=(rnd.integer("solver_stall_evaluations", 0, 1_000_000) if rnd.has("solver_stall_evaluations")
                   else None),
+        dm_gradient=rnd.string("solver_gradient", SOLVER_GRADIENTS) if rnd.has("solver_gradient") else None,
+        dm_solver_tol=rnd.number("solver_tol", 1e-16, 1e-6) if rnd.has("solver_tol") else None,
         target=stop.integer("solutions_per_level", 1),
         min_novel_share=stop.number("min_novel_share", 0.0, 1.0, default=0.0),
         min_yield_ratio=stop.number("min_yield_ratio", 0.0, 1.0, default=0.0),

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from store.zarr_store import SolutionStore, StoreError, open_root
 from workers.config import ConfigError, Section, read_yaml
-from workers.problem import known_problems, load_problem
+from workers.problem import SOLVER_GRADIENTS, known_problems, load_problem
 
 from .run_config import RunConfig, load_run_config
 
@@ -35,6 +35,8 @@ class EvaluationConfig:
     path: str
     mode: str | None                    # upper path: the solver's mode (None: the problem's)
     solver_stall: dict                  # upper path: method -> stall budget in evaluations (absent: the problem's)
+    solver_gradient: dict               # upper path: method -> SLSQP gradient (absent: the problem's)
+    solver_tol: dict                    # upper path: method -> the solve's integrator tolerance (absent: the problem's)
     distinct_fraction: float
     amortize_levels: int
     hypervolume_reference: tuple[float, float]
@@ -76,7 +78,9 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         jitter_selection_samples=top.integer("jitter_selection_samples", 1, 10**9),
         continuation_starts=top.integer("continuation_starts", 1, 10**9, default=100),
         path=path_kind, mode=top.string("mode", ("feasible", "optimal")) if top.has("mode") else None,
-        solver_stall=_stall_budgets(top),
+        solver_stall=_per_method(top, "solver_stall", lambda sec, key: sec.integer(key, 0, 1_000_000)),
+        solver_gradient=_per_method(top, "solver_gradient", lambda sec, key: sec.string(key, SOLVER_GRADIENTS)),
+        solver_tol=_per_method(top, "solver_tol", lambda sec, key: sec.number(key, 1e-16, 1e-6)),
         distinct_fraction=top.number("distinct_fraction", 0, 0.5, lo_open=True),
         amortize_levels=top.integer("amortize_levels", 1, 10**6),
         hypervolume_reference=top.vector("hypervolume_reference", 2),
@@ -110,18 +114,19 @@ def _choice_list(top: Section, key: str, choices: tuple[str, ...]) -> tuple[str,
     return tuple(dict.fromkeys(values))
 
 
-def _stall_budgets(top: Section) -> dict:
-    """`solver_stall`: one budget for every method, or a mapping method -> budget (methods left out: the
-    problem's search.solver_stall_evaluations)."""
-    if not top.has("solver_stall"):
+def _per_method(top: Section, key: str, read) -> dict:
+    """A solver setting (`solver_stall`, `solver_gradient`, `solver_tol`): one value for every method, or a
+    mapping method -> value (methods left out: the problem's search.<key or solver_stall_evaluations>);
+    read(section, key) validates one value."""
+    if not top.has(key):
         return {}
-    if not isinstance(top.raw("solver_stall"), dict):
-        return dict.fromkeys(METHODS, top.integer("solver_stall", 0, 1_000_000))
-    sec = top.section("solver_stall")
+    if not isinstance(top.raw(key), dict):
+        return dict.fromkeys(METHODS, read(top, key))
+    sec = top.section(key)
     for m in sec.data:
         if m not in METHODS:
             raise sec.fail(m, sec.data[m], f"not a method; allowed: {', '.join(METHODS)}")
-    return {m: sec.integer(m, 0, 1_000_000) for m in sec.data}
+    return {m: read(sec, m) for m in sec.data}
 
 
 def check_inputs(cfg: EvaluationConfig) -> None:

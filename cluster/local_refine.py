@@ -19,9 +19,9 @@ def _solve_row(searcher: Searcher, args):
     row, tolerances, mode, time_limit = args
     out = []
     for tol in tolerances:
-        res = searcher.solver.solve(row[COL["lr1"]:COL["lm"] + 1], row[COL["tau_s"]], row[COL["tau_f"]],
-                                    row[COL["rf1"]:COL["vf3"] + 1], row[COL["alpha"]], mode=mode,
-                                    tolerance=tol, time_limit=time_limit)
+        res = searcher.solver().solve(row[COL["lr1"]:COL["lm"] + 1], row[COL["tau_s"]], row[COL["tau_f"]],
+                                      row[COL["rf1"]:COL["vf3"] + 1], row[COL["alpha"]], mode=mode,
+                                      tolerance=tol, time_limit=time_limit)
         out.append((res.status, res.violation, res.time_s))
     return out
 

@@ -219,7 +219,8 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
     solve = None
     if path == "upper":
         solve = SolveSettings(cfg.mode or problem.solver_mode, problem.feasibility_tolerance,
-                              problem.solver_time_limit_s, stall=cfg.solver_stall_evaluations)
+                              problem.solver_time_limit_s, stall=cfg.solver_stall_evaluations,
+                              gradient=cfg.solver_gradient, integrator_tol=cfg.solver_tol)
     delta = problem.delta if path == "upper" else problem.feasibility_tolerance
     writer, workers, *sampler = actors or _actors(cfg, problem)
     if source is None and sampler:

@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass
 from store.zarr_store import SAMPLERS
 from trainer import INTERPOLATIONS
 from workers.config import ConfigError, read_yaml
-from workers.problem import known_problems, load_problem
+from workers.problem import SOLVER_GRADIENTS, known_problems, load_problem
 
 
 class RunError(RuntimeError):
@@ -35,6 +35,8 @@ class RunConfig:
     dm_guidance: float | None = None
     dm_interpolation: str | None = None  # alpha_interpolation between training levels (None: the model config's)
     solver_stall_evaluations: int | None = None     # None: the problem's search.solver_stall_evaluations
+    solver_gradient: str | None = None              # None: the problem's search.solver_gradient
+    solver_tol: float | None = None                 # the solve's integrator tolerance (None: search.solver_tol)
     level_budgets: tuple[int, ...] | None = None    # per alpha instead of sample_budget_per_level (a campaign's
                                                     # ACT guard: one run over levels seeded unequally); not YAML
     actor_restarts: int = 20        # restarts of each actor (a killed process) before the run fails
@@ -53,7 +55,8 @@ class RunConfig:
         d.pop("actor_restarts")                     # fault policy: how, not what, the run computes
         d.pop("batch_tries")
         d.pop("unreachable_s")
-        for key in ("solver_stall_evaluations", "level_budgets", "dm_interpolation"):
+        for key in ("solver_stall_evaluations", "level_budgets", "dm_interpolation", "solver_gradient",
+                    "solver_tol"):
             if d[key] is None:                      # keys added later stay out of the id when unset
                 d.pop(key)
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
@@ -92,6 +95,9 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
                           else None),
         solver_stall_evaluations=(top.integer("solver_stall_evaluations", 0, 1_000_000)
                                   if top.has("solver_stall_evaluations") else None),
+        solver_gradient=(top.string("solver_gradient", SOLVER_GRADIENTS) if top.has("solver_gradient")
+                         else None),
+        solver_tol=top.number("solver_tol", 1e-16, 1e-6) if top.has("solver_tol") else None,
         actor_restarts=top.integer("actor_restarts", 0, 10_000, default=20),
         batch_tries=top.integer("batch_tries", 1, 100, default=3),
         unreachable_s=top.number("unreachable_s", 0, 1e6, default=300.0, lo_open=True),

@@ -26,12 +26,12 @@ import nlopt
 import numpy as np
 
 from . import cr3bp
+from .problem import SOLVER_GRADIENTS
 from .propagator import OptimalFlow
 from .scenario import Scenario
 from .variational import SensitivityFlow
 
 STATUSES = ("converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed", "stalled")
-SOLVE_TOL = 1e-13            # integrator tolerance for solves: finite differences need a smooth, exact map
 FD_STEP = 1e-7
 STALL_FACTOR = 0.9           # the least violation must fall below this share of its value W evaluations earlier
 
@@ -63,10 +63,17 @@ class LocalSolver:
     """SLSQP over (tau_s, [tau_f], lambda_r0, lambda_v0); one per process (nlopt objects are not picklable,
     so the optimiser is built inside `solve`)."""
 
-    def __init__(self, scenario: Scenario, tol: float = SOLVE_TOL, compact: bool = False):
-        """compact: the variational integrator in heyoka's compact mode (see SensitivityFlow)."""
+    def __init__(self, scenario: Scenario, tol: float | None = None, compact: bool = False,
+                 gradient: str | None = None):
+        """tol: the integrator tolerance of the solve (default: the problem's search.solver_tol); compact: the
+        variational integrator in heyoka's compact mode (see SensitivityFlow); gradient: variational or
+        finite_differences (default: the problem's search.solver_gradient)."""
         self.scenario = scenario
         self.problem = scenario.problem
+        tol = self.problem.solver_tol if tol is None else tol
+        gradient = self.problem.solver_gradient if gradient is None else gradient
+        if gradient not in SOLVER_GRADIENTS:
+            raise ValueError(f"gradient {gradient!r}: allowed values: {', '.join(SOLVER_GRADIENTS)}")
         exact = dataclasses.replace(self.problem, fast_math=False)
         self.flow = OptimalFlow(exact, tol)
         # Planar problems keep the out-of-plane costates, position and velocity at zero.
@@ -75,8 +82,7 @@ class LocalSolver:
         # At a looser tolerance the variational Jacobian is cheaper and still more accurate than the finite
         # differences, but SLSQP's hard (many-iteration) solves then converge less often: 13 vs 17 of 20 GTO
         # candidates at 1e-9 (benchmarks/local_solve.py), 16 at 1e-13.
-        self.sensitivity = (SensitivityFlow(exact, self.lam_idx, tol, compact)
-                            if self.problem.solver_gradient == "variational" else None)
+        self.sensitivity = SensitivityFlow(exact, self.lam_idx, tol, compact) if gradient == "variational" else None
 
     # -- the map decision vector -> constraint residuals, with its Jacobian -------------------------------------
     def _unpack(self, x, lam_base):

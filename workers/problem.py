@@ -20,6 +20,7 @@ from .config import ConfigError, Section, read_yaml
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 PROBLEM_DIR = CONFIG_DIR / "problems"
 # columns of the solution table a diffusion model may learn (configs/problems/*.yaml `model.features`)
+SOLVER_GRADIENTS = ("variational", "finite_differences")     # SLSQP's Jacobian, workers/local_solve.py
 MODEL_FEATURES = ("tau_s", "tau_f", "lr1", "lr2", "lr3", "lv1", "lv2", "lv3")
 
 
@@ -53,6 +54,7 @@ class Problem:
     solver_time_limit_s: float
     solver_mode: str
     solver_gradient: str
+    solver_tol: float                       # the solve's integrator tolerance, workers/local_solve.py
     solver_max_evaluations: int
     solver_stall_evaluations: int           # stall budget of the feasible phase (0: off), workers/local_solve.py
     path: str
@@ -169,7 +171,8 @@ def load_problem(name_or_path: str) -> Problem:
     feas = search.number("feasibility_tolerance", 0.0, 1.0, lo_open=True)
     time_limit = search.number("solver_time_limit_s", 0.0, 3600.0, lo_open=True)
     mode = search.string("solver_mode", ("feasible", "optimal"))
-    gradient = search.string("solver_gradient", ("variational", "finite_differences"))
+    gradient = search.string("solver_gradient", SOLVER_GRADIENTS)
+    solver_tol = search.number("solver_tol", 1e-16, 1e-6)
     max_evaluations = search.integer("solver_max_evaluations", 1, 1_000_000)
     stall_evaluations = search.integer("solver_stall_evaluations", 0, 1_000_000)
     path_kind = search.string("path", ("lower", "upper"))
@@ -220,7 +223,7 @@ def load_problem(name_or_path: str) -> Problem:
         dry_mass=dry / m0, c=c, alpha_range=alpha_range, t_at_alpha0_n=t0, t_per_alpha_n=t1, planar=planar,
         initial_table_state=initial_table_state, correct_initial=correct_initial, target_kind=kind,
         target_table_state=target_state, target_settings=settings, delta=delta, feasibility_tolerance=feas,
-        solver_time_limit_s=time_limit, solver_mode=mode, solver_gradient=gradient,
+        solver_time_limit_s=time_limit, solver_mode=mode, solver_gradient=gradient, solver_tol=solver_tol,
         solver_max_evaluations=max_evaluations, solver_stall_evaluations=stall_evaluations, path=path_kind,
         horizon_rule=rule, horizon_value=horizon_value, grid_dt=grid_dt, act_box=box, act_s_shifted=s_shifted,
         uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, lanes=lanes, features=tuple(features), raw=top.data,

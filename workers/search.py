@@ -23,6 +23,8 @@ class SolveSettings:
     time_limit: float
     free_tau_f: bool = False
     stall: int | None = None  # stall budget in evaluations (0: off; None: the problem's)
+    gradient: str | None = None           # SLSQP's Jacobian (None: the problem's search.solver_gradient)
+    integrator_tol: float | None = None   # the solve's integrator tolerance (None: the problem's search.solver_tol)
 
 
 def records_from_screen(screened: dict, alpha: float, idx: np.ndarray) -> dict:
@@ -41,18 +43,19 @@ def concat_records(parts: list[dict]) -> dict:
 
 
 class Searcher:
-    """Holds the screener and (built on first use) the local solver of one scenario."""
+    """Holds the screener and (built on first use) the local solvers of one scenario, one per gradient and
+    integrator tolerance (a variational one compiles its integrator once)."""
 
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
         self.screener = Screener(scenario)
-        self._solver: LocalSolver | None = None
+        self._solvers: dict[tuple, LocalSolver] = {}
 
-    @property
-    def solver(self) -> LocalSolver:
-        if self._solver is None:
-            self._solver = LocalSolver(self.scenario)
-        return self._solver
+    def solver(self, gradient: str | None = None, tol: float | None = None) -> LocalSolver:
+        key = (gradient, tol)
+        if key not in self._solvers:
+            self._solvers[key] = LocalSolver(self.scenario, tol=tol, gradient=gradient)
+        return self._solvers[key]
 
     def run(self, lam0: np.ndarray, alpha: float, delta: float, solve: SolveSettings | None) -> tuple[dict, dict]:
         """Screen lam0 (n, 7); with `solve`, refine every sample that passed. Returns (screening result,
@@ -79,9 +82,10 @@ class Searcher:
 
     def solve_records(self, records: dict, alpha: float, solve: SolveSettings) -> dict:
         """One solver attempt from each record's (lambda0, tau_s, tau_f, terminal); records updated in place."""
+        solver = self.solver(solve.gradient, solve.integrator_tol)
         for j in range(len(records["status"])):
             t0 = time.perf_counter()
-            res = self.solver.solve(records["lam0"][j], records["tau_s"][j], records["tau_f"][j],
+            res = solver.solve(records["lam0"][j], records["tau_s"][j], records["tau_f"][j],
                                     records["terminal"][j], alpha, mode=solve.mode, tolerance=solve.tolerance,
                                     time_limit=solve.time_limit, free_tau_f=solve.free_tau_f,
                                     stall=solve.stall)

@@ -341,6 +341,8 @@ def test_the_yield_rule_compares_the_levels_both_rounds_sampled(tmp_path):
      "key 'round.solver_stall_evaluations' = -1"),
     ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "dm_interpolation": "cubic"}},
      "key 'round.dm_interpolation' = 'cubic': allowed values: none, linear"),
+    ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "solver_gradient": "adjoint"}},
+     "key 'round.solver_gradient' = 'adjoint': allowed values: variational, finite_differences"),
 ])
 def test_bad_campaign_config_is_one_line_exit_2_and_writes_nothing(tmp_path, change, message):
     path = _write(tmp_path, name="bad", **change)
@@ -364,14 +366,17 @@ def test_store_of_another_problem_is_refused(campaign_run, tmp_path):
 
 
 def test_the_model_rounds_get_the_stall_budget_and_act_the_problems(tmp_path):
-    """round.solver_stall_evaluations (upper path) and round.dm_interpolation reach the model's runs (rounds and
-    checks) only; ACT's keep the problem's budget; unset, the model samples with its own config's interpolation."""
+    """round.solver_stall_evaluations, solver_gradient, solver_tol (upper path) and round.dm_interpolation reach
+    the model's runs (rounds and checks) only; ACT's keep the problem's settings; unset, the model samples with
+    its own config's interpolation."""
     path = _write(tmp_path, name="stall", round={"new_alphas": [0.925], "samples_per_level": 300,
-                                                 "solver_stall_evaluations": 20, "dm_interpolation": "none"})
+                                                 "solver_stall_evaluations": 20, "dm_interpolation": "none",
+                                                 "solver_gradient": "variational", "solver_tol": 1e-10})
     c = Campaign(load_campaign_config(path), progress=None)
     dm, act = c.run_config("dm", [0.9], 10, 10, "x", "m.pt"), c.run_config("act", [0.9], 10, 10, "x")
     assert (dm.solver_stall_evaluations, dm.dm_interpolation) == (20, "none")
-    assert (act.solver_stall_evaluations, act.dm_interpolation) == (None, None)
+    assert (dm.solver_gradient, dm.solver_tol) == ("variational", 1e-10)
+    assert (act.solver_stall_evaluations, act.dm_interpolation, act.solver_gradient, act.solver_tol) == (None,) * 4
     plain = Campaign(load_campaign_config(_write(tmp_path, name="plain")), progress=None)
     assert plain.run_config("dm", [0.9], 10, 10, "x", "m.pt").dm_interpolation is None
     gto = load_campaign_config("configs/campaigns/gto_laptop.yaml")

@@ -169,6 +169,8 @@ def test_dm_rows_are_one_per_guidance_and_interpolation_and_their_labels_say_whi
     ({"problem": "gto_halo"}, "holds europa_dro solutions"),
     ({"solver_stall": {"dm": 20, "magic": 3}}, "key 'solver_stall.magic' = 3: not a method"),
     ({"solver_stall": -1}, "key 'solver_stall' = -1"),
+    ({"solver_gradient": {"dm": "adjoint"}}, "key 'solver_gradient.dm' = 'adjoint': allowed values"),
+    ({"solver_tol": {"jitter": 1e-3}}, "key 'solver_tol.jitter' = 0.001: allowed range [1e-16, 1e-06]"),
     ({"dm_interpolation": ["linear", "cubic"]}, "dm_interpolation[1]' = 'cubic': allowed values: none, linear"),
 ])
 def test_bad_evaluation_config_is_one_line_exit_2_and_writes_nothing(training, evaluated, change, message):

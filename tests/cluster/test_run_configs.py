@@ -47,3 +47,23 @@ def test_shipped_campaign_config_is_valid(path):
     cfg = load_campaign_config(str(path))
     assert len(cfg.seed_alphas) >= 3 and cfg.rounds >= 1
     assert not set(cfg.evaluation.test_alphas) & set(cfg.levels)
+
+
+def test_solver_settings_load_and_change_the_run_id_when_set(tmp_path):
+    import yaml
+
+    from workers.config import ConfigError
+    base = yaml.safe_load(Path("configs/runs/gto_laptop_train.yaml").read_text())
+    plain = load_run_config(_dump(tmp_path, "plain", base))
+    assert (plain.solver_gradient, plain.solver_tol) == (None, None)
+    tuned = load_run_config(_dump(tmp_path, "tuned", {**base, "solver_gradient": "variational", "solver_tol": 1e-10}))
+    assert (tuned.solver_gradient, tuned.solver_tol) == ("variational", 1e-10) and tuned.run_id != plain.run_id
+    with pytest.raises(ConfigError, match=r"key 'solver_gradient' = 'adjoint': allowed values: variational"):
+        load_run_config(_dump(tmp_path, "bad", {**base, "solver_gradient": "adjoint"}))
+
+
+def _dump(tmp_path, name, data):
+    import yaml
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)

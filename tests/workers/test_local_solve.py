@@ -1,6 +1,4 @@
 """NLopt SLSQP refinement: recovery of known solutions, optimal vs feasible mode, gradients, bad input."""
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -54,9 +52,7 @@ def test_optimal_mode_mass_at_least_the_feasible_one(europa_solution, solver):
 @pytest.mark.parametrize("gradient", ["finite_differences", "variational"])
 def test_jacobian_matches_central_differences(europa, europa_solution, gradient):
     # compact: the variational equations compiled in ~1 s instead of ~45 s (a cold cache); the same Jacobian
-    solver = LocalSolver(dataclasses.replace(europa, problem=dataclasses.replace(europa.problem,
-                                                                                 solver_gradient=gradient)),
-                         compact=True)
+    solver = LocalSolver(europa, compact=True, gradient=gradient)
     lam, r = europa_solution
     tmax = europa.problem.tmax(1.0)
     x = np.r_[r["tau_s"][0], r["tau_f"][0], lam[solver.lam_idx]]
@@ -73,6 +69,21 @@ def test_jacobian_matches_central_differences(europa, europa_solution, gradient)
                 continue                                       # tau_f does not move a fixed terminal point
             np.testing.assert_allclose(J[:, i], (cp - cm) / (2 * h), rtol=2e-4, atol=1e-6)
             assert gm[i] == pytest.approx((mp - mm) / (2 * h), rel=2e-4, abs=1e-8)
+
+
+def test_variational_solve_at_a_loose_integrator_tolerance_recovers_the_solution(europa, europa_solution):
+    """The evaluations' DM setting (variational, solver_tol 1e-10): the same perturbed start converges, and the
+    solution re-checks with the DOP853 reference within the feasibility tolerance."""
+    from workers.reference import terminal_violations
+    lam, r = europa_solution
+    solver = LocalSolver(europa, tol=1e-10, compact=True, gradient="variational")
+    assert solver.flow.ta.tol == 1e-10 and solver.sensitivity.ta.tol == 1e-10
+    res = solver.solve(_perturbed(lam, 3e-4, 1), r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 1.0,
+                       mode="feasible")
+    assert res.status == "converged" and res.violation <= 1e-4
+    assert terminal_violations(europa, 1.0, res.lam0, res.tau_s, res.terminal)[0] <= 1e-4
+    with pytest.raises(ValueError, match="gradient 'adjoint': allowed values: variational, finite_differences"):
+        LocalSolver(europa, gradient="adjoint")
 
 
 @pytest.mark.parametrize("field,value,status", [("lam", np.nan, "nan"), ("lam", np.inf, "nan"),
