@@ -22,6 +22,8 @@ round:
   dm_interpolation: none             # the network at the level itself, not small's linear mix: on GTO the mix
                                      # lost the evaluation (0.5: 323 vs 532 /min; 0.8: 11-40 vs 167) and, in the
                                      # rounds and checks, the loop (README "The closed loop", GTO)
+  solver_gradient: variational       # the model's samples' solves (as in configs/evaluations/gto_laptop.yaml:
+  solver_tol: 1.0e-10                # the same solutions, 1.4x fewer core-minutes than finite differences)
   solver_stall_evaluations: 20       # a model sample's solve ends once it stalls 20 evaluations (as in
                                      # configs/evaluations/gto_laptop.yaml: 68 -> 158 solutions per core-minute)
 stop:

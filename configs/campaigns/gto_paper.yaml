@@ -18,6 +18,8 @@ round:
   thin_fraction: 1.0e-2              # collapse guard (see europa_laptop.yaml)
   dm_guidance: 1
   dm_interpolation: none             # as configs/campaigns/gto_laptop.yaml
+  solver_gradient: variational       # the model's samples' solves (as in configs/evaluations/gto_laptop.yaml:
+  solver_tol: 1.0e-10                # the same solutions, 1.4x fewer core-minutes than finite differences)
 stop:
   solutions_per_level: 27000
   min_novel_share: 0.2

@@ -23,6 +23,11 @@ mode: feasible
 solver_stall: {dm: 20, jitter: 30}   # SLSQP stall budgets [evaluations]; the others off (the problem's 0). Chosen
                                      # from every solve traced at 0.8 (budgets 0/15/20/30/40/60): the best per
                                      # method, so no baseline runs below its own best (US: off 89 /min, 60: 92)
+solver_gradient: variational         # every method's solves: the variational Jacobian at a looser integrator
+solver_tol: 1.0e-10                  # tolerance (finite differences need 1e-13). On the GTO campaign's store, every
+                                     # method in one run each way: the same solutions (DM 1,136 / 68 distinct at
+                                     # 0.5 / 0.8, REUSE 194, JITTER 234, US 5 / 30), 1.3-1.4x fewer core-minutes
+                                     # (DM 4.67 -> 3.34 at 0.5; README "Evaluation at unseen thrust levels")
 batch_size: 250
 workers: 2
 max_inflight: 4
