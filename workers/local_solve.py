@@ -10,7 +10,7 @@ STALL_FACTOR within its last W evaluations: a good warm start converges in a few
 would use the whole evaluation cap (GTO, DM starts at alpha 0.8: 61 of 203 solves ran to the 300-evaluation cap
 and took 65 % of the solve time).
 
-Gradients (the problem's `search.solver_gradient`): `variational`, the state transition matrix of the
+Gradients (the problem's `search.solver_gradient`, or a run's `solver_gradient`): `variational`, the state transition matrix of the
 variational equations with the saltation jump at every switch (workers/variational.py), in one integration;
 or `finite_differences`, central differences of the exact-switch propagator (2 propagations per free costate).
 d/d tau_s is the state rate at tau_s either way. A solver failure never raises: the result carries a status.
@@ -79,9 +79,10 @@ class LocalSolver:
         # Planar problems keep the out-of-plane costates, position and velocity at zero.
         self.lam_idx = np.array([0, 1, 3, 4] if self.problem.planar else [0, 1, 2, 3, 4, 5])
         self.con_idx = np.array([0, 1, 3, 4] if self.problem.planar else [0, 1, 2, 3, 4, 5])
-        # At a looser tolerance the variational Jacobian is cheaper and still more accurate than the finite
-        # differences, but SLSQP's hard (many-iteration) solves then converge less often: 13 vs 17 of 20 GTO
-        # candidates at 1e-9 (benchmarks/local_solve.py), 16 at 1e-13.
+        # At a looser tolerance the variational Jacobian is cheaper and as accurate: from the model's screened GTO
+        # samples the same solves at 1e-10 take 1.8x less time than finite differences at 1e-13; the hard
+        # (many-iteration) solves from ACT candidates converge somewhat less often (13 vs 16 of 30 at 1e-10;
+        # benchmarks/local_solve.py).
         self.sensitivity = SensitivityFlow(exact, self.lam_idx, tol, compact) if gradient == "variational" else None
 
     # -- the map decision vector -> constraint residuals, with its Jacobian -------------------------------------
