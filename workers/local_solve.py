@@ -10,9 +10,9 @@ STALL_FACTOR within its last W evaluations: a good warm start converges in a few
 would use the whole evaluation cap (GTO, DM starts at alpha 0.8: 61 of 203 solves ran to the 300-evaluation cap
 and took 65 % of the solve time).
 
-Gradients (the problem's `search.solver_gradient`, or a run's `solver_gradient`): `variational`, the state transition matrix of the
-variational equations with the saltation jump at every switch (workers/variational.py), in one integration;
-or `finite_differences`, central differences of the exact-switch propagator (2 propagations per free costate).
+Gradients (the problem's `search.solver_gradient`, or a run's `solver_gradient`): `variational`, the state
+transition matrix of the variational equations with the saltation jump at every switch (workers/variational.py),
+in one integration; or `finite_differences`, central differences of the exact-switch propagator (2 propagations per free costate).
 d/d tau_s is the state rate at tau_s either way. A solver failure never raises: the result carries a status.
 """
 from __future__ import annotations
