@@ -12,8 +12,9 @@ and took 65 % of the solve time).
 
 Gradients (the problem's `search.solver_gradient`, or a run's `solver_gradient`): `variational`, the state
 transition matrix of the variational equations with the saltation jump at every switch (workers/variational.py),
-in one integration; or `finite_differences`, central differences of the exact-switch propagator (2 propagations per free costate).
-d/d tau_s is the state rate at tau_s either way. A solver failure never raises: the result carries a status.
+in one integration; or `finite_differences`, central differences of the exact-switch propagator (2 propagations
+per free costate). d/d tau_s is the state rate at tau_s either way. A solver failure never raises: the result
+carries a status.
 """
 from __future__ import annotations
 
