@@ -16,7 +16,6 @@ machine, then heyoka's disk cache).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 
@@ -26,6 +25,7 @@ from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features
 from trainer.train import load
 from workers.local_solve import LocalSolver
+from workers.problem import SOLVER_GRADIENTS
 from workers.reference import terminal_violations
 from workers.samplers import draw
 from workers.scenario import scenario_for
@@ -51,8 +51,8 @@ def candidates(scenario, alpha: float, wanted: int, seed: int, model=None, guida
 
 def setting(text: str) -> tuple[str, float]:
     gradient, _, tol = text.partition(":")
-    if gradient not in ("finite_differences", "variational"):
-        raise argparse.ArgumentTypeError(f"{text!r}: the gradient must be finite_differences or variational")
+    if gradient not in SOLVER_GRADIENTS:
+        raise argparse.ArgumentTypeError(f"{text!r}: the gradient must be one of {', '.join(SOLVER_GRADIENTS)}")
     return gradient, float(tol) if tol else None
 
 
@@ -76,9 +76,8 @@ def main() -> None:
     model = load(args.model, problem=sc.problem.id) if args.model else None
     cand = candidates(sc, args.alpha, args.candidates, args.seed, model, args.guidance, args.interpolation)
     n = len(cand["tau_s"])
-    solvers = {f"{g}:{tol or sc.problem.solver_tol:g}": LocalSolver(
-        dataclasses.replace(sc, problem=dataclasses.replace(sc.problem, solver_gradient=g)), tol=tol)
-        for g, tol in args.settings}
+    solvers = {f"{g}:{tol or sc.problem.solver_tol:g}": LocalSolver(sc, tol=tol, gradient=g)
+               for g, tol in args.settings}
     out = {"problem": args.problem, "alpha": args.alpha, "mode": args.mode, "starts": "dm" if model else "act",
            "candidates": n, "tolerance": sc.problem.feasibility_tolerance}
     tmax = sc.problem.tmax(args.alpha)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from trainer import INTERPOLATIONS
 from workers.config import ConfigError, Section, read_yaml
-from workers.problem import SOLVER_GRADIENTS, known_problems, load_problem
+from workers.problem import SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems, load_problem
 
 from .evaluation_config import EvaluationConfig, load_evaluation_config
 
@@ -122,7 +122,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         dm_stall=(rnd.integer("solver_stall_evaluations", 0, 1_000_000) if rnd.has("solver_stall_evaluations")
                   else None),
         dm_gradient=rnd.string("solver_gradient", SOLVER_GRADIENTS) if rnd.has("solver_gradient") else None,
-        dm_solver_tol=rnd.number("solver_tol", 1e-16, 1e-6) if rnd.has("solver_tol") else None,
+        dm_solver_tol=rnd.number("solver_tol", *SOLVER_TOL_RANGE) if rnd.has("solver_tol") else None,
         target=stop.integer("solutions_per_level", 1),
         min_novel_share=stop.number("min_novel_share", 0.0, 1.0, default=0.0),
         min_yield_ratio=stop.number("min_yield_ratio", 0.0, 1.0, default=0.0),

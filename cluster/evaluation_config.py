@@ -7,7 +7,7 @@ from pathlib import Path
 
 from store.zarr_store import SolutionStore, StoreError, open_root
 from workers.config import ConfigError, Section, read_yaml
-from workers.problem import SOLVER_GRADIENTS, known_problems, load_problem
+from workers.problem import SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems, load_problem
 
 from .run_config import RunConfig, load_run_config
 
@@ -80,7 +80,7 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         path=path_kind, mode=top.string("mode", ("feasible", "optimal")) if top.has("mode") else None,
         solver_stall=_per_method(top, "solver_stall", lambda sec, key: sec.integer(key, 0, 1_000_000)),
         solver_gradient=_per_method(top, "solver_gradient", lambda sec, key: sec.string(key, SOLVER_GRADIENTS)),
-        solver_tol=_per_method(top, "solver_tol", lambda sec, key: sec.number(key, 1e-16, 1e-6)),
+        solver_tol=_per_method(top, "solver_tol", lambda sec, key: sec.number(key, *SOLVER_TOL_RANGE)),
         distinct_fraction=top.number("distinct_fraction", 0, 0.5, lo_open=True),
         amortize_levels=top.integer("amortize_levels", 1, 10**6),
         hypervolume_reference=top.vector("hypervolume_reference", 2),

@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass
 from store.zarr_store import SAMPLERS
 from trainer import INTERPOLATIONS
 from workers.config import ConfigError, read_yaml
-from workers.problem import SOLVER_GRADIENTS, known_problems, load_problem
+from workers.problem import SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems, load_problem
 
 
 class RunError(RuntimeError):
@@ -97,7 +97,7 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
                                   if top.has("solver_stall_evaluations") else None),
         solver_gradient=(top.string("solver_gradient", SOLVER_GRADIENTS) if top.has("solver_gradient")
                          else None),
-        solver_tol=top.number("solver_tol", 1e-16, 1e-6) if top.has("solver_tol") else None,
+        solver_tol=top.number("solver_tol", *SOLVER_TOL_RANGE) if top.has("solver_tol") else None,
         actor_restarts=top.integer("actor_restarts", 0, 10_000, default=20),
         batch_tries=top.integer("batch_tries", 1, 100, default=3),
         unreachable_s=top.number("unreachable_s", 0, 1e6, default=300.0, lo_open=True),

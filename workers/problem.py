@@ -19,8 +19,9 @@ from .config import ConfigError, Section, read_yaml
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 PROBLEM_DIR = CONFIG_DIR / "problems"
-# columns of the solution table a diffusion model may learn (configs/problems/*.yaml `model.features`)
 SOLVER_GRADIENTS = ("variational", "finite_differences")     # SLSQP's Jacobian, workers/local_solve.py
+SOLVER_TOL_RANGE = (1e-16, 1e-6)                             # allowed integrator tolerances of the solves
+# columns of the solution table a diffusion model may learn (configs/problems/*.yaml `model.features`)
 MODEL_FEATURES = ("tau_s", "tau_f", "lr1", "lr2", "lr3", "lv1", "lv2", "lv3")
 
 
@@ -172,7 +173,7 @@ def load_problem(name_or_path: str) -> Problem:
     time_limit = search.number("solver_time_limit_s", 0.0, 3600.0, lo_open=True)
     mode = search.string("solver_mode", ("feasible", "optimal"))
     gradient = search.string("solver_gradient", SOLVER_GRADIENTS)
-    solver_tol = search.number("solver_tol", 1e-16, 1e-6)
+    solver_tol = search.number("solver_tol", *SOLVER_TOL_RANGE)
     max_evaluations = search.integer("solver_max_evaluations", 1, 1_000_000)
     stall_evaluations = search.integer("solver_stall_evaluations", 0, 1_000_000)
     path_kind = search.string("path", ("lower", "upper"))
