@@ -334,6 +334,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
             for ref in pending:
                 ray.cancel(ref)
             break
+    _call(writer.finish.remote, f"StoreWriter of store {cfg.store}", cfg.unreachable_s)
     return {"store": cfg.store, "run_id": cfg.run_id, "wall_s": round(time.perf_counter() - t0, 2),
             "levels": [{"alpha": lv.alpha, "solutions": lv.solutions, "samples": lv.samples,
                         "batches": lv.batches} for lv in levels]}

@@ -38,6 +38,10 @@ class StoreWriter:
         self.done.add(key)
         return True
 
+    def finish(self) -> None:
+        """The end of a run: the columns cut to the committed rows (commits reserve rows a chunk ahead)."""
+        self.store.cut_to_committed()
+
     def pid(self) -> int:
         import os
         return os.getpid()

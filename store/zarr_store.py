@@ -8,8 +8,9 @@ columns' attributes; xarray opens each table as a dataset):
              feasible, wall and CPU seconds, worker id, seed
 Schema 1 (one 2-D float64 array per table) is converted by `lowthrust migrate` (store/migrate.py).
 Consistency: rows are appended first, then the group attribute `committed` = {solutions: n, batches: m} is
-written; readers read only committed rows, and a writer that reopens the store cuts rows beyond the committed
-counts (what a crash mid-append left). A batch id (alpha, sampler, index) is committed at most once.
+written; readers read only committed rows. The writer's columns run up to a chunk ahead of the committed rows
+(store/table.py); a writer that reopens the store, and one ending a run, cuts them to the committed counts (and
+so what a crash mid-append left). A batch id (alpha, sampler, index) is committed at most once.
 """
 from __future__ import annotations
 
@@ -114,16 +115,24 @@ class SolutionStore:
                                 "committed": {"solutions": 0, "batches": 0}})
         store = cls(group, url)
         _check_identity(group, url, problem_id, problem_version)
-        store._cut_to_committed()
+        store.cut_to_committed()
         return store
 
     def table(self, name: str) -> Table:
         return Table(self.group[name])
 
-    def _cut_to_committed(self) -> None:
+    def cut_to_committed(self) -> None:
+        """Every column exactly as long as the committed rows: what a crash mid-append left is cut, and so are
+        the rows the writer's appends reserve ahead (the writer calls it at the end of a run, so xarray then
+        sees the committed rows alone)."""
         c = self.committed()
         for name, n in (("solutions", c.solutions), ("batches", c.batches)):
-            self.table(name).resize(n)
+            self._tables()[name].resize(n)
+
+    def _tables(self) -> dict[str, Table]:
+        if self._appenders is None:           # the writer's tables, kept open across its commits
+            self._appenders = {name: self.table(name) for name in ("solutions", "batches")}
+        return self._appenders
 
     # -- reading ----------------------------------------------------------------------------------------------
     @property
@@ -194,10 +203,9 @@ class SolutionStore:
         """Append one batch's solution rows and its batches row, then commit both counts (and, for costates
         from a model, the seconds spent sampling them; for a batch that failed, why) in one attribute write."""
         c = self.committed()
-        if self._appenders is None:           # the writer's tables, kept open across its commits
-            self._appenders = {name: self.table(name) for name in ("solutions", "batches")}
-        self._appenders["solutions"].append(solutions)
-        self._appenders["batches"].append(np.asarray(batch, dtype=float)[None, :])
+        tables = self._tables()
+        tables["solutions"].append(solutions, start=c.solutions)
+        tables["batches"].append(np.asarray(batch, dtype=float)[None, :], start=c.batches)
         new = Committed(c.solutions + len(solutions), c.batches + 1)
         update = {"committed": {"solutions": new.solutions, "batches": new.batches}}
         key = batch_key(batch[_B["alpha"]], batch[_B["sampler"]], batch[_B["batch"]])

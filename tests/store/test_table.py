@@ -29,3 +29,46 @@ def test_a_store_whose_creation_was_killed_is_created_on_the_next_open(tmp_path)
     _half_made(zarr.open_group(url, mode="a"), "solutions")             # no schema_version: never completed
     store = SolutionStore.create_or_open(url, "europa_dro", 1, {"test": True})
     assert store.committed().solutions == 0 and len(store.solutions()) == 0
+
+
+def test_commits_reserve_rows_a_chunk_ahead_and_cutting_them_loses_no_commit(tmp_path, monkeypatch):
+    """The writer's columns grow a chunk at a time ahead of the committed rows (a commit then rewrites no
+    column metadata); readers see the committed rows only, and a cut (a reopen, or StoreWriter.finish at the end
+    of a run) leaves exactly them, after which commits go on where they were."""
+    from store import table
+    from store.check import check_store
+    from store.writer import StoreWriter
+    from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, batch_key
+
+    monkeypatch.setattr(table, "CHUNK_ROWS", 8)
+    url = str(tmp_path / "s.zarr")
+    writer = StoreWriter(url, "europa_dro", 1, {"test": True}, "run")
+    rng = np.random.default_rng(0)
+    sent = []
+
+    def commit(index: int, k: int) -> None:
+        rows = rng.integers(0, 3, size=(k, len(SOLUTION_COLUMNS))).astype(float)   # valid in int columns too
+        rows[:, [SOLUTION_COLUMNS.index(c) for c in ("alpha", "sampler", "batch")]] = (1.0, 0, index)
+        batch = np.zeros(len(BATCH_COLUMNS))
+        batch[[BATCH_COLUMNS.index(c) for c in ("alpha", "batch", "samples", "feasible")]] = (1.0, index, 10, k)
+        assert writer.commit(rows, batch)
+        sent.append(rows)
+
+    def lengths(group: str) -> set[int]:
+        g = zarr.open_group(url, mode="r")[group]
+        return {g[c].shape[0] for c in g.attrs["columns"]}
+
+    for i, k in enumerate((3, 5, 4)):
+        commit(i, k)
+    assert lengths("solutions") == {16} and lengths("batches") == {8}          # reserved ahead
+    np.testing.assert_array_equal(SolutionStore.open(url).solutions(), np.vstack(sent))
+    writer.finish()                                                            # the end of a run
+    assert lengths("solutions") == {12} and lengths("batches") == {3}
+    commit(3, 6)                                       # the same writer goes on after its cut ...
+    writer = StoreWriter(url, "europa_dro", 1, {"test": True}, "run")          # ... and a reopened one
+    assert lengths("solutions") == {18} and lengths("batches") == {4}
+    commit(4, 7)
+    store = SolutionStore.open(url)
+    np.testing.assert_array_equal(store.solutions(), np.vstack(sent))
+    assert store.committed_batches() == {batch_key(1.0, 0, i) for i in range(5)}
+    assert check_store(url).exit_code == 0
