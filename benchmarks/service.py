@@ -16,9 +16,8 @@ import tempfile
 import time
 from dataclasses import replace
 
-import ray
-
 import numpy as np
+import ray
 
 from cluster.pipeline import _actors, run_pipeline
 from cluster.run_config import load_run_config

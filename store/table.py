@@ -94,7 +94,7 @@ class Table:
         column's last chunk: concurrent I/O makes it 2.3x faster than one column after another).
         start: where the rows go, the count of rows the table's owner has committed (SolutionStore's `committed`
         attribute); the columns then grow a chunk at a time, ahead of the rows, so their metadata is rewritten
-        once per CHUNK_ROWS rows instead of at every commit (a commit of 55 columns 1.6x faster). Without it the
+        once per CHUNK_ROWS rows instead of at every commit (the writer's CPU per commit 1.4-1.6x less). Without it the
         rows go after the shortest column, and every column ends exactly there."""
         rows = np.asarray(rows, dtype=float).reshape(-1, len(self.columns))
         if not len(rows):
