@@ -148,7 +148,7 @@ def _level_figures(url: str, cfg: dict, alpha: float, alpha_s: str, table: dict,
             groups[label.upper() if not label.startswith("dm") else f"DM ({label})"] = _rows(url, label, alpha)
     figs = [_plot_dv_tau(groups, f"{cfg['problem']}, unseen alpha = {alpha_s}: feasible solutions",
                          out / f"dv_tau_alpha_{alpha_s}.png"),
-            _plot_costates(cfg["problem"], {k: v for k, v in groups.items() if k.startswith(("training", "DM", "ACT"))},
+            _plot_costates(cfg["problem"], {k: v for k, v in groups.items() if k.startswith(("training", "DM", "ACT", "US"))},
                            f"{cfg['problem']}, alpha = {alpha_s}: costate structure", out / f"costates_alpha_{alpha_s}.png")]
     if dm and len(groups[f"DM ({dm})"]):
         from workers.scenario import scenario_for
@@ -179,41 +179,52 @@ def _plot_dv_tau(groups: dict, title: str, path: Path) -> Path:
 
 def _plot_costates(problem: str, groups: dict, title: str, path: Path) -> Path:
     """Europa: lambda_r0,1 vs lambda_v0,2 (the ACT's linear relation) and lambda' vs lambda_r0,2 coloured by
-    tau_s (the paper's hypersurfaces); GTO: PC1-PC2 and PC1-PC3 of the six costates, coloured by tau_s."""
+    tau_s (the paper's hypersurfaces); GTO: PC1-PC2 and PC1-PC3 of the six costates (of the first group, the
+    training data), coloured by tau_s. One row per group on shared axes and one tau_s colour scale, so a
+    method's solutions show where they lie against the training data; the axes span the groups' 1st-99th
+    percentiles (a few outlying costates would squeeze the rest into a line), the points outside are counted."""
     n = len(groups)
     fig, axes = plt.subplots(n, 2, figsize=(11, 3.6 * n), squeeze=False)
     lam_cols = [SOL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3")]
-    basis = None
-    if problem != "europa_dro":
+    if problem == "europa_dro":
+        names = ("lambda_v0,2", "lambda_r0,1", "lambda' = 0.5895 lambda_r0,1 + 0.8075 lambda_v0,2", "lambda_r0,2")
+
+        def project(rows):
+            lr1, lr2, lv2 = rows[:, SOL["lr1"]], rows[:, SOL["lr2"]], rows[:, SOL["lv2"]]
+            return np.stack([lv2, lr1, LAMBDA_PRIME[0] * lr1 + LAMBDA_PRIME[1] * lv2, lr2], axis=1)
+    else:
         ref = next(iter(groups.values()))[:, lam_cols]
         mean = ref.mean(axis=0)
         _, s, vt = np.linalg.svd(ref - mean, full_matrices=False)
-        basis, explained = (mean, vt[:3]), s**2 / np.sum(s**2)
-    for (label, rows), (a1, a2) in zip(groups.items(), axes):
-        if not len(rows):
+        pct = 100 * s**2 / np.sum(s**2)
+        names = (f"PC1 ({pct[0]:.1f} %)", f"PC2 ({pct[1]:.1f} %)", f"PC1 ({pct[0]:.1f} %)", f"PC3 ({pct[2]:.1f} %)")
+
+        def project(rows):
+            pcs = (rows[:, lam_cols] - mean) @ vt[:3].T
+            return pcs[:, [0, 1, 0, 2]]
+    shown = {label: (project(rows), rows[:, SOL["tau_s"]]) for label, rows in groups.items() if len(rows)}
+    everything = np.concatenate([xy for xy, _ in shown.values()]) if shown else np.zeros((1, 4))
+    lo, hi = np.percentile(everything, 1, axis=0), np.percentile(everything, 99, axis=0)
+    pad = 0.05 * np.maximum(hi - lo, 1e-12)
+    lo, hi = lo - pad, hi + pad
+    taus = np.concatenate([t for _, t in shown.values()]) if shown else np.zeros(1)
+    norm = plt.Normalize(float(taus.min()), float(taus.max()))
+    for label, (a1, a2) in zip(groups, axes):
+        for ax, (i, j) in ((a1, (0, 1)), (a2, (2, 3))):
+            ax.set_xlim(lo[i], hi[i])
+            ax.set_ylim(lo[j], hi[j])
+            ax.set_xlabel(names[i])
+            ax.set_ylabel(names[j])
+            ax.grid(alpha=0.3)
+        if label not in shown:
             a1.set_title(f"{label}: none")
             continue
-        tau = rows[:, SOL["tau_s"]]
-        if basis is None:
-            lr1, lr2, lv2 = rows[:, SOL["lr1"]], rows[:, SOL["lr2"]], rows[:, SOL["lv2"]]
-            a1.scatter(lv2, lr1, s=4, c=tau, cmap="viridis")
-            a1.set_xlabel("lambda_v0,2")
-            a1.set_ylabel("lambda_r0,1")
-            sc = a2.scatter(LAMBDA_PRIME[0] * lr1 + LAMBDA_PRIME[1] * lv2, lr2, s=4, c=tau, cmap="viridis")
-            a2.set_xlabel("lambda' = 0.5895 lambda_r0,1 + 0.8075 lambda_v0,2")
-            a2.set_ylabel("lambda_r0,2")
-        else:
-            pcs = (rows[:, lam_cols] - basis[0]) @ basis[1].T
-            a1.scatter(pcs[:, 0], pcs[:, 1], s=4, c=tau, cmap="viridis")
-            a1.set_xlabel(f"PC1 ({100 * explained[0]:.1f} %)")
-            a1.set_ylabel(f"PC2 ({100 * explained[1]:.1f} %)")
-            sc = a2.scatter(pcs[:, 0], pcs[:, 2], s=4, c=tau, cmap="viridis")
-            a2.set_xlabel(f"PC1 ({100 * explained[0]:.1f} %)")
-            a2.set_ylabel(f"PC3 ({100 * explained[2]:.1f} %)")
+        xy, tau = shown[label]
+        outside = int(np.sum(np.any((xy < lo) | (xy > hi), axis=1)))
+        a1.scatter(xy[:, 0], xy[:, 1], s=4, c=tau, cmap="viridis", norm=norm)
+        sc = a2.scatter(xy[:, 2], xy[:, 3], s=4, c=tau, cmap="viridis", norm=norm)
         fig.colorbar(sc, ax=a2, label="tau_s [TU]")
-        a1.set_title(f"{label} ({len(rows)})")
-        for ax in (a1, a2):
-            ax.grid(alpha=0.3)
+        a1.set_title(f"{label} ({len(xy)}{f', {outside} outside the axes' if outside else ''})")
     fig.suptitle(title)
     return _save(fig, path)
 
