@@ -128,11 +128,16 @@ def write_report(url: str, out: str | Path) -> Path:
 
 
 def _stall_sentence(cfg: dict) -> str:
-    stall = cfg.get("solver_stall") or {}
-    if not stall:
-        return ""
-    return (" SLSQP stall budget (a feasible phase ends when its least violation has not fallen 10 % in that many "
-            "evaluations; 0: off, absent: the problem's): " + ", ".join(f"{m} {w}" for m, w in stall.items()) + ".")
+    """The per-method upper-path settings that differ from the problem's: stall budgets, screening delta."""
+    out = ""
+    if cfg.get("solver_stall"):
+        out += (" SLSQP stall budget (a feasible phase ends when its least violation has not fallen 10 % in that "
+                "many evaluations; 0: off, absent: the problem's): "
+                + ", ".join(f"{m} {w}" for m, w in cfg["solver_stall"].items()) + ".")
+    if cfg.get("screen_delta"):
+        out += (" Screening tolerance delta [NU] (absent: the problem's): "
+                + ", ".join(f"{m} {d:g}" for m, d in cfg["screen_delta"].items()) + ".")
+    return out
 
 
 def _training_neighbours(cfg: dict, alpha: float) -> np.ndarray:

@@ -1,11 +1,16 @@
-"""Converged solutions per core-minute under SLSQP stall budgets, for the warm starts of one method at one level:
-every screened candidate is solved once without a budget while the violation after each evaluation is traced;
-a budget W is then replayed on the traces (exact: a solve stopped by the rule is a prefix of the full solve).
-Costs: this process's CPU time for the screening of all samples, plus each solve's time up to its stop. One JSON
-line per method.
+"""Converged solutions per core-minute under the upper path's settings, replayed for the warm starts of one
+method at one level: SLSQP stall budgets W and screening tolerances delta. Every start is screened once at the
+largest delta (delta_c,min is exact below it) and every candidate below it solved once without a budget while the
+violation after each evaluation is traced; a pair (delta, W) is then replayed: the candidates below delta, each
+solve cut where the rule W would have stopped it (exact: a solve stopped by the rule is a prefix of the full
+solve). Costs: this process's CPU time for the screening of all samples at that delta (each delta screened on its
+own), plus each solve's time up to its stop. One JSON line per method.
 
     .venv/bin/python benchmarks/solver_stall.py --store out/runs/gto_laptop.zarr --model out/models/gto_laptop.pt \\
         --alpha 0.8 --methods dm us jitter --samples 1500
+    .venv/bin/python benchmarks/solver_stall.py --store S/training --model S/models/round_2.pt --alpha 0.8 \\
+        --methods dm us jitter reuse act --deltas 0.05 0.075 0.1 --budgets 0 20 --interpolation none \\
+        --gradient variational --solver-tol 1e-10
 """
 from __future__ import annotations
 
@@ -16,32 +21,44 @@ import time
 import numpy as np
 
 from store.zarr_store import SolutionStore
+from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features
 from trainer.train import load
 from workers.local_solve import STALL_FACTOR, LocalSolver
-from workers.samplers import uniform_costates
+from workers.problem import SOLVER_GRADIENTS
+from workers.samplers import draw, uniform_costates
 from workers.scenario import scenario_for
 from workers.screening import Screener
-from workers.warm_starts import jitter_costates, neighbour_pool, us_box
+from workers.warm_starts import jitter_costates, neighbour_pool, reuse_costates, us_box
+
+METHODS = ("dm", "us", "jitter", "reuse", "act")
 
 
 def starts(method: str, args, scenario, rng) -> np.ndarray:
     if method == "dm":
         model = load(args.model, problem=scenario.problem.id)
-        return costates_from_features(scenario.problem, model.sample(args.alpha, args.samples,
-                                                                     guidance=args.guidance, seed=args.seed))
+        return costates_from_features(scenario.problem, model.sample(args.alpha, args.samples, guidance=args.guidance,
+                                                                     seed=args.seed, interpolation=args.interpolation))
+    if method == "act":
+        return draw("act", scenario, args.alpha, args.samples, rng)
     pool = neighbour_pool(SolutionStore.open(args.store).solutions(), args.alpha)
     if method == "us":
         return uniform_costates(us_box(pool), args.samples, rng)
+    if method == "reuse":
+        return reuse_costates(pool)
     return jitter_costates(pool, args.bandwidth, args.samples, rng)
 
 
-def traced_solves(scenario, lam: np.ndarray, alpha: float) -> tuple[float, list[dict]]:
-    """(screening CPU seconds, one {converged, seconds, trace} per screened candidate)."""
-    t0 = time.process_time()
-    r = Screener(scenario).screen(lam, alpha)
-    screen_s = time.process_time() - t0
-    solver = LocalSolver(scenario)
+def traced_solves(scenario, lam: np.ndarray, alpha: float, deltas: list[float], solver: LocalSolver
+                  ) -> tuple[dict[float, float], list[dict]]:
+    """({delta: screening CPU seconds}, one {delta_min, converged, seconds, trace} per candidate below the largest
+    delta)."""
+    screener = Screener(scenario)
+    screen_s = {}
+    for delta in sorted(deltas):                       # the largest last: its result holds every candidate
+        t0 = time.process_time()
+        r = screener.screen(lam, alpha, delta)
+        screen_s[delta] = time.process_time() - t0
     residuals = solver.residuals
     out = []
     for k in np.flatnonzero(r["feasible"]):
@@ -55,14 +72,18 @@ def traced_solves(scenario, lam: np.ndarray, alpha: float) -> tuple[float, list[
         t0 = time.process_time()
         res = solver.solve(r["lam0"][k], r["tau_s"][k], r["tau_f"][k], r["terminal"][k], alpha, mode="feasible",
                            stall=0)
-        out.append({"converged": res.status == "converged", "seconds": time.process_time() - t0, "trace": trace})
+        out.append({"delta_min": float(r["delta_min"][k]), "converged": res.status == "converged",
+                    "seconds": time.process_time() - t0, "trace": trace})
+    solver.residuals = residuals
     return screen_s, out
 
 
-def replay(solves: list[dict], budget: int, tolerance: float) -> tuple[int, float]:
-    """(solutions, solve seconds) had the stall budget been in force."""
+def replay(solves: list[dict], budget: int, tolerance: float, delta: float = np.inf) -> tuple[int, float]:
+    """(solutions, solve seconds) had the stall budget been in force and the screening at delta."""
     solutions, seconds = 0, 0.0
     for s in solves:
+        if s.get("delta_min", 0.0) >= delta:
+            continue
         least = np.minimum.accumulate(np.array(s["trace"]))
         stop = next((i for i in range(budget, len(least))
                      if least[i] > tolerance * 0.5 and least[i] > STALL_FACTOR * least[i - budget]), None) \
@@ -78,31 +99,43 @@ def replay(solves: list[dict], budget: int, tolerance: float) -> tuple[int, floa
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--problem", default="gto_halo")
-    ap.add_argument("--store", required=True, help="training store (the neighbours of alpha for US and JITTER)")
+    ap.add_argument("--store", required=True, help="training store (the neighbours of alpha for US, JITTER, REUSE)")
     ap.add_argument("--model", help="checkpoint for method dm")
     ap.add_argument("--alpha", type=float, default=0.8)
-    ap.add_argument("--methods", nargs="+", default=["dm", "us", "jitter"], choices=("dm", "us", "jitter"))
-    ap.add_argument("--samples", type=int, default=1500)
+    ap.add_argument("--methods", nargs="+", default=["dm", "us", "jitter"], choices=METHODS)
+    ap.add_argument("--samples", type=int, default=1500, help="starts per method (REUSE: its pool, once)")
     ap.add_argument("--guidance", type=float, default=1.0)
+    ap.add_argument("--interpolation", choices=INTERPOLATIONS, help="the model's alpha_interpolation (default: its "
+                    "config's)")
     ap.add_argument("--bandwidth", type=float, default=3e-3)
     ap.add_argument("--budgets", type=int, nargs="+", default=[0, 60, 40, 30, 20, 15])
+    ap.add_argument("--deltas", type=float, nargs="+", help="screening tolerances (default: the problem's delta)")
+    ap.add_argument("--gradient", choices=SOLVER_GRADIENTS, help="SLSQP gradient (default: the problem's)")
+    ap.add_argument("--solver-tol", type=float, help="the solve's integrator tolerance (default: the problem's)")
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
     scenario = scenario_for(args.problem)
     tol = scenario.problem.feasibility_tolerance
+    deltas = args.deltas or [scenario.problem.delta]
+    solver = LocalSolver(scenario, tol=args.solver_tol, gradient=args.gradient)
     for method in args.methods:
         lam = starts(method, args, scenario, np.random.default_rng(args.seed))
-        screen_s, solves = traced_solves(scenario, lam, args.alpha)
-        evals = [len(s["trace"]) for s in solves if s["converged"]]
-        out = {"method": method, "alpha": args.alpha, "samples": args.samples, "candidates": len(solves),
-               "screen_core_s": round(screen_s, 1), "converged_evaluations_median": float(np.median(evals))
-               if evals else None, "budgets": {}}
-        for w in args.budgets:
-            n, solve_s = replay(solves, w, tol)
-            out["budgets"][str(w) if w else "off"] = {
-                "solutions": n, "solve_core_s": round(solve_s, 1),
-                "per_core_minute": round(60 * n / (screen_s + solve_s), 1)}
-        print(json.dumps(out), flush=True)
+        screen_s, solves = traced_solves(scenario, lam, args.alpha, deltas, solver)
+        per_delta = {}
+        for delta in deltas:
+            below = [s for s in solves if s["delta_min"] < delta]
+            evals = [len(s["trace"]) for s in below if s["converged"]]
+            row = {"candidates": len(below), "screen_core_s": round(screen_s[delta], 1),
+                   "converged_evaluations_median": float(np.median(evals)) if evals else None, "budgets": {}}
+            for w in args.budgets:
+                n, solve_s = replay(solves, w, tol, delta)
+                row["budgets"][str(w) if w else "off"] = {
+                    "solutions": n, "solve_core_s": round(solve_s, 1),
+                    "per_core_minute": round(60 * n / (screen_s[delta] + solve_s), 1)}
+            per_delta[f"{delta:g}"] = row
+        out = {"method": method, "alpha": args.alpha, "samples": len(lam)}
+        print(json.dumps({**out, **per_delta[f"{deltas[0]:g}"]} if len(deltas) == 1 else {**out, "deltas": per_delta}),
+              flush=True)
 
 
 if __name__ == "__main__":

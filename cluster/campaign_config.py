@@ -7,9 +7,10 @@ from pathlib import Path
 
 from trainer import INTERPOLATIONS
 from workers.config import ConfigError, Section, read_yaml
-from workers.problem import SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems, load_problem
+from workers.problem import SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems, load_problem
 
 from .evaluation_config import EvaluationConfig, load_evaluation_config
+from .run_config import upper_path_only
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,8 @@ class CampaignConfig:
     dm_gradient: str | None               # upper path: SLSQP gradient of the model's samples (None: the
                                           # problem's search.solver_gradient)
     dm_solver_tol: float | None           # upper path: their solves' integrator tolerance (None: search.solver_tol)
+    dm_screen_delta: float | None         # upper path: the screening tolerance of the model's samples in the rounds
+                                          # and checks (None: search.delta)
     target: int                           # solutions per level (all samplers): a level that has them is left out
     min_novel_share: float                # stop after a round whose new solutions are less novel than this
     min_yield_ratio: float                # stop after a round whose model yield fell below this x the last one
@@ -91,7 +94,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
     _only(rnd, {"new_alphas", "samples_per_level", "act_share", "thin_fraction", "overlap_guard", "dm_steps",
                 "dm_guidance", "dm_interpolation", "solver_stall_evaluations", "solver_gradient", "solver_tol",
-                "retrain_steps"}, "round")
+                "screen_delta", "retrain_steps"}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")
     _only(div, {"alpha", "reference_solutions", "distinct_fraction", "hypervolume_reference"}, "diversity")
@@ -123,6 +126,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
                   else None),
         dm_gradient=rnd.string("solver_gradient", SOLVER_GRADIENTS) if rnd.has("solver_gradient") else None,
         dm_solver_tol=rnd.number("solver_tol", *SOLVER_TOL_RANGE) if rnd.has("solver_tol") else None,
+        dm_screen_delta=(rnd.number("screen_delta", *SCREEN_DELTA_RANGE, lo_open=True) if rnd.has("screen_delta")
+                         else None),
         target=stop.integer("solutions_per_level", 1),
         min_novel_share=stop.number("min_novel_share", 0.0, 1.0, default=0.0),
         min_yield_ratio=stop.number("min_yield_ratio", 0.0, 1.0, default=0.0),
@@ -135,6 +140,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         mode=top.string("mode", ("feasible", "optimal")) if top.has("mode") else None,
         workers=top.integer("workers", 1, 10_000), batch_size=top.integer("batch_size", 1, 1_000_000),
         max_inflight=top.integer("max_inflight", 1, 100_000), seed=top.integer("rng_seed", 0, 2**63 - 1))
+    upper_path_only(rnd, "screen_delta", cfg.dm_screen_delta, cfg.path or p.path)
     overlap = [a for a in evaluation.test_alphas if any(abs(a - b) < 1e-9 for b in cfg.levels)]
     if overlap:
         raise ConfigError(f"{ev_path}: key 'test_alphas' = {list(evaluation.test_alphas)}: {overlap} is a training "

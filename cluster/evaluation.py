@@ -104,7 +104,8 @@ class Evaluation:
                        mode=cfg.mode or ("feasible" if solving and cfg.path == "lower" else None),
                        model=cfg.model if sampler == "dm" else None, dm_steps=cfg.dm_steps, dm_guidance=guidance,
                        solver_stall_evaluations=cfg.solver_stall.get(sampler),
-                       solver_gradient=cfg.solver_gradient.get(sampler), solver_tol=cfg.solver_tol.get(sampler))
+                       solver_gradient=cfg.solver_gradient.get(sampler), solver_tol=cfg.solver_tol.get(sampler),
+                       screen_delta=None if solving else cfg.screen_delta.get(sampler))
         if _committed_samples(rc.store, alpha) >= budget:      # done before (a rerun): start no actor for it
             return
         writer = store_writer(rc, self.problem, {"method": label, "evaluation": cfg.source})

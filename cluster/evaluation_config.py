@@ -7,9 +7,9 @@ from pathlib import Path
 
 from store.zarr_store import SolutionStore, StoreError, open_root
 from workers.config import ConfigError, Section, read_yaml
-from workers.problem import SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems, load_problem
+from workers.problem import SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems, load_problem
 
-from .run_config import RunConfig, load_run_config
+from .run_config import RunConfig, load_run_config, upper_path_only
 
 METHODS = ("us", "act", "reuse", "jitter", "continuation", "dm")
 
@@ -37,6 +37,7 @@ class EvaluationConfig:
     solver_stall: dict                  # upper path: method -> stall budget in evaluations (absent: the problem's)
     solver_gradient: dict               # upper path: method -> SLSQP gradient (absent: the problem's)
     solver_tol: dict                    # upper path: method -> the solve's integrator tolerance (absent: the problem's)
+    screen_delta: dict                  # upper path: method -> screening tolerance delta [NU] (absent: search.delta)
     distinct_fraction: float
     amortize_levels: int
     hypervolume_reference: tuple[float, float]
@@ -81,12 +82,15 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         solver_stall=_per_method(top, "solver_stall", lambda sec, key: sec.integer(key, 0, 1_000_000)),
         solver_gradient=_per_method(top, "solver_gradient", lambda sec, key: sec.string(key, SOLVER_GRADIENTS)),
         solver_tol=_per_method(top, "solver_tol", lambda sec, key: sec.number(key, *SOLVER_TOL_RANGE)),
+        screen_delta=_per_method(top, "screen_delta",
+                                 lambda sec, key: sec.number(key, *SCREEN_DELTA_RANGE, lo_open=True)),
         distinct_fraction=top.number("distinct_fraction", 0, 0.5, lo_open=True),
         amortize_levels=top.integer("amortize_levels", 1, 10**6),
         hypervolume_reference=top.vector("hypervolume_reference", 2),
         batch_size=top.integer("batch_size", 1, 1_000_000), workers=top.integer("workers", 1, 10_000),
         max_inflight=top.integer("max_inflight", 1, 100_000), store=store or top.string("store"),
         report=top.string("report"), seed=top.integer("seed", 0, 2**63 - 1))
+    upper_path_only(top, "screen_delta", top.raw("screen_delta", None), path_kind)
     known = set(EvaluationConfig.__dataclass_fields__) - {"source", "training"} | {"training_run"}
     unknown = set(top.data) - known
     if unknown:
@@ -115,8 +119,9 @@ def _choice_list(top: Section, key: str, choices: tuple[str, ...]) -> tuple[str,
 
 
 def _per_method(top: Section, key: str, read) -> dict:
-    """A solver setting (`solver_stall`, `solver_gradient`, `solver_tol`): one value for every method, or a
-    mapping method -> value (methods left out: the problem's search.<key or solver_stall_evaluations>);
+    """An upper-path setting (`solver_stall`, `solver_gradient`, `solver_tol`, `screen_delta`): one value for
+    every method, or a mapping method -> value (methods left out: the problem's search.<key, delta or
+    solver_stall_evaluations>);
     read(section, key) validates one value."""
     if not top.has(key):
         return {}

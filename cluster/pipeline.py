@@ -29,7 +29,7 @@ from ray.exceptions import ActorDiedError, ActorUnavailableError, GetTimeoutErro
 from store.writer import StoreWriter
 from store.zarr_store import BATCH_COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS, batch_key
 from workers.actor import BatchSpec, SearchWorker, batch_seed
-from workers.problem import load_problem
+from workers.problem import Problem, load_problem
 from workers.progress import report
 from workers.search import SolveSettings
 
@@ -208,6 +208,18 @@ def _call(make_ref, actor: str, patience_s: float):
             raise RunError(f"{actor} is gone (it could not be created or used its restarts): {cause(exc)}") from None
 
 
+def search_settings(cfg: RunConfig, problem: Problem) -> tuple[float, SolveSettings | None]:
+    """(screening tolerance delta, solver settings) of a run: the upper path screens at the run's screen_delta
+    (or the problem's search.delta) and solves what passes; the lower path screens at the feasibility tolerance
+    and solves nothing."""
+    if (cfg.path or problem.path) != "upper":
+        return problem.feasibility_tolerance, None
+    solve = SolveSettings(cfg.mode or problem.solver_mode, problem.feasibility_tolerance, problem.solver_time_limit_s,
+                          stall=cfg.solver_stall_evaluations, gradient=cfg.solver_gradient,
+                          integrator_tol=cfg.solver_tol)
+    return (problem.delta if cfg.screen_delta is None else cfg.screen_delta), solve
+
+
 def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) -> dict:
     """Run (or resume) cfg to completion on the connected Ray cluster; returns a summary per level.
 
@@ -216,12 +228,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
     stored solutions for the evaluation's baselines); sampler dm defaults to its SamplerActor."""
     problem = load_problem(cfg.problem)
     path = cfg.path or problem.path
-    solve = None
-    if path == "upper":
-        solve = SolveSettings(cfg.mode or problem.solver_mode, problem.feasibility_tolerance,
-                              problem.solver_time_limit_s, stall=cfg.solver_stall_evaluations,
-                              gradient=cfg.solver_gradient, integrator_tol=cfg.solver_tol)
-    delta = problem.delta if path == "upper" else problem.feasibility_tolerance
+    delta, solve = search_settings(cfg, problem)
     writer, workers, *sampler = actors or _actors(cfg, problem)
     if source is None and sampler:
         source = model_source(sampler[0], cfg.model, cfg.dm_steps, cfg.dm_guidance, cfg.dm_interpolation)

@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass
 from store.zarr_store import SAMPLERS
 from trainer import INTERPOLATIONS
 from workers.config import ConfigError, read_yaml
-from workers.problem import SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems, load_problem
+from workers.problem import SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems, load_problem
 
 
 class RunError(RuntimeError):
@@ -37,6 +37,8 @@ class RunConfig:
     solver_stall_evaluations: int | None = None     # None: the problem's search.solver_stall_evaluations
     solver_gradient: str | None = None              # None: the problem's search.solver_gradient
     solver_tol: float | None = None                 # the solve's integrator tolerance (None: search.solver_tol)
+    screen_delta: float | None = None               # upper path: the screening tolerance delta [NU] (None:
+                                                    # search.delta)
     level_budgets: tuple[int, ...] | None = None    # per alpha instead of sample_budget_per_level (a campaign's
                                                     # ACT guard: one run over levels seeded unequally); not YAML
     actor_restarts: int = 20        # restarts of each actor (a killed process) before the run fails
@@ -56,7 +58,7 @@ class RunConfig:
         d.pop("batch_tries")
         d.pop("unreachable_s")
         for key in ("solver_stall_evaluations", "level_budgets", "dm_interpolation", "solver_gradient",
-                    "solver_tol"):
+                    "solver_tol", "screen_delta"):
             if d[key] is None:                      # keys added later stay out of the id when unset
                 d.pop(key)
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
@@ -66,6 +68,13 @@ class RunConfig:
         if self.level_budgets is None:
             return self.sample_budget_per_level
         return self.level_budgets[self.alphas.index(alpha)]
+
+
+def upper_path_only(section, key: str, value, path: str) -> None:
+    """A setting of the upper path's screening (`screen_delta`) given for a lower-path run: ConfigError."""
+    if value is not None and path != "upper":
+        raise section.fail(key, value, "applies to the upper path only (the lower path screens at the feasibility "
+                           "tolerance)")
 
 
 def load_run_config(path: str, store: str | None = None) -> RunConfig:
@@ -98,10 +107,12 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
         solver_gradient=(top.string("solver_gradient", SOLVER_GRADIENTS) if top.has("solver_gradient")
                          else None),
         solver_tol=top.number("solver_tol", *SOLVER_TOL_RANGE) if top.has("solver_tol") else None,
+        screen_delta=top.number("screen_delta", *SCREEN_DELTA_RANGE, lo_open=True) if top.has("screen_delta") else None,
         actor_restarts=top.integer("actor_restarts", 0, 10_000, default=20),
         batch_tries=top.integer("batch_tries", 1, 100, default=3),
         unreachable_s=top.number("unreachable_s", 0, 1e6, default=300.0, lo_open=True),
     )
+    upper_path_only(top, "screen_delta", cfg.screen_delta, cfg.path or p.path)
     if cfg.sampler == "dm" and cfg.model is None:
         raise ConfigError(f"{path}: sampler 'dm' needs key 'model' (a checkpoint from `lowthrust train`)")
     unknown = set(top.data) - {f for f in RunConfig.__dataclass_fields__ if f not in ("source", "level_budgets")}

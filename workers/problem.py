@@ -21,6 +21,8 @@ CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 PROBLEM_DIR = CONFIG_DIR / "problems"
 SOLVER_GRADIENTS = ("variational", "finite_differences")     # SLSQP's Jacobian, workers/local_solve.py
 SOLVER_TOL_RANGE = (1e-16, 1e-6)                             # allowed integrator tolerances of the solves
+SCREEN_DELTA_RANGE = (0.0, 1.0)                              # upper path: allowed screening tolerances delta [NU]
+                                                             # (open below)
 # columns of the solution table a diffusion model may learn (configs/problems/*.yaml `model.features`)
 MODEL_FEATURES = ("tau_s", "tau_f", "lr1", "lr2", "lr3", "lv1", "lv2", "lv3")
 

@@ -381,3 +381,14 @@ def test_the_model_rounds_get_the_stall_budget_and_act_the_problems(tmp_path):
     assert plain.run_config("dm", [0.9], 10, 10, "x", "m.pt").dm_interpolation is None
     gto = load_campaign_config("configs/campaigns/gto_laptop.yaml")
     assert (gto.dm_stall, gto.dm_interpolation) == (20, "none")
+
+
+def test_round_screen_delta_reaches_the_models_runs_on_the_upper_path_and_is_refused_on_the_lower(tmp_path):
+    from workers.config import ConfigError
+    d = tmp_path
+    rnd = {"new_alphas": [0.925], "samples_per_level": 300, "screen_delta": 0.01}
+    c = Campaign(load_campaign_config(_write(d, name="upper", path="upper", round=rnd)), progress=None)
+    assert c.run_config("dm", [0.9], 10, 10, "x", "m.pt").screen_delta == 0.01
+    assert c.run_config("act", [0.9], 10, 10, "x").screen_delta is None
+    with pytest.raises(ConfigError, match=r"key 'round.screen_delta' = 0.01: applies to the upper path only"):
+        load_campaign_config(_write(d, name="lower", round=rnd))

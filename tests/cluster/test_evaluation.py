@@ -172,6 +172,8 @@ def test_dm_rows_are_one_per_guidance_and_interpolation_and_their_labels_say_whi
     ({"solver_gradient": {"dm": "adjoint"}}, "key 'solver_gradient.dm' = 'adjoint': allowed values"),
     ({"solver_tol": {"jitter": 1e-3}}, "key 'solver_tol.jitter' = 0.001: allowed range [1e-16, 1e-06]"),
     ({"dm_interpolation": ["linear", "cubic"]}, "dm_interpolation[1]' = 'cubic': allowed values: none, linear"),
+    ({"screen_delta": {"dm": 2}}, "key 'screen_delta.dm' = 2: allowed range (0.0, 1.0]"),
+    ({"screen_delta": {"dm": 0.1}}, "key 'screen_delta' = {'dm': 0.1}: applies to the upper path only"),
 ])
 def test_bad_evaluation_config_is_one_line_exit_2_and_writes_nothing(training, evaluated, change, message):
     d, store, trainer_cfg = training

@@ -62,6 +62,26 @@ def test_solver_settings_load_and_change_the_run_id_when_set(tmp_path):
         load_run_config(_dump(tmp_path, "bad", {**base, "solver_gradient": "adjoint"}))
 
 
+def test_screen_delta_sets_the_upper_paths_screening_and_is_refused_on_the_lower_path(tmp_path):
+    import yaml
+
+    from cluster.pipeline import search_settings
+    from workers.config import ConfigError
+    gto = load_problem("gto_halo")
+    base = yaml.safe_load(Path("configs/runs/gto_laptop_train.yaml").read_text())
+    plain = load_run_config(_dump(tmp_path, "plain", base))
+    wide = load_run_config(_dump(tmp_path, "wide", {**base, "screen_delta": 0.1}))
+    assert search_settings(plain, gto)[0] == gto.delta == 0.05
+    delta, solve = search_settings(wide, gto)
+    assert delta == 0.1 and solve.tolerance == gto.feasibility_tolerance and wide.run_id != plain.run_id
+    with pytest.raises(ConfigError, match=r"key 'screen_delta' = 0: allowed range \(0.0, 1.0\]"):
+        load_run_config(_dump(tmp_path, "zero", {**base, "screen_delta": 0}))
+    europa = yaml.safe_load(Path("configs/runs/europa_laptop_train.yaml").read_text())
+    assert search_settings(load_run_config(_dump(tmp_path, "eu", europa)), load_problem("europa_dro")) == (1e-4, None)
+    with pytest.raises(ConfigError, match=r"key 'screen_delta' = 0.1: applies to the upper path only"):
+        load_run_config(_dump(tmp_path, "eu_wide", {**europa, "screen_delta": 0.1}))
+
+
 def _dump(tmp_path, name, data):
     import yaml
     path = tmp_path / f"{name}.yaml"
