@@ -96,7 +96,7 @@ def write_report(url: str, out: str | Path) -> Path:
              f"data alone for the baselines that reuse it. Jitter bandwidth "
              f"{tables['training']['jitter_bandwidth']} of the ranges, chosen at the training level "
              f"{cfg['jitter_holdout']:g} held out. Hypervolume in the (tau_s [TU], dv [m/s]) plane against "
-             f"{cfg['hypervolume_reference']}." + _stall_sentence(cfg), ""]
+             f"{cfg['hypervolume_reference']}." + _upper_path_sentence(cfg), ""]
     figures = []
     for alpha_s, table in tables["levels"].items():
         alpha = float(alpha_s)
@@ -127,7 +127,7 @@ def write_report(url: str, out: str | Path) -> Path:
     return path
 
 
-def _stall_sentence(cfg: dict) -> str:
+def _upper_path_sentence(cfg: dict) -> str:
     """The per-method upper-path settings that differ from the problem's: stall budgets, screening delta."""
     out = ""
     if cfg.get("solver_stall"):
