@@ -1,10 +1,11 @@
-"""Converged solutions per core-minute under the upper path's settings, replayed for the warm starts of one
-method at one level: SLSQP stall budgets W and screening tolerances delta. Every start is screened once at the
-largest delta (delta_c,min is exact below it) and every candidate below it solved once without a budget while the
-violation after each evaluation is traced; a pair (delta, W) is then replayed: the candidates below delta, each
-solve cut where the rule W would have stopped it (exact: a solve stopped by the rule is a prefix of the full
-solve). Costs: this process's CPU time for the screening of all samples at that delta (each delta screened on its
-own), plus each solve's time up to its stop. One JSON line per method.
+"""Converged solutions (and distinct ones, merged as in the evaluation) per core-minute under the upper path's
+settings, replayed for the warm starts of one method at one level: SLSQP stall budgets W and screening tolerances
+delta. Every start is screened once at the largest delta (delta_c,min is exact below it) and every candidate below
+it solved once without a budget while the violation after each evaluation is traced; a pair (delta, W) is then
+replayed: the candidates below delta, each solve cut where the rule W would have stopped it (exact: a solve
+stopped by the rule is a prefix of the full solve, so its solution is the full solve's). Costs: this process's
+CPU time for the screening of all samples at that delta (each delta screened on its own), plus each solve's time
+up to its stop; the model's sampling is not counted. One JSON line per method.
 
     .venv/bin/python benchmarks/solver_stall.py --store out/runs/gto_laptop.zarr --model out/models/gto_laptop.pt \\
         --alpha 0.8 --methods dm us jitter --samples 1500
@@ -20,6 +21,8 @@ import time
 
 import numpy as np
 
+from analysis.evaluation import LAM, costate_space
+from analysis.metrics import distinct_mask
 from store.zarr_store import SolutionStore
 from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features
@@ -38,7 +41,9 @@ def starts(method: str, args, scenario, rng) -> np.ndarray:
     if method == "dm":
         model = load(args.model, problem=scenario.problem.id)
         return costates_from_features(scenario.problem, model.sample(args.alpha, args.samples, guidance=args.guidance,
-                                                                     seed=args.seed, interpolation=args.interpolation))
+                                                                     seed=args.seed, eta=args.eta,
+                                                                     interpolation=args.interpolation,
+                                                                     separation=args.separation))
     if method == "act":
         return draw("act", scenario, args.alpha, args.samples, rng)
     pool = neighbour_pool(SolutionStore.open(args.store).solutions(), args.alpha)
@@ -51,8 +56,8 @@ def starts(method: str, args, scenario, rng) -> np.ndarray:
 
 def traced_solves(scenario, lam: np.ndarray, alpha: float, deltas: list[float], solver: LocalSolver
                   ) -> tuple[dict[float, float], list[dict]]:
-    """({delta: screening CPU seconds}, one {delta_min, converged, seconds, trace} per candidate below the largest
-    delta)."""
+    """({delta: screening CPU seconds}, one {delta_min, converged, seconds, trace, lam0} per candidate below the
+    largest delta)."""
     screener = Screener(scenario)
     screen_s = {}
     for delta in sorted(deltas):                       # the largest last: its result holds every candidate
@@ -73,14 +78,14 @@ def traced_solves(scenario, lam: np.ndarray, alpha: float, deltas: list[float], 
         res = solver.solve(r["lam0"][k], r["tau_s"][k], r["tau_f"][k], r["terminal"][k], alpha, mode="feasible",
                            stall=0)
         out.append({"delta_min": float(r["delta_min"][k]), "converged": res.status == "converged",
-                    "seconds": time.process_time() - t0, "trace": trace})
+                    "seconds": time.process_time() - t0, "trace": trace, "lam0": res.lam0[:6]})
     solver.residuals = residuals
     return screen_s, out
 
 
-def replay(solves: list[dict], budget: int, tolerance: float, delta: float = np.inf) -> tuple[int, float]:
-    """(solutions, solve seconds) had the stall budget been in force and the screening at delta."""
-    solutions, seconds = 0, 0.0
+def replay(solves: list[dict], budget: int, tolerance: float, delta: float = np.inf) -> tuple[list[dict], float]:
+    """(the solves that converge, solve seconds) had the stall budget been in force and the screening at delta."""
+    solutions, seconds = [], 0.0
     for s in solves:
         if s.get("delta_min", 0.0) >= delta:
             continue
@@ -89,7 +94,7 @@ def replay(solves: list[dict], budget: int, tolerance: float, delta: float = np.
                      if least[i] > tolerance * 0.5 and least[i] > STALL_FACTOR * least[i - budget]), None) \
             if budget else None
         if stop is None:
-            solutions += s["converged"]
+            solutions += [s] if s["converged"] else []
             seconds += s["seconds"]
         else:
             seconds += s["seconds"] * (stop + 1) / len(least)
@@ -105,6 +110,9 @@ def main() -> None:
     ap.add_argument("--methods", nargs="+", default=["dm", "us", "jitter"], choices=METHODS)
     ap.add_argument("--samples", type=int, default=1500, help="starts per method (REUSE: its pool, once)")
     ap.add_argument("--guidance", type=float, default=1.0)
+    ap.add_argument("--eta", type=float, help="the model's DDIM stochasticity (default: its config's)")
+    ap.add_argument("--separation", type=float, default=0.0, help="the model's samples at least this fraction of "
+                    "its normaliser's span apart (Model.sample)")
     ap.add_argument("--interpolation", choices=INTERPOLATIONS, help="the model's alpha_interpolation (default: its "
                     "config's)")
     ap.add_argument("--bandwidth", type=float, default=3e-3)
@@ -113,7 +121,11 @@ def main() -> None:
     ap.add_argument("--gradient", choices=SOLVER_GRADIENTS, help="SLSQP gradient (default: the problem's)")
     ap.add_argument("--solver-tol", type=float, help="the solve's integrator tolerance (default: the problem's)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--distinct-fraction", type=float, default=1e-3, help="solutions closer than this fraction of "
+                    "the training costates' ranges (inf-norm) count once, as in the evaluation")
     args = ap.parse_args()
+    free, ranges = costate_space(SolutionStore.open(args.store).solutions())
+    columns = [LAM.index(c) for c in free]
     scenario = scenario_for(args.problem)
     tol = scenario.problem.feasibility_tolerance
     deltas = args.deltas or [scenario.problem.delta]
@@ -128,10 +140,14 @@ def main() -> None:
             row = {"candidates": len(below), "screen_core_s": round(screen_s[delta], 1),
                    "converged_evaluations_median": float(np.median(evals)) if evals else None, "budgets": {}}
             for w in args.budgets:
-                n, solve_s = replay(solves, w, tol, delta)
+                converged, solve_s = replay(solves, w, tol, delta)
+                n = len(converged)
+                distinct = int(distinct_mask(np.array([s["lam0"][columns] for s in converged]).reshape(n, -1),
+                                             ranges, args.distinct_fraction).sum())
                 row["budgets"][str(w) if w else "off"] = {
-                    "solutions": n, "solve_core_s": round(solve_s, 1),
-                    "per_core_minute": round(60 * n / (screen_s[delta] + solve_s), 1)}
+                    "solutions": n, "distinct": distinct, "solve_core_s": round(solve_s, 1),
+                    "per_core_minute": round(60 * n / (screen_s[delta] + solve_s), 1),
+                    "distinct_per_core_minute": round(60 * distinct / (screen_s[delta] + solve_s), 1)}
             per_delta[f"{delta:g}"] = row
         out = {"method": method, "alpha": args.alpha, "samples": len(lam)}
         print(json.dumps({**out, **per_delta[f"{deltas[0]:g}"]} if len(deltas) == 1 else {**out, "deltas": per_delta}),

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from analysis.metrics import distinct_mask
 from workers.config import ConfigError, Section, read_yaml
 from workers.progress import report
 
@@ -223,6 +224,30 @@ def _net(cfg: TrainConfig, length: int) -> torch.nn.Module:
                   cfg.time_embedding_dim)
 
 
+SEPARATION_DRAWS = 8          # separated(): at most this many draws per sample returned
+
+
+def separated(z: np.ndarray, draw, radius: float, max_draws: int = SEPARATION_DRAWS) -> np.ndarray:
+    """len(z) rows, none closer than radius (inf-norm) to an earlier one: the rows of z in order, a row that is
+    closer replaced by further draws (draw(k): k more rows) until len(z) are kept or max_draws x len(z) rows were
+    drawn; then the closest fill the rest, in the order drawn. Why: a model's samples between distant training
+    levels crowd (GTO, 0.8 between 0.6 and 1.0: 544 of 1,500 kept at 1e-3 of the unit box), and starts that close
+    converge to one solution, so a crowded sample costs a screening and a solve for a duplicate."""
+    n, width = z.shape
+    kept, dropped, drawn = z[:0], [], 0
+    pending = z
+    while True:
+        drawn += len(pending)
+        rows = np.concatenate([kept, pending])
+        keep = distinct_mask(rows, np.ones(width), radius)     # the kept rows come first and all stay kept
+        dropped.append(rows[~keep])
+        kept = rows[keep]
+        if len(kept) >= n or drawn >= max_draws * n:
+            break
+        pending = draw(min(max(2 * (n - len(kept)), 256), max_draws * n - drawn))
+    return np.concatenate([kept[:n], *dropped])[:n]
+
+
 class Model:
     """A trained conditional diffusion model with its normalisation, alpha range and identity."""
 
@@ -264,14 +289,16 @@ class Model:
     def sample(self, alpha: float, n: int, steps: int | None = ..., guidance: float | None = None,
                seed: int | None = None, eta: float | None = None, unconditional: bool = False,
                batch: int = 4096, trace: dict | None = None, projection: tuple[int, int] | None = None,
-               progress=None, interpolation: str | None = None) -> np.ndarray:
+               progress=None, interpolation: str | None = None, separation: float = 0.0) -> np.ndarray:
         """n samples (n, L) in original units for thrust level alpha; steps: DDIM steps (None: DDPM, all N;
         default: the config's), guidance w (default: the config's); trace: a dict that receives the predicted
         z0 at every diffusion step n, in original units (n <= batch); projection (n_c, K): Tweedie projections
         after the last step (default: the config's projection_level, projection_steps; (0, 0): none);
         progress: a stream for one progress update per batch; interpolation: alpha_interpolation instead of the
-        config's (condition_mix). The n samples are drawn in batches of `batch`,
-        whose activations stay in the CPU's cache (4096: 1.6x faster than 50,000 at once on this machine)."""
+        config's (condition_mix); separation: a sample closer than this fraction of the normaliser's span
+        (inf-norm) to an earlier one of the call is drawn again (separated). The n samples are drawn in batches of
+        `batch`, whose activations stay in the CPU's cache (4096: 1.6x faster than 50,000 at once on this
+        machine)."""
         steps = self.config.sample_steps if steps is ... else steps
         if projection is None:
             projection = (self.config.projection_level, self.config.projection_steps)
@@ -282,21 +309,34 @@ class Model:
         device = next(self.net.parameters()).device
         bf16 = self.config.sample_precision == "bfloat16" or (self.config.sample_precision == "auto"
                                                               and native_bfloat16(device))
-        out = []
-        for start in range(0, n, batch):
-            b = min(batch, n - start)
-            a = torch.full((b,), float(self.alpha_unit(alpha)), dtype=torch.float32)
-            steps_z0: dict | None = {} if trace is not None else None
-            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-                z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional,
-                                          trace=steps_z0, projection=projection,
-                                          temperature=self.config.sample_temperature,
-                                          mix=self.condition_mix(alpha, interpolation)).float()
-            out.append(z.cpu().double().numpy())
-            report(progress, "sample", start + b, n, f"samples {start + b}/{n}", " samples")
-            if trace is not None:
-                trace.update({k: self.normalizer.from_unit(v.double().numpy()) for k, v in steps_z0.items()})
-        return self.normalizer.from_unit(np.concatenate(out)) if out else np.zeros((0, self.length))
+
+        def draw(k: int, traced: dict | None) -> np.ndarray:
+            out = []
+            for start in range(0, k, batch):
+                out.append(self._draw_unit(alpha, min(batch, k - start), steps, guidance, eta, gen, unconditional,
+                                           projection, interpolation, bf16, traced if start == 0 else None))
+                report(progress, "sample", start + len(out[-1]), k, f"samples {start + len(out[-1])}/{k}",
+                       " samples")
+            return np.concatenate(out) if out else np.zeros((0, self.length))
+
+        z = draw(n, trace)
+        if separation > 0:
+            z = separated(z, lambda k: draw(k, None), 2 * separation)     # the unit box spans 2
+        return self.normalizer.from_unit(z)
+
+    def _draw_unit(self, alpha, b, steps, guidance, eta, gen, unconditional, projection, interpolation, bf16,
+                   trace: dict | None) -> np.ndarray:
+        """b samples in the normaliser's unit box (one batch); trace: receives the predicted z0 per step."""
+        device = next(self.net.parameters()).device
+        a = torch.full((b,), float(self.alpha_unit(alpha)), dtype=torch.float32)
+        steps_z0: dict | None = {} if trace is not None else None
+        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
+            z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional, trace=steps_z0,
+                                      projection=projection, temperature=self.config.sample_temperature,
+                                      mix=self.condition_mix(alpha, interpolation)).float()
+        if trace is not None:
+            trace.update({k: self.normalizer.from_unit(v.double().numpy()) for k, v in steps_z0.items()})
+        return z.cpu().double().numpy()
 
     def state(self) -> dict:
         return {"version": CHECKPOINT_VERSION, "weights": self.net.state_dict(), "config": asdict(self.config),

@@ -387,3 +387,24 @@ def test_sampling_with_a_condition_mix_uses_the_mixed_noise_prediction(guidance)
     plain = diff.sample(torch.full((32,), 0.9), 3, steps=10, clip=False, clip_denoised=False,
                         generator=torch.Generator().manual_seed(0))
     assert torch.allclose(plain, 0.9 * v.expand(32, 3), atol=1e-4)
+
+
+def test_separated_samples_are_apart_deterministic_and_keep_the_count(tiny_model):
+    """A cold start crowds DDIM's samples (see the temperature test): with a separation none lies closer than it
+    to another (in the normaliser's unit box, inf-norm), the same seed gives the same samples, and where the
+    draw cap leaves too few apart the crowded ones fill the count."""
+    model, _, _ = tiny_model
+    cold = trainer.Model(model.net, dataclasses.replace(model.config, sample_temperature=0.05, eta=0.0),
+                         model.normalizer, model.alpha_range, model.meta, model.history)
+    span = model.normalizer.upper - model.normalizer.lower
+
+    def closest(x):
+        z = x / span
+        return min(np.max(np.abs(z[i] - z[j])) for i in range(len(z)) for j in range(i))
+    crowded = cold.sample(0.5, 200, seed=3, projection=(0, 0))
+    apart = cold.sample(0.5, 200, seed=3, projection=(0, 0), separation=5e-3)
+    assert closest(crowded) < 5e-3 <= closest(apart) and apart.shape == (200, 6)
+    assert np.array_equal(apart, cold.sample(0.5, 200, seed=3, projection=(0, 0), separation=5e-3))
+    assert np.array_equal(apart[:1], crowded[:1])                   # the first draw's rows come first
+    capped = cold.sample(0.5, 200, seed=3, projection=(0, 0), separation=0.5)   # a box holds few that far apart
+    assert capped.shape == (200, 6) and np.all(np.isfinite(capped))
