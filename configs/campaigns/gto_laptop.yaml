@@ -24,8 +24,9 @@ round:
                                      # rounds and checks, the loop (README "The closed loop", GTO)
   solver_gradient: variational       # the model's samples' solves (as in configs/evaluations/gto_laptop.yaml:
   solver_tol: 1.0e-10                # the same solutions, 1.4x fewer core-minutes than finite differences)
-  solver_stall_evaluations: 20       # a model sample's solve ends once it stalls 20 evaluations (as in
-                                     # configs/evaluations/gto_laptop.yaml: 68 -> 158 solutions per core-minute)
+  solver_stall_evaluations: 20       # a model sample's solve ends once it stalls 20 evaluations (at 0.8 on
+                                     # the first GTO store 68 -> 158 converged per core-minute; the evaluation now
+                                     # runs the model's solves unstalled: more distinct ones at delta 0.05)
 stop:
   solutions_per_level: 300
   min_novel_share: 0.2

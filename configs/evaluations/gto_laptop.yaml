@@ -20,22 +20,23 @@ amortize_levels: 10
 hypervolume_reference: [12, 1500]
 path: upper
 mode: feasible
-solver_stall: {dm: 20, us: 30, act: 30, reuse: 20, jitter: 20, continuation: 20}
+solver_stall: {us: 30, act: 30, reuse: 20, jitter: 20, continuation: 20}
                                      # SLSQP stall budgets [evaluations] and screening tolerances delta [NU] (below;
-                                     # the others the problem's 0.05, the paper's): each method's best pair, one
-                                     # per method for both levels (the geometric mean of its converged solutions
-                                     # per core-minute at 0.8 and 0.5), from every start traced on the GTO
+                                     # absent: the problem's, W off and the paper's 0.05): each method's best pair
+                                     # for distinct solutions per core-minute, one per method for both levels (the
+                                     # geometric mean over 0.8 and 0.5), from every start traced on the GTO
                                      # campaign's store and round-2 model (benchmarks/solver_stall.py --deltas 0.05
-                                     # 0.075 0.1 --budgets 0 20 30; docs/screen_delta_gto.jsonl). The model's
-                                     # samples at the unseen 0.8 miss the target by 0.05-0.075 and then converge
-                                     # (1,229 of 1,500 at 0.075 with W 20 against 43 at 0.05). CONTINUATION is not
-                                     # screened: its W as REUSE's, which at delta 0.1 passes 749 of its 750 starts
+                                     # 0.075 0.1 --budgets 0 20 30; docs/screen_delta_gto.jsonl). At 0.075 the
+                                     # model's samples at the unseen 0.8 pass and converge (1,215 of 1,500) but onto
+                                     # 302 distinct solutions: they crowd (README "Distinct solutions, not converged
+                                     # ones"). CONTINUATION is not screened: its W as REUSE's, which at delta 0.1
+                                     # passes 749 of its 750 starts
 solver_gradient: variational         # every method's solves: the variational Jacobian at a looser integrator
 solver_tol: 1.0e-10                  # tolerance (finite differences need 1e-13). On the GTO campaign's store, every
                                      # method in one run each way: the same solutions (DM 1,136 / 68 distinct at
                                      # 0.5 / 0.8, REUSE 194, JITTER 234, US 5 / 30), 1.3-1.4x fewer core-minutes
                                      # (DM 4.67 -> 3.34 at 0.5; README "Evaluation at unseen thrust levels")
-screen_delta: {dm: 0.075, us: 0.075, act: 0.075, reuse: 0.1}
+screen_delta: {us: 0.075, act: 0.075, reuse: 0.1}
 batch_size: 250
 workers: 2
 max_inflight: 4
