@@ -37,7 +37,7 @@ from workers.warm_starts import jitter_costates, neighbour_pool, reuse_costates,
 METHODS = ("dm", "us", "jitter", "reuse", "act")
 
 
-def starts(method: str, args, scenario, rng) -> np.ndarray:
+def starts(method: str, args, scenario, rng, training: np.ndarray) -> np.ndarray:
     if method == "dm":
         model = load(args.model, problem=scenario.problem.id)
         return costates_from_features(scenario.problem, model.sample(args.alpha, args.samples, guidance=args.guidance,
@@ -46,7 +46,7 @@ def starts(method: str, args, scenario, rng) -> np.ndarray:
                                                                      separation=args.separation))
     if method == "act":
         return draw("act", scenario, args.alpha, args.samples, rng)
-    pool = neighbour_pool(SolutionStore.open(args.store).solutions(), args.alpha)
+    pool = neighbour_pool(training, args.alpha)
     if method == "us":
         return uniform_costates(us_box(pool), args.samples, rng)
     if method == "reuse":
@@ -124,14 +124,15 @@ def main() -> None:
     ap.add_argument("--distinct-fraction", type=float, default=1e-3, help="solutions closer than this fraction of "
                     "the training costates' ranges (inf-norm) count once, as in the evaluation")
     args = ap.parse_args()
-    free, ranges = costate_space(SolutionStore.open(args.store).solutions())
+    training = SolutionStore.open(args.store).solutions()
+    free, ranges = costate_space(training)
     columns = [LAM.index(c) for c in free]
     scenario = scenario_for(args.problem)
     tol = scenario.problem.feasibility_tolerance
     deltas = args.deltas or [scenario.problem.delta]
     solver = LocalSolver(scenario, tol=args.solver_tol, gradient=args.gradient)
     for method in args.methods:
-        lam = starts(method, args, scenario, np.random.default_rng(args.seed))
+        lam = starts(method, args, scenario, np.random.default_rng(args.seed), training)
         screen_s, solves = traced_solves(scenario, lam, args.alpha, deltas, solver)
         per_delta = {}
         for delta in deltas:

@@ -310,11 +310,22 @@ class Model:
         bf16 = self.config.sample_precision == "bfloat16" or (self.config.sample_precision == "auto"
                                                               and native_bfloat16(device))
 
+        def one_batch(b: int, traced: dict | None) -> np.ndarray:
+            """b samples in the normaliser's unit box; traced: receives the predicted z0 per step."""
+            a = torch.full((b,), float(self.alpha_unit(alpha)), dtype=torch.float32)
+            steps_z0: dict | None = {} if traced is not None else None
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
+                z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional, trace=steps_z0,
+                                          projection=projection, temperature=self.config.sample_temperature,
+                                          mix=self.condition_mix(alpha, interpolation)).float()
+            if traced is not None:
+                traced.update({k: self.normalizer.from_unit(v.double().numpy()) for k, v in steps_z0.items()})
+            return z.cpu().double().numpy()
+
         def draw(k: int, traced: dict | None) -> np.ndarray:
             out = []
             for start in range(0, k, batch):
-                out.append(self._draw_unit(alpha, min(batch, k - start), steps, guidance, eta, gen, unconditional,
-                                           projection, interpolation, bf16, traced if start == 0 else None))
+                out.append(one_batch(min(batch, k - start), traced if start == 0 else None))
                 report(progress, "sample", start + len(out[-1]), k, f"samples {start + len(out[-1])}/{k}",
                        " samples")
             return np.concatenate(out) if out else np.zeros((0, self.length))
@@ -323,20 +334,6 @@ class Model:
         if separation > 0:
             z = separated(z, lambda k: draw(k, None), 2 * separation)     # the unit box spans 2
         return self.normalizer.from_unit(z)
-
-    def _draw_unit(self, alpha, b, steps, guidance, eta, gen, unconditional, projection, interpolation, bf16,
-                   trace: dict | None) -> np.ndarray:
-        """b samples in the normaliser's unit box (one batch); trace: receives the predicted z0 per step."""
-        device = next(self.net.parameters()).device
-        a = torch.full((b,), float(self.alpha_unit(alpha)), dtype=torch.float32)
-        steps_z0: dict | None = {} if trace is not None else None
-        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-            z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional, trace=steps_z0,
-                                      projection=projection, temperature=self.config.sample_temperature,
-                                      mix=self.condition_mix(alpha, interpolation)).float()
-        if trace is not None:
-            trace.update({k: self.normalizer.from_unit(v.double().numpy()) for k, v in steps_z0.items()})
-        return z.cpu().double().numpy()
 
     def state(self) -> dict:
         return {"version": CHECKPOINT_VERSION, "weights": self.net.state_dict(), "config": asdict(self.config),
