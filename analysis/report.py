@@ -96,7 +96,7 @@ def write_report(url: str, out: str | Path) -> Path:
              f"data alone for the baselines that reuse it. Jitter bandwidth "
              f"{tables['training']['jitter_bandwidth']} of the ranges, chosen at the training level "
              f"{cfg['jitter_holdout']:g} held out. Hypervolume in the (tau_s [TU], dv [m/s]) plane against "
-             f"{cfg['hypervolume_reference']}." + _upper_path_sentence(cfg), ""]
+             f"{cfg['hypervolume_reference']}." + _sampler_sentence(cfg) + _upper_path_sentence(cfg), ""]
     figures = []
     for alpha_s, table in tables["levels"].items():
         alpha = float(alpha_s)
@@ -125,6 +125,13 @@ def write_report(url: str, out: str | Path) -> Path:
     path = out / "report.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def _sampler_sentence(cfg: dict) -> str:
+    """The model's sampler settings (the checkpoint config's where the evaluation leaves them open)."""
+    steps = cfg.get("dm_steps")
+    steps_s = f"{steps} DDIM steps" if steps is not None else "the DDIM steps of its config"
+    return f" The model's sampler: {steps_s}, then the Tweedie projections of its config (a row's _k<K>: K of them)."
 
 
 def _upper_path_sentence(cfg: dict) -> str:
@@ -234,7 +241,8 @@ def _plot_costates(problem: str, groups: dict, title: str, path: Path) -> Path:
     return _save(fig, path)
 
 
-def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, interpolation: str | None, path: Path,
+def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, interpolation: str | None,
+                          projection_steps: int | None, path: Path,
                           shown_steps: int = 5, screened: int = 600) -> Path:
     """The model's predicted z0 (in costate space) at selected diffusion steps n, as the paper's figure: 3,000
     samples at alpha with the evaluation's sampler, one of them followed (red) with its propagated trajectory in
@@ -249,8 +257,11 @@ def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, interpolatio
     scenario = scenario_for(cfg["problem"])
     p = scenario.problem
     steps = cfg.get("dm_steps") or model.config.sample_steps
+    level = model.config.projection_level
+    n_proj = model.config.projection_steps if projection_steps is None else projection_steps
     trace: dict = {}
-    x = model.sample(alpha, 3000, steps=steps, guidance=guidance, seed=0, trace=trace, interpolation=interpolation)
+    x = model.sample(alpha, 3000, steps=steps, guidance=guidance, seed=0, trace=trace, interpolation=interpolation,
+                     projection=(level, n_proj))
     r = Screener(scenario).screen(costates_from_features(p, x[:screened]), alpha)
     feasible = np.flatnonzero(r["feasible"])
     k = int(feasible[0]) if len(feasible) else 0
@@ -290,8 +301,7 @@ def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, interpolatio
     for ax in axes[1]:
         ax.set_aspect("equal")
     sampler = "DDPM" if steps is None or steps >= model.config.diffusion_steps else f"DDIM {steps}"
-    proj = (f" + {model.config.projection_steps} projections at n = {model.config.projection_level}"
-            if model.config.projection_level and model.config.projection_steps else "")
+    proj = f" + {n_proj} projections at n = {level}" if level and n_proj else ""
     fig.suptitle(f"reverse diffusion at alpha = {alpha:g} ({sampler} of {model.config.diffusion_steps} steps{proj}, "
                  f"w = {guidance:g}, alpha interpolation {interpolation or model.config.alpha_interpolation}): "
                  "predicted z0 and the followed sample's trajectory\n"

@@ -37,13 +37,19 @@ from workers.warm_starts import jitter_costates, neighbour_pool, reuse_costates,
 METHODS = ("dm", "us", "jitter", "reuse", "act")
 
 
+def projection(model, args) -> tuple[int, int] | None:
+    """The model's Tweedie projections: --projection-steps K at its config's level (None: its config's)."""
+    return None if args.projection_steps is None else (model.config.projection_level, args.projection_steps)
+
+
 def starts(method: str, args, scenario, rng, training: np.ndarray) -> np.ndarray:
     if method == "dm":
         model = load(args.model, problem=scenario.problem.id)
         return costates_from_features(scenario.problem, model.sample(args.alpha, args.samples, guidance=args.guidance,
                                                                      seed=args.seed, eta=args.eta,
                                                                      interpolation=args.interpolation,
-                                                                     separation=args.separation))
+                                                                     separation=args.separation,
+                                                                     projection=projection(model, args)))
     if method == "act":
         return draw("act", scenario, args.alpha, args.samples, rng)
     pool = neighbour_pool(training, args.alpha)
@@ -113,6 +119,8 @@ def main() -> None:
     ap.add_argument("--eta", type=float, help="the model's DDIM stochasticity (default: its config's)")
     ap.add_argument("--separation", type=float, default=0.0, help="the model's samples at least this fraction of "
                     "its normaliser's span apart (Model.sample)")
+    ap.add_argument("--projection-steps", type=int, help="the model's Tweedie projections K after sampling "
+                    "(0: none; default: its config's)")
     ap.add_argument("--interpolation", choices=INTERPOLATIONS, help="the model's alpha_interpolation (default: its "
                     "config's)")
     ap.add_argument("--bandwidth", type=float, default=3e-3)

@@ -114,6 +114,7 @@ class Campaign:
                          dm_steps=c.dm_steps if sampler == "dm" else None,
                          dm_guidance=c.dm_guidance if sampler == "dm" else None,
                          dm_interpolation=c.dm_interpolation if sampler == "dm" else None,
+                         dm_projection_steps=c.dm_projection_steps if sampler == "dm" else None,
                          solver_stall_evaluations=c.dm_stall if sampler == "dm" else None,
                          solver_gradient=c.dm_gradient if sampler == "dm" else None,
                          solver_tol=c.dm_solver_tol if sampler == "dm" else None,

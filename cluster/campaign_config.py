@@ -36,6 +36,7 @@ class CampaignConfig:
     dm_steps: int | None
     dm_guidance: float
     dm_interpolation: str | None      # the model's alpha_interpolation in the rounds and checks (None: its own)
+    dm_projection_steps: int | None   # ... and its Tweedie projections K after sampling (None: its own)
     retrain_steps: int | None             # retrains from round 1 on start from the last model's weights and take
                                           # this many optimiser steps (None: each from scratch, min_steps)
     dm_stall: int | None                  # upper path: SLSQP stall budget of the model's samples (None: the
@@ -93,8 +94,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     held, div = top.section("heldout"), top.section("diversity")
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
     _only(rnd, {"new_alphas", "samples_per_level", "act_share", "thin_fraction", "overlap_guard", "dm_steps",
-                "dm_guidance", "dm_interpolation", "solver_stall_evaluations", "solver_gradient", "solver_tol",
-                "screen_delta", "retrain_steps"}, "round")
+                "dm_guidance", "dm_interpolation", "dm_projection_steps", "solver_stall_evaluations",
+                "solver_gradient", "solver_tol", "screen_delta", "retrain_steps"}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")
     _only(div, {"alpha", "reference_solutions", "distinct_fraction", "hypervolume_reference"}, "diversity")
@@ -120,6 +121,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         dm_interpolation=(rnd.string("dm_interpolation", INTERPOLATIONS) if rnd.has("dm_interpolation")
                           else None),
         dm_steps=rnd.integer("dm_steps", 1, 100_000) if rnd.has("dm_steps") else None,
+        dm_projection_steps=(rnd.integer("dm_projection_steps", 0, 1000) if rnd.has("dm_projection_steps")
+                             else None),
         retrain_steps=(rnd.integer("retrain_steps", 1, 10**7) if rnd.raw("retrain_steps", None) is not None
                        else None),
         dm_stall=(rnd.integer("solver_stall_evaluations", 0, 1_000_000) if rnd.has("solver_stall_evaluations")

@@ -38,11 +38,13 @@ from .run_config import RunConfig
 
 
 
-def method_labels(methods, dm_guidance, dm_interpolation=(None,)) -> list[str]:
-    """Store group names of the methods in config order (the DM once per guidance w and alpha_interpolation)."""
+def method_labels(methods, dm_guidance, dm_interpolation=(None,), dm_projection=(None,)) -> list[str]:
+    """Store group names of the methods in config order (the DM once per guidance w, alpha_interpolation and
+    projection count)."""
     out = []
     for m in methods:
-        out += [dm_label(w, ip) for w in dm_guidance for ip in dm_interpolation] if m == "dm" else [m]
+        out += ([dm_label(w, ip, k) for w in dm_guidance for ip in dm_interpolation for k in dm_projection]
+                if m == "dm" else [m])
     return out
 
 
@@ -90,7 +92,8 @@ class Evaluation:
         return max(1, min(self.cfg.batch_size, -(-budget // (2 * self.cfg.workers))))
 
     # -- running one method at one level ----------------------------------------------------------------------
-    def run(self, group: str, label: str, sampler: str, alpha: float, budget: int, source, guidance=None) -> None:
+    def run(self, group: str, label: str, sampler: str, alpha: float, budget: int, source, guidance=None,
+            projection_steps=None) -> None:
         """One method at one level: `budget` initializations (no solution target can stop it earlier: a level
         has at most as many solutions as initializations). Continuation always solves (SLSQP to the
         feasibility tolerance, feasible mode on the lower path), whatever the evaluation's path."""
@@ -103,6 +106,7 @@ class Evaluation:
                        path="upper" if solving else cfg.path,
                        mode=cfg.mode or ("feasible" if solving and cfg.path == "lower" else None),
                        model=cfg.model if sampler == "dm" else None, dm_steps=cfg.dm_steps, dm_guidance=guidance,
+                       dm_projection_steps=projection_steps,
                        solver_stall_evaluations=cfg.solver_stall.get(sampler),
                        solver_gradient=cfg.solver_gradient.get(sampler), solver_tol=cfg.solver_tol.get(sampler),
                        screen_delta=None if solving else cfg.screen_delta.get(sampler))
@@ -139,9 +143,10 @@ class Evaluation:
             return self.run(group, label, "continuation", alpha, len(pick),
                             _slices(starts[pick], self.batch_size(len(pick))))
         if label.startswith("dm_w"):
-            w, interpolation = dm_setting(label)
+            w, interpolation, k = dm_setting(label)
             return self.run(group, label, "dm", alpha, cfg.samples,
-                            model_source(self.sampler, cfg.model, cfg.dm_steps, w, interpolation), guidance=w)
+                            model_source(self.sampler, cfg.model, cfg.dm_steps, w, interpolation, k), guidance=w,
+                            projection_steps=k)
         raise ValueError(f"unknown method {label!r}")
 
     # -- stages -----------------------------------------------------------------------------------------------
@@ -198,7 +203,7 @@ class Evaluation:
                          "train: ")
         group = _open_group(cfg, self.problem)
         training = SolutionStore.open(cfg.training_store).solutions()
-        labels = method_labels(cfg.methods, cfg.dm_guidance, cfg.dm_interpolation)
+        labels = method_labels(cfg.methods, cfg.dm_guidance, cfg.dm_interpolation, cfg.dm_projection_steps)
         bandwidth = self.choose_bandwidth(training) if "jitter" in labels else None
         group.attrs["jitter_bandwidth"] = bandwidth
         for alpha in cfg.test_alphas:
@@ -273,7 +278,8 @@ def evaluation_tables(url: str) -> dict:
     space = costate_space(training)
     for alpha in cfg["test_alphas"]:
         out["levels"][f"{alpha:g}"] = {}
-    for label in method_labels(cfg["methods"], cfg["dm_guidance"], cfg.get("dm_interpolation") or (None,)):
+    for label in method_labels(cfg["methods"], cfg["dm_guidance"], cfg.get("dm_interpolation") or (None,),
+                               cfg.get("dm_projection_steps") or (None,)):
         if label not in group["methods"]:
             continue
         store = SolutionStore.open(f"{url.rstrip('/')}/methods/{label}")

@@ -28,6 +28,7 @@ class EvaluationConfig:
     dm_guidance: tuple[float, ...]
     dm_interpolation: tuple[str | None, ...]    # alpha_interpolation values swept (None: the model's own)
     dm_steps: int | None
+    dm_projection_steps: tuple[int | None, ...]  # Tweedie projection counts K swept (None: the model's own)
     jitter_bandwidths: tuple[float, ...]
     jitter_holdout: float
     jitter_selection_samples: int
@@ -73,6 +74,7 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         dm_guidance=top.number_list("dm_guidance", 0, 100) if top.has("dm_guidance") else (0.0,),
         dm_interpolation=_interpolations(top),
         dm_steps=top.integer("dm_steps", 1, 100_000) if top.raw("dm_steps", None) is not None else None,
+        dm_projection_steps=_projections(top),
         jitter_bandwidths=(top.number_list("jitter_bandwidths", 1e-9, 1.0) if top.has("jitter_bandwidths")
                            else (1e-3,)),
         jitter_holdout=top.number("jitter_holdout", lo, hi),
@@ -105,6 +107,20 @@ def _interpolations(top: Section) -> tuple[str | None, ...]:
         return (None,)
     from trainer.train import INTERPOLATIONS
     return _choice_list(top, "dm_interpolation", INTERPOLATIONS)
+
+
+def _projections(top: Section) -> tuple[int | None, ...]:
+    """`dm_projection_steps`: the Tweedie projection counts K to sweep after the DDIM steps (0: none), one DM row
+    per guidance w, alpha_interpolation and K (absent: the checkpoint config's, one row)."""
+    values = top.raw("dm_projection_steps", None)
+    if values is None:
+        return (None,)
+    if not isinstance(values, list) or not values:
+        raise top.fail("dm_projection_steps", values, "must be a non-empty list of integers in [0, 1000]")
+    for i, v in enumerate(values):
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 1000:
+            raise top.fail(f"dm_projection_steps[{i}]", v, "allowed: integers in [0, 1000]")
+    return tuple(dict.fromkeys(values))
 
 
 def _choice_list(top: Section, key: str, choices: tuple[str, ...]) -> tuple[str, ...]:

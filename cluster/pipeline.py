@@ -148,12 +148,12 @@ def sampler_actor():
 
 
 def model_source(sampler, model: str, steps: int | None = None, guidance: float | None = None,
-                 interpolation: str | None = None):
+                 interpolation: str | None = None, projection_steps: int | None = None):
     """A costate source (see run_pipeline) drawing from a SamplerActor the checkpoint at `model` with DDIM
-    `steps`, guidance and alpha_interpolation (None: its config's): the costates go to the worker and the
-    sampling seconds to the writer, both as object refs."""
+    `steps`, guidance, alpha_interpolation and Tweedie projections (None: its config's): the costates go to the
+    worker and the sampling seconds to the writer, both as object refs."""
     from trainer.actors import ModelSpec
-    spec = ModelSpec(model, ... if steps is None else steps, guidance, interpolation)
+    spec = ModelSpec(model, ... if steps is None else steps, guidance, interpolation, projection_steps)
 
     def source(alpha: float, index: int, size: int, seed: int):
         return sampler.costates_timed.options(num_returns=2).remote(spec, alpha, size, seed)
@@ -231,7 +231,8 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
     delta, solve = search_settings(cfg, problem)
     writer, workers, *sampler = actors or _actors(cfg, problem)
     if source is None and sampler:
-        source = model_source(sampler[0], cfg.model, cfg.dm_steps, cfg.dm_guidance, cfg.dm_interpolation)
+        source = model_source(sampler[0], cfg.model, cfg.dm_steps, cfg.dm_guidance, cfg.dm_interpolation,
+                              cfg.dm_projection_steps)
     state = _call(writer.state.remote, f"StoreWriter of store {cfg.store}", cfg.unreachable_s)
     run = state["run"]
     levels = []

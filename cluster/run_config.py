@@ -34,6 +34,7 @@ class RunConfig:
     dm_steps: int | None = None         # DDIM steps (None: the model config's)
     dm_guidance: float | None = None
     dm_interpolation: str | None = None  # alpha_interpolation between training levels (None: the model config's)
+    dm_projection_steps: int | None = None  # Tweedie projections K after sampling (0: none; None: the config's)
     solver_stall_evaluations: int | None = None     # None: the problem's search.solver_stall_evaluations
     solver_gradient: str | None = None              # None: the problem's search.solver_gradient
     solver_tol: float | None = None                 # the solve's integrator tolerance (None: search.solver_tol)
@@ -58,7 +59,7 @@ class RunConfig:
         d.pop("batch_tries")
         d.pop("unreachable_s")
         for key in ("solver_stall_evaluations", "level_budgets", "dm_interpolation", "solver_gradient",
-                    "solver_tol", "screen_delta"):
+                    "solver_tol", "screen_delta", "dm_projection_steps"):
             if d[key] is None:                      # keys added later stay out of the id when unset
                 d.pop(key)
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
@@ -102,6 +103,8 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
         dm_guidance=top.number("dm_guidance", 0, 100) if top.has("dm_guidance") else None,
         dm_interpolation=(top.string("dm_interpolation", INTERPOLATIONS) if top.has("dm_interpolation")
                           else None),
+        dm_projection_steps=(top.integer("dm_projection_steps", 0, 1000) if top.has("dm_projection_steps")
+                             else None),
         solver_stall_evaluations=(top.integer("solver_stall_evaluations", 0, 1_000_000)
                                   if top.has("solver_stall_evaluations") else None),
         solver_gradient=(top.string("solver_gradient", SOLVER_GRADIENTS) if top.has("solver_gradient")

@@ -93,11 +93,12 @@ def fit_in_actor(store_url: str, config, out: str, samplers=("act",), epochs: in
 @dataclass(frozen=True)
 class ModelSpec:
     """Which model a SamplerActor samples: a checkpoint (path or URL), DDIM steps (... the checkpoint config's,
-    None DDPM), guidance w and alpha_interpolation (None: the config's)."""
+    None DDPM), guidance w, alpha_interpolation and Tweedie projection count K (None: the config's)."""
     path: str
     steps: object = ...             # int, None or ...
     guidance: float | None = None
     interpolation: str | None = None
+    projection_steps: int | None = None
 
 
 class SamplerActor:
@@ -116,8 +117,11 @@ class SamplerActor:
         return self._model
 
     def costates(self, spec: ModelSpec, alpha: float, n: int, seed: int) -> np.ndarray:
-        x = self._load(spec.path).sample(alpha, n, steps=spec.steps, guidance=spec.guidance, seed=seed,
-                                         interpolation=spec.interpolation)
+        model = self._load(spec.path)
+        projection = (None if spec.projection_steps is None
+                      else (model.config.projection_level, spec.projection_steps))
+        x = model.sample(alpha, n, steps=spec.steps, guidance=spec.guidance, seed=seed,
+                         interpolation=spec.interpolation, projection=projection)
         return costates_from_features(self._problem, x)
 
     def costates_timed(self, spec: ModelSpec, alpha: float, n: int, seed: int) -> tuple[np.ndarray, float]:

@@ -366,19 +366,22 @@ def test_store_of_another_problem_is_refused(campaign_run, tmp_path):
 
 
 def test_the_model_rounds_get_the_stall_budget_and_act_the_problems(tmp_path):
-    """round.solver_stall_evaluations, solver_gradient, solver_tol (upper path) and round.dm_interpolation reach
-    the model's runs (rounds and checks) only; ACT's keep the problem's settings; unset, the model samples with
-    its own config's interpolation."""
+    """round.solver_stall_evaluations, solver_gradient, solver_tol (upper path), round.dm_interpolation and
+    dm_projection_steps reach the model's runs (rounds and checks) only; ACT's keep the problem's settings;
+    unset, the model samples with its own config's interpolation and projections."""
     path = _write(tmp_path, name="stall", round={"new_alphas": [0.925], "samples_per_level": 300,
                                                  "solver_stall_evaluations": 20, "dm_interpolation": "none",
+                                                 "dm_projection_steps": 0,
                                                  "solver_gradient": "variational", "solver_tol": 1e-10})
     c = Campaign(load_campaign_config(path), progress=None)
     dm, act = c.run_config("dm", [0.9], 10, 10, "x", "m.pt"), c.run_config("act", [0.9], 10, 10, "x")
-    assert (dm.solver_stall_evaluations, dm.dm_interpolation) == (20, "none")
+    assert (dm.solver_stall_evaluations, dm.dm_interpolation, dm.dm_projection_steps) == (20, "none", 0)
     assert (dm.solver_gradient, dm.solver_tol) == ("variational", 1e-10)
-    assert (act.solver_stall_evaluations, act.dm_interpolation, act.solver_gradient, act.solver_tol) == (None,) * 4
+    assert (act.solver_stall_evaluations, act.dm_interpolation, act.solver_gradient, act.solver_tol,
+            act.dm_projection_steps) == (None,) * 5
     plain = Campaign(load_campaign_config(_write(tmp_path, name="plain")), progress=None)
-    assert plain.run_config("dm", [0.9], 10, 10, "x", "m.pt").dm_interpolation is None
+    plain_dm = plain.run_config("dm", [0.9], 10, 10, "x", "m.pt")
+    assert (plain_dm.dm_interpolation, plain_dm.dm_projection_steps) == (None, None)
     gto = load_campaign_config("configs/campaigns/gto_laptop.yaml")
     assert (gto.dm_stall, gto.dm_interpolation) == (20, "none")
 

@@ -74,3 +74,9 @@ def test_one_sampler_serves_each_model_it_is_asked_for(tmp_path):
     for ip, lam in (("none", none), ("linear", linear)):
         x = model.sample(0.75, 20, steps=5, seed=7, interpolation=ip)
         np.testing.assert_array_equal(lam, costates_from_features(load_problem("europa_dro"), x))
+    # and its projection count the checkpoint's (K = 0: the DDIM samples as they are)
+    assert model.config.projection_steps > 0
+    bare = shared.costates(ModelSpec(paths[1], 5, None, None, 0), 0.75, 20, 7)
+    x = model.sample(0.75, 20, steps=5, seed=7, projection=(0, 0))
+    np.testing.assert_array_equal(bare, costates_from_features(load_problem("europa_dro"), x))
+    assert not np.allclose(bare, second)
