@@ -23,6 +23,8 @@ sample_steps: 20               # DDIM steps (held out: 20 and 50 steps alike, 10
 eta: 0.0
 projection_level: 10           # Tweedie projections z <- E[z0 | z_n = z] at this step after sampling ...
 projection_steps: 10           # ... this many times (0: none); held out: 3.2 -> 5.3 % feasible
+                               # (Europa); on GTO they crowd the samples, yet without them the model
+                               # gave no more per core-minute (README; dm_projection_steps overrides K)
 sample_precision: auto         # bfloat16 autocast where the CPU (AMX / AVX-512 BF16) or GPU has bf16 units, else
                                # float32: held out 5.6 vs 5.3 % at 2.8x the speed with AMX; emulated (AVX-512
                                # alone) it is 2.4x slower than float32
