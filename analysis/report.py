@@ -257,8 +257,7 @@ def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, interpolatio
     scenario = scenario_for(cfg["problem"])
     p = scenario.problem
     steps = cfg.get("dm_steps") or model.config.sample_steps
-    level = model.config.projection_level
-    n_proj = model.config.projection_steps if projection_steps is None else projection_steps
+    level, n_proj = model.projection(projection_steps)
     trace: dict = {}
     x = model.sample(alpha, 3000, steps=steps, guidance=guidance, seed=0, trace=trace, interpolation=interpolation,
                      projection=(level, n_proj))

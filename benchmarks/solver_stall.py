@@ -37,11 +37,6 @@ from workers.warm_starts import jitter_costates, neighbour_pool, reuse_costates,
 METHODS = ("dm", "us", "jitter", "reuse", "act")
 
 
-def projection(model, args) -> tuple[int, int] | None:
-    """The model's Tweedie projections: --projection-steps K at its config's level (None: its config's)."""
-    return None if args.projection_steps is None else (model.config.projection_level, args.projection_steps)
-
-
 def starts(method: str, args, scenario, rng, training: np.ndarray) -> np.ndarray:
     if method == "dm":
         model = load(args.model, problem=scenario.problem.id)
@@ -49,7 +44,7 @@ def starts(method: str, args, scenario, rng, training: np.ndarray) -> np.ndarray
                                                                      seed=args.seed, eta=args.eta,
                                                                      interpolation=args.interpolation,
                                                                      separation=args.separation,
-                                                                     projection=projection(model, args)))
+                                                                     projection=model.projection(args.projection_steps)))
     if method == "act":
         return draw("act", scenario, args.alpha, args.samples, rng)
     pool = neighbour_pool(training, args.alpha)

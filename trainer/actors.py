@@ -118,10 +118,8 @@ class SamplerActor:
 
     def costates(self, spec: ModelSpec, alpha: float, n: int, seed: int) -> np.ndarray:
         model = self._load(spec.path)
-        projection = (None if spec.projection_steps is None
-                      else (model.config.projection_level, spec.projection_steps))
         x = model.sample(alpha, n, steps=spec.steps, guidance=spec.guidance, seed=seed,
-                         interpolation=spec.interpolation, projection=projection)
+                         interpolation=spec.interpolation, projection=model.projection(spec.projection_steps))
         return costates_from_features(self._problem, x)
 
     def costates_timed(self, spec: ModelSpec, alpha: float, n: int, seed: int) -> tuple[np.ndarray, float]:

@@ -286,6 +286,10 @@ class Model:
         c = (alpha - lo) / (hi - lo)
         return [(float(self.alpha_unit(lo)), float(1 - c)), (float(self.alpha_unit(hi)), float(c))]
 
+    def projection(self, steps: int | None = None) -> tuple[int, int]:
+        """The Tweedie projections (n_c, K) of sample(): `steps` K (None: the config's) at the config's level."""
+        return self.config.projection_level, self.config.projection_steps if steps is None else steps
+
     def sample(self, alpha: float, n: int, steps: int | None = ..., guidance: float | None = None,
                seed: int | None = None, eta: float | None = None, unconditional: bool = False,
                batch: int = 4096, trace: dict | None = None, projection: tuple[int, int] | None = None,
@@ -301,7 +305,7 @@ class Model:
         machine)."""
         steps = self.config.sample_steps if steps is ... else steps
         if projection is None:
-            projection = (self.config.projection_level, self.config.projection_steps)
+            projection = self.projection()
         guidance = self.config.guidance if guidance is None else guidance
         eta = self.config.eta if eta is None else eta
         gen = torch.Generator().manual_seed(int(seed if seed is not None else torch.seed() % 2**63))
