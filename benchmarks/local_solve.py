@@ -1,7 +1,9 @@
-"""Local-solve timing from a fixed set of screened candidates, for each solver setting (SLSQP gradient and the
-solve's integrator tolerance) in the same run: the Jacobian's time and its agreement with the reference setting
-(the first: central finite differences at 1e-13 by default), the solve time distribution, evaluations, the
-convergence rate and converged solutions per core-minute of solving, as one JSON line.
+"""Local-solve timing from a fixed set of screened candidates, for each solver setting (SLSQP gradient, the
+solve's integrator tolerance, the feasible phase's algorithm) in the same run: the Jacobian's time and its
+agreement with the reference setting (the first: central finite differences at 1e-13 by default), a propagation
+without it, the solve time distribution, evaluations, the convergence rate and converged solutions per core-minute
+of solving, as one JSON line. A setting is GRADIENT[:TOL[:FEASIBLE_SOLVER]] (slsqp or levenberg_marquardt;
+defaults: the problem's).
 
 Candidates: ACT samples (seed) screened at the problem's delta until `--candidates` have passed, or (`--model`)
 the diffusion model's samples at alpha, screened the same way (the evaluation's DM starts). Every solve is
@@ -12,6 +14,8 @@ machine, then heyoka's disk cache).
     .venv/bin/python benchmarks/local_solve.py --alpha 0.5 --candidates 20 --mode feasible
     .venv/bin/python benchmarks/local_solve.py --alpha 0.5 --candidates 100 --model M.pt --guidance 1 \\
         --stall 20 --settings finite_differences:1e-13 variational:1e-9
+    .venv/bin/python benchmarks/local_solve.py --alpha 0.5 --candidates 40 --stall 30 \\
+        --settings variational:1e-10:slsqp variational:1e-10:levenberg_marquardt
 """
 from __future__ import annotations
 
@@ -25,7 +29,7 @@ from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features
 from trainer.train import load
 from workers.local_solve import LocalSolver
-from workers.problem import SOLVER_GRADIENTS
+from workers.problem import FEASIBLE_SOLVERS, SOLVER_GRADIENTS
 from workers.reference import terminal_violations
 from workers.samplers import draw
 from workers.scenario import scenario_for
@@ -49,11 +53,14 @@ def candidates(scenario, alpha: float, wanted: int, seed: int, model=None, guida
     return {k: np.concatenate([p[k] for p in parts])[:wanted] for k in parts[0]}
 
 
-def setting(text: str) -> tuple[str, float]:
-    gradient, _, tol = text.partition(":")
+def setting(text: str) -> tuple[str, float | None, str | None]:
+    gradient, _, rest = text.partition(":")
+    tol, _, feasible = rest.partition(":")
     if gradient not in SOLVER_GRADIENTS:
         raise argparse.ArgumentTypeError(f"{text!r}: the gradient must be one of {', '.join(SOLVER_GRADIENTS)}")
-    return gradient, float(tol) if tol else None
+    if feasible and feasible not in FEASIBLE_SOLVERS:
+        raise argparse.ArgumentTypeError(f"{text!r}: the feasible solver must be one of {', '.join(FEASIBLE_SOLVERS)}")
+    return gradient, float(tol) if tol else None, feasible or None
 
 
 def main() -> None:
@@ -68,16 +75,17 @@ def main() -> None:
                     "its config's")
     ap.add_argument("--stall", type=int, help="SLSQP stall budget [evaluations] (default: the problem's)")
     ap.add_argument("--settings", type=setting, nargs="+",
-                    default=[("finite_differences", None), ("variational", None)],
-                    help="GRADIENT[:TOL] (TOL default: the problem's search.solver_tol)")
+                    default=[("finite_differences", None, None), ("variational", None, None)],
+                    help="GRADIENT[:TOL[:FEASIBLE_SOLVER]] (defaults: the problem's search.solver_tol and "
+                    "search.feasible_solver)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     sc = scenario_for(args.problem)
     model = load(args.model, problem=sc.problem.id) if args.model else None
     cand = candidates(sc, args.alpha, args.candidates, args.seed, model, args.guidance, args.interpolation)
     n = len(cand["tau_s"])
-    solvers = {f"{g}:{tol or sc.problem.solver_tol:g}": LocalSolver(sc, tol=tol, gradient=g)
-               for g, tol in args.settings}
+    solvers = {f"{g}:{tol or sc.problem.solver_tol:g}:{fs or sc.problem.feasible_solver}":
+               LocalSolver(sc, tol=tol, gradient=g, feasible_solver=fs) for g, tol, fs in args.settings}
     out = {"problem": args.problem, "alpha": args.alpha, "mode": args.mode, "starts": "dm" if model else "act",
            "candidates": n, "tolerance": sc.problem.feasibility_tolerance}
     tmax = sc.problem.tmax(args.alpha)
@@ -88,6 +96,11 @@ def main() -> None:
             x = np.r_[cand["tau_s"][k], cand["tau_f"][k], cand["lam0"][k][solver.lam_idx]]
             jac[name].append(solver.residuals(x, cand["lam0"][k], cand["terminal"][k], tmax, False)[2])
         out[name] = {"evaluation_ms": round(1e3 * (time.process_time() - t0) / n, 2)}
+        t0 = time.process_time()            # a Levenberg-Marquardt trial point: the propagation alone
+        for k in range(n):
+            x = np.r_[cand["tau_s"][k], cand["tau_f"][k], cand["lam0"][k][solver.lam_idx]]
+            solver.values(x, cand["lam0"][k], cand["terminal"][k], tmax, False)
+        out[name]["state_only_ms"] = round(1e3 * (time.process_time() - t0) / n, 2)
     first = next(iter(solvers))
     for name, solver in solvers.items():
         res = out[name]

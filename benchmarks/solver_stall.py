@@ -1,21 +1,23 @@
 """Converged solutions (and distinct ones, merged as in the evaluation) per core-minute under the upper path's
-settings, replayed for the warm starts of one method at one level: SLSQP stall budgets W and screening tolerances
-delta. Every start is screened once at the largest delta (delta_c,min is exact below it) and every candidate below
-it solved once without a budget while the violation after each evaluation is traced; a pair (delta, W) is then
-replayed: the candidates below delta, each solve cut where the rule W would have stopped it (exact: a solve
-stopped by the rule is a prefix of the full solve, so its solution is the full solve's). Costs: this process's
-CPU time for the screening of all samples at that delta (each delta screened on its own), plus each solve's time
-up to its stop; the model's sampling is not counted. One JSON line per method.
+settings, replayed for the warm starts of one method at one level: stall budgets W of the feasible phase and
+screening tolerances delta, for each feasible-phase algorithm (SLSQP, Levenberg-Marquardt). Every start is screened
+once at the largest delta (delta_c,min is exact below it) and every candidate below it solved once without a budget
+while the violation and the CPU time after each evaluation are traced; a pair (delta, W) is then replayed: the
+candidates below delta, each solve cut where the rule W would have stopped it (exact: a solve stopped by the rule is
+a prefix of the full solve, so its solution is the full solve's). Costs: this process's CPU time for the screening
+of all samples at that delta (each delta screened on its own), plus each solve's time up to its stop; the model's
+sampling is not counted. One JSON line per method and feasible solver.
 
     .venv/bin/python benchmarks/solver_stall.py --store out/runs/gto_laptop.zarr --model out/models/gto_laptop.pt \\
         --alpha 0.8 --methods dm us jitter --samples 1500
     .venv/bin/python benchmarks/solver_stall.py --store S/training --model S/models/round_2.pt --alpha 0.8 \\
         --methods dm us jitter reuse act --deltas 0.05 0.075 0.1 --budgets 0 20 --interpolation none \\
-        --gradient variational --solver-tol 1e-10
+        --gradient variational --solver-tol 1e-10 --feasible-solvers slsqp levenberg_marquardt
 """
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import time
 
@@ -28,7 +30,7 @@ from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features
 from trainer.train import load
 from workers.local_solve import STALL_FACTOR, LocalSolver
-from workers.problem import SOLVER_GRADIENTS
+from workers.problem import FEASIBLE_SOLVERS, SOLVER_GRADIENTS
 from workers.samplers import draw, uniform_costates
 from workers.scenario import scenario_for
 from workers.screening import Screener
@@ -57,30 +59,38 @@ def starts(method: str, args, scenario, rng, training: np.ndarray) -> np.ndarray
 
 def traced_solves(scenario, lam: np.ndarray, alpha: float, deltas: list[float], solver: LocalSolver
                   ) -> tuple[dict[float, float], list[dict]]:
-    """({delta: screening CPU seconds}, one {delta_min, converged, seconds, trace, lam0} per candidate below the
-    largest delta)."""
+    """({delta: screening CPU seconds}, one {delta_min, converged, seconds, trace, elapsed, lam0} per candidate
+    below the largest delta; trace and elapsed: the violation and the solve's CPU seconds after each evaluation the
+    stall rule counts, with the Jacobian or without)."""
     screener = Screener(scenario)
     screen_s = {}
     for delta in sorted(deltas):                       # the largest last: its result holds every candidate
         t0 = time.process_time()
         r = screener.screen(lam, alpha, delta)
         screen_s[delta] = time.process_time() - t0
-    residuals = solver.residuals
+    calls = {"residuals": solver.residuals, "values": solver.values}
     out = []
     for k in np.flatnonzero(r["feasible"]):
         trace: list[float] = []
-
-        def traced(x, *a, **kw):
-            value = residuals(x, *a, **kw)
-            trace.append(float(np.max(np.abs(value[0]))))
-            return value
-        solver.residuals = traced
+        elapsed: list[float] = []
         t0 = time.process_time()
+
+        def traced(call):
+            def wrapped(x, *a, **kw):
+                value = call(x, *a, **kw)
+                if np.all(np.isfinite(value[0])):           # what the solver's stall rule sees
+                    trace.append(float(np.max(np.abs(value[0]))))
+                    elapsed.append(time.process_time() - t0)
+                return value
+            return wrapped
+        for name, call in calls.items():
+            setattr(solver, name, traced(call))
         res = solver.solve(r["lam0"][k], r["tau_s"][k], r["tau_f"][k], r["terminal"][k], alpha, mode="feasible",
                            stall=0)
         out.append({"delta_min": float(r["delta_min"][k]), "converged": res.status == "converged",
-                    "seconds": time.process_time() - t0, "trace": trace, "lam0": res.lam0[:6]})
-    solver.residuals = residuals
+                    "seconds": time.process_time() - t0, "trace": trace, "elapsed": elapsed, "lam0": res.lam0[:6]})
+    for name, call in calls.items():
+        setattr(solver, name, call)
     return screen_s, out
 
 
@@ -98,7 +108,7 @@ def replay(solves: list[dict], budget: int, tolerance: float, delta: float = np.
             solutions += [s] if s["converged"] else []
             seconds += s["seconds"]
         else:
-            seconds += s["seconds"] * (stop + 1) / len(least)
+            seconds += s["elapsed"][stop]
     return solutions, seconds
 
 
@@ -123,6 +133,8 @@ def main() -> None:
     ap.add_argument("--deltas", type=float, nargs="+", help="screening tolerances (default: the problem's delta)")
     ap.add_argument("--gradient", choices=SOLVER_GRADIENTS, help="SLSQP gradient (default: the problem's)")
     ap.add_argument("--solver-tol", type=float, help="the solve's integrator tolerance (default: the problem's)")
+    ap.add_argument("--feasible-solvers", nargs="+", choices=FEASIBLE_SOLVERS, help="the feasible phase's algorithms, "
+                    "each replayed on the same starts (default: the problem's)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--distinct-fraction", type=float, default=1e-3, help="solutions closer than this fraction of "
                     "the training costates' ranges (inf-norm) count once, as in the evaluation")
@@ -133,8 +145,9 @@ def main() -> None:
     scenario = scenario_for(args.problem)
     tol = scenario.problem.feasibility_tolerance
     deltas = args.deltas or [scenario.problem.delta]
-    solver = LocalSolver(scenario, tol=args.solver_tol, gradient=args.gradient)
-    for method in args.methods:
+    solvers = {name: LocalSolver(scenario, tol=args.solver_tol, gradient=args.gradient, feasible_solver=name)
+               for name in args.feasible_solvers or [scenario.problem.feasible_solver]}
+    for method, (feasible, solver) in itertools.product(args.methods, solvers.items()):
         lam = starts(method, args, scenario, np.random.default_rng(args.seed), training)
         screen_s, solves = traced_solves(scenario, lam, args.alpha, deltas, solver)
         per_delta = {}
@@ -153,7 +166,7 @@ def main() -> None:
                     "per_core_minute": round(60 * n / (screen_s[delta] + solve_s), 1),
                     "distinct_per_core_minute": round(60 * distinct / (screen_s[delta] + solve_s), 1)}
             per_delta[f"{delta:g}"] = row
-        out = {"method": method, "alpha": args.alpha, "samples": len(lam)}
+        out = {"method": method, "feasible_solver": feasible, "alpha": args.alpha, "samples": len(lam)}
         print(json.dumps({**out, **per_delta[f"{deltas[0]:g}"]} if len(deltas) == 1 else {**out, "deltas": per_delta}),
               flush=True)
 

@@ -2,13 +2,20 @@
 (tau_s, tau_i = 0, tau_f, lambda_r0, lambda_v0, lambda_m0 = -1).
 
 Modes: `feasible` drives r(tau_s) = r_f, v(tau_s) = v_f to the feasibility tolerance (inf-norm); `optimal`
-maximises m_f subject to the same constraints. The terminal point is fixed to the one the screening found (as
-the paper does) unless `free_tau_f`, which moves it along the target set with tau_f.
+then maximises m_f subject to the same constraints with SLSQP. The terminal point is fixed to the one the screening
+found (as the paper does) unless `free_tau_f`, which moves it along the target set with tau_f.
 
-A stall budget W (`stall`, evaluations; 0: off) ends a feasible phase whose least violation has not fallen by
-STALL_FACTOR within its last W evaluations: a good warm start converges in a few dozen evaluations, a hopeless one
-would use the whole evaluation cap (GTO, DM starts at alpha 0.8: 61 of 203 solves ran to the 300-evaluation cap
-and took 65 % of the solve time).
+The feasible phase (the problem's `search.feasible_solver`) is SLSQP with a zero objective (the paper's), or
+Levenberg-Marquardt (LM): damped Gauss-Newton steps on the residuals in variables scaled by the Jacobian's column
+norms (More's scaling, Nielsen's damping rule), the Jacobian carried by Broyden's rank-one updates from one
+accepted step to the next and recomputed only where a step from an updated one fails. So most LM steps cost one
+propagation without the Jacobian (GTO: 0.3 against 3-5 ms for the variational one), where SLSQP asks for the
+Jacobian at every point it evaluates.
+
+A stall budget W (`stall`, evaluations with or without the Jacobian; 0: off) ends a feasible phase whose least
+violation has not fallen by STALL_FACTOR within its last W evaluations: a good warm start converges in a few dozen
+evaluations, a hopeless one would use the whole evaluation cap (GTO, DM starts at alpha 0.8, SLSQP: 61 of 203
+solves ran to the 300-evaluation cap and took 65 % of the solve time).
 
 Gradients (the problem's `search.solver_gradient`, or a run's `solver_gradient`): `variational`, the state
 transition matrix of the variational equations with the saltation jump at every switch (workers/variational.py),
@@ -27,14 +34,16 @@ import nlopt
 import numpy as np
 
 from . import cr3bp
-from .problem import SOLVER_GRADIENTS
+from .problem import FEASIBLE_SOLVERS, SOLVER_GRADIENTS
 from .propagator import OptimalFlow
 from .scenario import Scenario
 from .variational import SensitivityFlow
 
+# roundoff: SLSQP's RoundoffLimited, or LM's damping past LM_DAMPING_MAX (no step reduces the residual)
 STATUSES = ("converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed", "stalled")
 FD_STEP = 1e-7
 STALL_FACTOR = 0.9           # the least violation must fall below this share of its value W evaluations earlier
+LM_DAMPING_MAX = 1e16        # a Levenberg-Marquardt damping this large: no step of the model reduces the residual
 
 
 class _Reached(Exception):
@@ -43,6 +52,10 @@ class _Reached(Exception):
 
 class _Stalled(Exception):
     """Raised from inside NLopt's callbacks to end a feasible phase that stopped making progress."""
+
+
+class _Limit(Exception):
+    """The Levenberg-Marquardt phase ran out of evaluations or time; the message is the status."""
 
 
 @dataclass
@@ -54,8 +67,8 @@ class SolveResult:
     terminal: np.ndarray      # (6,) terminal point used
     violation: float          # inf-norm of r(tau_s) - r_f, v(tau_s) - v_f
     m_f: float                # normalised by m0
-    iterations: int
-    evaluations: int
+    iterations: int           # SLSQP: objective calls; Levenberg-Marquardt: accepted steps
+    evaluations: int          # propagations at distinct decision vectors, with or without the Jacobian
     time_s: float
     optimal: bool = False     # optimal mode: the m_f maximisation ended with NLopt's success (KKT) verdict
 
@@ -65,16 +78,20 @@ class LocalSolver:
     so the optimiser is built inside `solve`)."""
 
     def __init__(self, scenario: Scenario, tol: float | None = None, compact: bool = False,
-                 gradient: str | None = None):
+                 gradient: str | None = None, feasible_solver: str | None = None):
         """tol: the integrator tolerance of the solve (default: the problem's search.solver_tol); compact: the
         variational integrator in heyoka's compact mode (see SensitivityFlow); gradient: variational or
-        finite_differences (default: the problem's search.solver_gradient)."""
+        finite_differences (default: the problem's search.solver_gradient); feasible_solver: slsqp or
+        levenberg_marquardt (default: the problem's search.feasible_solver)."""
         self.scenario = scenario
         self.problem = scenario.problem
         tol = self.problem.solver_tol if tol is None else tol
         gradient = self.problem.solver_gradient if gradient is None else gradient
         if gradient not in SOLVER_GRADIENTS:
             raise ValueError(f"gradient {gradient!r}: allowed values: {', '.join(SOLVER_GRADIENTS)}")
+        self.feasible_solver = self.problem.feasible_solver if feasible_solver is None else feasible_solver
+        if self.feasible_solver not in FEASIBLE_SOLVERS:
+            raise ValueError(f"feasible_solver {self.feasible_solver!r}: allowed values: {', '.join(FEASIBLE_SOLVERS)}")
         exact = dataclasses.replace(self.problem, fast_math=False)
         self.flow = OptimalFlow(exact, tol)
         # Planar problems keep the out-of-plane costates, position and velocity at zero.
@@ -95,6 +112,15 @@ class LocalSolver:
     def _state(self, tau_s, lam, tmax):
         return self.flow.state_at(self.scenario.initial_full_state(lam), 0.0, tau_s, tmax)
 
+    def _terminal(self, tau_f, terminal, free_tau_f):
+        return self.scenario.target.at(tau_f)[0] if free_tau_f else terminal
+
+    def values(self, x, lam_base, terminal, tmax, free_tau_f):
+        """(constraint residuals, m_f) at decision vector x: one propagation, no Jacobian."""
+        tau_s, tau_f, lam = self._unpack(x, lam_base)
+        y = self._state(tau_s, lam, tmax)
+        return (y[0:6] - self._terminal(tau_f, terminal, free_tau_f))[self.con_idx], y[6]
+
     def residuals(self, x, lam_base, terminal, tmax, free_tau_f):
         """(constraint residuals, m_f, their Jacobians) at decision vector x."""
         tau_s, tau_f, lam = self._unpack(x, lam_base)
@@ -106,8 +132,7 @@ class LocalSolver:
         else:
             y = self._state(tau_s, lam, tmax)
             self._finite_differences(x, lam_base, tau_s, tmax, J, gm)
-        term = self.scenario.target.at(tau_f)[0] if free_tau_f else terminal
-        c = (y[0:6] - term)[self.con_idx]
+        c = (y[0:6] - self._terminal(tau_f, terminal, free_tau_f))[self.con_idx]
         rate = cr3bp.optimal_rhs(y, self.problem.mu, tmax, self.problem.c)
         J[:, 0], gm[0] = rate[0:6][self.con_idx], rate[6]
         if free_tau_f:
@@ -158,28 +183,34 @@ class LocalSolver:
         stop = {"at": -1.0}
         least: list[float] = []      # least violation after each evaluation of the feasible phase (stall rule)
 
+        def note(x, c, m_f) -> None:
+            """Book one propagation at x: the best point, the feasible phase's stop and its stall rule."""
+            counts["eval"] += 1
+            viol = float(np.max(np.abs(c)))
+            rank = (0, -m_f) if viol <= tolerance else (1, viol)
+            if rank < best["key"]:
+                best.update(x=x.copy(), key=rank)
+            if viol <= stop["at"]:
+                raise _Reached
+            if stop["at"] > 0 and stall:
+                least.append(min(viol, least[-1]) if least else viol)
+                if len(least) > stall and least[-1] > STALL_FACTOR * least[-1 - stall]:
+                    raise _Stalled
+
         def evaluate(x):
+            """(c, m_f, J, grad m_f) at x, finite or ForcedStop; cached for NLopt's paired callbacks."""
             key = x.tobytes()
             if key not in cache:
                 cache.clear()
-                counts["eval"] += 1
                 try:
                     value = self.residuals(x, lam0, terminal, tmax, free_tau_f)
                 except (ValueError, RuntimeError):
                     value = None
                 if value is None or not (np.all(np.isfinite(value[2])) and np.all(np.isfinite(value[0]))):
+                    counts["eval"] += 1
                     raise nlopt.ForcedStop("NaN in propagation")
                 cache[key] = value
-                viol = float(np.max(np.abs(value[0])))
-                rank = (0, -value[1]) if viol <= tolerance else (1, viol)
-                if rank < best["key"]:
-                    best.update(x=x.copy(), key=rank)
-                if viol <= stop["at"]:
-                    raise _Reached
-                if stop["at"] > 0 and stall:
-                    least.append(min(viol, least[-1]) if least else viol)
-                    if len(least) > stall and least[-1] > STALL_FACTOR * least[-1 - stall]:
-                        raise _Stalled
+                note(x, value[0], value[1])
             return cache[key]
 
         def constraints(result, x, grad):
@@ -188,7 +219,58 @@ class LocalSolver:
             if grad.size:
                 grad[:] = J
 
-        def run_phase(phase: str, x_start: np.ndarray, seconds: float) -> str:
+        def levenberg_marquardt(x, seconds: float) -> None:
+            """Damped Gauss-Newton on c(x); it ends only by an exception: note()'s _Reached or _Stalled, _Limit,
+            ForcedStop (NaN at a Jacobian), RoundoffLimited (no step reduces the residual, even with the exact
+            Jacobian)."""
+            free = np.array([0] + ([1] if free_tau_f else []) + list(range(2, len(x))))
+            deadline = time.perf_counter() + seconds
+            c, _, J, _ = evaluate(x)
+            exact = True
+            scale = np.zeros(len(free))
+            damping, growth = 1e-3, 2.0                # the scaled Jacobian's columns have norms <= 1
+            while True:
+                if counts["eval"] >= max_eval:
+                    raise _Limit("eval_limit")
+                if time.perf_counter() > deadline:
+                    raise _Limit("time_limit")
+                Jf = J[:, free]
+                scale = np.maximum(scale, np.linalg.norm(Jf, axis=0))   # More: the largest column norms so far
+                Js = Jf / np.where(scale > 0, scale, 1.0)
+                d = np.zeros(len(x))
+                d[free] = -Js.T @ np.linalg.solve(Js @ Js.T + damping * np.eye(len(c)), c) / np.where(
+                    scale > 0, scale, 1.0)
+                trial = np.clip(x + d, lower, upper)
+                step = (trial - x)[free]
+                predicted = float(c @ c - np.sum((c + Jf @ step) ** 2))
+                try:
+                    c_trial, m_trial = self.values(trial, lam0, terminal, tmax, free_tau_f)
+                except (ValueError, RuntimeError):
+                    c_trial = None
+                if c_trial is not None and np.all(np.isfinite(c_trial)):
+                    note(trial, c_trial, m_trial)
+                    gain = float(c @ c - c_trial @ c_trial) / predicted if predicted > 0 else -1.0
+                else:
+                    counts["eval"] += 1
+                    gain = -1.0
+                if gain > 1e-4:             # accepted: Broyden's rank-one update stands in for the Jacobian
+                    J = J.copy()
+                    J[:, free] += np.outer(c_trial - c - Jf @ step, step) / float(step @ step)
+                    x, c, exact = trial, c_trial, False
+                    counts["iter"] += 1
+                    damping *= max(1 / 3, 1 - (2 * gain - 1) ** 3)
+                    growth = 2.0
+                elif not exact:             # the updated Jacobian misled the step: the exact one at x, same damping
+                    cache.clear()
+                    c, _, J, _ = evaluate(x)
+                    exact = True
+                else:
+                    damping *= growth
+                    growth *= 2
+                    if damping > LM_DAMPING_MAX:
+                        raise nlopt.RoundoffLimited
+
+        def slsqp(phase: str, x_start: np.ndarray, seconds: float) -> str:
             def objective(x, grad):
                 counts["iter"] += 1
                 _, m_f, _, gm = evaluate(x)
@@ -210,16 +292,23 @@ class LocalSolver:
             opt.set_xtol_rel(1e-12)
             if phase == "optimal":
                 opt.set_ftol_rel(1e-10)
+            opt.optimize(x_start)
+            code = opt.last_optimize_result()
+            return {nlopt.MAXTIME_REACHED: "time_limit", nlopt.MAXEVAL_REACHED: "eval_limit"}.get(code, "converged")
+
+        def run_phase(phase: str, x_start: np.ndarray, seconds: float) -> str:
             stop["at"] = 0.5 * tolerance if phase == "feasible" else -1.0
+            x_start = np.clip(x_start, lower, upper)
             try:
-                opt.optimize(np.clip(x_start, lower, upper))
-                code = opt.last_optimize_result()
-                return {nlopt.MAXTIME_REACHED: "time_limit", nlopt.MAXEVAL_REACHED: "eval_limit"}.get(code,
-                                                                                                    "converged")
+                if phase == "feasible" and self.feasible_solver == "levenberg_marquardt":
+                    levenberg_marquardt(x_start, seconds)       # ends by one of the exceptions below
+                return slsqp(phase, x_start, seconds)
             except _Reached:
                 return "converged"
             except _Stalled:
                 return "stalled"
+            except _Limit as limit:
+                return str(limit)
             except nlopt.RoundoffLimited:
                 return "roundoff"
             except nlopt.ForcedStop:

@@ -20,6 +20,7 @@ from .config import ConfigError, Section, read_yaml
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 PROBLEM_DIR = CONFIG_DIR / "problems"
 SOLVER_GRADIENTS = ("variational", "finite_differences")     # SLSQP's Jacobian, workers/local_solve.py
+FEASIBLE_SOLVERS = ("levenberg_marquardt", "slsqp")          # the feasible phase's algorithm, workers/local_solve.py
 SOLVER_TOL_RANGE = (1e-16, 1e-6)                             # allowed integrator tolerances of the solves
 SCREEN_DELTA_RANGE = (0.0, 1.0)                              # upper path: allowed screening tolerances delta [NU]
                                                              # (open below)
@@ -57,6 +58,7 @@ class Problem:
     solver_time_limit_s: float
     solver_mode: str
     solver_gradient: str
+    feasible_solver: str                    # the feasible phase's algorithm, workers/local_solve.py
     solver_tol: float                       # the solve's integrator tolerance, workers/local_solve.py
     solver_max_evaluations: int
     solver_stall_evaluations: int           # stall budget of the feasible phase (0: off), workers/local_solve.py
@@ -175,6 +177,7 @@ def load_problem(name_or_path: str) -> Problem:
     time_limit = search.number("solver_time_limit_s", 0.0, 3600.0, lo_open=True)
     mode = search.string("solver_mode", ("feasible", "optimal"))
     gradient = search.string("solver_gradient", SOLVER_GRADIENTS)
+    feasible_solver = search.string("feasible_solver", FEASIBLE_SOLVERS)
     solver_tol = search.number("solver_tol", *SOLVER_TOL_RANGE)
     max_evaluations = search.integer("solver_max_evaluations", 1, 1_000_000)
     stall_evaluations = search.integer("solver_stall_evaluations", 0, 1_000_000)
@@ -226,7 +229,8 @@ def load_problem(name_or_path: str) -> Problem:
         dry_mass=dry / m0, c=c, alpha_range=alpha_range, t_at_alpha0_n=t0, t_per_alpha_n=t1, planar=planar,
         initial_table_state=initial_table_state, correct_initial=correct_initial, target_kind=kind,
         target_table_state=target_state, target_settings=settings, delta=delta, feasibility_tolerance=feas,
-        solver_time_limit_s=time_limit, solver_mode=mode, solver_gradient=gradient, solver_tol=solver_tol,
+        solver_time_limit_s=time_limit, solver_mode=mode, solver_gradient=gradient,
+        feasible_solver=feasible_solver, solver_tol=solver_tol,
         solver_max_evaluations=max_evaluations, solver_stall_evaluations=stall_evaluations, path=path_kind,
         horizon_rule=rule, horizon_value=horizon_value, grid_dt=grid_dt, act_box=box, act_s_shifted=s_shifted,
         uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, lanes=lanes, features=tuple(features), raw=top.data,

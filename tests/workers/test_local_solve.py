@@ -1,4 +1,5 @@
-"""NLopt SLSQP refinement: recovery of known solutions, optimal vs feasible mode, gradients, bad input."""
+"""NLopt SLSQP refinement (feasible phase SLSQP or Levenberg-Marquardt): recovery of known solutions, optimal vs
+feasible mode, gradients, bad input."""
 import numpy as np
 import pytest
 
@@ -21,13 +22,20 @@ def solver(europa):
     return LocalSolver(europa)
 
 
+@pytest.fixture(scope="module", params=["slsqp", "levenberg_marquardt"])
+def any_solver(request, europa):
+    """The problem's solver with each feasible phase."""
+    return LocalSolver(europa, feasible_solver=request.param)
+
+
 def _perturbed(lam, scale, seed):
     out = lam.copy()
     out[[0, 1, 3, 4]] *= 1 + scale * np.random.default_rng(seed).normal(size=4)
     return out
 
 
-def test_feasible_mode_recovers_a_perturbed_solution(europa, europa_solution, solver):
+def test_feasible_mode_recovers_a_perturbed_solution(europa, europa_solution, any_solver):
+    solver = any_solver
     lam, r = europa_solution
     start = _perturbed(lam, 3e-4, 1)
     viol0 = np.max(np.abs(solver._state(r["tau_s"][0], start, europa.problem.tmax(1.0))[0:6] - r["terminal"][0]))
@@ -38,7 +46,8 @@ def test_feasible_mode_recovers_a_perturbed_solution(europa, europa_solution, so
     assert res.time_s < 10
 
 
-def test_optimal_mode_mass_at_least_the_feasible_one(europa_solution, solver):
+def test_optimal_mode_mass_at_least_the_feasible_one(europa_solution, any_solver):
+    solver = any_solver
     lam, r = europa_solution
     start = _perturbed(lam, 3e-4, 2)
     args = (start, r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 1.0)
@@ -88,7 +97,8 @@ def test_variational_solve_at_a_loose_integrator_tolerance_recovers_the_solution
 
 @pytest.mark.parametrize("field,value,status", [("lam", np.nan, "nan"), ("lam", np.inf, "nan"),
                                                  ("tau_s", 0.0, "failed"), ("tau_s", -1.0, "failed")])
-def test_bad_starts_get_a_failed_status_not_an_exception(europa_solution, solver, field, value, status):
+def test_bad_starts_get_a_failed_status_not_an_exception(europa_solution, any_solver, field, value, status):
+    solver = any_solver
     lam, r = europa_solution
     lam = lam.copy()
     tau_s = r["tau_s"][0]
@@ -101,7 +111,8 @@ def test_bad_starts_get_a_failed_status_not_an_exception(europa_solution, solver
     assert res.status != "converged"
 
 
-def test_hopeless_start_is_not_reported_converged(europa, solver):
+def test_hopeless_start_is_not_reported_converged(europa, any_solver):
+    solver = any_solver
     lam = draw("act", europa, 1.0, 1, np.random.default_rng(99))[0]
     res = solver.solve(lam, 30.0, 1.0, europa.target.at(1.0)[0], 1.0, time_limit=3.0, max_eval=60)
     assert res.status in STATUSES
@@ -141,3 +152,52 @@ def test_stall_budget_ends_a_hopeless_solve_and_leaves_a_good_one_unchanged(euro
     assert a.status == b.status == "converged"
     assert (a.evaluations, a.m_f) == (b.evaluations, b.m_f)
     np.testing.assert_array_equal(a.lam0, b.lam0)
+
+
+def test_levenberg_marquardt_feasible_phase_on_gto_candidates(gto):
+    """From the same screened GTO candidate (alpha 0.5, delta 0.05) both feasible phases converge to 1e-3, the
+    DOP853 reference re-checks both solutions, and Levenberg-Marquardt computes the Jacobian at fewer points than
+    it propagates (Broyden's updates between them), SLSQP at every one. A hopeless start (3 % off in every costate
+    of the solution) ends stalled, not converged, within the stall budget's reach."""
+    from workers.reference import terminal_violations
+    lam = draw("act", gto, 0.5, 2000, np.random.default_rng(0))[1077]
+    r = Screener(gto).screen(lam[None], 0.5)
+    args = (r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 0.5)
+    out = {}
+    for name in ("slsqp", "levenberg_marquardt"):
+        solver = LocalSolver(gto, tol=1e-10, compact=True, gradient="variational", feasible_solver=name)
+        calls = {"residuals": 0, "values": 0}
+        for call in calls:
+            def counted(*a, _call=getattr(solver, call), _name=call):
+                calls[_name] += 1
+                return _call(*a)
+            setattr(solver, call, counted)
+        out[name] = res = solver.solve(lam, *args, mode="feasible")
+        if name == "slsqp":
+            assert calls["values"] == 0 and calls["residuals"] == res.evaluations
+        else:
+            assert 0 < calls["residuals"] < calls["values"] and calls["residuals"] + calls["values"] == res.evaluations
+        assert res.status == "converged" and res.violation <= 1e-3
+        assert terminal_violations(gto, 0.5, res.lam0, res.tau_s, res.terminal)[0] <= 1e-3
+        assert res.lam0[6] == -1.0 and res.tau_f == r["tau_f"][0]
+    lm = out["levenberg_marquardt"]
+    far = lm.lam0.copy()
+    far[:6] *= 1 + 3e-2 * np.random.default_rng(5).normal(size=6)
+    cut = solver.solve(far, lm.tau_s, lm.tau_f, lm.terminal, 0.5, mode="feasible", stall=20, max_eval=300)
+    assert cut.status in ("stalled", "roundoff") and cut.violation > 1e-3 and cut.evaluations < 300
+
+
+def test_unknown_feasible_solver_is_refused(europa):
+    with pytest.raises(ValueError, match="feasible_solver 'newton': allowed values: levenberg_marquardt, slsqp"):
+        LocalSolver(europa, feasible_solver="newton")
+
+
+def test_free_tau_f_continues_a_solution_to_a_nearby_thrust(europa, europa_solution, any_solver):
+    """The solution at alpha = 1 as the start at 0.98 with the terminal point free along the orbit: both feasible
+    phases converge there, on the orbit at the returned tau_f."""
+    lam, r = europa_solution
+    res = any_solver.solve(lam, r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 0.98, mode="feasible",
+                           free_tau_f=True)
+    assert res.status == "converged" and res.violation <= 1e-4
+    np.testing.assert_allclose(res.terminal, europa.target.at(res.tau_f)[0])
+    assert not np.allclose(res.lam0, lam)

@@ -89,6 +89,12 @@ def test_unknown_solver_gradient_names_the_allowed_ones(tmp_path):
         load_problem(str(path))
 
 
+def test_unknown_feasible_solver_names_the_allowed_ones(tmp_path):
+    path = _write(tmp_path, lambda d: d["search"].update(feasible_solver="newton"))
+    with pytest.raises(ConfigError, match=r"search.feasible_solver.*newton.*levenberg_marquardt, slsqp"):
+        load_problem(str(path))
+
+
 def test_solver_tol_outside_its_range_names_key_value_and_range(tmp_path):
     path = _write(tmp_path, lambda d: d["search"].update(solver_tol=0.1))
     with pytest.raises(ConfigError, match=r"search.solver_tol' = 0.1: allowed range \[1e-16, 1e-06\]"):
