@@ -117,6 +117,7 @@ class Campaign:
                          dm_projection_steps=c.dm_projection_steps if sampler == "dm" else None,
                          solver_stall_evaluations=c.dm_stall if sampler == "dm" else None,
                          solver_gradient=c.dm_gradient if sampler == "dm" else None,
+                         feasible_solver=c.dm_feasible_solver if sampler == "dm" else None,
                          solver_tol=c.dm_solver_tol if sampler == "dm" else None,
                          screen_delta=c.dm_screen_delta if sampler == "dm" else None,
                          level_budgets=level_budgets)

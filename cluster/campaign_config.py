@@ -7,7 +7,8 @@ from pathlib import Path
 
 from trainer import INTERPOLATIONS
 from workers.config import ConfigError, Section, read_yaml
-from workers.problem import SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems, load_problem
+from workers.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems,
+                             load_problem)
 
 from .evaluation_config import EvaluationConfig, load_evaluation_config
 from .run_config import upper_path_only
@@ -43,6 +44,7 @@ class CampaignConfig:
                                           # problem's search.solver_stall_evaluations)
     dm_gradient: str | None               # upper path: SLSQP gradient of the model's samples (None: the
                                           # problem's search.solver_gradient)
+    dm_feasible_solver: str | None        # upper path: their feasible phase (None: search.feasible_solver)
     dm_solver_tol: float | None           # upper path: their solves' integrator tolerance (None: search.solver_tol)
     dm_screen_delta: float | None         # upper path: the screening tolerance of the model's samples in the rounds
                                           # and checks (None: search.delta)
@@ -95,7 +97,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
     _only(rnd, {"new_alphas", "samples_per_level", "act_share", "thin_fraction", "overlap_guard", "dm_steps",
                 "dm_guidance", "dm_interpolation", "dm_projection_steps", "solver_stall_evaluations",
-                "solver_gradient", "solver_tol", "screen_delta", "retrain_steps"}, "round")
+                "solver_gradient", "feasible_solver", "solver_tol", "screen_delta", "retrain_steps"}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")
     _only(div, {"alpha", "reference_solutions", "distinct_fraction", "hypervolume_reference"}, "diversity")
@@ -128,6 +130,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         dm_stall=(rnd.integer("solver_stall_evaluations", 0, 1_000_000) if rnd.has("solver_stall_evaluations")
                   else None),
         dm_gradient=rnd.string("solver_gradient", SOLVER_GRADIENTS) if rnd.has("solver_gradient") else None,
+        dm_feasible_solver=(rnd.string("feasible_solver", FEASIBLE_SOLVERS) if rnd.has("feasible_solver")
+                            else None),
         dm_solver_tol=rnd.number("solver_tol", *SOLVER_TOL_RANGE) if rnd.has("solver_tol") else None,
         dm_screen_delta=(rnd.number("screen_delta", *SCREEN_DELTA_RANGE, lo_open=True) if rnd.has("screen_delta")
                          else None),

@@ -109,6 +109,7 @@ class Evaluation:
                        dm_projection_steps=projection_steps,
                        solver_stall_evaluations=cfg.solver_stall.get(sampler),
                        solver_gradient=cfg.solver_gradient.get(sampler), solver_tol=cfg.solver_tol.get(sampler),
+                       feasible_solver=cfg.feasible_solver.get(sampler),
                        screen_delta=None if solving else cfg.screen_delta.get(sampler))
         if _committed_samples(rc.store, alpha) >= budget:      # done before (a rerun): start no actor for it
             return

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from store.zarr_store import SolutionStore, StoreError, open_root
 from workers.config import ConfigError, Section, read_yaml
-from workers.problem import SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems, load_problem
+from workers.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems,
+                             load_problem)
 
 from .run_config import RunConfig, load_run_config, upper_path_only
 
@@ -37,6 +38,7 @@ class EvaluationConfig:
     mode: str | None                    # upper path: the solver's mode (None: the problem's)
     solver_stall: dict                  # upper path: method -> stall budget in evaluations (absent: the problem's)
     solver_gradient: dict               # upper path: method -> SLSQP gradient (absent: the problem's)
+    feasible_solver: dict               # upper path: method -> the feasible phase's algorithm (absent: the problem's)
     solver_tol: dict                    # upper path: method -> the solve's integrator tolerance (absent: the problem's)
     screen_delta: dict                  # upper path: method -> screening tolerance delta [NU] (absent: search.delta)
     distinct_fraction: float
@@ -83,6 +85,7 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         path=path_kind, mode=top.string("mode", ("feasible", "optimal")) if top.has("mode") else None,
         solver_stall=_per_method(top, "solver_stall", lambda sec, key: sec.integer(key, 0, 1_000_000)),
         solver_gradient=_per_method(top, "solver_gradient", lambda sec, key: sec.string(key, SOLVER_GRADIENTS)),
+        feasible_solver=_per_method(top, "feasible_solver", lambda sec, key: sec.string(key, FEASIBLE_SOLVERS)),
         solver_tol=_per_method(top, "solver_tol", lambda sec, key: sec.number(key, *SOLVER_TOL_RANGE)),
         screen_delta=_per_method(top, "screen_delta",
                                  lambda sec, key: sec.number(key, *SCREEN_DELTA_RANGE, lo_open=True)),
@@ -135,10 +138,9 @@ def _choice_list(top: Section, key: str, choices: tuple[str, ...]) -> tuple[str,
 
 
 def _per_method(top: Section, key: str, read) -> dict:
-    """An upper-path setting (`solver_stall`, `solver_gradient`, `solver_tol`, `screen_delta`): one value for
-    every method, or a mapping method -> value (methods left out: the problem's search.<key, delta or
-    solver_stall_evaluations>);
-    read(section, key) validates one value."""
+    """An upper-path setting (`solver_stall`, `solver_gradient`, `feasible_solver`, `solver_tol`, `screen_delta`):
+    one value for every method, or a mapping method -> value (methods left out: the problem's search.<key, delta
+    or solver_stall_evaluations>); read(section, key) validates one value."""
     if not top.has(key):
         return {}
     if not isinstance(top.raw(key), dict):

@@ -216,7 +216,7 @@ def search_settings(cfg: RunConfig, problem: Problem) -> tuple[float, SolveSetti
         return problem.feasibility_tolerance, None
     solve = SolveSettings(cfg.mode or problem.solver_mode, problem.feasibility_tolerance, problem.solver_time_limit_s,
                           stall=cfg.solver_stall_evaluations, gradient=cfg.solver_gradient,
-                          integrator_tol=cfg.solver_tol)
+                          integrator_tol=cfg.solver_tol, feasible_solver=cfg.feasible_solver)
     return (problem.delta if cfg.screen_delta is None else cfg.screen_delta), solve
 
 

@@ -8,7 +8,8 @@ from dataclasses import asdict, dataclass
 from store.zarr_store import SAMPLERS
 from trainer import INTERPOLATIONS
 from workers.config import ConfigError, read_yaml
-from workers.problem import SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems, load_problem
+from workers.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems,
+                             load_problem)
 
 
 class RunError(RuntimeError):
@@ -37,6 +38,7 @@ class RunConfig:
     dm_projection_steps: int | None = None  # Tweedie projections K after sampling (0: none; None: the config's)
     solver_stall_evaluations: int | None = None     # None: the problem's search.solver_stall_evaluations
     solver_gradient: str | None = None              # None: the problem's search.solver_gradient
+    feasible_solver: str | None = None              # None: the problem's search.feasible_solver
     solver_tol: float | None = None                 # the solve's integrator tolerance (None: search.solver_tol)
     screen_delta: float | None = None               # upper path: the screening tolerance delta [NU] (None:
                                                     # search.delta)
@@ -59,7 +61,7 @@ class RunConfig:
         d.pop("batch_tries")
         d.pop("unreachable_s")
         for key in ("solver_stall_evaluations", "level_budgets", "dm_interpolation", "solver_gradient",
-                    "solver_tol", "screen_delta", "dm_projection_steps"):
+                    "solver_tol", "screen_delta", "dm_projection_steps", "feasible_solver"):
             if d[key] is None:                      # keys added later stay out of the id when unset
                 d.pop(key)
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
@@ -108,6 +110,8 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
         solver_stall_evaluations=(top.integer("solver_stall_evaluations", 0, 1_000_000)
                                   if top.has("solver_stall_evaluations") else None),
         solver_gradient=(top.string("solver_gradient", SOLVER_GRADIENTS) if top.has("solver_gradient")
+                         else None),
+        feasible_solver=(top.string("feasible_solver", FEASIBLE_SOLVERS) if top.has("feasible_solver")
                          else None),
         solver_tol=top.number("solver_tol", *SOLVER_TOL_RANGE) if top.has("solver_tol") else None,
         screen_delta=top.number("screen_delta", *SCREEN_DELTA_RANGE, lo_open=True) if top.has("screen_delta") else None,

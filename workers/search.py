@@ -24,6 +24,7 @@ class SolveSettings:
     free_tau_f: bool = False
     stall: int | None = None  # stall budget in evaluations (0: off; None: the problem's)
     gradient: str | None = None           # SLSQP's Jacobian (None: the problem's search.solver_gradient)
+    feasible_solver: str | None = None    # the feasible phase's algorithm (None: the problem's search.feasible_solver)
     integrator_tol: float | None = None   # the solve's integrator tolerance (None: the problem's search.solver_tol)
 
 
@@ -43,18 +44,20 @@ def concat_records(parts: list[dict]) -> dict:
 
 
 class Searcher:
-    """Holds the screener and (built on first use) the local solvers of one scenario, one per gradient and
-    integrator tolerance (a variational one compiles its integrator once)."""
+    """Holds the screener and (built on first use) the local solvers of one scenario, one per gradient,
+    integrator tolerance and feasible-phase algorithm (a variational one compiles its integrator once)."""
 
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
         self.screener = Screener(scenario)
         self._solvers: dict[tuple, LocalSolver] = {}
 
-    def solver(self, gradient: str | None = None, tol: float | None = None) -> LocalSolver:
-        key = (gradient, tol)
+    def solver(self, gradient: str | None = None, tol: float | None = None,
+               feasible_solver: str | None = None) -> LocalSolver:
+        key = (gradient, tol, feasible_solver)
         if key not in self._solvers:
-            self._solvers[key] = LocalSolver(self.scenario, tol=tol, gradient=gradient)
+            self._solvers[key] = LocalSolver(self.scenario, tol=tol, gradient=gradient,
+                                             feasible_solver=feasible_solver)
         return self._solvers[key]
 
     def run(self, lam0: np.ndarray, alpha: float, delta: float, solve: SolveSettings | None) -> tuple[dict, dict]:
@@ -82,7 +85,7 @@ class Searcher:
 
     def solve_records(self, records: dict, alpha: float, solve: SolveSettings) -> dict:
         """One solver attempt from each record's (lambda0, tau_s, tau_f, terminal); records updated in place."""
-        solver = self.solver(solve.gradient, solve.integrator_tol)
+        solver = self.solver(solve.gradient, solve.integrator_tol, solve.feasible_solver)
         for j in range(len(records["status"])):
             t0 = time.perf_counter()
             res = solver.solve(records["lam0"][j], records["tau_s"][j], records["tau_f"][j],

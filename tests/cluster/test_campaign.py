@@ -343,6 +343,8 @@ def test_the_yield_rule_compares_the_levels_both_rounds_sampled(tmp_path):
      "key 'round.dm_interpolation' = 'cubic': allowed values: none, linear"),
     ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "solver_gradient": "adjoint"}},
      "key 'round.solver_gradient' = 'adjoint': allowed values: variational, finite_differences"),
+    ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "feasible_solver": "newton"}},
+     "key 'round.feasible_solver' = 'newton': allowed values: levenberg_marquardt, slsqp"),
 ])
 def test_bad_campaign_config_is_one_line_exit_2_and_writes_nothing(tmp_path, change, message):
     path = _write(tmp_path, name="bad", **change)
@@ -366,19 +368,21 @@ def test_store_of_another_problem_is_refused(campaign_run, tmp_path):
 
 
 def test_the_model_rounds_get_the_stall_budget_and_act_the_problems(tmp_path):
-    """round.solver_stall_evaluations, solver_gradient, solver_tol (upper path), round.dm_interpolation and
-    dm_projection_steps reach the model's runs (rounds and checks) only; ACT's keep the problem's settings;
+    """round.solver_stall_evaluations, solver_gradient, feasible_solver, solver_tol (upper path),
+    round.dm_interpolation and dm_projection_steps reach the model's runs (rounds and checks) only; ACT's keep the
+    problem's settings;
     unset, the model samples with its own config's interpolation and projections."""
     path = _write(tmp_path, name="stall", round={"new_alphas": [0.925], "samples_per_level": 300,
                                                  "solver_stall_evaluations": 20, "dm_interpolation": "none",
                                                  "dm_projection_steps": 0,
-                                                 "solver_gradient": "variational", "solver_tol": 1e-10})
+                                                 "solver_gradient": "variational", "solver_tol": 1e-10,
+                                                 "feasible_solver": "levenberg_marquardt"})
     c = Campaign(load_campaign_config(path), progress=None)
     dm, act = c.run_config("dm", [0.9], 10, 10, "x", "m.pt"), c.run_config("act", [0.9], 10, 10, "x")
     assert (dm.solver_stall_evaluations, dm.dm_interpolation, dm.dm_projection_steps) == (20, "none", 0)
-    assert (dm.solver_gradient, dm.solver_tol) == ("variational", 1e-10)
+    assert (dm.solver_gradient, dm.solver_tol, dm.feasible_solver) == ("variational", 1e-10, "levenberg_marquardt")
     assert (act.solver_stall_evaluations, act.dm_interpolation, act.solver_gradient, act.solver_tol,
-            act.dm_projection_steps) == (None,) * 5
+            act.dm_projection_steps, act.feasible_solver) == (None,) * 6
     plain = Campaign(load_campaign_config(_write(tmp_path, name="plain")), progress=None)
     plain_dm = plain.run_config("dm", [0.9], 10, 10, "x", "m.pt")
     assert (plain_dm.dm_interpolation, plain_dm.dm_projection_steps) == (None, None)

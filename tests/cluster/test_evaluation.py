@@ -175,6 +175,7 @@ def test_dm_rows_are_one_per_guidance_interpolation_and_projection_count_and_the
     ({"solver_stall": {"dm": 20, "magic": 3}}, "key 'solver_stall.magic' = 3: not a method"),
     ({"solver_stall": -1}, "key 'solver_stall' = -1"),
     ({"solver_gradient": {"dm": "adjoint"}}, "key 'solver_gradient.dm' = 'adjoint': allowed values"),
+    ({"feasible_solver": "newton"}, "key 'feasible_solver' = 'newton': allowed values: levenberg_marquardt, slsqp"),
     ({"solver_tol": {"jitter": 1e-3}}, "key 'solver_tol.jitter' = 0.001: allowed range [1e-16, 1e-06]"),
     ({"dm_interpolation": ["linear", "cubic"]}, "dm_interpolation[1]' = 'cubic': allowed values: none, linear"),
     ({"dm_projection_steps": [10, -1]}, "key 'dm_projection_steps[1]' = -1: allowed: integers in [0, 1000]"),
