@@ -10,7 +10,7 @@ Levenberg-Marquardt (LM): damped Gauss-Newton steps on the residuals in variable
 norms (More's scaling, Nielsen's damping rule), the Jacobian carried by Broyden's rank-one updates from one
 accepted step to the next and recomputed only where a step from an updated one fails. So most LM steps cost one
 propagation without the Jacobian (GTO: 0.3 against 3-5 ms for the variational one), where SLSQP asks for the
-Jacobian at every point it evaluates.
+Jacobian at every point it evaluates. Where no LM step reduces the residual, SLSQP goes on from LM's best point.
 
 A stall budget W (`stall`, evaluations with or without the Jacobian; 0: off) ends a feasible phase whose least
 violation has not fallen by STALL_FACTOR within its last W evaluations: a good warm start converges in a few dozen
@@ -255,7 +255,9 @@ class LocalSolver:
                     gain = -1.0
                 if gain > 1e-4:             # accepted: Broyden's rank-one update stands in for the Jacobian
                     J = J.copy()
-                    J[:, free] += np.outer(c_trial - c - Jf @ step, step) / float(step @ step)
+                    norm2 = float(step @ step)
+                    if 0 < norm2 < math.inf:         # a step that under- or overflows leaves J as it is
+                        J[:, free] += np.outer(c_trial - c - Jf @ step, step) / norm2
                     x, c, exact = trial, c_trial, False
                     counts["iter"] += 1
                     damping *= max(1 / 3, 1 - (2 * gain - 1) ** 3)
@@ -301,7 +303,13 @@ class LocalSolver:
             x_start = np.clip(x_start, lower, upper)
             try:
                 if phase == "feasible" and self.feasible_solver == "levenberg_marquardt":
-                    levenberg_marquardt(x_start, seconds)       # ends by one of the exceptions below
+                    try:
+                        levenberg_marquardt(x_start, seconds)       # ends by one of the exceptions below
+                    except nlopt.RoundoffLimited:
+                        # Stuck where no step reduces |c|_2 (a valley of the least-squares merit, or a kink of the
+                        # bang-bang map): SLSQP's L1 merit goes on from the best point with the time that is
+                        # left, under the same stall rule (ACT starts, GTO 0.5: 18 of 30 converge, 15 without)
+                        x_start, seconds = best["x"], phase_end - time.perf_counter()
                 return slsqp(phase, x_start, seconds)
             except _Reached:
                 return "converged"
@@ -318,6 +326,7 @@ class LocalSolver:
 
         # Optimal mode first finds a feasible point, then maximises m_f from it with the time that is left: the
         # best point is kept, so optimal mode is never worse than feasible mode from the same start.
+        phase_end = t0 + time_limit          # the feasible phase's time limit, LM and its SLSQP fallback
         status = run_phase("feasible", x0, time_limit)
         optimal = False
         if mode == "optimal" and best["key"][0] == 0 and status != "nan":

@@ -1,7 +1,7 @@
-# The closed loop on the GTO -> L1 halo problem (upper path: screen at delta = 0.05, SLSQP in feasible mode to
-# 1e-3), on a laptop: ACT seeds four levels, the model adds two rounds of its own solved samples at them and at
-# 0.3, then the evaluation of configs/evaluations/gto_laptop.yaml (test 0.8 and 0.5). Every model sample that
-# passes the screening costs a solve (0.3-3.6 core-s), so the rounds are small.
+# The closed loop on the GTO -> L1 halo problem (upper path: screen at delta = 0.05, the local solve (feasible mode)
+# to 1e-3), on a laptop: ACT seeds four levels, the model adds two rounds of its own solved samples at them and at
+# 0.3, then the evaluation of configs/evaluations/gto_laptop.yaml (test 0.8 and 0.5). Every model sample that passes
+# the screening costs a solve (0.3-3.6 core-s), so the rounds are small.
 problem: gto_halo
 store: out/campaigns/gto_laptop.zarr
 report: out/campaigns/gto_laptop

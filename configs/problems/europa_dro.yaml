@@ -56,8 +56,8 @@ search:
   solver_gradient: finite_differences   # or variational (STM with saltation): exact, but 100 GTO candidates
                                     # (alpha 0.5) converge 53 vs 40: the map is nonsmooth at ~1e-7 (grazing
                                     # switches) and the h = 1e-7 secant guides SLSQP better
-  feasible_solver: slsqp            # the feasible phase: slsqp (the paper's), or levenberg_marquardt (damped
-                                    # Gauss-Newton; a rejected trial step costs a propagation without the Jacobian)
+  feasible_solver: slsqp            # the feasible phase: slsqp (the paper's) or levenberg_marquardt (see
+                                    # gto_halo.yaml; not measured here: the lower path solves only CONTINUATION's)
   solver_tol: 1.0e-13               # the solve's integrator tolerance: finite differences need a smooth, exact map
   solver_max_evaluations: 300       # per SLSQP phase; 20 GTO candidates (alpha 0.5, uncapped at 2,000): 17 solved
                                     # in 7,353 evaluations, 13 of them within 200 each (2,545 if capped there)

@@ -57,8 +57,12 @@ search:
   solver_gradient: finite_differences   # or variational (STM with saltation): exact, but 100 GTO candidates
                                     # (alpha 0.5) converge 53 vs 40: the map is nonsmooth at ~1e-7 (grazing
                                     # switches) and the h = 1e-7 secant guides SLSQP better
-  feasible_solver: slsqp            # the feasible phase: slsqp (the paper's), or levenberg_marquardt (damped
-                                    # Gauss-Newton; a rejected trial step costs a propagation without the Jacobian)
+  feasible_solver: levenberg_marquardt  # the feasible phase: levenberg_marquardt (damped Gauss-Newton, Broyden-
+                                    # updated Jacobian: most steps cost a propagation without it) or slsqp (the
+                                    # paper's; LM hands over to it where no step reduces the residual). Screened
+                                    # DM samples at 0.8: 29 against 28 of 30 converge, 2.0x per core-minute; ACT
+                                    # candidates at 0.5: 18 against 13, 2.1x; every method of the GTO evaluation
+                                    # gains 1.3-14x distinct solutions per core-minute (README)
   solver_tol: 1.0e-13               # the solve's integrator tolerance: finite differences need a smooth, exact map
   solver_max_evaluations: 300       # per SLSQP phase; 20 GTO candidates (alpha 0.5, uncapped at 2,000): 17 solved
                                     # in 7,353 evaluations, 13 of them within 200 each (2,545 if capped there)

@@ -1,0 +1,48 @@
+# configs/evaluations/gto_laptop.yaml as shipped (every method's feasible phase the problem's Levenberg-Marquardt,
+# each method's (delta, W) re-chosen with it) on the GTO laptop campaign's training store and round-2 model
+# (`lowthrust campaign --config configs/campaigns/gto_laptop.yaml` from nothing, 2026-12-20; its own evaluation, SLSQP
+# and the SLSQP-chosen pairs, in docs/campaign_gto_laptop_5/evaluation).
+problem: gto_halo
+training_store: out/campaigns/gto_laptop.zarr/training
+model: out/campaigns/gto_laptop.zarr/models/round_2.pt
+trainer: small
+test_alphas: [0.8, 0.5]
+samples: 1500                        # initializations per method and level (the DM's are nearly all solved)
+methods: [us, act, reuse, jitter, continuation, dm]
+dm_guidance: [1, 3]                  # w = 0 fell below both at 0.8 and matched w = 1 at 0.5 (2,000 each)
+dm_interpolation: [none, linear]     # and per alpha_interpolation (held out on the campaign's
+                                     # round-2 model, screening pass at 0.8: w 1 6.7 % none, 0.7 % linear)
+dm_steps: 20
+jitter_bandwidths: [3.0e-3, 1.0e-2, 3.0e-2]
+jitter_holdout: 0.4
+jitter_selection_samples: 400
+continuation_starts: 30
+distinct_fraction: 1.0e-3
+amortize_levels: 10
+hypervolume_reference: [12, 1500]
+path: upper
+mode: feasible
+solver_stall: {us: 30, act: 30, reuse: 20, jitter: 20, continuation: 20}
+                                     # stall budgets [evaluations] of the feasible phase and screening tolerances
+                                     # delta [NU] (below; absent: the problem's, W off and the paper's 0.05): each
+                                     # method's best pair for distinct solutions per core-minute, one per method for
+                                     # both levels (the geometric mean over 0.8 and 0.5), with the problem's
+                                     # Levenberg-Marquardt feasible phase, from every start traced on the GTO
+                                     # campaign's store and round-2 model (benchmarks/solver_stall.py --deltas 0.05
+                                     # 0.075 0.1 --budgets 0 20 30 60 --feasible-solvers levenberg_marquardt;
+                                     # docs/solver_stall_lm_gto.jsonl): with the cheaper solve REUSE and JITTER gain
+                                     # most from the looser 0.075 (with SLSQP: 0.1 and 0.05), the DM keeps the
+                                     # paper's 0.05 (at 0.075 its samples at 0.8 crowd: 340 candidates, 200-247
+                                     # distinct). CONTINUATION is not screened: its W as REUSE's
+solver_gradient: variational         # every method's solves: the variational Jacobian at a looser integrator
+solver_tol: 1.0e-10                  # tolerance (finite differences need 1e-13). On the GTO campaign's store, every
+                                     # method in one run each way: the same solutions (DM 1,136 / 68 distinct at
+                                     # 0.5 / 0.8, REUSE 194, JITTER 234, US 5 / 30), 1.3-1.4x fewer core-minutes
+                                     # (DM 4.67 -> 3.34 at 0.5; README "Evaluation at unseen thrust levels")
+screen_delta: {us: 0.075, act: 0.075, reuse: 0.075, jitter: 0.075}
+batch_size: 250
+workers: 2
+max_inflight: 4
+store: out/evaluations/gto_lm_tuned.zarr
+report: out/evaluations/gto_lm_tuned
+seed: 0
