@@ -14,7 +14,8 @@ dm_steps: 20
 jitter_bandwidths: [3.0e-3, 1.0e-2, 3.0e-2]
 jitter_holdout: 0.4
 jitter_selection_samples: 400
-continuation_starts: 30
+continuation_starts: 300             # neighbouring solutions solved at the test level (the DM-free continuation in
+                                     # thrust); with the Levenberg-Marquardt solve 300 cost 0.22 core-min per level
 distinct_fraction: 1.0e-3
 amortize_levels: 10
 hypervolume_reference: [12, 1500]

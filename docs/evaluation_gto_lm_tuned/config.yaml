@@ -2,6 +2,7 @@
 # each method's (delta, W) re-chosen with it) on the GTO laptop campaign's training store and round-2 model
 # (`lowthrust campaign --config configs/campaigns/gto_laptop.yaml` from nothing, 2026-12-20; its own evaluation, SLSQP
 # and the SLSQP-chosen pairs, in docs/campaign_gto_laptop_5/evaluation).
+# The report's CONTINUATION rows are of 300 starts (as shipped since), rerun in a copy of this store.
 problem: gto_halo
 training_store: out/campaigns/gto_laptop.zarr/training
 model: out/campaigns/gto_laptop.zarr/models/round_2.pt
@@ -16,7 +17,7 @@ dm_steps: 20
 jitter_bandwidths: [3.0e-3, 1.0e-2, 3.0e-2]
 jitter_holdout: 0.4
 jitter_selection_samples: 400
-continuation_starts: 30
+continuation_starts: 300
 distinct_fraction: 1.0e-3
 amortize_levels: 10
 hypervolume_reference: [12, 1500]
