@@ -42,11 +42,10 @@ METHODS = ("dm", "us", "jitter", "reuse", "act")
 def starts(method: str, args, scenario, rng, training: np.ndarray) -> np.ndarray:
     if method == "dm":
         model = load(args.model, problem=scenario.problem.id)
-        return costates_from_features(scenario.problem, model.sample(args.alpha, args.samples, guidance=args.guidance,
-                                                                     seed=args.seed, eta=args.eta,
-                                                                     interpolation=args.interpolation,
-                                                                     separation=args.separation,
-                                                                     projection=model.projection(args.projection_steps)))
+        x = model.sample(args.alpha, args.samples, guidance=args.guidance, seed=args.seed, eta=args.eta,
+                         interpolation=args.interpolation, separation=args.separation,
+                         projection=model.projection(args.projection_steps))
+        return costates_from_features(scenario.problem, x)
     if method == "act":
         return draw("act", scenario, args.alpha, args.samples, rng)
     pool = neighbour_pool(training, args.alpha)
