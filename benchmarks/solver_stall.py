@@ -17,7 +17,6 @@ sampling is not counted. One JSON line per method and feasible solver.
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import time
 
@@ -56,17 +55,21 @@ def starts(method: str, args, scenario, rng, training: np.ndarray) -> np.ndarray
     return jitter_costates(pool, args.bandwidth, args.samples, rng)
 
 
-def traced_solves(scenario, lam: np.ndarray, alpha: float, deltas: list[float], solver: LocalSolver
-                  ) -> tuple[dict[float, float], list[dict]]:
-    """({delta: screening CPU seconds}, one {delta_min, converged, seconds, trace, elapsed, lam0} per candidate
-    below the largest delta; trace and elapsed: the violation and the solve's CPU seconds after each evaluation the
-    stall rule counts, with the Jacobian or without)."""
+def screened(scenario, lam: np.ndarray, alpha: float, deltas: list[float]) -> tuple[dict[float, float], dict]:
+    """({delta: screening CPU seconds}, the screening at the largest delta, which holds every candidate)."""
     screener = Screener(scenario)
     screen_s = {}
-    for delta in sorted(deltas):                       # the largest last: its result holds every candidate
+    for delta in sorted(deltas):
         t0 = time.process_time()
         r = screener.screen(lam, alpha, delta)
         screen_s[delta] = time.process_time() - t0
+    return screen_s, r
+
+
+def traced_solves(r: dict, alpha: float, solver: LocalSolver) -> list[dict]:
+    """One {delta_min, converged, seconds, trace, elapsed, lam0} per candidate of the screening r; trace and
+    elapsed: the violation and the solve's CPU seconds after each evaluation the stall rule counts, with the
+    Jacobian or without."""
     calls = {"residuals": solver.residuals, "values": solver.values}
     out = []
     for k in np.flatnonzero(r["feasible"]):
@@ -90,7 +93,7 @@ def traced_solves(scenario, lam: np.ndarray, alpha: float, deltas: list[float], 
                     "seconds": time.process_time() - t0, "trace": trace, "elapsed": elapsed, "lam0": res.lam0[:6]})
     for name, call in calls.items():
         setattr(solver, name, call)
-    return screen_s, out
+    return out
 
 
 def replay(solves: list[dict], budget: int, tolerance: float, delta: float = np.inf) -> tuple[list[dict], float]:
@@ -109,6 +112,29 @@ def replay(solves: list[dict], budget: int, tolerance: float, delta: float = np.
         else:
             seconds += s["elapsed"][stop]
     return solutions, seconds
+
+
+def replay_table(solves: list[dict], screen_s: dict, deltas: list[float], budgets: list[int], tol: float,
+                 columns: list[int], ranges: np.ndarray, fraction: float) -> dict:
+    """{delta: candidates, screening seconds, median evaluations and, per budget W, (distinct) solutions and their
+    rate per core-minute}."""
+    per_delta = {}
+    for delta in deltas:
+        below = [s for s in solves if s["delta_min"] < delta]
+        evals = [len(s["trace"]) for s in below if s["converged"]]
+        row = {"candidates": len(below), "screen_core_s": round(screen_s[delta], 1),
+               "converged_evaluations_median": float(np.median(evals)) if evals else None, "budgets": {}}
+        for w in budgets:
+            converged, solve_s = replay(solves, w, tol, delta)
+            n = len(converged)
+            distinct = int(distinct_mask(np.array([s["lam0"][columns] for s in converged]).reshape(n, -1),
+                                         ranges, fraction).sum())
+            row["budgets"][str(w) if w else "off"] = {
+                "solutions": n, "distinct": distinct, "solve_core_s": round(solve_s, 1),
+                "per_core_minute": round(60 * n / (screen_s[delta] + solve_s), 1),
+                "distinct_per_core_minute": round(60 * distinct / (screen_s[delta] + solve_s), 1)}
+        per_delta[f"{delta:g}"] = row
+    return per_delta
 
 
 def main() -> None:
@@ -146,29 +172,16 @@ def main() -> None:
     deltas = args.deltas or [scenario.problem.delta]
     solvers = {name: LocalSolver(scenario, tol=args.solver_tol, gradient=args.gradient, feasible_solver=name)
                for name in args.feasible_solvers or [scenario.problem.feasible_solver]}
-    for method, (feasible, solver) in itertools.product(args.methods, solvers.items()):
+    for method in args.methods:
         lam = starts(method, args, scenario, np.random.default_rng(args.seed), training)
-        screen_s, solves = traced_solves(scenario, lam, args.alpha, deltas, solver)
-        per_delta = {}
-        for delta in deltas:
-            below = [s for s in solves if s["delta_min"] < delta]
-            evals = [len(s["trace"]) for s in below if s["converged"]]
-            row = {"candidates": len(below), "screen_core_s": round(screen_s[delta], 1),
-                   "converged_evaluations_median": float(np.median(evals)) if evals else None, "budgets": {}}
-            for w in args.budgets:
-                converged, solve_s = replay(solves, w, tol, delta)
-                n = len(converged)
-                distinct = int(distinct_mask(np.array([s["lam0"][columns] for s in converged]).reshape(n, -1),
-                                             ranges, args.distinct_fraction).sum())
-                row["budgets"][str(w) if w else "off"] = {
-                    "solutions": n, "distinct": distinct, "solve_core_s": round(solve_s, 1),
-                    "per_core_minute": round(60 * n / (screen_s[delta] + solve_s), 1),
-                    "distinct_per_core_minute": round(60 * distinct / (screen_s[delta] + solve_s), 1)}
-            per_delta[f"{delta:g}"] = row
-        out = {"method": method, "feasible_solver": feasible, "alpha": args.alpha, "samples": len(lam)}
-        print(json.dumps({**out, **per_delta[f"{deltas[0]:g}"]} if len(deltas) == 1 else {**out, "deltas": per_delta}),
-              flush=True)
-
+        screen_s, r = screened(scenario, lam, args.alpha, deltas)
+        for feasible, solver in solvers.items():            # the same starts and screening for each
+            solves = traced_solves(r, args.alpha, solver)
+            per_delta = replay_table(solves, screen_s, deltas, args.budgets, tol, columns, ranges,
+                                     args.distinct_fraction)
+            out = {"method": method, "feasible_solver": feasible, "alpha": args.alpha, "samples": len(lam)}
+            row = {**out, **per_delta[f"{deltas[0]:g}"]} if len(deltas) == 1 else {**out, "deltas": per_delta}
+            print(json.dumps(row), flush=True)
 
 if __name__ == "__main__":
     main()

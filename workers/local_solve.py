@@ -39,11 +39,10 @@ from .propagator import OptimalFlow
 from .scenario import Scenario
 from .variational import SensitivityFlow
 
-# roundoff: SLSQP's RoundoffLimited, or LM's damping past LM_DAMPING_MAX (no step reduces the residual)
 STATUSES = ("converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed", "stalled")
 FD_STEP = 1e-7
 STALL_FACTOR = 0.9           # the least violation must fall below this share of its value W evaluations earlier
-LM_DAMPING_MAX = 1e16        # a Levenberg-Marquardt damping this large: no step of the model reduces the residual
+LM_DAMPING_MAX = 1e16        # a Levenberg-Marquardt damping this large: no step reduces the residual (_Stuck)
 
 
 class _Reached(Exception):
@@ -56,6 +55,10 @@ class _Stalled(Exception):
 
 class _Limit(Exception):
     """The Levenberg-Marquardt phase ran out of evaluations or time; the message is the status."""
+
+
+class _Stuck(Exception):
+    """No Levenberg-Marquardt step reduces the residual, even with the exact Jacobian: SLSQP takes over."""
 
 
 @dataclass
@@ -221,8 +224,7 @@ class LocalSolver:
 
         def levenberg_marquardt(x, seconds: float) -> None:
             """Damped Gauss-Newton on c(x); it ends only by an exception: note()'s _Reached or _Stalled, _Limit,
-            ForcedStop (NaN at a Jacobian), RoundoffLimited (no step reduces the residual, even with the exact
-            Jacobian)."""
+            ForcedStop (NaN at a Jacobian), _Stuck."""
             free = np.array([0] + ([1] if free_tau_f else []) + list(range(2, len(x))))
             deadline = time.perf_counter() + seconds
             c, _, J, _ = evaluate(x)
@@ -236,10 +238,10 @@ class LocalSolver:
                     raise _Limit("time_limit")
                 Jf = J[:, free]
                 scale = np.maximum(scale, np.linalg.norm(Jf, axis=0))   # More: the largest column norms so far
-                Js = Jf / np.where(scale > 0, scale, 1.0)
+                safe = np.where(scale > 0, scale, 1.0)
+                Js = Jf / safe
                 d = np.zeros(len(x))
-                d[free] = -Js.T @ np.linalg.solve(Js @ Js.T + damping * np.eye(len(c)), c) / np.where(
-                    scale > 0, scale, 1.0)
+                d[free] = -Js.T @ np.linalg.solve(Js @ Js.T + damping * np.eye(len(c)), c) / safe
                 trial = np.clip(x + d, lower, upper)
                 step = (trial - x)[free]
                 predicted = float(c @ c - np.sum((c + Jf @ step) ** 2))
@@ -270,7 +272,7 @@ class LocalSolver:
                     damping *= growth
                     growth *= 2
                     if damping > LM_DAMPING_MAX:
-                        raise nlopt.RoundoffLimited
+                        raise _Stuck
 
         def slsqp(phase: str, x_start: np.ndarray, seconds: float) -> str:
             def objective(x, grad):
@@ -301,15 +303,16 @@ class LocalSolver:
         def run_phase(phase: str, x_start: np.ndarray, seconds: float) -> str:
             stop["at"] = 0.5 * tolerance if phase == "feasible" else -1.0
             x_start = np.clip(x_start, lower, upper)
+            started = time.perf_counter()
             try:
                 if phase == "feasible" and self.feasible_solver == "levenberg_marquardt":
                     try:
                         levenberg_marquardt(x_start, seconds)       # ends by one of the exceptions below
-                    except nlopt.RoundoffLimited:
-                        # Stuck where no step reduces |c|_2 (a valley of the least-squares merit, or a kink of the
+                    except _Stuck:
+                        # Where no step reduces |c|_2 (a valley of the least-squares merit, or a kink of the
                         # bang-bang map): SLSQP's L1 merit goes on from the best point with the time that is
                         # left, under the same stall rule (ACT starts, GTO 0.5: 18 of 30 converge, 15 without)
-                        x_start, seconds = best["x"], phase_end - time.perf_counter()
+                        x_start, seconds = best["x"], seconds - (time.perf_counter() - started)
                 return slsqp(phase, x_start, seconds)
             except _Reached:
                 return "converged"
@@ -326,7 +329,6 @@ class LocalSolver:
 
         # Optimal mode first finds a feasible point, then maximises m_f from it with the time that is left: the
         # best point is kept, so optimal mode is never worse than feasible mode from the same start.
-        phase_end = t0 + time_limit          # the feasible phase's time limit, LM and its SLSQP fallback
         status = run_phase("feasible", x0, time_limit)
         optimal = False
         if mode == "optimal" and best["key"][0] == 0 and status != "nan":
