@@ -8,8 +8,11 @@ test_alphas: [0.8, 0.5]
 samples: 1500                        # initializations per method and level (the DM's are nearly all solved)
 methods: [us, act, reuse, jitter, continuation, dm]
 dm_guidance: [1, 3]                  # w = 0 fell below both at 0.8 and matched w = 1 at 0.5 (2,000 each)
-dm_interpolation: [none, linear]     # and per alpha_interpolation (held out on the campaign's
-                                     # round-2 model, screening pass at 0.8: w 1 6.7 % none, 0.7 % linear)
+dm_interpolation: [none]             # the network at alpha: linear lost at both levels in every LM evaluation
+                                     # (docs/evaluation_gto_lm6_retuned: 0.8 579 vs 926, 0.5 1,247 vs 2,416 /min)
+dm_projection_steps: [0, 10]         # and per Tweedie projection count K: at delta 0.1 without them the model's
+                                     # samples at 0.5 converge in fewer steps (14 against 21), with them more at 0.8
+                                     # (docs/evaluation_gto_lm6_k: 0.5 1,862 vs 1,603 /min, 0.8 686 vs 756)
 dm_steps: 20
 jitter_bandwidths: [3.0e-3, 1.0e-2, 3.0e-2]
 jitter_holdout: 0.4
