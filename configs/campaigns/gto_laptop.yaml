@@ -18,15 +18,15 @@ round:
   act_share: 0.25
   thin_fraction: 1.0e-2              # collapse guard (see europa_laptop.yaml)
   dm_steps: 20
-  dm_guidance: 1                     # the GTO evaluation's best at 0.5 (w = 3 at 0.8)
+  dm_guidance: 1                     # the rounds' (training levels, delta 0.05); the evaluation sweeps its own
+                                     # w and K at its own delta (configs/evaluations/gto_laptop.yaml)
   dm_interpolation: none             # the network at the level itself, not small's linear mix: on GTO the mix
                                      # lost the evaluation (0.5: 323 vs 532 /min; 0.8: 11-40 vs 167) and, in the
                                      # rounds and checks, the loop (README "The closed loop", GTO)
   solver_gradient: variational       # the model's samples' solves (as in configs/evaluations/gto_laptop.yaml:
   solver_tol: 1.0e-10                # the same solutions, 1.4x fewer core-minutes than finite differences)
   solver_stall_evaluations: 20       # a model sample's solve ends once it stalls 20 evaluations (at 0.8 on
-                                     # the first GTO store 68 -> 158 converged per core-minute; the evaluation now
-                                     # runs the model's solves unstalled: more distinct ones at delta 0.05)
+                                     # the first GTO store 68 -> 158 converged per core-minute)
 stop:
   solutions_per_level: 300
   min_novel_share: 0.2
