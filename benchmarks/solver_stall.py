@@ -72,27 +72,29 @@ def traced_solves(r: dict, alpha: float, solver: LocalSolver) -> list[dict]:
     Jacobian or without."""
     calls = {"residuals": solver.residuals, "values": solver.values}
     out = []
-    for k in np.flatnonzero(r["feasible"]):
-        trace: list[float] = []
-        elapsed: list[float] = []
-        t0 = time.process_time()
+    try:
+        for k in np.flatnonzero(r["feasible"]):
+            trace: list[float] = []
+            elapsed: list[float] = []
+            t0 = time.process_time()
 
-        def traced(call):
-            def wrapped(x, *a, **kw):
-                value = call(x, *a, **kw)
-                if np.all(np.isfinite(value[0])):           # what the solver's stall rule sees
-                    trace.append(float(np.max(np.abs(value[0]))))
-                    elapsed.append(time.process_time() - t0)
-                return value
-            return wrapped
+            def traced(call):
+                def wrapped(x, *a, **kw):
+                    value = call(x, *a, **kw)
+                    if np.all(np.isfinite(value[0])):           # what the solver's stall rule sees
+                        trace.append(float(np.max(np.abs(value[0]))))
+                        elapsed.append(time.process_time() - t0)
+                    return value
+                return wrapped
+            for name, call in calls.items():
+                setattr(solver, name, traced(call))
+            res = solver.solve(r["lam0"][k], r["tau_s"][k], r["tau_f"][k], r["terminal"][k], alpha, mode="feasible",
+                               stall=0)
+            out.append({"delta_min": float(r["delta_min"][k]), "converged": res.status == "converged",
+                        "seconds": time.process_time() - t0, "trace": trace, "elapsed": elapsed, "lam0": res.lam0[:6]})
+    finally:                                            # the solver's own methods back, even on an error
         for name, call in calls.items():
-            setattr(solver, name, traced(call))
-        res = solver.solve(r["lam0"][k], r["tau_s"][k], r["tau_f"][k], r["terminal"][k], alpha, mode="feasible",
-                           stall=0)
-        out.append({"delta_min": float(r["delta_min"][k]), "converged": res.status == "converged",
-                    "seconds": time.process_time() - t0, "trace": trace, "elapsed": elapsed, "lam0": res.lam0[:6]})
-    for name, call in calls.items():
-        setattr(solver, name, call)
+            setattr(solver, name, call)
     return out
 
 
@@ -182,6 +184,7 @@ def main() -> None:
             out = {"method": method, "feasible_solver": feasible, "alpha": args.alpha, "samples": len(lam)}
             row = {**out, **per_delta[f"{deltas[0]:g}"]} if len(deltas) == 1 else {**out, "deltas": per_delta}
             print(json.dumps(row), flush=True)
+
 
 if __name__ == "__main__":
     main()
