@@ -7,9 +7,10 @@ found (as the paper does) unless `free_tau_f`, which moves it along the target s
 
 The feasible phase (the problem's `search.feasible_solver`) is SLSQP with a zero objective (the paper's), or
 Levenberg-Marquardt (LM): damped Gauss-Newton steps on the residuals in variables scaled by the Jacobian's column
-norms (More's scaling, Nielsen's damping rule), the Jacobian carried by Broyden's rank-one updates from one
-accepted step to the next and recomputed only where a step from an updated one fails. So most LM steps cost one
-propagation without the Jacobian (GTO: 0.3 against 3-5 ms for the variational one), where SLSQP asks for the
+norms (More's scaling, Nielsen's damping rule), the Jacobian carried by Broyden's rank-one updates along every
+step, accepted or not, and recomputed only where LM_SECANT_RETRIES + 1 steps in a row from an updated one fail. So
+most LM steps cost one propagation without the Jacobian (GTO: 0.25 against 2.7 ms for the variational one; with
+the rejected steps' updates the model's GTO samples converge in 1.4-1.6x less CPU time), where SLSQP asks for the
 Jacobian at every point it evaluates. Where no LM step reduces the residual, SLSQP goes on from LM's best point.
 
 A stall budget W (`stall`, evaluations with or without the Jacobian; 0: off) ends a feasible phase whose least
@@ -43,6 +44,8 @@ STATUSES = ("converged", "infeasible", "time_limit", "eval_limit", "nan", "round
 FD_STEP = 1e-7
 STALL_FACTOR = 0.9           # the least violation must fall below this share of its value W evaluations earlier
 LM_DAMPING_MAX = 1e16        # a Levenberg-Marquardt damping this large: no step reduces the residual (_Stuck)
+LM_SECANT_RETRIES = 2        # rejected LM steps from an updated Jacobian before the exact one (GTO: 3, 5 lose more
+                             # solves to the stall rule: benchmarks/local_solve.py, README)
 
 
 class _Reached(Exception):
@@ -59,6 +62,17 @@ class _Limit(Exception):
 
 class _Stuck(Exception):
     """No Levenberg-Marquardt step reduces the residual, even with the exact Jacobian: SLSQP takes over."""
+
+
+def secant_update(J: np.ndarray, free: np.ndarray, step: np.ndarray, dc: np.ndarray) -> np.ndarray:
+    """J with Broyden's rank-one update in the columns `free`, so that J[:, free] @ step = dc (the change of the
+    residuals along the step); a step that under- or overflows leaves J as it is."""
+    norm2 = float(step @ step)
+    if not 0 < norm2 < math.inf:
+        return J
+    J = J.copy()
+    J[:, free] += np.outer(dc - J[:, free] @ step, step) / norm2
+    return J
 
 
 @dataclass
@@ -231,6 +245,7 @@ class LocalSolver:
             exact = True
             scale = np.zeros(len(free))
             damping, growth = 1e-3, 2.0                # the scaled Jacobian's columns have norms <= 1
+            misled = 0                                 # rejected steps in a row from an updated Jacobian
             while True:
                 if counts["eval"] >= max_eval:
                     raise _Limit("eval_limit")
@@ -249,21 +264,24 @@ class LocalSolver:
                     c_trial, m_trial = self.values(trial, lam0, terminal, tmax, free_tau_f)
                 except (ValueError, RuntimeError):
                     c_trial = None
-                if c_trial is not None and np.all(np.isfinite(c_trial)):
+                measured = c_trial is not None and bool(np.all(np.isfinite(c_trial)))
+                if measured:
                     note(trial, c_trial, m_trial)
                     gain = float(c @ c - c_trial @ c_trial) / predicted if predicted > 0 else -1.0
                 else:
                     counts["eval"] += 1
                     gain = -1.0
                 if gain > 1e-4:             # accepted: Broyden's rank-one update stands in for the Jacobian
-                    J = J.copy()
-                    norm2 = float(step @ step)
-                    if 0 < norm2 < math.inf:         # a step that under- or overflows leaves J as it is
-                        J[:, free] += np.outer(c_trial - c - Jf @ step, step) / norm2
-                    x, c, exact = trial, c_trial, False
+                    J = secant_update(J, free, step, c_trial - c)
+                    x, c, exact, misled = trial, c_trial, False, 0
                     counts["iter"] += 1
                     damping *= max(1 / 3, 1 - (2 * gain - 1) ** 3)
                     growth = 2.0
+                elif not exact and misled < LM_SECANT_RETRIES and measured:
+                    # A rejected step still measures the map along it: J takes that secant's update and the step
+                    # is redone from x at the same damping (Powell's hybrid method updates on every step too)
+                    J = secant_update(J, free, step, c_trial - c)
+                    misled += 1
                 elif not exact:             # the updated Jacobian misled the step: the exact one at x, same damping
                     cache.clear()
                     c, _, J, _ = evaluate(x)

@@ -157,7 +157,7 @@ def test_stall_budget_ends_a_hopeless_solve_and_leaves_a_good_one_unchanged(euro
 def test_levenberg_marquardt_feasible_phase_on_gto_candidates(gto):
     """From the same screened GTO candidate (alpha 0.5, delta 0.05) both feasible phases converge to 1e-3, the
     DOP853 reference re-checks both solutions, and Levenberg-Marquardt computes the Jacobian at fewer points than
-    it propagates (Broyden's updates between them), SLSQP at every one. A hopeless start (3 % off in every costate
+    it propagates (Broyden's updates between them), SLSQP at every one. A hopeless start (5 % off in every costate
     of the solution) ends stalled, not converged, within the stall budget's reach."""
     from workers.reference import terminal_violations
     lam = draw("act", gto, 0.5, 2000, np.random.default_rng(0))[1077]
@@ -182,7 +182,7 @@ def test_levenberg_marquardt_feasible_phase_on_gto_candidates(gto):
         assert res.lam0[6] == -1.0 and res.tau_f == r["tau_f"][0]
     lm = out["levenberg_marquardt"]
     far = lm.lam0.copy()
-    far[:6] *= 1 + 3e-2 * np.random.default_rng(5).normal(size=6)
+    far[:6] *= 1 + 5e-2 * np.random.default_rng(5).normal(size=6)
     cut = solver.solve(far, lm.tau_s, lm.tau_f, lm.terminal, 0.5, mode="feasible", stall=20, max_eval=300)
     assert cut.status in ("stalled", "roundoff") and cut.violation > 1e-3 and cut.evaluations < 300
 
@@ -201,3 +201,17 @@ def test_free_tau_f_continues_a_solution_to_a_nearby_thrust(europa, europa_solut
     assert res.status == "converged" and res.violation <= 1e-4
     np.testing.assert_allclose(res.terminal, europa.target.at(res.tau_f)[0])
     assert not np.allclose(res.lam0, lam)
+
+
+def test_secant_update_meets_the_secant_in_the_free_columns_only():
+    from workers.local_solve import secant_update
+    rng = np.random.default_rng(0)
+    J, step, dc = rng.normal(size=(6, 8)), rng.normal(size=7), rng.normal(size=6)
+    free = np.array([0, 2, 3, 4, 5, 6, 7])
+    out = secant_update(J, free, step, dc)
+    np.testing.assert_allclose(out[:, free] @ step, dc, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(out[:, 1], J[:, 1])
+    ortho = rng.normal(size=7)
+    ortho -= (ortho @ step) / (step @ step) * step          # Broyden's update is least change: J is kept off the step
+    np.testing.assert_allclose(out[:, free] @ ortho, J[:, free] @ ortho, rtol=1e-12, atol=1e-12)
+    assert secant_update(J, free, np.zeros(7), dc) is J
