@@ -2,8 +2,9 @@
 solve's integrator tolerance, the feasible phase's algorithm) in the same run: the Jacobian's time and its
 agreement with the reference setting (the first: central finite differences at 1e-13 by default), a propagation
 without it, the solve time distribution, evaluations, the convergence rate and converged solutions per core-minute
-of solving, as one JSON line. A setting is GRADIENT[:TOL[:FEASIBLE_SOLVER]] (slsqp or levenberg_marquardt;
-defaults: the problem's).
+of solving, as one JSON line. A setting is GRADIENT[:TOL[:FEASIBLE_SOLVER[:SECANT_RETRIES]]] (slsqp or
+levenberg_marquardt; the rejected Levenberg-Marquardt steps from an updated Jacobian before the exact one, 0: the
+exact one at once; defaults: the problem's, LM_SECANT_RETRIES).
 
 Candidates: ACT samples (seed) screened at the problem's delta until `--candidates` have passed, or (`--model`)
 the diffusion model's samples at alpha, screened the same way (the evaluation's DM starts). Every solve is
@@ -16,6 +17,9 @@ machine, then heyoka's disk cache).
         --stall 20 --settings finite_differences:1e-13 variational:1e-9
     .venv/bin/python benchmarks/local_solve.py --alpha 0.5 --candidates 40 --stall 30 \\
         --settings variational:1e-10:slsqp variational:1e-10:levenberg_marquardt
+    .venv/bin/python benchmarks/local_solve.py --alpha 0.8 --candidates 100 --model M.pt --guidance 1 \\
+        --interpolation none --stall 30 --settings variational:1e-10:levenberg_marquardt:0 \\
+        variational:1e-10:levenberg_marquardt:2
 """
 from __future__ import annotations
 
@@ -53,14 +57,17 @@ def candidates(scenario, alpha: float, wanted: int, seed: int, model=None, guida
     return {k: np.concatenate([p[k] for p in parts])[:wanted] for k in parts[0]}
 
 
-def setting(text: str) -> tuple[str, float | None, str | None]:
+def setting(text: str) -> tuple[str, float | None, str | None, int | None]:
     gradient, _, rest = text.partition(":")
-    tol, _, feasible = rest.partition(":")
+    tol, _, rest = rest.partition(":")
+    feasible, _, retries = rest.partition(":")
     if gradient not in SOLVER_GRADIENTS:
         raise argparse.ArgumentTypeError(f"{text!r}: the gradient must be one of {', '.join(SOLVER_GRADIENTS)}")
     if feasible and feasible not in FEASIBLE_SOLVERS:
         raise argparse.ArgumentTypeError(f"{text!r}: the feasible solver must be one of {', '.join(FEASIBLE_SOLVERS)}")
-    return gradient, float(tol) if tol else None, feasible or None
+    if retries and not retries.isdigit():
+        raise argparse.ArgumentTypeError(f"{text!r}: the secant retries must be an integer >= 0")
+    return gradient, float(tol) if tol else None, feasible or None, int(retries) if retries else None
 
 
 def main() -> None:
@@ -75,17 +82,19 @@ def main() -> None:
                     "its config's")
     ap.add_argument("--stall", type=int, help="SLSQP stall budget [evaluations] (default: the problem's)")
     ap.add_argument("--settings", type=setting, nargs="+",
-                    default=[("finite_differences", None, None), ("variational", None, None)],
-                    help="GRADIENT[:TOL[:FEASIBLE_SOLVER]] (defaults: the problem's search.solver_tol and "
-                    "search.feasible_solver)")
+                    default=[("finite_differences", None, None, None), ("variational", None, None, None)],
+                    help="GRADIENT[:TOL[:FEASIBLE_SOLVER[:SECANT_RETRIES]]] (defaults: the problem's "
+                    "search.solver_tol and search.feasible_solver, LM_SECANT_RETRIES)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     sc = scenario_for(args.problem)
     model = load(args.model, problem=sc.problem.id) if args.model else None
     cand = candidates(sc, args.alpha, args.candidates, args.seed, model, args.guidance, args.interpolation)
     n = len(cand["tau_s"])
-    solvers = {f"{g}:{tol or sc.problem.solver_tol:g}:{fs or sc.problem.feasible_solver}":
-               LocalSolver(sc, tol=tol, gradient=g, feasible_solver=fs) for g, tol, fs in args.settings}
+    solvers = {f"{g}:{tol or sc.problem.solver_tol:g}:{fs or sc.problem.feasible_solver}"
+               + ("" if k is None else f":{k}"):
+               LocalSolver(sc, tol=tol, gradient=g, feasible_solver=fs, secant_retries=k)
+               for g, tol, fs, k in args.settings}
     out = {"problem": args.problem, "alpha": args.alpha, "mode": args.mode, "starts": "dm" if model else "act",
            "candidates": n, "tolerance": sc.problem.feasibility_tolerance}
     tmax = sc.problem.tmax(args.alpha)

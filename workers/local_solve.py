@@ -95,13 +95,15 @@ class LocalSolver:
     so the optimiser is built inside `solve`)."""
 
     def __init__(self, scenario: Scenario, tol: float | None = None, compact: bool = False,
-                 gradient: str | None = None, feasible_solver: str | None = None):
+                 gradient: str | None = None, feasible_solver: str | None = None, secant_retries: int | None = None):
         """tol: the integrator tolerance of the solve (default: the problem's search.solver_tol); compact: the
         variational integrator in heyoka's compact mode (see SensitivityFlow); gradient: variational or
         finite_differences (default: the problem's search.solver_gradient); feasible_solver: slsqp or
-        levenberg_marquardt (default: the problem's search.feasible_solver)."""
+        levenberg_marquardt (default: the problem's search.feasible_solver); secant_retries: rejected LM steps in a
+        row from an updated Jacobian before the exact one (default LM_SECANT_RETRIES; 0: the exact one at once)."""
         self.scenario = scenario
         self.problem = scenario.problem
+        self.secant_retries = LM_SECANT_RETRIES if secant_retries is None else int(secant_retries)
         tol = self.problem.solver_tol if tol is None else tol
         gradient = self.problem.solver_gradient if gradient is None else gradient
         if gradient not in SOLVER_GRADIENTS:
@@ -277,7 +279,7 @@ class LocalSolver:
                     counts["iter"] += 1
                     damping *= max(1 / 3, 1 - (2 * gain - 1) ** 3)
                     growth = 2.0
-                elif not exact and misled < LM_SECANT_RETRIES and measured:
+                elif not exact and misled < self.secant_retries and measured:
                     # A rejected step still measures the map along it: J takes that secant's update and the step
                     # is redone from x at the same damping (Powell's hybrid method updates on every step too)
                     J = secant_update(J, free, step, c_trial - c)
