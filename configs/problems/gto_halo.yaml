@@ -57,9 +57,11 @@ search:
   solver_gradient: finite_differences   # or variational (STM with saltation): exact, but 100 GTO candidates
                                     # (alpha 0.5) converge 53 vs 40: the map is nonsmooth at ~1e-7 (grazing
                                     # switches) and the h = 1e-7 secant guides SLSQP better
-  feasible_solver: levenberg_marquardt  # the feasible phase: levenberg_marquardt (damped Gauss-Newton, Broyden-
-                                    # updated Jacobian: most steps cost a propagation without it) or slsqp (the
-                                    # paper's; LM hands over to it where no step reduces the residual). Screened
+  feasible_solver: levenberg_marquardt  # the feasible phase: levenberg_marquardt (damped Gauss-Newton, its Jacobian
+                                    # Broyden-updated along every step, rejected ones too: most steps cost a
+                                    # propagation without it) or slsqp (the paper's; LM hands over to it where no
+                                    # step reduces the residual). With the rejected steps' updates the model's
+                                    # samples at 0.8 solve 1.6x faster again (README). Before them, screened
                                     # DM samples at 0.8: 29 against 28 of 30 converge, 2.0x per core-minute; ACT
                                     # candidates at 0.5: 18 against 13, 2.1x; every method of the GTO evaluation
                                     # gains 1.3-14x distinct solutions per core-minute (README)
