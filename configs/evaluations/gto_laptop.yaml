@@ -25,25 +25,26 @@ amortize_levels: 10
 hypervolume_reference: [12, 1500]
 path: upper
 mode: feasible
-solver_stall: {us: 20, act: 30, reuse: 20, jitter: 20, continuation: 20, dm: 30}
+solver_stall: {us: 20, act: 30, reuse: 30, jitter: 30, continuation: 30, dm: 30}
                                      # stall budgets [evaluations] of the feasible phase and screening tolerances
                                      # delta [NU] (below; absent: the problem's, W off and the paper's 0.05): each
                                      # method's best pair for distinct solutions per core-minute, one per method for
                                      # both levels (the geometric mean over 0.8 and 0.5), with the problem's
-                                     # Levenberg-Marquardt feasible phase, from every start traced on the LM
-                                     # campaign's store and round-2 model (docs/campaign_gto_laptop_6;
-                                     # benchmarks/solver_stall.py --deltas 0.05 0.075 0.1 --budgets 0 20 30
-                                     # --guidance 1 --feasible-solvers levenberg_marquardt;
-                                     # docs/solver_stall_lm_gto6.jsonl): REUSE and JITTER do best at the paper's
-                                     # 0.05, the DM at 0.1 (its samples at 0.8 nearly all pass there and 79 % converge:
-                                     # 762 against 524 /min at 0.05; 0.5: 1,546 against 1,653). ACT (not replayed)
-                                     # keeps 0.075 / 30. CONTINUATION is not screened: its W as REUSE's
+                                     # Levenberg-Marquardt feasible phase (secant retries), from every start traced
+                                     # on the LM campaign's store and round-2 model (docs/campaign_gto_laptop_6;
+                                     # benchmarks/solver_stall.py --deltas 0.05 0.075 0.1 0.15 --budgets 0 20 30 45
+                                     # --guidance 1 (0.5: 0) --projection-steps 10 --bandwidth 0.01
+                                     # --feasible-solvers levenberg_marquardt; docs/solver_stall_secant_gto_0.8.jsonl,
+                                     # _0.5.jsonl): DM 0.1 / 30 (0.8 1,072, 0.5 4,325 /min), JITTER 0.075 / 30 (834,
+                                     # 1,133: at 0.8 605 distinct against 0.05's 74), REUSE 0.05 / 30 (900, 1,621;
+                                     # 0.1 / 30 gives 1,023 at 0.8, 887 at 0.5). US and ACT (not replayed) keep
+                                     # 0.075 / 20 and 0.075 / 30. CONTINUATION is not screened: its W as REUSE's
 solver_gradient: variational         # every method's solves: the variational Jacobian at a looser integrator
 solver_tol: 1.0e-10                  # tolerance (finite differences need 1e-13). On the GTO campaign's store, every
                                      # method in one run each way: the same solutions (DM 1,136 / 68 distinct at
                                      # 0.5 / 0.8, REUSE 194, JITTER 234, US 5 / 30), 1.3-1.4x fewer core-minutes
                                      # (DM 4.67 -> 3.34 at 0.5; README "Evaluation at unseen thrust levels")
-screen_delta: {us: 0.075, act: 0.075, dm: 0.1}
+screen_delta: {us: 0.075, act: 0.075, jitter: 0.075, dm: 0.1}
 batch_size: 250
 workers: 2
 max_inflight: 4
