@@ -44,8 +44,8 @@ STATUSES = ("converged", "infeasible", "time_limit", "eval_limit", "nan", "round
 FD_STEP = 1e-7
 STALL_FACTOR = 0.9           # the least violation must fall below this share of its value W evaluations earlier
 LM_DAMPING_MAX = 1e16        # a Levenberg-Marquardt damping this large: no step reduces the residual (_Stuck)
-LM_SECANT_RETRIES = 2        # rejected LM steps from an updated Jacobian before the exact one (GTO: 3, 5 lose more
-                             # solves to the stall rule: benchmarks/local_solve.py, README)
+LM_SECANT_RETRIES = 2        # rejected LM steps from an updated Jacobian before the exact one (GTO: 3 and 5 lose
+                             # more solves to the stall rule; README "Rejected steps update the Jacobian too")
 
 
 class _Reached(Exception):
