@@ -72,3 +72,30 @@ def test_commits_reserve_rows_a_chunk_ahead_and_cutting_them_loses_no_commit(tmp
     np.testing.assert_array_equal(store.solutions(), np.vstack(sent))
     assert store.committed_batches() == {batch_key(1.0, 0, i) for i in range(5)}
     assert check_store(url).exit_code == 0
+
+
+def test_whole_chunk_commits_keep_every_committed_row_across_a_failed_commit_and_a_reopen(tmp_path, monkeypatch):
+    """A commit writes whole chunks from the rows it keeps in memory: rows a failed commit wrote (its count never
+    committed) are overwritten by the next commit at the same start, and a reopened table reads its last chunk's
+    committed rows back from the store before writing it whole."""
+    from store import table
+
+    monkeypatch.setattr(table, "CHUNK_ROWS", 8)
+    root = zarr.open_group(str(tmp_path / "t.zarr"), mode="a")
+    t = Table.create(root, "rows", COLUMNS, "row", {})
+    rng = np.random.default_rng(1)
+
+    def rows(k):
+        r = rng.integers(0, 5, size=(k, len(COLUMNS))).astype(float)
+        r[0, 1] = np.nan                                   # an integer column's fill survives the round trip
+        return r
+
+    a, lost, b, c = rows(3), rows(10), rows(10), rows(2)
+    t.append(a, start=0)
+    t.append(lost, start=3)                                # written into chunk 1 too, its count never committed
+    t.append(b, start=3)                                   # spans chunks 0-1
+    np.testing.assert_array_equal(t.read(13), np.vstack([a, b]))
+    again = Table.open_or_create(root, "rows", COLUMNS, "row", {})
+    again.append(c, start=13)                              # chunk 1 read back, then written whole
+    np.testing.assert_array_equal(again.read(15), np.vstack([a, b, c]))
+    assert {root["rows"][col].shape[0] for col in COLUMNS} == {16}
