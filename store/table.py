@@ -137,9 +137,9 @@ class Table:
 
     def _last_chunks(self, n0: int) -> list[np.ndarray]:
         """Each column's chunk holding row n0: its committed rows before n0, then fill values. A commit that
-        writes whole chunks is one Zarr encodes without reading the stored chunk back and decoding it (the
-        writer's CPU per commit ~1.45x less than a partial write: 86 -> 59 ms for 42 columns); these are kept
-        from the last commit, and read back from the store once a writer opens or a commit failed."""
+        writes whole chunks is one Zarr encodes without reading the stored chunk back and decoding it (42
+        columns' writes 86 -> 59 ms CPU; a whole commit 62 -> 55 ms with a solution row, 23 -> 18 without);
+        these are kept from the last commit, and read back from the store once a writer opens or a commit failed."""
         if self._tail is not None and self._tail[0] == n0:
             return self._tail[1]
         c0 = n0 // CHUNK_ROWS * CHUNK_ROWS
