@@ -24,7 +24,8 @@ round:
                                      # lost the evaluation (0.5: 323 vs 532 /min; 0.8: 11-40 vs 167) and, in the
                                      # rounds and checks, the loop (README "The closed loop", GTO)
   solver_gradient: variational       # the model's samples' solves (as in configs/evaluations/gto_laptop.yaml:
-  solver_tol: 1.0e-10                # the same solutions, 1.4x fewer core-minutes than finite differences)
+  solver_tol: 1.0e-7                 # the same solutions: 1.4x fewer core-minutes than finite
+                                     # differences at 1e-10, 1.2-1.5x fewer again at 1e-7)
   solver_stall_evaluations: 20       # a model sample's solve ends once it stalls 20 evaluations (at 0.8 on
                                      # the first GTO store 68 -> 158 converged per core-minute)
 stop:

@@ -19,7 +19,8 @@ round:
   dm_guidance: 1
   dm_interpolation: none             # as configs/campaigns/gto_laptop.yaml
   solver_gradient: variational       # the model's samples' solves (as in configs/evaluations/gto_laptop.yaml:
-  solver_tol: 1.0e-10                # the same solutions, 1.4x fewer core-minutes than finite differences)
+  solver_tol: 1.0e-7                 # the same solutions: 1.4x fewer core-minutes than finite
+                                     # differences at 1e-10, 1.2-1.5x fewer again at 1e-7)
 stop:
   solutions_per_level: 27000
   min_novel_share: 0.2

@@ -39,11 +39,13 @@ solver_stall: {us: 20, act: 30, reuse: 30, jitter: 30, continuation: 30, dm: 30}
                                      # 1,133: at 0.8 605 distinct against 0.05's 74), REUSE 0.05 / 30 (900, 1,621;
                                      # 0.1 / 30 gives 1,023 at 0.8, 887 at 0.5). US and ACT (not replayed) keep
                                      # 0.075 / 20 and 0.075 / 30. CONTINUATION is not screened: its W as REUSE's
-solver_gradient: variational         # every method's solves: the variational Jacobian at a looser integrator
-solver_tol: 1.0e-10                  # tolerance (finite differences need 1e-13). On the GTO campaign's store, every
-                                     # method in one run each way: the same solutions (DM 1,136 / 68 distinct at
-                                     # 0.5 / 0.8, REUSE 194, JITTER 234, US 5 / 30), 1.3-1.4x fewer core-minutes
-                                     # (DM 4.67 -> 3.34 at 0.5; README "Evaluation at unseen thrust levels")
+solver_gradient: variational         # every method's solves: the variational Jacobian at a loose integrator
+solver_tol: 1.0e-7                   # tolerance (finite differences need 1e-13; the feasibility tolerance is
+                                     # 1e-3 NU). On the campaign's store, every
+                                     # method in one run at 1e-7 against 1e-10 (docs/evaluation_gto_lm6_tol7
+                                     # against _pairs): the same solutions, all DOP853-verified, the solves'
+                                     # core-minutes 1.2-1.5x fewer (JITTER 0.67 -> 0.49, DM 1.08 -> 0.92 at 0.8);
+                                     # 1e-6 lost 2 of 17 ACT solves (README "Evaluation at unseen thrust levels")
 screen_delta: {us: 0.075, act: 0.075, jitter: 0.075, dm: 0.1}
 batch_size: 250
 workers: 2

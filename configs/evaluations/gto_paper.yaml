@@ -20,7 +20,7 @@ amortize_levels: 10
 hypervolume_reference: [12, 1500]
 path: upper
 solver_gradient: variational         # as configs/evaluations/gto_laptop.yaml (compiled once per node, ~1-2 min)
-solver_tol: 1.0e-10
+solver_tol: 1.0e-7                   # as configs/evaluations/gto_laptop.yaml
 batch_size: 1000
 workers: 64
 max_inflight: 128
