@@ -135,6 +135,9 @@ def main() -> None:
                     "evaluations_median": float(np.median(evaluations)),
                     "verified_per_core_minute": round(60 * verified / sum(times), 1),
                     "statuses": {s: statuses.count(s) for s in sorted(set(statuses))},
+                    # optimal mode: how many ended at NLopt's KKT verdict, and the final mass they reached
+                    "optimal": sum(r.optimal for r in converged),
+                    "m_f_mean": round(float(np.mean([r.m_f for r in converged])), 6) if converged else None,
                     "reference_violation_max": float(max(recheck)) if len(recheck) else None})
         res["evaluation_speedup"] = round(out[first]["evaluation_ms"] / res["evaluation_ms"], 2)
         res["solve_median_speedup"] = round(out[first]["solve_s_median"] / res["solve_s_median"], 2)
