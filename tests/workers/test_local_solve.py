@@ -81,8 +81,8 @@ def test_jacobian_matches_central_differences(europa, europa_solution, gradient)
 
 
 def test_variational_solve_at_a_loose_integrator_tolerance_recovers_the_solution(europa, europa_solution):
-    """The evaluations' DM setting (variational, solver_tol 1e-10): the same perturbed start converges, and the
-    solution re-checks with the DOP853 reference within the feasibility tolerance."""
+    """A variational solve at a looser integrator tolerance than the problem's 1e-13 (1e-10): the same perturbed
+    start converges, and the solution re-checks with the DOP853 reference within the feasibility tolerance."""
     from workers.reference import terminal_violations
     lam, r = europa_solution
     solver = LocalSolver(europa, tol=1e-10, compact=True, gradient="variational")
@@ -185,6 +185,27 @@ def test_levenberg_marquardt_feasible_phase_on_gto_candidates(gto):
     far[:6] *= 1 + 5e-2 * np.random.default_rng(5).normal(size=6)
     cut = solver.solve(far, lm.tau_s, lm.tau_f, lm.terminal, 0.5, mode="feasible", stall=20, max_eval=300)
     assert cut.status in ("stalled", "roundoff") and cut.violation > 1e-3 and cut.evaluations < 300
+
+
+def test_the_gto_evaluations_loose_solve_tolerance_gives_verified_solutions(gto):
+    """The shipped GTO evaluation's solves (configs/evaluations/gto_laptop.yaml: variational Levenberg-Marquardt at
+    its integrator tolerance, 1e-7, and the DM's stall budget): from the screened candidate and from its solution
+    perturbed by 1e-3, both converge and re-check with the DOP853 reference within the feasibility tolerance."""
+    from cluster.evaluation_config import load_evaluation_config
+    from workers.reference import terminal_violations
+    cfg = load_evaluation_config("configs/evaluations/gto_laptop.yaml")
+    assert cfg.solver_tol["dm"] == 1e-7 and cfg.solver_gradient["dm"] == "variational"
+    lam = draw("act", gto, 0.5, 2000, np.random.default_rng(0))[1077]
+    r = Screener(gto).screen(lam[None], 0.5)
+    solver = LocalSolver(gto, tol=cfg.solver_tol["dm"], compact=True, gradient="variational",
+                         feasible_solver="levenberg_marquardt")
+    res = solver.solve(lam, r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 0.5, stall=cfg.solver_stall["dm"])
+    start = res.lam0.copy()
+    start[:6] *= 1 + 1e-3 * np.random.default_rng(3).normal(size=6)
+    again = solver.solve(start, res.tau_s, res.tau_f, res.terminal, 0.5, stall=cfg.solver_stall["dm"])
+    for s in (res, again):
+        assert s.status == "converged" and s.violation <= 1e-3
+        assert terminal_violations(gto, 0.5, s.lam0, s.tau_s, s.terminal)[0] <= 1e-3
 
 
 def test_unknown_feasible_solver_is_refused(europa):
