@@ -25,7 +25,7 @@ amortize_levels: 10
 hypervolume_reference: [12, 1500]
 path: upper
 mode: feasible
-solver_stall: {us: 20, act: 30, reuse: 30, jitter: 30, continuation: 30, dm: 30}
+solver_stall: {us: 30, act: 45, reuse: 30, jitter: 30, continuation: 30, dm: 30}
                                      # stall budgets [evaluations] of the feasible phase and screening tolerances
                                      # delta [NU] (below; absent: the problem's, W off and the paper's 0.05): each
                                      # method's best pair for distinct solutions per core-minute, one per method for
@@ -37,8 +37,10 @@ solver_stall: {us: 20, act: 30, reuse: 30, jitter: 30, continuation: 30, dm: 30}
                                      # --feasible-solvers levenberg_marquardt; docs/solver_stall_secant_gto_0.8.jsonl,
                                      # _0.5.jsonl): DM 0.1 / 30 (0.8 1,072, 0.5 4,325 /min), JITTER 0.075 / 30 (834,
                                      # 1,133: at 0.8 605 distinct against 0.05's 74), REUSE 0.05 / 30 (900, 1,621;
-                                     # 0.1 / 30 gives 1,023 at 0.8, 887 at 0.5). US and ACT (not replayed) keep
-                                     # 0.075 / 20 and 0.075 / 30. CONTINUATION is not screened: its W as REUSE's
+                                     # 0.1 / 30 gives 1,023 at 0.8, 887 at 0.5). US 0.075 / 30 and ACT 0.075 / 45
+                                     # (replayed at solver_tol 1e-7, docs/solver_stall_usact_gto_0.8.jsonl, _0.5:
+                                     # 557 / 139 and 197 / 63 /min; 0.075 / 20 and / 30 before, 5 % less).
+                                     # CONTINUATION is not screened: its W as REUSE's
 solver_gradient: variational         # every method's solves: the variational Jacobian at a loose integrator
 solver_tol: 1.0e-7                   # tolerance (finite differences need 1e-13; the feasibility tolerance is
                                      # 1e-3 NU). On the campaign's store, every
