@@ -14,7 +14,7 @@ import numpy as np
 
 from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore
 
-from .metrics import binomial_interval, distinct_mask, hypervolume, novel_mask
+from .metrics import binomial_interval, distinct_mask, hypervolume, novel_distinct_mask, novel_mask
 
 SOL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 BAT = {n: i for i, n in enumerate(BATCH_COLUMNS)}
@@ -42,6 +42,15 @@ def costate_space(training: np.ndarray) -> tuple[list[int], np.ndarray]:
     free = [c for c, j in zip(LAM, range(6)) if np.ptp(lam[:, j]) > 0]
     x = training[:, free]
     return free, np.percentile(x, 99, axis=0) - np.percentile(x, 1, axis=0)
+
+
+def novel_distinct_count(lam: np.ndarray, training: np.ndarray, space: tuple[list[int], np.ndarray],
+                         fraction: float) -> int:
+    """Distinct solutions among initial costates lam (n, 7) that are also novel against the training solution
+    rows, in the costate space `space` (costate_space(training)), duplicates merged at `fraction` of its ranges."""
+    free, ranges = space
+    x = lam[:, [j - SOL["lr1"] for j in free]]
+    return int(novel_distinct_mask(x, training[:, free], ranges, fraction).sum())
 
 
 def method_metrics(rows: np.ndarray, batches: np.ndarray, sampling_s: float, training: np.ndarray,

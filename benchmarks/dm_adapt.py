@@ -17,8 +17,7 @@ import time
 
 import numpy as np
 
-from analysis.evaluation import SOL, costate_space
-from analysis.metrics import novel_distinct_mask
+from analysis.evaluation import costate_space, novel_distinct_count
 from cluster.campaign_config import load_campaign_config
 from cluster.local_search import search_costates
 from store.zarr_store import SolutionStore
@@ -40,7 +39,7 @@ def main() -> None:
     url, ckpt = cfg.url("training"), cfg.url("models", f"round_{cfg.rounds}.pt")
     features, alphas, problem = training_data(url, ("act", "us", "dm"), thin=cfg.thin_fraction)
     training = SolutionStore.open(url).solutions()
-    free, ranges = costate_space(training)
+    space = costate_space(training)
     fraction = cfg.distinct_fraction
 
     def draw(model, n: int, seed: int):
@@ -54,10 +53,10 @@ def main() -> None:
         r = run.screened
         ok = r["feasible"]
         rows = np.column_stack([r["tau_s"][ok], r["tau_f"][ok], lam[ok][:, [0, 1, 3, 4]]])
-        return lam[ok][:, [j - SOL["lr1"] for j in free]], rows, sampling + run.cpu_s
+        return lam[ok], rows, sampling + run.cpu_s
 
     def report(stage: str, found: list[np.ndarray], samples: int, cpu_s: float, **extra) -> None:
-        novel = int(novel_distinct_mask(np.vstack(found), training[:, free], ranges, fraction).sum())
+        novel = novel_distinct_count(np.vstack(found), training, space, fraction)
         print(json.dumps({"stage": stage, "alpha": args.alpha, "samples": samples, "feasible": len(found[-1]),
                           "feasible_pct": round(100 * len(found[-1]) / samples, 2), "novel_distinct_both": novel,
                           "cpu_s_both": round(cpu_s, 1), "novel_per_cpu_minute": round(60 * novel / cpu_s, 1),

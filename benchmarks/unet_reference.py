@@ -16,8 +16,7 @@ import time
 
 import numpy as np
 
-from analysis.evaluation import SOL, costate_space
-from analysis.metrics import novel_distinct_mask
+from analysis.evaluation import costate_space, novel_distinct_count
 from cluster.campaign_config import load_campaign_config
 from cluster.local_search import feasible_at
 from store.zarr_store import SolutionStore
@@ -50,7 +49,7 @@ def main() -> None:
     problem = load_problem(cfg.problem)
     url = cfg.url("training")
     training = SolutionStore.open(url).solutions()
-    free, ranges = costate_space(training)
+    space = costate_space(training)
     t0 = time.perf_counter()
     unet, summary = fit_store(url, "unet_small", args.out, ("act", "us", "dm"), thin=cfg.thin_fraction,
                               progress=None)
@@ -69,8 +68,7 @@ def main() -> None:
             sampling = time.process_time() - c0
             lam = costates_from_features(problem, x)
             ok = feasible_at(problem, lam, alpha, args.workers)
-            sol = lam[ok][:, [j - SOL["lr1"] for j in free]]
-            novel = int(novel_distinct_mask(sol, training[:, free], ranges, cfg.distinct_fraction).sum())
+            novel = novel_distinct_count(lam[ok], training, space, cfg.distinct_fraction)
             print(json.dumps({"alpha": alpha, "sampler": label, "samples": args.samples,
                               "feasible_pct": round(100 * ok.mean(), 2), "novel_distinct": novel,
                               "sampling_cpu_s": round(sampling, 2)}), flush=True)

@@ -16,8 +16,7 @@ import time
 
 import numpy as np
 
-from analysis.evaluation import SOL, costate_space
-from analysis.metrics import novel_distinct_mask
+from analysis.evaluation import costate_space, novel_distinct_count
 from cluster.campaign_config import load_campaign_config
 from cluster.local_search import feasible_at
 from store.zarr_store import SolutionStore
@@ -40,7 +39,7 @@ def main() -> None:
     problem = load_problem(cfg.problem)
     r = args.round if args.round is not None else cfg.rounds
     training = SolutionStore.open(cfg.url("training")).solutions()
-    free, ranges = costate_space(training)
+    space = costate_space(training)
     models = {"scratch": (load(cfg.url("models", f"round_{r}.pt")), None)}
     for steps in args.steps:
         t0 = time.perf_counter()
@@ -54,10 +53,9 @@ def main() -> None:
             x = model.sample(alpha, args.samples, steps=cfg.dm_steps, guidance=cfg.dm_guidance, seed=args.seed)
             lam = costates_from_features(problem, x)
             ok = feasible_at(problem, lam, alpha, args.workers)
-            sol = lam[ok][:, [j - SOL["lr1"] for j in free]]
-            keep = novel_distinct_mask(sol, training[:, free], ranges, cfg.distinct_fraction)
+            novel = novel_distinct_count(lam[ok], training, space, cfg.distinct_fraction)
             print(json.dumps({"model": label, "round": r, "alpha": alpha, "samples": args.samples,
-                              "feasible_pct": round(100 * ok.mean(), 2), "novel_distinct": int(keep.sum()),
+                              "feasible_pct": round(100 * ok.mean(), 2), "novel_distinct": novel,
                               "epochs": len(h["val_loss"]), "train_wall_s": None if wall is None else round(wall),
                               "train_s": round(sum(h["epoch_s"])), "val_loss": round(h["val_loss"][-1], 4),
                               "val_loss_ma50": round(h["val_loss_ma50"][-1], 4)}), flush=True)

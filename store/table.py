@@ -29,9 +29,9 @@ def _stored(v: np.ndarray, column: str) -> np.ndarray:
     return np.where(np.isfinite(v), v, INT_FILL).astype(np.int64) if column in INTEGER_COLUMNS else v
 
 
-def _fills(like: np.ndarray, k: int) -> np.ndarray:
-    """k fill values of like's dtype."""
-    return np.full(k, INT_FILL if like.dtype.kind == "i" else np.nan, dtype=like.dtype)
+def _fills(column: str, k: int) -> np.ndarray:
+    """k fill values of a column, in its stored dtype."""
+    return np.full(k, INT_FILL, dtype=np.int64) if column in INTEGER_COLUMNS else np.full(k, np.nan)
 
 
 class Table:
@@ -124,8 +124,8 @@ class Table:
             writes = [(a, slice(n0, n), v) for a, v in zip(arrays, values)]
         else:
             c0 = n0 // CHUNK_ROWS * CHUNK_ROWS
-            whole = [np.concatenate([head[:n0 - c0], v, _fills(head, size - n)])
-                     for head, v in zip(self._last_chunks(n0), values)]
+            whole = [np.concatenate([head[:n0 - c0], v, _fills(c, size - n)])
+                     for head, v, c in zip(self._last_chunks(n0), values, self.columns)]
             writes = [(a, slice(c0, size), w) for a, w in zip(arrays, whole)]
 
         async def write():
@@ -133,7 +133,8 @@ class Table:
             await asyncio.gather(*[a.setitem(where, v) for a, where, v in writes])
         sync(write())
         if start is not None:            # kept only once written: a failed commit reloads what is stored
-            self._tail = (n, [w[-CHUNK_ROWS:] if n % CHUNK_ROWS else _fills(w, CHUNK_ROWS) for w in whole])
+            self._tail = (n, [w[-CHUNK_ROWS:] if n % CHUNK_ROWS else _fills(c, CHUNK_ROWS)
+                              for w, c in zip(whole, self.columns)])
 
     def _last_chunks(self, n0: int) -> list[np.ndarray]:
         """Each column's chunk holding row n0: its committed rows before n0, then fill values. A commit that
@@ -143,8 +144,7 @@ class Table:
         if self._tail is not None and self._tail[0] == n0:
             return self._tail[1]
         c0 = n0 // CHUNK_ROWS * CHUNK_ROWS
-        chunks = [_fills(np.empty(0, np.int64 if c in INTEGER_COLUMNS else np.float64), CHUNK_ROWS)
-                  for c in self.columns]
+        chunks = [_fills(c, CHUNK_ROWS) for c in self.columns]
         if n0 > c0:
             async def read():
                 return await asyncio.gather(*[a.getitem(slice(c0, n0)) for a in self._arrays])
