@@ -4,12 +4,15 @@ same run beside it (the ratio and whether both give the same feasible set); with
 run's feasible set (fine grid, dense target set, tolerance 1e-12, every candidate refined, scalar). With
 --sampler dm --model CKPT the samples are the model's (near-feasible ones, which run alongside the target for
 tens of TU: the costly case); with --bound-baseline the same samples screened with the candidates' lower bounds
-from |r|_2 / sqrt(6) alone beside it (the refinements the weighted bound saves).
+from |r|_2 / sqrt(6) alone beside it (the refinements the weighted bound saves). With --coarse-tolerances the coarse
+pass alone at each looser integrator tolerance: its time, and how far its grid states stray from the problem
+tolerance's, everywhere and within NEAR_NU of the target set (what a candidate margin would have to absorb).
 
     .venv/bin/python benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000 --scalar --exact-check
     .venv/bin/python benchmarks/screening.py --alpha 0.9 --samples 600 --sampler dm --model out/models/europa_laptop.pt
     .venv/bin/python benchmarks/screening.py --alpha 0.9 --samples 2000 --sampler dm --bound-baseline \
         --model out/campaigns/europa_laptop.zarr/models/round_2.pt
+    .venv/bin/python benchmarks/screening.py --samples 2000 --coarse-tolerances 1e-9 1e-8 1e-7 1e-6
 """
 from __future__ import annotations
 
@@ -19,6 +22,7 @@ import time
 
 import numpy as np
 
+from workers.batch_flow import BatchFlow
 from workers.problem import load_problem
 from workers.samplers import draw
 from workers.scenario import build_scenario, scenario_for
@@ -37,6 +41,43 @@ def timed_screen(screener: Screener, lam: np.ndarray, alpha: float, delta: float
     return result, {"ms_per_sample_per_core": round(total / len(lam) * 1e3, 4),
                     "ms_propagation": round(prop / len(lam) * 1e3, 4),
                     "propagation_share": round(prop / total, 3), "passed": int(result["feasible"].sum())}
+
+
+NEAR_NU = 0.05                 # grid points this close to the target set (inf-norm) are the ones a margin guards
+
+
+def coarse_tolerances(screener: Screener, lam: np.ndarray, alpha: float, tols: list[float]) -> dict:
+    """Per looser tolerance: the coarse pass's CPU ms per sample, and the inf-norm deviation [NU] of its grid
+    states from those at the problem's tolerance (the largest; the largest and 99th percentile over samples of
+    each sample's largest within NEAR_NU of the target), and how many samples stop differently."""
+    p, target = screener.problem, screener.scenario.target
+    times, tmax = screener.grid(p.tau_s_max(alpha)), p.tmax(alpha)
+    y0s = np.array([screener.scenario.initial_full_state(x) for x in lam])
+
+    def coarse(flow: BatchFlow) -> tuple[list, float]:
+        flow.grids(y0s[:p.lanes], times, tmax)                          # compile outside the timing
+        t0 = time.process_time()
+        arcs = flow.grids(y0s, times, tmax)
+        return arcs, (time.process_time() - t0) / len(lam) * 1e3
+
+    ref, ref_ms = coarse(BatchFlow(p, p.lanes))
+    out = {f"{p.tol:g}": {"ms_propagation": round(ref_ms, 4)}}
+    for tol in tols:
+        arcs, ms = coarse(BatchFlow(p, p.lanes, tol))
+        every, near, stops = [0.0], [0.0], 0
+        for (a, t_a, s_a), (b, t_b, s_b) in zip(ref, arcs):
+            stops += (s_a != s_b) or (len(a) != len(b))
+            m = min(len(a), len(b))
+            if m == 0:
+                continue
+            dev = np.abs(a[:m, 0:6] - b[:m, 0:6]).max(axis=1)
+            d, _ = target.query(a[:m, 0:6], upper=np.full(m, NEAR_NU))
+            every.append(float(dev.max()))
+            near.append(float(dev[d < NEAR_NU].max()) if np.any(d < NEAR_NU) else 0.0)
+        out[f"{tol:g}"] = {"ms_propagation": round(ms, 4), "speedup": round(ref_ms / ms, 2),
+                           "deviation_max": float(max(every)), "deviation_near_max": float(max(near)),
+                           "deviation_near_p99": float(np.percentile(near, 99)), "stops_differ": int(stops)}
+    return out
 
 
 def exact_feasible(problem: str, alpha: float, lam: np.ndarray, delta: float) -> np.ndarray:
@@ -59,6 +100,8 @@ def main() -> None:
     ap.add_argument("--exact-check", action="store_true", help="compare the feasible set with a slow exact run")
     ap.add_argument("--bound-baseline", action="store_true",
                     help="also screen with the candidates' bounds from |r|_2 / sqrt(6) alone (no weighted norm)")
+    ap.add_argument("--coarse-tolerances", type=float, nargs="+", default=[],
+                    help="also the coarse pass alone at these integrator tolerances against the problem's")
     args = ap.parse_args()
     sc = scenario_for(args.problem)
     delta = sc.problem.delta if args.delta is None else args.delta
@@ -87,6 +130,8 @@ def main() -> None:
         out["uniform_bound"] = base
         out["speedup_vs_uniform_bound"] = round(base["ms_per_sample_per_core"] / figures["ms_per_sample_per_core"], 3)
         out["same_feasible_set_as_uniform_bound"] = bool(np.array_equal(base_result["feasible"], result["feasible"]))
+    if args.coarse_tolerances:
+        out["coarse_tolerances"] = coarse_tolerances(batch, lam, args.alpha, args.coarse_tolerances)
     if args.exact_check:
         t0 = time.perf_counter()
         exact = exact_feasible(args.problem, args.alpha, lam, delta)

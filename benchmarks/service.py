@@ -1,7 +1,10 @@
 """Service throughput: solutions and samples per second of the Ray pipeline with 1 and 2 workers, and the same
 batches in a bare loop without Ray (the overhead). Actors are warmed (compiled) before timing. One JSON line.
+With `--repeats R` the bare loop, the 1-worker and the 2-worker runs take turns R times (this VM's speed drifts by
+10-20 % within minutes, more than the writer's share): the figures are the medians, the scaling also per turn.
 
     .venv/bin/python benchmarks/service.py --batches 16 --batch-size 500
+    .venv/bin/python benchmarks/service.py --batches 32 --batch-size 1000 --repeats 3
 
 Also the StoreWriter's CPU per commit (from /proc: the writer runs on this node), in the runs and alone (`--commits`
 batches of no and of one solution row, committed one after another, its idle CPU subtracted): with two workers on
@@ -65,6 +68,7 @@ def main() -> None:
     ap.add_argument("--batches", type=int, default=16)
     ap.add_argument("--batch-size", type=int, default=500)
     ap.add_argument("--commits", type=int, default=60, help="commits of each kind timed alone (0: none)")
+    ap.add_argument("--repeats", type=int, default=1, help="turns of bare, 1-worker and 2-worker runs")
     args = ap.parse_args()
     tmp = tempfile.mkdtemp()
     base = load_run_config(args.config)
@@ -78,36 +82,48 @@ def main() -> None:
                        batch_seed(base.seed, alpha, base.sampler, i), 0, problem.path,
                        problem.feasibility_tolerance, None) for i in range(args.batches)]
     run_batch(searcher, replace(specs[0], size=20))                      # warm up
-    t0 = time.perf_counter()
-    bare_solutions = sum(len(run_batch(searcher, s)[0]) for s in specs)
-    bare = time.perf_counter() - t0
-
+    samples = args.batches * args.batch_size
+    walls: dict[str, list[float]] = {"bare": [], "ray1": [], "ray2": []}
+    writer_cpu: dict[int, list[float]] = {1: [], 2: []}
     out = {"problem": base.problem, "alpha": alpha, "batches": args.batches, "batch_size": args.batch_size,
-           "bare_wall_s": round(bare, 2), "bare_samples_per_s": round(args.batches * args.batch_size / bare, 1)}
+           "repeats": args.repeats}
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        for workers in (1, 2):
-            cfg = replace(base, workers=workers, max_inflight=2 * workers, store=f"{tmp}/w{workers}.zarr")
-            actors = _actors(cfg, problem)
-            *_, writer_pid = ray.get([w.pid.remote() for w in actors[1]] + [actors[0].pid.remote()])  # ready
-            t0, c0 = time.perf_counter(), cpu_s(writer_pid)
-            summary = run_pipeline(cfg, progress=None, actors=actors)
-            wall = time.perf_counter() - t0
-            out[f"ray{workers}_writer_cpu_ms_per_commit"] = round((cpu_s(writer_pid) - c0) / args.batches * 1e3, 1)
-            sol = summary["levels"][0]["solutions"]
-            assert sol == bare_solutions, (sol, bare_solutions)
-            out[f"ray{workers}_wall_s"] = round(wall, 2)
-            out[f"ray{workers}_samples_per_s"] = round(args.batches * args.batch_size / wall, 1)
-            out[f"ray{workers}_solutions_per_s"] = round(sol / wall, 3)
-            for a in actors[1] + [actors[0]]:
-                ray.kill(a)
+        for turn in range(args.repeats):
+            t0 = time.perf_counter()
+            bare_solutions = sum(len(run_batch(searcher, s)[0]) for s in specs)
+            walls["bare"].append(time.perf_counter() - t0)
+            for workers in (1, 2):
+                cfg = replace(base, workers=workers, max_inflight=2 * workers, store=f"{tmp}/w{workers}_{turn}.zarr")
+                actors = _actors(cfg, problem)
+                *_, writer_pid = ray.get([w.pid.remote() for w in actors[1]] + [actors[0].pid.remote()])  # ready
+                t0, c0 = time.perf_counter(), cpu_s(writer_pid)
+                summary = run_pipeline(cfg, progress=None, actors=actors)
+                walls[f"ray{workers}"].append(time.perf_counter() - t0)
+                writer_cpu[workers].append((cpu_s(writer_pid) - c0) / args.batches * 1e3)
+                sol = summary["levels"][0]["solutions"]
+                assert sol == bare_solutions, (sol, bare_solutions)
+                for a in actors[1] + [actors[0]]:
+                    ray.kill(a)
         if args.commits:
             out.update(commit_cost(f"{tmp}/commits.zarr", problem, args.commits))
     finally:
         ray.shutdown()
+    med = {k: float(np.median(v)) for k, v in walls.items()}
+    out.update({"bare_wall_s": round(med["bare"], 2), "bare_samples_per_s": round(samples / med["bare"], 1)})
+    for workers in (1, 2):
+        out[f"ray{workers}_writer_cpu_ms_per_commit"] = round(float(np.median(writer_cpu[workers])), 1)
+        out[f"ray{workers}_wall_s"] = round(med[f"ray{workers}"], 2)
+        out[f"ray{workers}_samples_per_s"] = round(samples / med[f"ray{workers}"], 1)
+        out[f"ray{workers}_solutions_per_s"] = round(bare_solutions / med[f"ray{workers}"], 3)
     out["solutions"] = bare_solutions
-    out["ray_overhead_1_worker"] = round(out["ray1_wall_s"] / bare - 1, 3)
-    out["scaling_1_to_2"] = round(out["ray1_wall_s"] / out["ray2_wall_s"], 2)
+    out["ray_overhead_1_worker"] = round(med["ray1"] / med["bare"] - 1, 3)
+    out["scaling_1_to_2"] = round(med["ray1"] / med["ray2"], 2)
+    # against the bare loop: what two workers give over one core's work without Ray
+    out["scaling_bare_to_2"] = round(med["bare"] / med["ray2"], 2)
+    if args.repeats > 1:
+        out["walls_s"] = {k: [round(w, 2) for w in v] for k, v in walls.items()}
+        out["scaling_1_to_2_per_turn"] = [round(a / b, 2) for a, b in zip(walls["ray1"], walls["ray2"])]
     print(json.dumps(out))
 
 
