@@ -30,14 +30,14 @@ class BatchFlow:
         self.lanes = lanes
         self.tol = problem.tol if tol is None else tol
         self.ta, self._lane = _batch_integrator(problem.mu, problem.c, problem.radii, problem.dry_mass, self.tol,
-                                                problem.fast_math, lanes)
+                                                problem.fast_math, lanes, problem.planar)
 
     def grids(self, y0s: np.ndarray, times: np.ndarray, tmax: float) -> list[tuple[np.ndarray, float, str]]:
         """For every start y0s[i] (14,), what OptimalFlow.grid returns: the states at the grid times reached
         (times[0] = 0), the stop time and the status."""
         y0s = np.atleast_2d(np.asarray(y0s, dtype=float))
         n, B, G = len(y0s), self.lanes, len(times)
-        sigma0 = np.array([initial_throttle(y, self.problem.c)[1] for y in y0s])
+        sigma0 = np.array([initial_throttle(y, self.problem.c, self.problem.planar)[1] for y in y0s])
         ta, lane = self.ta, self._lane
         dt_pad = times[1] - times[0] if G > 1 else 1.0
         sample = np.full(B, -1)                     # the sample each lane integrates (-1: idle)
@@ -98,9 +98,9 @@ class BatchFlow:
 
 @lru_cache(maxsize=8)
 def _batch_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, fast_math: bool,
-                      lanes: int):
+                      lanes: int, planar: bool):
     ys = hy.make_vars(*STATE_NAMES)
-    rhs, aux = optimal_rhs_exprs(ys, mu, c)
+    rhs, aux = optimal_rhs_exprs(ys, mu, c, planar)
     switch, stops = event_exprs(ys, aux, c, radii, dry_mass)
     # per lane: the stop's code (index into statuses, 0 = running), its time and the start to park at
     lane = {"stop": np.zeros(lanes, dtype=int), "t_stop": np.full(lanes, np.inf), "home": np.zeros((14, lanes)),

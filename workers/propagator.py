@@ -18,6 +18,7 @@ from .problem import Problem
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "m", "lrx", "lry", "lrz", "lvx", "lvy", "lvz", "lm")
 DONE, IMPACT_PRIMARY, IMPACT_SECONDARY, DRY_MASS = "done", "impact_primary", "impact_secondary", "dry_mass"
+OUT_OF_PLANE = (2, 5, 9, 12)     # z, vz, lambda_rz, lambda_vz: zero all along a planar problem's flow
 
 
 def _gravity_exprs(r, v, mu):
@@ -60,11 +61,14 @@ class Arc:
         return np.asarray(self.c_out(np.atleast_1d(np.asarray(t, dtype=float)))).copy()
 
 
-def initial_throttle(y0, c: float) -> tuple[np.ndarray, float]:
-    """The checked 14-D start y0 and its throttle sigma0 (1 where S0 > 0); ValueError for a degenerate start."""
+def initial_throttle(y0, c: float, planar: bool = False) -> tuple[np.ndarray, float]:
+    """The checked 14-D start y0 and its throttle sigma0 (1 where S0 > 0); ValueError for a degenerate start, or
+    for one out of the plane of a planar problem (whose flow leaves the out-of-plane terms out)."""
     y0 = np.asarray(y0, dtype=float)
     if y0.shape != (14,) or not np.all(np.isfinite(y0)):
         raise ValueError("initial state/costate must be 14 finite numbers")
+    if planar and np.any(y0[list(OUT_OF_PLANE)] != 0.0):
+        raise ValueError("a planar problem's start needs z = vz = lambda_rz = lambda_vz = 0")
     if np.linalg.norm(y0[10:13]) == 0.0:
         raise ValueError("lambda_v = 0: the thrust direction is undefined")
     return y0, 1.0 if np.linalg.norm(y0[10:13]) + y0[13] * y0[6] / c > 0 else 0.0
@@ -77,11 +81,11 @@ class OptimalFlow:
         self.problem = problem
         self.tol = problem.tol if tol is None else tol
         self.ta = _optimal_integrator(problem.mu, problem.c, problem.radii, problem.dry_mass, self.tol,
-                                      problem.fast_math)
+                                      problem.fast_math, problem.planar)
         self._events: dict = self.ta._lowthrust_events
 
     def _start(self, y0, tmax: float, t0: float) -> float:
-        y0, sigma0 = initial_throttle(y0, self.problem.c)
+        y0, sigma0 = initial_throttle(y0, self.problem.c, self.problem.planar)
         ta = self.ta
         ta.time = float(t0)
         ta.state[:] = y0
@@ -116,9 +120,14 @@ class OptimalFlow:
         return res[-1][:k], t_stop, self._events["stop"], sigma0
 
 
-def optimal_rhs_exprs(ys, mu: float, c: float):
+def optimal_rhs_exprs(ys, mu: float, c: float, planar: bool = False):
     """Right-hand side of the 14-D flow in the variables ys (STATE_NAMES order) with par[0] = Tmax and
-    par[1] = throttle sigma; returns (rhs, (rho1^2, rho2^2, |lambda_v|)) for the events."""
+    par[1] = throttle sigma; returns (rhs, (rho1^2, rho2^2, |lambda_v|)) for the events. planar: the
+    out-of-plane variables are 0 in the expressions and their rates 0, exactly what the full flow does from a
+    planar start (every out-of-plane rate vanishes there); heyoka's expressions then fold the terms away (Europa:
+    107 elementary operations against 143, its screening's propagation ~1.4x faster)."""
+    if planar:
+        ys = [0.0 if i in OUT_OF_PLANE else y for i, y in enumerate(ys)]
     x, y, z, vx, vy, vz, m, lrx, lry, lrz, lvx, lvy, lvz, lm = ys
     r, v, lv = (x, y, z), (vx, vy, vz), (lvx, lvy, lvz)
     T = hy.par[0] * hy.par[1]
@@ -128,6 +137,9 @@ def optimal_rhs_exprs(ys, mu: float, c: float):
     rhs = list(v) + [g[i] - T / m * lv[i] / nlv for i in range(3)] + [-T / c]
     rhs += [-(G[0][i] * lvx + G[1][i] * lvy + G[2][i] * lvz) for i in range(3)]
     rhs += [-lrx + 2 * lvy, -lry - 2 * lvx, -lrz, -nlv * T / m**2]
+    if planar:
+        for i in OUT_OF_PLANE:
+            rhs[i] = hy.expression(0.0)
     return rhs, (rho1_2, rho2_2, nlv)
 
 
@@ -142,9 +154,10 @@ def event_exprs(ys, aux, c: float, radii: tuple, dry_mass: float):
 
 
 @lru_cache(maxsize=8)
-def _optimal_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, fast_math: bool):
+def _optimal_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, fast_math: bool,
+                        planar: bool):
     ys = hy.make_vars(*STATE_NAMES)
-    rhs, aux = optimal_rhs_exprs(ys, mu, c)
+    rhs, aux = optimal_rhs_exprs(ys, mu, c, planar)
     switch, stops = event_exprs(ys, aux, c, radii, dry_mass)
     events: dict = {"switches": [], "stop": DONE}
 

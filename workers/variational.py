@@ -38,14 +38,14 @@ class SensitivityFlow:
         self.free = tuple(int(i) for i in free)
         self.k = len(self.free)
         self.ta = _sensitivity_integrator(problem.mu, problem.c, problem.radii, problem.dry_mass, tol, self.free,
-                                            compact)
+                                            compact, problem.planar)
         self.phi0 = np.zeros((14, self.k))
         self.phi0[[LAMBDA0_ROW + i for i in self.free], range(self.k)] = 1.0
 
     def state_and_jacobian(self, y0, t: float, tmax: float) -> tuple[np.ndarray, np.ndarray]:
         """(y(t) (14,), Phi(t) (14, k)) from y0 at time 0, or at the stop (impact, dry mass) as the propagator's
         state_at does; raises ValueError for a degenerate start."""
-        y0, sigma0 = initial_throttle(y0, self.problem.c)
+        y0, sigma0 = initial_throttle(y0, self.problem.c, self.problem.planar)
         ta = self.ta
         ta.time = 0.0
         ta.state[:14] = y0
@@ -74,9 +74,9 @@ def _saltation(state: np.ndarray, k: int, c: float, tmax: float, dsigma: float) 
 
 @lru_cache(maxsize=8)
 def _sensitivity_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, free: tuple,
-                            compact: bool):
+                            compact: bool, planar: bool):
     ys = hy.make_vars(*STATE_NAMES)
-    rhs, aux = optimal_rhs_exprs(ys, mu, c)
+    rhs, aux = optimal_rhs_exprs(ys, mu, c, planar)
     k = len(free)
     phi = [[hy.make_vars(f"phi_{i}_{j}") for j in range(k)] for i in range(14)]
     zero = hy.expression(0.0)

@@ -1,9 +1,11 @@
 """The fast heyoka flow against the independent DOP853 reference, and its stop events."""
+import dataclasses
+
 import numpy as np
 import pytest
 
 from workers import reference
-from workers.propagator import DRY_MASS, IMPACT_SECONDARY, OptimalFlow
+from workers.propagator import DRY_MASS, IMPACT_SECONDARY, OUT_OF_PLANE, OptimalFlow
 from workers.samplers import act_samples
 
 
@@ -103,3 +105,27 @@ def test_compiled_rates_equal_the_numpy_ones(rng):
                                rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(coast_rate(mu)(y[..., 0:6]), cr3bp.coast_rhs(y[..., 0:6], mu), rtol=1e-13,
                                atol=1e-15)
+
+
+def test_the_planar_flow_is_the_full_flow_in_the_plane(europa, rng):
+    # Europa's flow leaves the out-of-plane terms out; the full 14-D flow from the same planar starts (switches
+    # and impacts included) must give the same states, and a start out of the plane is refused.
+    p = europa.problem
+    planar, full = OptimalFlow(p), OptimalFlow(dataclasses.replace(p, planar=False))
+    assert len(planar.ta.decomposition) < 0.8 * len(full.ta.decomposition)
+    t = np.linspace(0.0, 20.0, 11)
+    switched = 0
+    for lam in act_samples(europa, 1.0, 6, rng):
+        y0 = europa.initial_full_state(lam)
+        a, b = planar.propagate(y0, 20.0, p.tmax(1.0)), full.propagate(y0, 20.0, p.tmax(1.0))
+        assert a.status == b.status and a.t_end == pytest.approx(b.t_end, abs=1e-9)
+        assert len(a.switch_times) == len(b.switch_times)
+        ts = t[t <= a.t_end]
+        assert np.max(np.abs(a(ts) - b(ts))) < 1e-9
+        assert np.all(a(ts)[:, list(OUT_OF_PLANE)] == 0.0)
+        switched += len(a.switch_times) > 0
+    assert switched >= 1
+    y0 = europa.initial_full_state(act_samples(europa, 1.0, 1, rng)[0])
+    y0[2] = 1e-6
+    with pytest.raises(ValueError, match="planar"):
+        planar.propagate(y0, 1.0, p.tmax(1.0))
