@@ -125,7 +125,7 @@ def optimal_rhs_exprs(ys, mu: float, c: float, planar: bool = False):
     par[1] = throttle sigma; returns (rhs, (rho1^2, rho2^2, |lambda_v|)) for the events. planar: the
     out-of-plane variables are 0 in the expressions and their rates 0, exactly what the full flow does from a
     planar start (every out-of-plane rate vanishes there); heyoka's expressions then fold the terms away (Europa:
-    107 elementary operations against 143, its screening's propagation ~1.4x faster)."""
+    107 elementary operations against 143; a scalar propagation ~1.4x faster, the batch coarse pass ~1.2x)."""
     if planar:
         ys = [0.0 if i in OUT_OF_PLANE else y for i, y in enumerate(ys)]
     x, y, z, vx, vy, vz, m, lrx, lry, lrz, lvx, lvy, lvz, lm = ys
