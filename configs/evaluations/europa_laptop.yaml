@@ -15,6 +15,12 @@ dm_guidance: [0, 1]                  # one DM row per guidance strength w (0.5 a
 dm_interpolation: [none, linear]     # and per alpha_interpolation: the network at the unseen
                                      # alpha, or linear between the two training levels around it
                                      # (the model's default: trainer config `small`)
+dm_projection_steps: [20, 40]        # and per Tweedie projection count K after the DDIM steps: against the
+                                     # model's K 10, on the demo's round-2 model (3,000 samples each,
+                                     # docs/dm_projection_europa.jsonl) novel distinct feasible per CPU-minute
+                                     # of sampling and screening at 0.75 w 0 linear K 10 / 20 / 40 / 80: 673 /
+                                     # 739 / 791 / 542; at 0.9 w 1 linear K 10 / 20 / 40: 1,650 / 2,261 / 2,050,
+                                     # w 0 none K 10 / 40: 1,617 / 2,072 (0.75 none: 572 / 529)
 dm_steps: 20                         # DDIM steps (null: the model config's)
 jitter_bandwidths: [3.0e-4, 1.0e-3, 3.0e-3, 1.0e-2]   # Gaussian sd as a fraction of each costate's range
 jitter_holdout: 0.7                  # training level held out to choose the bandwidth (from 0.6 and 0.8)
