@@ -28,6 +28,8 @@ from workers.samplers import draw
 from workers.scenario import build_scenario, scenario_for
 from workers.screening import Screener
 
+NEAR_NU = 0.05                 # grid points this close to the target set (inf-norm) are the ones a margin guards
+
 
 def timed_screen(screener: Screener, lam: np.ndarray, alpha: float, delta: float) -> tuple[dict, dict]:
     """Screen lam on this core; the per-sample CPU time in total and in the coarse propagation alone."""
@@ -41,9 +43,6 @@ def timed_screen(screener: Screener, lam: np.ndarray, alpha: float, delta: float
     return result, {"ms_per_sample_per_core": round(total / len(lam) * 1e3, 4),
                     "ms_propagation": round(prop / len(lam) * 1e3, 4),
                     "propagation_share": round(prop / total, 3), "passed": int(result["feasible"].sum())}
-
-
-NEAR_NU = 0.05                 # grid points this close to the target set (inf-norm) are the ones a margin guards
 
 
 def coarse_tolerances(screener: Screener, lam: np.ndarray, alpha: float, tols: list[float]) -> dict:
@@ -60,12 +59,12 @@ def coarse_tolerances(screener: Screener, lam: np.ndarray, alpha: float, tols: l
         arcs = flow.grids(y0s, times, tmax)
         return arcs, (time.process_time() - t0) / len(lam) * 1e3
 
-    ref, ref_ms = coarse(BatchFlow(p, p.lanes))
+    ref, ref_ms = coarse(BatchFlow(p, p.lanes))             # the screening's (the integrator is cached)
     out = {f"{p.tol:g}": {"ms_propagation": round(ref_ms, 4)}}
     for tol in tols:
         arcs, ms = coarse(BatchFlow(p, p.lanes, tol))
         every, near, stops = [0.0], [0.0], 0
-        for (a, t_a, s_a), (b, t_b, s_b) in zip(ref, arcs):
+        for (a, _, s_a), (b, _, s_b) in zip(ref, arcs):
             stops += (s_a != s_b) or (len(a) != len(b))
             m = min(len(a), len(b))
             if m == 0:
