@@ -14,6 +14,7 @@ not exist), the jitter bandwidth on the holdout level, the methods, the tables a
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 import time
@@ -93,15 +94,20 @@ class Evaluation:
 
     # -- running one method at one level ----------------------------------------------------------------------
     def run(self, group: str, label: str, sampler: str, alpha: float, budget: int, source, guidance=None,
-            projection_steps=None) -> None:
+            projection_steps=None, share: tuple[int, int] = (1, 1)) -> None:
         """One method at one level: `budget` initializations (no solution target can stop it earlier: a level
-        has at most as many solutions as initializations). Continuation always solves (SLSQP to the
-        feasibility tolerance, feasible mode on the lower path), whatever the evaluation's path."""
+        has at most as many solutions as initializations), or with share (r, R) its first r of R rounds (whole
+        batches, so the rounds draw the batches one run of the whole budget would). Continuation always solves
+        (SLSQP to the feasibility tolerance, feasible mode on the lower path), whatever the evaluation's path."""
         cfg = self.cfg
         solving = sampler == "continuation"
+        size = self.batch_size(budget)
+        r, rounds = share
+        batches = -(-budget // size)
+        upto = min(budget, -(-batches * r // rounds) * size)
         rc = RunConfig(source=cfg.source, problem=cfg.problem, alphas=(alpha,), sampler=sampler,
-                       workers=cfg.workers, solutions_per_level=budget, sample_budget_per_level=budget,
-                       batch_size=self.batch_size(budget), max_inflight=cfg.max_inflight,
+                       workers=cfg.workers, solutions_per_level=upto, sample_budget_per_level=upto,
+                       batch_size=size, max_inflight=cfg.max_inflight,
                        store=f"{cfg.store.rstrip('/')}/{group}/{label}", seed=cfg.seed,
                        path="upper" if solving else cfg.path,
                        mode=cfg.mode or ("feasible" if solving and cfg.path == "lower" else None),
@@ -111,29 +117,32 @@ class Evaluation:
                        solver_gradient=cfg.solver_gradient.get(sampler), solver_tol=cfg.solver_tol.get(sampler),
                        feasible_solver=cfg.feasible_solver.get(sampler),
                        screen_delta=None if solving else cfg.screen_delta.get(sampler))
-        if _committed_samples(rc.store, alpha) >= budget:      # done before (a rerun): start no actor for it
+        if _committed_samples(rc.store, alpha) >= upto:        # done before (a rerun): start no actor for it
             return
         writer = store_writer(rc, self.problem, {"method": label, "evaluation": cfg.source})
         t0 = time.perf_counter()
         summary = run_pipeline(rc, progress=self.progress, actors=(writer, self.workers), source=source)
         ray.kill(writer)
         lv = summary["levels"][0]
-        self.say(f"{group}/{label} at alpha {alpha:g}: {lv['solutions']} solutions from {lv['samples']} "
-                 f"initializations [{time.perf_counter() - t0:.0f} s]")
+        self.say(f"{group}/{label} at alpha {alpha:g}{f' (round {r}/{rounds})' if rounds > 1 else ''}: "
+                 f"{lv['solutions']} solutions from {lv['samples']} initializations [{time.perf_counter() - t0:.0f} s]")
 
-    def method(self, label: str, alpha: float, pool: np.ndarray, bandwidth: float, group: str = "methods") -> None:
+    def method(self, label: str, alpha: float, pool: np.ndarray, bandwidth: float, group: str = "methods",
+               share: tuple[int, int] = (1, 1)) -> None:
+        """One method at one level (`run`; share: its first r of R rounds)."""
         cfg = self.cfg
+        run = functools.partial(self.run, share=share)
         if label == "act":
-            return self.run(group, label, "act", alpha, cfg.samples, None)
+            return run(group, label, "act", alpha, cfg.samples, None)
         if label == "us":
             box = us_box(pool)
-            return self.run(group, label, "us", alpha, cfg.samples,
+            return run(group, label, "us", alpha, cfg.samples,
                             lambda a, i, size, seed: (uniform_costates(box, size, np.random.default_rng(seed)), None))
         if label == "reuse":
             lam = reuse_costates(pool)
-            return self.run(group, label, "reuse", alpha, len(lam), _slices(lam, self.batch_size(len(lam))))
+            return run(group, label, "reuse", alpha, len(lam), _slices(lam, self.batch_size(len(lam))))
         if label.startswith("jitter"):
-            return self.run(group, label, "jitter", alpha, cfg.samples if group == "methods"
+            return run(group, label, "jitter", alpha, cfg.samples if group == "methods"
                             else cfg.jitter_selection_samples,
                             lambda a, i, size, seed: (jitter_costates(pool, bandwidth, size,
                                                                       np.random.default_rng(seed)), None))
@@ -141,11 +150,11 @@ class Evaluation:
             starts = continuation_starts(pool)
             rng = np.random.default_rng(cfg_seed(cfg.seed, alpha, label))
             pick = rng.permutation(len(starts))[:cfg.continuation_starts]
-            return self.run(group, label, "continuation", alpha, len(pick),
+            return run(group, label, "continuation", alpha, len(pick),
                             _slices(starts[pick], self.batch_size(len(pick))))
         if label.startswith("dm_w"):
             w, interpolation, k = dm_setting(label)
-            return self.run(group, label, "dm", alpha, cfg.samples,
+            return run(group, label, "dm", alpha, cfg.samples,
                             model_source(self.sampler, cfg.model, cfg.dm_steps, w, interpolation, k), guidance=w,
                             projection_steps=k)
         raise ValueError(f"unknown method {label!r}")
@@ -207,10 +216,14 @@ class Evaluation:
         labels = method_labels(cfg.methods, cfg.dm_guidance, cfg.dm_interpolation, cfg.dm_projection_steps)
         bandwidth = self.choose_bandwidth(training) if "jitter" in labels else None
         group.attrs["jitter_bandwidth"] = bandwidth
-        for alpha in cfg.test_alphas:
-            pool = neighbour_pool(training, alpha)
-            for label in labels:
-                self.method(label, alpha, pool, bandwidth)
+        # The methods take turns, a share of each one's batches per round: the CPU-time figures they are compared
+        # by drift on a shared machine (up to 1.35x between runs here), and a method run whole, one after another,
+        # would carry its slot's drift into every ratio.
+        pools = {alpha: neighbour_pool(training, alpha) for alpha in cfg.test_alphas}
+        for r in range(1, cfg.rounds + 1):
+            for alpha in cfg.test_alphas:
+                for label in labels:
+                    self.method(label, alpha, pools[alpha], bandwidth, share=(r, cfg.rounds))
         self.verify(group, labels)
         if self._own_workers:
             for w in self._workers or []:

@@ -47,6 +47,7 @@ class EvaluationConfig:
     batch_size: int
     workers: int
     max_inflight: int
+    rounds: int                         # the methods take turns: each runs a share of its batches per round
     store: str
     report: str
     seed: int
@@ -93,7 +94,8 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         amortize_levels=top.integer("amortize_levels", 1, 10**6),
         hypervolume_reference=top.vector("hypervolume_reference", 2),
         batch_size=top.integer("batch_size", 1, 1_000_000), workers=top.integer("workers", 1, 10_000),
-        max_inflight=top.integer("max_inflight", 1, 100_000), store=store or top.string("store"),
+        max_inflight=top.integer("max_inflight", 1, 100_000), rounds=top.integer("rounds", 1, 1000),
+        store=store or top.string("store"),
         report=top.string("report"), seed=top.integer("seed", 0, 2**63 - 1))
     upper_path_only(top, "screen_delta", top.raw("screen_delta", None), path_kind)
     known = set(EvaluationConfig.__dataclass_fields__) - {"source", "training"} | {"training_run"}

@@ -26,6 +26,8 @@ path: lower
 batch_size: 2000
 workers: 64
 max_inflight: 128
+rounds: 1                            # one turn: dedicated nodes, and a share of 100-150 batches would be one wave
+                                     # of the 64 workers or less, partly idle at its end
 store: out/evaluations/europa_paper.zarr
 report: out/evaluations/europa_paper
 seed: 0

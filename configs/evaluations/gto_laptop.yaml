@@ -52,6 +52,10 @@ screen_delta: {us: 0.075, act: 0.075, jitter: 0.075, dm: 0.1}
 batch_size: 250
 workers: 2
 max_inflight: 4
+rounds: 3                            # the methods take turns, a third of each one's batches per turn (DM, US,
+                                     # ACT, JITTER: 2 of 6, one per worker): on this shared VM a core-minute
+                                     # drifts up to 1.35x between runs, and a method run whole carries its slot's
+                                     # drift into every ratio
 store: out/evaluations/gto_laptop.zarr
 report: out/evaluations/gto_laptop
 seed: 0

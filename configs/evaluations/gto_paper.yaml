@@ -24,6 +24,8 @@ solver_tol: 1.0e-7                   # as configs/evaluations/gto_laptop.yaml
 batch_size: 1000
 workers: 64
 max_inflight: 128
+rounds: 1                            # one turn: dedicated nodes, and a share of 100-150 batches would be one wave
+                                     # of the 64 workers or less, partly idle at its end
 store: out/evaluations/gto_paper.zarr
 report: out/evaluations/gto_paper
 seed: 0

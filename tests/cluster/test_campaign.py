@@ -32,7 +32,7 @@ def _write(d, name="campaign", evaluation_over=None, **over):
           "samples": 300, "methods": ["act", "dm"], "dm_guidance": [0], "dm_steps": 5,
           "jitter_bandwidths": [1e-3], "jitter_holdout": 0.95, "jitter_selection_samples": 150,
           "distinct_fraction": 1e-3, "amortize_levels": 10, "hypervolume_reference": [150, 450],
-          "batch_size": 150, "workers": 2, "max_inflight": 4, "store": "unused", "report": "unused", "seed": 0,
+          "batch_size": 150, "workers": 2, "max_inflight": 4, "rounds": 2, "store": "unused", "report": "unused", "seed": 0,
           **(evaluation_over or {})}
     (d / f"{name}_evaluation.yaml").write_text(yaml.safe_dump(ev))
     trainer_cfg = d / "tiny.yaml"

@@ -1,6 +1,7 @@
 """The evaluation on real parts: a real (tiny) training store from ACT on local Ray, a model trained in a
 TrainerActor, every lower-path method through the SearchWorkers into one evaluation store, the DOP853 re-check,
 the tables and the report; resume after kill -9; bad configs refused before anything is written."""
+import io
 import os
 import signal
 import subprocess
@@ -44,7 +45,7 @@ def _config(d, store, trainer_cfg, name="eval", **over):
            "test_alphas": [0.97], "samples": 300, "methods": ["us", "act", "reuse", "jitter", "dm"],
            "dm_guidance": [0, 1], "dm_steps": 5, "jitter_bandwidths": [1e-3, 3e-3], "jitter_holdout": 0.95,
            "jitter_selection_samples": 150, "distinct_fraction": 1e-3, "amortize_levels": 10,
-           "hypervolume_reference": [150, 450], "batch_size": 150, "workers": 2, "max_inflight": 4,
+           "hypervolume_reference": [150, 450], "batch_size": 150, "workers": 2, "max_inflight": 4, "rounds": 1,
            "store": str(d / f"{name}.zarr"), "report": str(d / f"{name}_report"), "seed": 0, **over}
     path = d / f"{name}.yaml"
     path.write_text(yaml.safe_dump({k: v for k, v in cfg.items() if v is not None}))      # None: key left out
@@ -53,14 +54,16 @@ def _config(d, store, trainer_cfg, name="eval", **over):
 
 @pytest.fixture(scope="module")
 def evaluated(training):
+    """Every lower-path method in two rounds; (config, tables, the progress lines)."""
     d, store, trainer_cfg = training
-    cfg = load_evaluation_config(_config(d, store, trainer_cfg))
-    tables = Evaluation(cfg, progress=None).run_all()
-    return cfg, tables
+    cfg = load_evaluation_config(_config(d, store, trainer_cfg, rounds=2))
+    log = io.StringIO()
+    tables = Evaluation(cfg, progress=log).run_all()
+    return cfg, tables, log.getvalue().splitlines()
 
 
 def test_every_method_gets_its_initializations_through_the_same_path(evaluated):
-    cfg, tables = evaluated
+    cfg, tables, _ = evaluated
     table = tables["levels"]["0.97"]
     assert list(table) == method_labels(cfg.methods, cfg.dm_guidance) == ["us", "act", "reuse", "jitter",
                                                                          "dm_w0", "dm_w1"]
@@ -79,8 +82,19 @@ def test_every_method_gets_its_initializations_through_the_same_path(evaluated):
     assert table["reuse"]["novel_distinct"] == 0          # a reused solution is a training solution
 
 
+def test_the_methods_take_turns_a_share_of_their_batches_per_round(evaluated):
+    cfg, tables, log = evaluated
+    done = [line.split(": ")[1] for line in log if line.startswith("evaluate: methods/")]
+    labels = list(tables["levels"]["0.97"])
+    # every method's first round before any second one, in the config's order each round
+    assert done == [f"methods/{m} at alpha 0.97 (round {r}/2)" for r in (1, 2) for m in labels]
+    # the first round drew whole batches: 2 of 4 (300 initializations in batches of 75), REUSE's pool likewise
+    first = {line.split(": ")[1]: line for line in log if "(round 1/2)" in line}
+    assert " from 150 initializations " in first["methods/act at alpha 0.97 (round 1/2)"]
+
+
 def test_every_stored_solution_rechecks_with_the_reference(evaluated):
-    cfg, _ = evaluated
+    cfg, _, _ = evaluated
     group = zarr.open_group(cfg.store, mode="r")
     verification = group.attrs["verification"]
     assert set(verification) == set(method_labels(cfg.methods, cfg.dm_guidance))
@@ -92,7 +106,7 @@ def test_every_stored_solution_rechecks_with_the_reference(evaluated):
 
 
 def test_rerun_redoes_nothing(evaluated):
-    cfg, tables = evaluated
+    cfg, tables, _ = evaluated
     before = {label: len(SolutionStore.open(f"{cfg.store}/methods/{label}").batches())
               for label in tables["levels"]["0.97"]}
     t0 = time.perf_counter()
@@ -105,7 +119,7 @@ def test_rerun_redoes_nothing(evaluated):
 
 def test_report_writes_tables_and_figures(evaluated, tmp_path):
     from analysis.report import write_report
-    cfg, tables = evaluated
+    cfg, tables, _ = evaluated
     path = write_report(cfg.store, tmp_path / "report")
     text = path.read_text()
     assert "## alpha = 0.97" in text and "| dm_w0 |" in text and "| reuse |" in text
@@ -124,9 +138,9 @@ def _evaluate(*args, **kw):
 
 def test_kill_minus_9_and_rerun_finishes_without_duplicates(evaluated, training, ray_address):
     d, store, trainer_cfg = training
-    cfg, tables = evaluated
+    cfg, tables, _ = evaluated
     path = _config(d, store, trainer_cfg, name="killed", model=cfg.model, methods=["act", "jitter", "dm"],
-                   dm_guidance=[0])
+                   dm_guidance=[0], rounds=3)
     proc = _evaluate("--config", path, "--no-report", "--address", ray_address, start_new_session=True)
     act = d / "killed.zarr" / "methods" / "act"
     deadline = time.time() + 240
@@ -146,7 +160,7 @@ def test_kill_minus_9_and_rerun_finishes_without_duplicates(evaluated, training,
         b = SolutionStore.open(str(d / "killed.zarr" / "methods" / label)).batches()
         # 300 initializations in batches of 75 (a quarter each, two workers): none missing, none twice
         assert sorted(b[:, B["batch"]].astype(int)) == list(range(4)), label
-    # the same seeds give the same solutions as the uninterrupted evaluation
+    # the same seeds give the same solutions as the uninterrupted evaluation (in 2 rounds, this one in 3)
     a = SolutionStore.open(str(act)).solutions()
     ref = SolutionStore.open(f"{cfg.store}/methods/act").solutions()
     assert np.array_equal(np.sort(a[:, S["lr1"]]), np.sort(ref[:, S["lr1"]]))
@@ -181,10 +195,12 @@ def test_dm_rows_are_one_per_guidance_interpolation_and_projection_count_and_the
     ({"dm_projection_steps": [10, -1]}, "key 'dm_projection_steps[1]' = -1: allowed: integers in [0, 1000]"),
     ({"screen_delta": {"dm": 2}}, "key 'screen_delta.dm' = 2: allowed range (0.0, 1.0]"),
     ({"screen_delta": {"dm": 0.1}}, "key 'screen_delta' = {'dm': 0.1}: applies to the upper path only"),
+    ({"rounds": 0}, "key 'rounds' = 0: allowed range [1, 1000]"),
+    ({"rounds": None}, "missing key 'rounds'"),
 ])
 def test_bad_evaluation_config_is_one_line_exit_2_and_writes_nothing(training, evaluated, change, message):
     d, store, trainer_cfg = training
-    cfg, _ = evaluated
+    cfg, _, _ = evaluated
     path = _config(d, store, trainer_cfg, name="bad", **{"model": cfg.model, **change})
     before = _listing(store)
     res = _evaluate("--config", path)
