@@ -79,6 +79,8 @@ def write_report(url: str, out: str | Path) -> Path:
     cfg = group.attrs["config"]
     tables = evaluation_tables(url)
     verification = group.attrs.get("verification", {})
+    rounds = cfg.get("rounds", 1)             # stores from before the turns ran each method whole
+    turns = f", the methods taking turns in {rounds} rounds of a share of each one's batches" if rounds > 1 else ""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     lines = [f"# Evaluation: {cfg['problem']} at unseen thrust levels", "",
@@ -87,7 +89,7 @@ def write_report(url: str, out: str | Path) -> Path:
              f"`{cfg['model']}`; evaluation store `{url}`.", "",
              f"Every method had {cfg['samples']} initializations per level (REUSE: every solution of the two "
              f"neighbouring training levels once; CONTINUATION: {cfg['continuation_starts']} of them), through the "
-             f"same screening ({cfg['path']} path) and store. Costs are core-minutes (the batches' worker CPU "
+             f"same screening ({cfg['path']} path) and store{turns}. Costs are core-minutes (the batches' worker CPU "
              f"time) plus the model's sampling CPU time (GPU time on a GPU). Distinct: duplicates merged at "
              f"{cfg['distinct_fraction']:g} of "
              f"the training costates' ranges (inf-norm); novel: farther than that from every training solution. "

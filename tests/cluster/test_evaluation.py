@@ -123,6 +123,7 @@ def test_report_writes_tables_and_figures(evaluated, tmp_path):
     path = write_report(cfg.store, tmp_path / "report")
     text = path.read_text()
     assert "## alpha = 0.97" in text and "| dm_w0 |" in text and "| reuse |" in text
+    assert "the methods taking turns in 2 rounds" in text
     for name in ("dv_tau_alpha_0.97.png", "costates_alpha_0.97.png", "validation_loss.png"):
         assert (tmp_path / "report" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"({name})" in text
