@@ -4,13 +4,16 @@ same run beside it (the ratio and whether both give the same feasible set); with
 run's feasible set (fine grid, dense target set, tolerance 1e-12, every candidate refined, scalar). With
 --sampler dm --model CKPT the samples are the model's (near-feasible ones, which run alongside the target for
 tens of TU: the costly case); with --bound-baseline the same samples screened with the candidates' lower bounds
-from |r|_2 / sqrt(6) alone beside it (the refinements the weighted bound saves). With --coarse-tolerances the coarse
+from |r|_2 / sqrt(6) alone beside it (the refinements the weighted bound saves); with --tree-baseline beside a
+target k-d tree of scipy's default build (median splits, compact nodes). With --coarse-tolerances the coarse
 pass alone at each looser integrator tolerance: its time, and how far its grid states stray from the problem
 tolerance's, everywhere and within NEAR_NU of the target set (what a candidate margin would have to absorb).
 
     .venv/bin/python benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000 --scalar --exact-check
     .venv/bin/python benchmarks/screening.py --alpha 0.9 --samples 600 --sampler dm --model out/models/europa_laptop.pt
     .venv/bin/python benchmarks/screening.py --alpha 0.9 --samples 2000 --sampler dm --bound-baseline \
+        --model out/campaigns/europa_laptop.zarr/models/round_2.pt
+    .venv/bin/python benchmarks/screening.py --alpha 0.75 --samples 2000 --sampler dm --tree-baseline \
         --model out/campaigns/europa_laptop.zarr/models/round_2.pt
     .venv/bin/python benchmarks/screening.py --samples 2000 --coarse-tolerances 1e-9 1e-8 1e-7 1e-6
 """
@@ -99,6 +102,8 @@ def main() -> None:
     ap.add_argument("--exact-check", action="store_true", help="compare the feasible set with a slow exact run")
     ap.add_argument("--bound-baseline", action="store_true",
                     help="also screen with the candidates' bounds from |r|_2 / sqrt(6) alone (no weighted norm)")
+    ap.add_argument("--tree-baseline", action="store_true",
+                    help="also screen with the target's k-d tree in scipy's default build (median splits, compact)")
     ap.add_argument("--coarse-tolerances", type=float, nargs="+", default=[],
                     help="also the coarse pass alone at these integrator tolerances against the problem's")
     args = ap.parse_args()
@@ -129,6 +134,16 @@ def main() -> None:
         out["uniform_bound"] = base
         out["speedup_vs_uniform_bound"] = round(base["ms_per_sample_per_core"] / figures["ms_per_sample_per_core"], 3)
         out["same_feasible_set_as_uniform_bound"] = bool(np.array_equal(base_result["feasible"], result["feasible"]))
+    if args.tree_baseline:
+        from scipy.spatial import cKDTree
+        default = build_scenario(sc.problem)
+        default.target.tree = cKDTree(default.target.states)
+        base = Screener(default)
+        base.screen(lam[:base.problem.lanes], args.alpha, delta)
+        tree_result, tree = timed_screen(base, lam, args.alpha, delta)
+        out["default_tree"] = tree
+        out["speedup_vs_default_tree"] = round(tree["ms_per_sample_per_core"] / figures["ms_per_sample_per_core"], 3)
+        out["same_feasible_set_as_default_tree"] = bool(np.array_equal(tree_result["feasible"], result["feasible"]))
     if args.coarse_tolerances:
         out["coarse_tolerances"] = coarse_tolerances(batch, lam, args.alpha, args.coarse_tolerances)
     if args.exact_check:

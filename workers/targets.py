@@ -26,7 +26,11 @@ class TargetSet:
         self._c_out = CoastFlow(mu).dense(self.reference, -hi)
         self.tau_f = np.linspace(lo, hi, samples, endpoint=period is None)
         self.states = self.at(self.tau_f)
-        self.tree = cKDTree(self.states)
+        # Sliding-midpoint splits into plain nodes: on a curve's samples (an orbit, a manifold arc) its cells hug
+        # the curve, and the screening's queries of the model's co-orbiting samples (~490 near grid points each)
+        # run 2.0-2.1x faster than in the default median-split, compacted tree, to the same answers
+        # (973k queries of Europa's 0.75 samples: 1.22-1.36 s against 2.47-2.69 s).
+        self.tree = cKDTree(self.states, balanced_tree=False, compact_nodes=False)
         self.lower = self.states.min(axis=0)
         self.upper = self.states.max(axis=0)
         # Largest inf-norm gap between a point of the arc and its nearest sample.
