@@ -34,9 +34,10 @@ path: lower                          # the paper's lower path: screening at the 
 batch_size: 1000
 workers: 2
 max_inflight: 4
-rounds: 2                            # the methods take turns, half of each one's batches (4 of 8) per turn: on this
-                                     # shared VM a core-minute drifts up to 1.35x between runs, and within a run
-                                     # a method run whole carries its slot's drift into every ratio
+rounds: 2                            # the methods take turns, half of each one's batches per turn (10 of 20; the
+                                     # demo's 4 of 8): on this shared VM a core-minute drifts up to 1.35x between
+                                     # runs, and within a run a method run whole carries its slot's drift into
+                                     # every ratio
 store: out/evaluations/europa_laptop.zarr
 report: out/evaluations/europa_laptop
 seed: 0
