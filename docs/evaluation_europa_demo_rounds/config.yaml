@@ -1,0 +1,43 @@
+# Europa DRO -> DRO at unseen thrust on a laptop (2 cores): the training store (ACT, lower path, levels 0.6 / 0.7
+# / 0.8 / 1.0, the 0.8 -> 1.0 gap twice as wide as the others) is generated or resumed first, the model trained
+# on it if its checkpoint is missing, then every method screens its initializations at the test levels: 0.9
+# (halfway across the wide gap) and 0.75.
+problem: europa_dro
+training_store: out/campaigns/europa_laptop.zarr/training
+model: out/campaigns/europa_laptop.zarr/models/round_2.pt
+trainer: small                       # trainer config used when the model does not exist yet
+test_alphas: [0.9, 0.75]
+samples: 8000                       # initializations per method and test level (5,000 left ACT with 5-7 solutions:
+                                     # its 95 % interval spanned 5x)
+methods: [us, act, reuse, jitter, continuation, dm]
+dm_guidance: [0, 1]                  # one DM row per guidance strength w (0.5 and 3 fell between / below:
+                                     # docs/evaluation_europa_laptop, 10,000 each)
+dm_interpolation: [none, linear]     # and per alpha_interpolation: the network at the unseen
+                                     # alpha, or linear between the two training levels around it
+                                     # (the model's default: trainer config `small`)
+dm_projection_steps: [20, 40]        # and per Tweedie projection count K after the DDIM steps: against the
+                                     # model's K 10, on the demo's round-2 model (3,000 samples each,
+                                     # docs/dm_projection_europa.jsonl) novel distinct feasible per CPU-minute
+                                     # of sampling and screening at 0.75 w 0 linear K 10 / 20 / 40 / 80: 673 /
+                                     # 739 / 791 / 542; at 0.9 w 1 linear K 10 / 20 / 40: 1,650 / 2,261 / 2,050,
+                                     # w 0 none K 10 / 40: 1,617 / 2,072 (0.75 none: 572 / 529)
+dm_steps: 20                         # DDIM steps (null: the model config's)
+jitter_bandwidths: [3.0e-4, 1.0e-3, 3.0e-3, 1.0e-2]   # Gaussian sd as a fraction of each costate's range
+jitter_holdout: 0.7                  # training level held out to choose the bandwidth (from 0.6 and 0.8)
+jitter_selection_samples: 4000
+continuation_starts: 20             # neighbouring solutions solved at the test level (SLSQP, feasible mode;
+                                     # ~10 core-s each on this horizon)
+distinct_fraction: 1.0e-3            # duplicates merged / novelty at this fraction of the costate ranges
+amortize_levels: 10                  # new levels the training data and training are shared over
+hypervolume_reference: [150, 450]    # (tau_s [TU], dv [m/s]) reference point of the Pareto hypervolume
+path: lower                          # the paper's lower path: screening at the feasibility tolerance
+batch_size: 1000
+workers: 2
+max_inflight: 4
+rounds: 2                            # the methods take turns, half of each one's batches per turn (10 of 20; the
+                                     # demo's 4 of 8), one per worker at a time: on this
+                                     # shared VM a core-minute drifts up to 1.35x between runs, and within a run
+                                     # a method run whole carries its slot's drift into every ratio
+store: out/evaluations/europa_demo_rounds.zarr
+report: out/evaluations/europa_demo_rounds
+seed: 0
