@@ -137,26 +137,26 @@ class Evaluation:
         if label == "us":
             box = us_box(pool)
             return run(group, label, "us", alpha, cfg.samples,
-                            lambda a, i, size, seed: (uniform_costates(box, size, np.random.default_rng(seed)), None))
+                       lambda a, i, size, seed: (uniform_costates(box, size, np.random.default_rng(seed)), None))
         if label == "reuse":
             lam = reuse_costates(pool)
             return run(group, label, "reuse", alpha, len(lam), _slices(lam, self.batch_size(len(lam))))
         if label.startswith("jitter"):
             return run(group, label, "jitter", alpha, cfg.samples if group == "methods"
-                            else cfg.jitter_selection_samples,
-                            lambda a, i, size, seed: (jitter_costates(pool, bandwidth, size,
-                                                                      np.random.default_rng(seed)), None))
+                       else cfg.jitter_selection_samples,
+                       lambda a, i, size, seed: (jitter_costates(pool, bandwidth, size,
+                                                                 np.random.default_rng(seed)), None))
         if label == "continuation":
             starts = continuation_starts(pool)
             rng = np.random.default_rng(cfg_seed(cfg.seed, alpha, label))
             pick = rng.permutation(len(starts))[:cfg.continuation_starts]
             return run(group, label, "continuation", alpha, len(pick),
-                            _slices(starts[pick], self.batch_size(len(pick))))
+                       _slices(starts[pick], self.batch_size(len(pick))))
         if label.startswith("dm_w"):
             w, interpolation, k = dm_setting(label)
             return run(group, label, "dm", alpha, cfg.samples,
-                            model_source(self.sampler, cfg.model, cfg.dm_steps, w, interpolation, k), guidance=w,
-                            projection_steps=k)
+                       model_source(self.sampler, cfg.model, cfg.dm_steps, w, interpolation, k), guidance=w,
+                       projection_steps=k)
         raise ValueError(f"unknown method {label!r}")
 
     # -- stages -----------------------------------------------------------------------------------------------
