@@ -12,9 +12,13 @@ samples: 20000                       # initializations per method and test level
 methods: [us, act, reuse, jitter, continuation, dm]
 dm_guidance: [0, 1]                  # one DM row per guidance strength w (0.5 and 3 fell between / below:
                                      # docs/evaluation_europa_laptop, 10,000 each)
-dm_interpolation: [none, linear]     # and per alpha_interpolation: the network at the unseen
-                                     # alpha, or linear between the two training levels around it
-                                     # (the model's default: trainer config `small`)
+dm_interpolation: [linear]           # alpha_interpolation: linear between the two training levels around
+                                     # the unseen alpha (the model's default, trainer config `small`). The
+                                     # network at alpha itself (none) lost at both levels in every run, each
+                                     # of its four rows to its linear twin (the 2026-12-21 demo,
+                                     # docs/campaign_europa_laptop_9: 0.75 w 0 643 / 579 against 727 / 708
+                                     # distinct per core-minute, 0.9 w 1 646 / 492 against 2,346 / 1,630):
+                                     # its rows cost ~3 min of `make demo`
 dm_projection_steps: [20, 40]        # and per Tweedie projection count K after the DDIM steps: against the
                                      # model's K 10, on the demo's round-2 model (3,000 samples each,
                                      # docs/dm_projection_europa.jsonl) novel distinct feasible per CPU-minute
