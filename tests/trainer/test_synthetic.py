@@ -16,8 +16,7 @@ def model():
     # `small` at a quarter of its width and a higher learning rate (6,000 steps, ~65 s alone against ~140 s at
     # half width): its learned spreads are within 1.6x of the truth (the check's bound 1.8x), the weights within
     # 0.04 (0.05), the energy distance 0.0064 (0.01). One torch thread: as fast as two at this width alone, and
-    # beside the suite's other process (two busy cores) 114 s against 374 s, as OpenMP's spinning threads wait
-    # on each other
+    # beside two busy processes 114 s against 374 s (OpenMP's threads spin waiting for each other)
     return trainer.fit(x, np.repeat(LEVELS, 3000), {"threads": 1, "mlp_width": 64, "learning_rate": 1e-3},
                        progress=None)
 
