@@ -58,6 +58,21 @@ def binomial_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, 
     return float(lo), float(hi)
 
 
+def rate_ratio_interval(k1: int, t1: float, k2: int, t2: float, confidence: float = 0.95) -> tuple[float, float]:
+    """Exact conditional interval of the ratio of two Poisson rates (k1 / t1) / (k2 / t2), counts k over costs t
+    (core-minutes): given k1 + k2, k1 is binomial with p = r1 t1 / (r1 t1 + r2 t2), so the Clopper-Pearson
+    interval of p maps to one of the ratio. With ACT's ~14 solutions at a level the factor "DM per minute over ACT
+    per minute" is known to within ~2x either way; this says how far."""
+    if k1 + k2 == 0:
+        return 0.0, float("inf")
+    lo, hi = binomial_interval(k1, k1 + k2, confidence)
+    scale = t2 / t1
+
+    def odds(p):
+        return float("inf") if p >= 1.0 else p / (1.0 - p)
+    return odds(lo) * scale, odds(hi) * scale
+
+
 def pareto_mask(tof: np.ndarray, dv: np.ndarray) -> np.ndarray:
     """Solutions no other solution beats in both dv and time of flight."""
     order = np.lexsort((dv, tof))

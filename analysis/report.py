@@ -17,7 +17,7 @@ import zarr
 from store.zarr_store import SolutionStore
 
 from .evaluation import SOL, dm_setting
-from .metrics import pareto_mask
+from .metrics import pareto_mask, rate_ratio_interval
 from .plots import _save, plot_loss, plot_transfer
 
 COLUMNS = (("initializations", "initializations", "{:d}"), ("local_over_global_pct", "local/global [%]", "{:.3g}"),
@@ -51,6 +51,24 @@ def _best_dm(table: dict) -> str | None:
     return max(dms, key=lambda m: table[m]["distinct_per_min"] or 0) if dms else None
 
 
+def _cost_min(t: dict) -> float:
+    """A method's cost in a table row: its search core-minutes plus its sampling minutes."""
+    return t["runtime_min"] + t["sampling_min"]
+
+
+def _ratio_interval(a: dict, b: dict, count: str) -> list[float]:
+    """The exact 95 % interval of row a's count per minute over row b's."""
+    return list(rate_ratio_interval(a[count], _cost_min(a), b[count], _cost_min(b)))
+
+
+def _value(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.2f}"
+    if isinstance(v, list):                                # an interval
+        return f"[{v[0]:.2f}, {v[1]:.2f}]"
+    return str(v)
+
+
 def comparisons(table: dict) -> dict:
     """Ratios of the best DM row against ACT and against the best baseline built on stored solutions."""
     dm = _best_dm(table)
@@ -58,14 +76,18 @@ def comparisons(table: dict) -> dict:
         return {}
     d = table[dm]
     out = {"dm": dm}
-    for key in ("distinct_per_min", "novel_per_min"):
+    for key, count in (("distinct_per_min", "distinct"), ("novel_per_min", "novel_distinct")):
         others = {m: t[key] or 0 for m, t in table.items() if m in ("reuse", "jitter", "continuation")}
         if "act" in table and table["act"][key]:
             out[f"{key}_over_act"] = (d[key] or 0) / table["act"][key]
+            if _cost_min(d) > 0:
+                out[f"{key}_over_act_ci95"] = _ratio_interval(d, table["act"], count)
         if others:
             best = max(others, key=others.get)
             out[f"{key}_best_baseline"] = best
             out[f"{key}_over_best_baseline"] = (d[key] or 0) / others[best] if others[best] else None
+            if others[best] and _cost_min(d) > 0:
+                out[f"{key}_over_best_baseline_ci95"] = _ratio_interval(d, table[best], count)
     if "act" in table and table["act"]["dv_mean_mps"] and d["dv_mean_mps"]:
         out["dv_mean_vs_act_pct"] = 100 * (d["dv_mean_mps"] / table["act"]["dv_mean_mps"] - 1)
     return out
@@ -118,8 +140,7 @@ def write_report(url: str, out: str | Path) -> Path:
         cmp_ = comparisons(table)
         if cmp_:
             lines.append("Best DM row " + f"`{cmp_['dm']}`: " + "; ".join(
-                f"{k.replace('_', ' ')} = {v:.2f}" if isinstance(v, float) else f"{k.replace('_', ' ')} = {v}"
-                for k, v in cmp_.items() if k != "dm") + ".")
+                f"{k.replace('_', ' ')} = {_value(v)}" for k, v in cmp_.items() if k != "dm") + ".")
             lines.append("")
         figures += _level_figures(url, cfg, alpha, alpha_s, table, out)
     figures += _model_figures(cfg, out)

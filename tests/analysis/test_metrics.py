@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 from scipy.stats import binom, poisson
 
-from analysis.metrics import binomial_interval, distinct_mask, hypervolume, novel_mask, pareto_mask
+from analysis.metrics import (binomial_interval, distinct_mask, hypervolume, novel_mask, pareto_mask,
+                              rate_ratio_interval)
 
 
 def test_distinct_merges_within_the_fraction_of_each_range_inf_norm():
@@ -33,6 +34,22 @@ def test_binomial_interval_is_the_exact_clopper_pearson_interval(k, n):
         assert binom.sf(k - 1, n, lo) == pytest.approx(0.025, abs=1e-9)
     else:
         assert lo == 0.0
+
+
+def test_rate_ratio_interval_covers_the_true_ratio_of_two_poisson_rates():
+    """Counts at rates r1, r2 over costs t1, t2 (a DM row against ACT's ~14 solutions): the exact conditional
+    interval of (k1 / t1) / (k2 / t2) holds the true r1 / r2 in at least 95 % of draws, and not in nearly all
+    (it is conservative, not vacuous); swapping the rows inverts it."""
+    rng = np.random.default_rng(0)
+    r1, t1, r2, t2 = 40.0, 0.5, 60.0, 0.25                  # expected counts 20 and 15; true ratio 2/3
+    k1, k2 = rng.poisson(r1 * t1, 4000), rng.poisson(r2 * t2, 4000)
+    bounds = np.array([rate_ratio_interval(a, t1, b, t2) for a, b in zip(k1, k2)])
+    covered = np.mean((bounds[:, 0] <= r1 / r2) & (r1 / r2 <= bounds[:, 1]))
+    assert 0.95 <= covered < 0.99, covered
+    lo, hi = rate_ratio_interval(605, 0.95, 14, 0.22)        # the demo's DM K40 row over ACT at 0.75
+    assert lo < (605 / 0.95) / (14 / 0.22) < hi
+    assert rate_ratio_interval(14, 0.22, 605, 0.95) == pytest.approx((1 / hi, 1 / lo))
+    assert rate_ratio_interval(5, 1.0, 0, 1.0)[1] == np.inf
 
 
 def test_binomial_interval_of_rare_successes_is_the_poisson_one():
