@@ -25,8 +25,9 @@ browser:
 	  chromium >/dev/null || { apt-get update -q >/dev/null && apt-get install -y -q --no-install-recommends \
 	  chromium >/dev/null; }; } || echo "chromium not installed: the headless-browser test will be skipped"; }
 
-# Two pytest processes, each test file whole in one (its module fixtures built once), each with its own local Ray:
-# from a fresh clone on 2 cores 749 s against 1,316 s in one process (the suite waits on process and actor start-ups).
+# Two pytest processes, each test file whole in one (its module fixtures built once), each with its own local Ray
+# (workers at niceness 0: tests/conftest.py): from a fresh clone on 2 cores 762-868 s (2026-12-21); one process took
+# 1,316 s and three 1,161 s (the suite waits on process and actor start-ups, and its CPU is the 2 cores).
 test: setup browser
 	$(PY) -m pytest -q -n 2 --dist loadfile
 
