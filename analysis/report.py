@@ -76,17 +76,18 @@ def comparisons(table: dict) -> dict:
         return {}
     d = table[dm]
     out = {"dm": dm}
+    priced = _cost_min(d) > 0                   # the intervals divide by the DM row's cost
     for key, count in (("distinct_per_min", "distinct"), ("novel_per_min", "novel_distinct")):
         others = {m: t[key] or 0 for m, t in table.items() if m in ("reuse", "jitter", "continuation")}
         if "act" in table and table["act"][key]:
             out[f"{key}_over_act"] = (d[key] or 0) / table["act"][key]
-            if _cost_min(d) > 0:
+            if priced:
                 out[f"{key}_over_act_ci95"] = _ratio_interval(d, table["act"], count)
         if others:
             best = max(others, key=others.get)
             out[f"{key}_best_baseline"] = best
             out[f"{key}_over_best_baseline"] = (d[key] or 0) / others[best] if others[best] else None
-            if others[best] and _cost_min(d) > 0:
+            if others[best] and priced:
                 out[f"{key}_over_best_baseline_ci95"] = _ratio_interval(d, table[best], count)
     if "act" in table and table["act"]["dv_mean_mps"] and d["dv_mean_mps"]:
         out["dv_mean_vs_act_pct"] = 100 * (d["dv_mean_mps"] / table["act"]["dv_mean_mps"] - 1)
