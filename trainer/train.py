@@ -130,6 +130,9 @@ class TrainConfig:
     checkpoint_min_s: float = 0.0       # seconds at least between two resumable checkpoints (but the last)
     alpha_interpolation: str = "none"   # linear: between two training levels, the conditional noise prediction is
                                         # interpolated between theirs (Model.condition_mix)
+    balance_feature: str | None = None  # rows drawn with balance_weights over this feature's bins per level ...
+    balance_power: float = 0.0          # ... weight count^-power (0: uniform, the paper) ...
+    balance_bins: int = 10              # ... in this many equal-width bins of the level's range
 
 
 def _parse(sec: Section) -> TrainConfig:
@@ -167,11 +170,41 @@ def _parse(sec: Section) -> TrainConfig:
         sample_precision=sec.string("sample_precision", PRECISIONS),
         sample_temperature=sec.number("sample_temperature", 0, 2, lo_open=True),
         checkpoint_min_s=sec.number("checkpoint_min_s", 0, 86_400),
-        alpha_interpolation=sec.string("alpha_interpolation", INTERPOLATIONS))
+        alpha_interpolation=sec.string("alpha_interpolation", INTERPOLATIONS),
+        balance_feature=_optional_name(sec, "balance_feature"),
+        balance_power=sec.number("balance_power", 0, 4, default=0.0),
+        balance_bins=sec.integer("balance_bins", 1, 10_000, default=10))
     if cfg.projection_level > cfg.diffusion_steps:
         raise sec.fail("projection_level", cfg.projection_level,
                        f"must be at most diffusion_steps = {cfg.diffusion_steps}")
     return cfg
+
+
+def _optional_name(sec: Section, key: str) -> str | None:
+    v = sec.raw(key, None)
+    if v is not None and not (isinstance(v, str) and v):
+        raise sec.fail(key, v, "must be a feature name or null")
+    return v
+
+
+def balance_weights(values: np.ndarray, alphas: np.ndarray, bins: int, power: float) -> np.ndarray:
+    """Per-row draw weights that flatten each level's distribution of one feature: within a level, rows fall in
+    `bins` equal-width bins of that level's range and weigh count^-power (0: all 1), scaled so that every level
+    keeps its number of rows as its total weight. Why: one family can dominate a level (Europa's direct
+    transfers, tau_s ~ 40 / alpha, are 75-80 % of the loop's rows), and a model trained on that spends most of its
+    samples there, where at an unseen level they rarely convert."""
+    w = np.ones(len(values))
+    if power == 0:
+        return w
+    for level in np.unique(alphas):
+        on = np.flatnonzero(alphas == level)
+        v = values[on]
+        lo, hi = v.min(), v.max()
+        b = np.minimum(((v - lo) / (hi - lo) * bins).astype(int), bins - 1) if hi > lo else np.zeros(len(v), int)
+        counts = np.bincount(b, minlength=bins)
+        wl = counts[b].astype(float) ** -power
+        w[on] = wl * len(on) / wl.sum()
+    return w
 
 
 def load_config(config: str | dict | TrainConfig) -> TrainConfig:
@@ -417,6 +450,8 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     alpha_range = tuple(alpha_range) if alpha_range is not None else (float(alphas.min()), float(alphas.max()))
     meta = {"problem": problem, "features": feature_names, "dropped_outliers": int((~keep).sum()),
             "samples": len(features), "levels": sorted(set(np.round(alphas, 9).tolist()))}
+    balanced = cfg.balance_power > 0 and cfg.balance_feature in (feature_names or [])
+    meta["balanced_on"] = cfg.balance_feature if balanced else None
     z = torch.tensor(norm.to_unit(features[keep]), dtype=torch.float32)
     a = torch.tensor((alphas[keep] - alpha_range[0]) / (alpha_range[1] - alpha_range[0]
                      if alpha_range[1] > alpha_range[0] else 1.0), dtype=torch.float32)
@@ -446,6 +481,11 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
         torch.set_rng_state(state["train"]["torch_rng"])
     diffusion = Diffusion(net, CosineSchedule(cfg.diffusion_steps), cfg.p_uncond)
     zt, at = z[tr].to(device), a[tr].to(device)
+    draw_weights = None
+    if balanced:            # on the training rows (the validation rows keep the data's own distribution)
+        col = feature_names.index(cfg.balance_feature)
+        draw_weights = torch.tensor(balance_weights(features[keep][tr, col], alphas[keep][tr], cfg.balance_bins,
+                                                    cfg.balance_power))
     zv, av = z[val].to(device), a[val].to(device)
     net_params = list(net.parameters())
     ema_params = list(ema.parameters()) if ema is not None else []
@@ -464,7 +504,8 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     for epoch in range(start, total):
         t0 = time.perf_counter()
         net.train()
-        order = torch.randperm(len(zt), device="cpu").to(device)
+        order = (torch.randperm(len(zt), device="cpu") if draw_weights is None
+                 else torch.multinomial(draw_weights, len(zt), replacement=True)).to(device)
         losses = []
         for i in range(0, len(zt), cfg.batch_size):
             idx = order[i:i + cfg.batch_size]

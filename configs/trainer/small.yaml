@@ -32,6 +32,12 @@ sample_temperature: 1.0        # sd of the initial noise z_N (< 1: nearer the mo
 alpha_interpolation: linear    # between two training levels: their noise predictions interpolated linearly
                                # (Model.condition_mix; Europa 0.8 held out of training: 10.7 -> 16.2 % at w 0; GTO's
                                # 0.6-1.0 gap: worse); none: the network at the unseen alpha itself
+balance_feature: tau_s         # rows drawn flat over each level's tau_s (10 bins, weight count^-1), not as stored:
+balance_power: 1.0             # Europa's direct transfers (tau_s ~ 40 / alpha) are 75-80 % of the loop's rows and
+balance_bins: 10               # convert at an unseen level ~0.05 %, the longer co-orbiting ones 20-47 %; held out
+                               # (0.8): 18.6 -> 59.7 % feasible at w 0, novel distinct 546 -> 1,379 of 3,000
+                               # (power 2: 1,369), val loss 0.131 -> 0.223 (trainer.train.balance_weights; GTO's
+                               # features hold no tau_s: there the rows are drawn as stored)
 normalization_percentile: 0.1  # per-feature bounds at the 0.1 / 99.9 percentiles ...
 normalization_margin: 0.05     # ... widened by 5% of their range; rows outside are dropped (and counted)
 validation_fraction: 0.1       # 9:1 split

@@ -7,6 +7,7 @@ import torch
 
 import trainer
 from trainer.mlp import MLPDenoiser
+from trainer.train import balance_weights
 from trainer.unet1d import UNet1D
 from workers.config import ConfigError
 
@@ -408,3 +409,35 @@ def test_separated_samples_are_apart_deterministic_and_keep_the_count(tiny_model
     assert np.array_equal(apart[:1], crowded[:1])                   # the first draw's rows come first
     capped = cold.sample(0.5, 200, seed=3, projection=(0, 0), separation=0.5)   # a box holds few that far apart
     assert capped.shape == (200, 6) and np.all(np.isfinite(capped))
+
+
+def test_balance_weights_flatten_each_level_and_keep_its_total():
+    values = np.r_[np.zeros(90), np.ones(10), np.full(50, 3.0)]
+    alphas = np.r_[np.full(100, 0.5), np.full(50, 0.9)]
+    w = balance_weights(values, alphas, 10, 1.0)
+    assert np.isclose(w[:90].sum(), 50) and np.isclose(w[90:100].sum(), 50)   # each bin half of its level
+    assert np.allclose(w[100:], 1.0)                                          # one value: nothing to flatten
+    half = balance_weights(values, alphas, 10, 0.5)
+    assert np.isclose(half[:100].sum(), 100) and 1 < half[95] / half[0] < w[95] / w[0]
+    assert np.array_equal(balance_weights(values, alphas, 10, 0.0), np.ones(150))
+
+
+def test_balanced_training_samples_a_rare_family_as_often_as_the_common_one():
+    """Nine in ten rows of a level near -1 in the first feature, one in ten near +1: trained on the rows as they
+    are the model draws the rare family about as rarely, balanced on that feature about half the time."""
+    rng = np.random.default_rng(0)
+    n = 2000
+    first = np.where(rng.random(n) < 0.1, 1.0, -1.0) + 0.02 * rng.normal(size=n)
+    feats, alphas = np.c_[first, 0.1 * rng.normal(size=(n, 2))], np.full(n, 0.5)
+    cfg = {**TINY, "mlp_width": 64, "mlp_depth": 2, "min_steps": 1500, "projection_steps": 0}
+    shares = {}
+    for power in (0.0, 1.0):
+        model = trainer.fit(feats, alphas, {**cfg, "balance_feature": "t", "balance_power": power},
+                            feature_names=["t", "u", "v"], progress=None)
+        assert model.meta["balanced_on"] == ("t" if power else None)
+        shares[power] = float(np.mean(model.sample(0.5, 2000, seed=0)[:, 0] > 0))
+    assert shares[0.0] < 0.2 and 0.35 < shares[1.0] < 0.65, shares
+    with pytest.raises(ConfigError, match="balance_power"):
+        trainer.load_config({"balance_power": -1})
+    with pytest.raises(ConfigError, match="balance_feature"):
+        trainer.load_config({"balance_feature": 3})
