@@ -155,7 +155,11 @@ def _sampler_sentence(cfg: dict) -> str:
     """The model's sampler settings (the checkpoint config's where the evaluation leaves them open)."""
     steps = cfg.get("dm_steps")
     steps_s = f"{steps} DDIM steps" if steps is not None else "the DDIM steps of its config"
-    return f" The model's sampler: {steps_s}, then the Tweedie projections of its config (a row's _k<K>: K of them)."
+    sep = cfg.get("dm_separation") or 0
+    apart = (f"; each sample drawn again while within {sep:g} of the model's span of an earlier one in the costates"
+             if sep else "")
+    return (f" The model's sampler: {steps_s}, then the Tweedie projections of its config (a row's _k<K>: K of "
+            f"them){apart}.")
 
 
 def _upper_path_sentence(cfg: dict) -> str:

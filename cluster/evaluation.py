@@ -155,7 +155,8 @@ class Evaluation:
         if label.startswith("dm_w"):
             w, interpolation, k = dm_setting(label)
             return run(group, label, "dm", alpha, cfg.samples,
-                       model_source(self.sampler, cfg.model, cfg.dm_steps, w, interpolation, k), guidance=w,
+                       model_source(self.sampler, cfg.model, cfg.dm_steps, w, interpolation, k, cfg.dm_separation),
+                       guidance=w,
                        projection_steps=k)
         raise ValueError(f"unknown method {label!r}")
 

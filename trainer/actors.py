@@ -93,12 +93,14 @@ def fit_in_actor(store_url: str, config, out: str, samplers=("act",), epochs: in
 @dataclass(frozen=True)
 class ModelSpec:
     """Which model a SamplerActor samples: a checkpoint (path or URL), DDIM steps (... the checkpoint config's,
-    None DDPM), guidance w, alpha_interpolation and Tweedie projection count K (None: the config's)."""
+    None DDPM), guidance w, alpha_interpolation, Tweedie projection count K (None: the config's) and the
+    separation of Model.sample (0: none)."""
     path: str
     steps: object = ...             # int, None or ...
     guidance: float | None = None
     interpolation: str | None = None
     projection_steps: int | None = None
+    separation: float = 0.0
 
 
 class SamplerActor:
@@ -119,7 +121,8 @@ class SamplerActor:
     def costates(self, spec: ModelSpec, alpha: float, n: int, seed: int) -> np.ndarray:
         model = self._load(spec.path)
         x = model.sample(alpha, n, steps=spec.steps, guidance=spec.guidance, seed=seed,
-                         interpolation=spec.interpolation, projection=model.projection(spec.projection_steps))
+                         interpolation=spec.interpolation, projection=model.projection(spec.projection_steps),
+                         separation=spec.separation)
         return costates_from_features(self._problem, x)
 
     def costates_timed(self, spec: ModelSpec, alpha: float, n: int, seed: int) -> tuple[np.ndarray, float]:

@@ -194,6 +194,7 @@ def test_dm_rows_are_one_per_guidance_interpolation_and_projection_count_and_the
     ({"solver_tol": {"jitter": 1e-3}}, "key 'solver_tol.jitter' = 0.001: allowed range [1e-16, 1e-06]"),
     ({"dm_interpolation": ["linear", "cubic"]}, "dm_interpolation[1]' = 'cubic': allowed values: none, linear"),
     ({"dm_projection_steps": [10, -1]}, "key 'dm_projection_steps[1]' = -1: allowed: integers in [0, 1000]"),
+    ({"dm_separation": 0.5}, "key 'dm_separation' = 0.5: allowed range [0, 0.1]"),
     ({"screen_delta": {"dm": 2}}, "key 'screen_delta.dm' = 2: allowed range (0.0, 1.0]"),
     ({"screen_delta": {"dm": 0.1}}, "key 'screen_delta' = {'dm': 0.1}: applies to the upper path only"),
     ({"rounds": 0}, "key 'rounds' = 0: allowed range [1, 1000]"),

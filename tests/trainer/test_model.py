@@ -409,6 +409,12 @@ def test_separated_samples_are_apart_deterministic_and_keep_the_count(tiny_model
     assert np.array_equal(apart[:1], crowded[:1])                   # the first draw's rows come first
     capped = cold.sample(0.5, 200, seed=3, projection=(0, 0), separation=0.5)   # a box holds few that far apart
     assert capped.shape == (200, 6) and np.all(np.isfinite(capped))
+    # with costate names, the separation is over the costates alone: where solutions count as duplicates
+    named = trainer.Model(cold.net, cold.config, cold.normalizer, cold.alpha_range,
+                          {**model.meta, "features": ["tau_s", "tau_f", "lr1", "lr2", "lv1", "lv2"]}, model.history)
+    costates_apart = named.sample(0.5, 200, seed=3, projection=(0, 0), separation=5e-3)
+    costates = np.r_[0, 0, 1, 1, 1, 1]                              # the distance over the last four columns
+    assert closest(crowded * costates) < 5e-3 <= closest(costates_apart * costates)
 
 
 def test_balance_weights_flatten_each_level_and_keep_its_total():
