@@ -26,6 +26,8 @@ dm_projection_steps: [20, 40]        # and per Tweedie projection count K after 
                                      # 739 / 791 / 542; at 0.9 w 1 linear K 10 / 20 / 40: 1,650 / 2,261 / 2,050,
                                      # w 0 none K 10 / 40: 1,617 / 2,072 (0.75 none: 572 / 529)
 dm_steps: 20                         # DDIM steps (null: the model config's)
+dm_separation: 0                     # > 0: each batch's samples drawn this fraction of the model's span apart in the
+                                     # costates (1e-3: 1.05-1.08x per core-minute, within noise: README)
 jitter_bandwidths: [3.0e-4, 1.0e-3, 3.0e-3, 1.0e-2]   # Gaussian sd as a fraction of each costate's range
 jitter_holdout: 0.7                  # training level held out to choose the bandwidth (from 0.6 and 0.8)
 jitter_selection_samples: 4000
