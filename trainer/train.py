@@ -264,9 +264,8 @@ SEPARATION_DRAWS = 8          # separated(): at most this many draws per sample 
 def separated(z: np.ndarray, draw, radius: float, max_draws: int = SEPARATION_DRAWS,
               cols: list[int] | None = None) -> np.ndarray:
     """len(z) rows, none closer than radius (inf-norm over the columns cols, None: all) to an earlier one: the
-    rows of z in order, a row that is
-    closer replaced by further draws (draw(k): k more rows) until len(z) are kept or max_draws x len(z) rows were
-    drawn; then dropped rows fill the rest, in the order drawn. Why: a model's samples between distant training
+    rows of z in order, a row that is closer replaced by further draws (draw(k): k more rows) until len(z) are
+    kept or max_draws x len(z) rows were drawn; then dropped rows fill the rest, in the order drawn. Why: a model's samples between distant training
     levels crowd (GTO, 0.8 between 0.6 and 1.0: 544 of 1,500 kept at 1e-3 of the unit box), and starts that close
     converge to one solution, so a crowded sample costs a screening and a solve for a duplicate."""
     n = len(z)
