@@ -9,13 +9,12 @@ import numpy as np
 import torch
 
 from store.zarr_store import SOLUTION_COLUMNS, SolutionStore
-from workers.problem import MODEL_FEATURES, Problem, load_problem
+from workers.problem import COSTATE_FEATURES, Problem, load_problem
 
 from .rows import training_rows
 from .train import fit
 
 _COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
-LAMBDA = MODEL_FEATURES[2:]                      # lambda_r0, lambda_v0
 
 
 def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation: float | None = None,
@@ -52,6 +51,6 @@ def costates_from_features(problem: Problem, x: np.ndarray) -> np.ndarray:
     lam = np.zeros((len(x), 7))
     lam[:, 6] = -1.0
     for j, name in enumerate(problem.features):
-        if name in LAMBDA:
-            lam[:, LAMBDA.index(name)] = x[:, j]
+        if name in COSTATE_FEATURES:
+            lam[:, COSTATE_FEATURES.index(name)] = x[:, j]
     return lam

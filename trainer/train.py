@@ -19,7 +19,7 @@ import torch
 
 from analysis.metrics import distinct_mask
 from workers.config import ConfigError, Section, read_yaml
-from workers.problem import MODEL_FEATURES
+from workers.problem import COSTATE_FEATURES
 from workers.progress import report
 
 from . import INTERPOLATIONS
@@ -265,9 +265,10 @@ def separated(z: np.ndarray, draw, radius: float, max_draws: int = SEPARATION_DR
               cols: list[int] | None = None) -> np.ndarray:
     """len(z) rows, none closer than radius (inf-norm over the columns cols, None: all) to an earlier one: the
     rows of z in order, a row that is closer replaced by further draws (draw(k): k more rows) until len(z) are
-    kept or max_draws x len(z) rows were drawn; then dropped rows fill the rest, in the order drawn. Why: a model's samples between distant training
-    levels crowd (GTO, 0.8 between 0.6 and 1.0: 544 of 1,500 kept at 1e-3 of the unit box), and starts that close
-    converge to one solution, so a crowded sample costs a screening and a solve for a duplicate."""
+    kept or max_draws x len(z) rows were drawn; then dropped rows fill the rest, in the order drawn. Why: a
+    model's samples between distant training levels crowd (GTO, 0.8 between 0.6 and 1.0: 544 of 1,500 kept at 1e-3
+    of the unit box), and starts that close converge to one solution, so a crowded sample costs a screening and a
+    solve for a duplicate."""
     n = len(z)
     kept, dropped, drawn = z[:0], [], 0
     pending = z
@@ -337,9 +338,9 @@ class Model:
         progress: a stream for one progress update per batch; interpolation: alpha_interpolation instead of the
         config's (condition_mix); separation: a sample closer than this fraction of the normaliser's span
         (inf-norm over the costate features, the space where solutions count as duplicates; all features where
-        the model's names are unknown) to an earlier one of the call is drawn again (separated). The n samples are drawn in batches of
-        `batch`, whose activations stay in the CPU's cache (4096: 1.6x faster than 50,000 at once on this
-        machine)."""
+        the model's names are unknown) to an earlier one of the call is drawn again (separated). The n samples
+        are drawn in batches of `batch`, whose activations stay in the CPU's cache (4096: 1.6x faster than 50,000
+        at once on this machine)."""
         steps = self.config.sample_steps if steps is ... else steps
         if projection is None:
             projection = self.projection()
@@ -374,7 +375,7 @@ class Model:
         z = draw(n, trace)
         if separation > 0:
             names = self.meta.get("features") or []
-            cols = [j for j, f in enumerate(names) if f in MODEL_FEATURES[2:]] or None     # the costates
+            cols = [j for j, f in enumerate(names) if f in COSTATE_FEATURES] or None
             z = separated(z, lambda k: draw(k, None), 2 * separation, cols=cols)     # the unit box spans 2
         return self.normalizer.from_unit(z)
 

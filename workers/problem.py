@@ -26,6 +26,7 @@ SCREEN_DELTA_RANGE = (0.0, 1.0)                              # upper path: allow
                                                              # (open below)
 # columns of the solution table a diffusion model may learn (configs/problems/*.yaml `model.features`)
 MODEL_FEATURES = ("tau_s", "tau_f", "lr1", "lr2", "lr3", "lv1", "lv2", "lv3")
+COSTATE_FEATURES = MODEL_FEATURES[2:]                        # lambda_r0, lambda_v0 among them
 
 
 def known_problems() -> list[str]:
