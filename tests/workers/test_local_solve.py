@@ -145,7 +145,8 @@ def test_stall_budget_ends_a_hopeless_solve_and_leaves_a_good_one_unchanged(euro
     cut = solver.solve(far, *args, mode="feasible", stall=20)
     assert full.status == "eval_limit" and full.evaluations > 200
     assert cut.status == "stalled" and cut.status in STATUSES and 20 < cut.evaluations < 60
-    assert cut.violation > 1e-4 and cut.time_s < full.time_s / 3
+    # Evaluations, not wall time: the cost the budget saves, without the noise of a shared CPU.
+    assert cut.violation > 1e-4 and cut.evaluations < full.evaluations / 3
     near = _perturbed(lam, 3e-4, 2)
     a = solver.solve(near, *args, mode="optimal", stall=0, time_limit=10.0, max_eval=150)
     b = solver.solve(near, *args, mode="optimal", stall=20, time_limit=10.0, max_eval=150)
