@@ -110,6 +110,25 @@ class OptimalFlow:
             self.ta.propagate_until(float(t))
         return self.ta.state.copy()
 
+    def states_at(self, y0s: np.ndarray, t0s: np.ndarray, ts: np.ndarray, tmax: float) -> np.ndarray:
+        """state_at for each row: (n, 14) states at ts from y0s (n, 14) at t0s, states this flow reached (the
+        screening's grid states), so the start checks of state_at are skipped: they cost more than a short
+        propagation."""
+        y0s = np.asarray(y0s, dtype=float)
+        sigma = np.linalg.norm(y0s[:, 10:13], axis=1) + y0s[:, 13] * y0s[:, 6] / self.problem.c > 0
+        out = y0s.copy()
+        ta = self.ta
+        self._events["switches"] = []
+        for j in np.flatnonzero(ts > t0s):
+            ta.time = float(t0s[j])
+            ta.state[:] = y0s[j]
+            ta.pars[:] = [tmax, 1.0 if sigma[j] else 0.0]
+            ta.reset_cooldowns()
+            ta.propagate_until(float(ts[j]))
+            out[j] = ta.state
+        self._events["stop"] = DONE
+        return out
+
     def grid(self, y0, times: np.ndarray, tmax: float):
         """States (k, 14) at the first k grid times reached (times[0] = start), the stop time and status.
         Cheaper than dense output; used for the coarse screening scan."""

@@ -23,6 +23,11 @@ from .scenario import Scenario
 
 RESULT_FIELDS = ("delta_min", "tau_s", "tau_f", "m_f", "dv_mps", "impact", "feasible")
 SUB_BATCH = 64             # samples screened together: 16-64 cost ~0.5 ms each in matching, 2,048 cost 1.4
+REFINE_GROUP = 512         # samples whose refinements step together (their grid states kept until then: ~40 MB for
+                           # the model's co-orbiting Europa samples), so a step's numpy overheads are shared by more
+                           # runs: the model's 2,000 samples at 0.75 refine in 1.7 s against 3.2 in groups of 64,
+                           # but the candidate search's fresh arrays then cost ~0.5 s more (1,024 samples, three
+                           # turns each: 4.32 against 4.47 s in all)
 REFINE_GAIN = 1e-6         # a refinement stops once a step gains less than this share of delta
 REFINE_TRUST = 1e-9        # ... or once its trust range [TU] is this small: the state moves < 1e-9 NU
 GRID_SAFETY = 1.5          # the bound uses rates at grid points; rates between them may be a little larger
@@ -53,40 +58,48 @@ _Q = 1 - _E                                            # the free variable along
 
 
 def minimax_step(c: np.ndarray, A: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """argmin_p max_k |c_k + (A p)_k| subject to |p_j| <= box_j, for c (6,), A (6, 2): a 3-variable LP
-    (p, t) whose optimum lies at a vertex. Every vertex's p is computed at once (80 interior points, each a
-    2x2 system by Cramer's rule; 120 edge points, each one division; 4 corners) and the objective evaluated at
-    those inside the box: the smallest is the LP's optimum (204 candidates; enumerating all triples of the 16
-    constraints with a feasibility test each cost 2.5x as much)."""
-    u = A[_I] - _SJ[:, None] * A[_J]                 # f_i = s_j f_j  ->  u . p = g
-    v = A[_I] - _SL[:, None] * A[_L]                 # f_i = s_l f_l  ->  v . p = h
-    g, h = _SJ * c[_J] - c[_I], _SL * c[_L] - c[_I]
-    det = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    """argmin_p max_k |c_k + (A p)_k| subject to |p_j| <= box_j, for c (6,), A (6, 2), box (2,), or a stack of
+    them ((n, 6), (n, 6, 2), (n, 2) -> (n, 2)): a 3-variable LP (p, t) whose optimum lies at a vertex. Every
+    vertex's p is computed at once (80 interior points, each a 2x2 system by Cramer's rule; 120 edge points,
+    each one division; 4 corners) and the objective evaluated at those inside the box: the smallest is the LP's
+    optimum (204 candidates; enumerating all triples of the 16 constraints with a feasibility test each cost
+    2.5x as much)."""
+    if np.ndim(c) == 1:
+        return minimax_step(c[None], A[None], np.asarray(box)[None])[0]
+    c, box = c[:, :, None], box[:, None, :]                     # (n, 6, 1), (n, 1, 2)
+    u = A[:, _I] - _SJ[:, None] * A[:, _J]           # f_i = s_j f_j  ->  u . p = g
+    v = A[:, _I] - _SL[:, None] * A[:, _L]           # f_i = s_l f_l  ->  v . p = h
+    g, h = _SJ * c[:, _J, 0] - c[:, _I, 0], _SL * c[:, _L, 0] - c[:, _I, 0]
+    det = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
     ok = np.abs(det) > 1e-14
     inv = 1.0 / np.where(ok, det, 1.0)
-    interior = np.stack([(g * v[:, 1] - u[:, 1] * h) * inv, (u[:, 0] * h - g * v[:, 0]) * inv], axis=1)[ok]
-    fixed = _SIDE * box[_E]                          # on the edge p_e = fixed: f_i = s_k f_k in the free p_q
-    coef = A[_EI, _Q] - _SK * A[_EK, _Q]
-    rhs = _SK * (c[_EK] + A[_EK, _E] * fixed) - (c[_EI] + A[_EI, _E] * fixed)
+    interior = np.stack([(g * v[..., 1] - u[..., 1] * h) * inv, (u[..., 0] * h - g * v[..., 0]) * inv], axis=2)
+    fixed = _SIDE * box[:, 0, _E]                    # on the edge p_e = fixed: f_i = s_k f_k in the free p_q
+    coef = A[:, _EI, _Q] - _SK * A[:, _EK, _Q]
+    rhs = _SK * (c[:, _EK, 0] + A[:, _EK, _E] * fixed) - (c[:, _EI, 0] + A[:, _EI, _E] * fixed)
     on = np.abs(coef) > 1e-14
-    q = rhs[on] / coef[on]
-    edge = np.where((_E[on] == 0)[:, None], np.stack([fixed[on], q], axis=1), np.stack([q, fixed[on]], axis=1))
-    P = np.concatenate([interior, edge, _CORNERS * box])
-    P = P[(np.abs(P[:, 0]) <= box[0] * (1 + 1e-12)) & (np.abs(P[:, 1]) <= box[1] * (1 + 1e-12))]
-    F = np.abs(c + P @ A.T).max(axis=1)
-    return P[np.argmin(F)]
+    q = rhs / np.where(on, coef, 1.0)
+    edge = np.where((_E == 0)[None, :, None], np.stack([fixed, q], axis=2), np.stack([q, fixed], axis=2))
+    P = np.concatenate([interior, edge, np.broadcast_to(_CORNERS * box, (len(c), 4, 2))], axis=1)
+    valid = np.concatenate([ok, on, np.ones((len(c), 4), dtype=bool)], axis=1)
+    valid &= np.all(np.abs(P) <= box * (1 + 1e-12), axis=2)
+    F = np.abs(c[:, None, :, 0] + np.einsum("nvj,nkj->nvk", P, A)).max(axis=2)
+    return P[np.arange(len(c)), np.argmin(np.where(valid, F, np.inf), axis=1)]
 
 
 @dataclass
-class Match:
-    delta: float
-    tau_s: float
-    tau_f: float
-    y_tau_s: np.ndarray       # 14-D state+costate at tau_s
-    terminal: np.ndarray      # target point (r_f, v_f) used
+class Matches:
+    """The closest match found by each refinement (arrays, one entry per refined run)."""
+    delta: np.ndarray         # |residual|_inf
+    tau_s: np.ndarray
+    tau_f: np.ndarray
+    y_tau_s: np.ndarray       # (n, 14) state+costate at tau_s
+    terminal: np.ndarray      # (n, 6) target point (r_f, v_f) used
 
-    def state_tuple(self):
-        return self.y_tau_s, self.terminal, self.y_tau_s[0:6] - self.terminal, self.tau_s, self.tau_f
+    def take(self, idx: np.ndarray):
+        """(y, terminal, residual, tau_s, tau_f) of runs idx, as refine()'s iterations carry them."""
+        return (self.y_tau_s[idx].copy(), self.terminal[idx].copy(), self.y_tau_s[idx, 0:6] - self.terminal[idx],
+                self.tau_s[idx].copy(), self.tau_f[idx].copy())
 
 
 class Screener:
@@ -116,62 +129,74 @@ class Screener:
         return self._grids[tau_s_max]
 
     # -- one sample ------------------------------------------------------------------------------------------
-    def refine(self, states: np.ndarray, times: np.ndarray, t_lo: float, t_hi: float, tau_s: float, tau_f: float,
-               tmax: float, delta: float, iters: int = 25) -> Match:
-        """Local refinement of (tau_s, tau_f) from a coarse match, tau_s in [t_lo, t_hi]; the trajectory at tau_s
-        restarts from the sample's last grid state (states at times) at or before it: a co-orbiting run is tens
-        of TU long (~34 on Europa's model samples), and restarting from its head made each of ~45 evaluations
-        integrate across it (77 ms per refinement). Gauss-Newton on the 2-norm first (cheap); then, unless the
-        linearised bound min |.|_inf >= |residual|_2 / sqrt(6) already rules out delta, minimax steps on the
-        inf-norm (in a flat co-orbiting valley the inf-norm has many shallow local minima: 6 steps stop short, up
-        to 25 converge). Each phase stops when a step gains under REFINE_GAIN delta (run to 25 steps or a 1e-12
-        trust range instead, 40 % of ~38 evaluations per refinement went to gains of ~1e-15)."""
+    def refine(self, c: "Candidates", runs: np.ndarray, times: np.ndarray, tmax: float, delta: float,
+               iters: int = 25) -> Matches:
+        """Local refinement of (tau_s, tau_f) of candidate runs (indices into c), all at once: each from its
+        coarse match, tau_s within its run; the trajectory at tau_s restarts from the sample's last grid state at
+        or before it (a co-orbiting run is tens of TU long, ~34 on Europa's model samples, and restarting from its
+        head made each of ~45 evaluations integrate across it). Gauss-Newton on the 2-norm first (cheap); then,
+        where the linearised bound min |.|_inf >= |residual|_2 / sqrt(6) does not already rule out delta,
+        minimax steps on the inf-norm (in a flat co-orbiting valley the inf-norm has many shallow local minima: 6
+        steps stop short, up to 25 converge). A run's phase stops when a step gains under REFINE_GAIN delta (run
+        to 25 steps or a 1e-12 trust range instead, 40 % of ~38 evaluations went to gains of ~1e-15). The runs
+        step in lockstep, so numpy's overheads are paid once per step, not per run (one run at a time, those
+        overheads were ~3.4 ms of each refinement of the model's samples, half the screening)."""
         target = self.scenario.target
+        k = c.sample[runs]
+        first, count = c.start[k], c.start[k + 1] - c.start[k]
+        lo, hi = c.lo[runs], c.hi[runs]
         # along a co-orbiting valley tau_f moves with tau_s: the same trust range for both
-        box = np.full(2, max(t_hi - t_lo, self.grid_dt))
+        box = np.repeat(np.maximum(hi - lo, self.grid_dt)[:, None], 2, axis=1)
 
-        def evaluate(ts, tf):
-            i = min(max(int(np.searchsorted(times, ts, side="right")) - 1, 0), len(states) - 1)
-            y = self.flow.state_at(states[i], float(times[i]), ts, tmax)
-            term = target.at(tf)[0]
-            return y, term, y[0:6] - term
+        def evaluate(idx, ts, tf):
+            i = np.clip(np.searchsorted(times, ts, side="right") - 1, 0, count[idx] - 1)
+            y = self.flow.states_at(c.states[first[idx] + i], times[i], ts, tmax)
+            term = target.at(tf)
+            return y, term, y[:, 0:6] - term
 
-        best = [np.inf, None]
+        def keep_best(idx, y, term, res, ts, tf):
+            d = np.max(np.abs(res), axis=1)
+            better = d < best.delta[idx]
+            j = idx[better]
+            best.delta[j], best.tau_s[j], best.tau_f[j] = d[better], ts[better], tf[better]
+            best.y_tau_s[j], best.terminal[j] = y[better], term[better]
 
-        def keep_best(y, term, res, tau_s, tau_f):
-            d = float(np.max(np.abs(res)))
-            if d < best[0]:
-                best[:] = [d, Match(d, tau_s, tau_f, y, term)]
-
-        def iterate(step_fn, norm, y, term, res, tau_s, tau_f):
-            trust, current = box.copy(), norm(res)
+        def iterate(step_fn, norm, idx, y, term, res, ts, tf):
+            trust, current = box[idx].copy(), norm(res)
+            active = np.ones(len(idx), dtype=bool)
             for _ in range(iters):
-                A = np.stack([self._rates(y, tmax), -target.rate(tau_f)], axis=1)
-                step = np.clip(step_fn(res, A, trust), -trust, trust)
-                ts_new = float(np.clip(tau_s + step[0], t_lo, t_hi))
-                tf_new = float(target.wrap(tau_f + step[1]))
-                y_new, term_new, res_new = evaluate(ts_new, tf_new)
-                keep_best(y_new, term_new, res_new, ts_new, tf_new)
-                new = norm(res_new)
-                gain = current - new
-                if gain > 0:
-                    y, term, res, tau_s, tau_f, current = y_new, term_new, res_new, ts_new, tf_new, new
-                    if gain < REFINE_GAIN * delta:      # converged (the tail gained ~1e-9 each step)
-                        break
-                else:
-                    # shrink below the step that failed: once converged, the step is rounding noise far inside
-                    # the trust range, and quartering only the range re-tried that same step ~20 times
-                    trust = trust * min(1.0, float(np.max(np.abs(step) / trust))) / 4
-                    if trust[0] < REFINE_TRUST:
-                        break
-            return y, term, res, tau_s, tau_f
+                a = np.flatnonzero(active)
+                if not len(a):
+                    break
+                A = np.stack([self._rates(y[a], tmax), -target.rate(tf[a])], axis=2)
+                step = np.clip(step_fn(res[a], A, trust[a]), -trust[a], trust[a])
+                ts_new = np.clip(ts[a] + step[:, 0], lo[idx[a]], hi[idx[a]])
+                tf_new = target.wrap(tf[a] + step[:, 1])
+                y_new, term_new, res_new = evaluate(idx[a], ts_new, tf_new)
+                keep_best(idx[a], y_new, term_new, res_new, ts_new, tf_new)
+                gain = current[a] - norm(res_new)
+                up = gain > 0
+                u = a[up]
+                y[u], term[u], res[u], ts[u], tf[u] = y_new[up], term_new[up], res_new[up], ts_new[up], tf_new[up]
+                current[u] -= gain[up]
+                active[u[gain[up] < REFINE_GAIN * delta]] = False     # converged (the tail gained ~1e-9 a step)
+                # shrink below the step that failed: once converged, the step is rounding noise far inside the
+                # trust range, and quartering only the range re-tried that same step ~20 times
+                f = a[~up]
+                trust[f] *= np.minimum(1.0, np.max(np.abs(step[~up]) / trust[f], axis=1))[:, None] / 4
+                active[f[trust[f, 0] < REFINE_TRUST]] = False
+            return res
 
-        state = evaluate(tau_s, tau_f) + (tau_s, tau_f)
-        keep_best(*state)
-        state = iterate(lambda r, A, _: np.linalg.lstsq(A, -r, rcond=None)[0], np.linalg.norm, *state)
-        if np.linalg.norm(state[2]) / np.sqrt(6) < delta:
-            iterate(minimax_step, lambda r: np.max(np.abs(r)), *best[1].state_tuple())
-        return best[1]
+        n = len(runs)
+        ts0, tf0 = c.start_s[runs].astype(float), c.start_f[runs].astype(float)
+        y, term, res = evaluate(np.arange(n), ts0, tf0)
+        best = Matches(np.max(np.abs(res), axis=1), ts0.copy(), tf0.copy(), y.copy(), term.copy())
+        res = iterate(_least_squares_step, lambda r: np.linalg.norm(r, axis=1), np.arange(n), y, term, res, ts0,
+                      tf0)
+        near = np.flatnonzero(np.linalg.norm(res, axis=1) / np.sqrt(6) < delta)
+        if len(near):
+            iterate(minimax_step, lambda r: np.max(np.abs(r), axis=1), near, *best.take(near))
+        return best
 
     def propagate(self, lam0: np.ndarray, tmax: float, times: np.ndarray) -> list[tuple[np.ndarray, float, str]]:
         """The coarse pass: each initial costate's states on the grid, its stop time and status."""
@@ -358,11 +383,13 @@ class Screener:
                 for k, v in good.items():
                     out[k][~bad] = v
             return out
-        if len(lam0) > SUB_BATCH:          # the candidate search's arrays stay in cache
-            parts = [self.screen(lam0[i:i + SUB_BATCH], alpha, delta, tau_s_max)
-                     for i in range(0, len(lam0), SUB_BATCH)]
+        if len(lam0) > REFINE_GROUP:
+            parts = [self.screen(lam0[i:i + REFINE_GROUP], alpha, delta, tau_s_max)
+                     for i in range(0, len(lam0), REFINE_GROUP)]
             return {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
-        c = self.candidates(self.propagate(lam0, tmax, times), times, tmax, delta)
+        # the candidate search's arrays stay in cache in sub-batches
+        c = Candidates.join([self.candidates(self.propagate(lam0[i:i + SUB_BATCH], tmax, times), times, tmax, delta)
+                             for i in range(0, len(lam0), SUB_BATCH)])
         keep = np.ones(c.nruns, dtype=bool) if self.exact else c.bound < delta
         out = _unscreened(lam0, "")
         out["coarse_min"] = c.coarse_min
@@ -371,19 +398,31 @@ class Screener:
         # Each sample's runs from the lowest bound up, a run skipped once the sample's best match is below its
         # bound (it cannot hold a closer one): a co-orbiting model sample has ~3 runs below delta, and refining
         # all of them cost 3x the one that decides. Only feasible samples skip runs, so feasibility is unchanged.
+        # Round r refines every sample's r-th run together.
         order = np.lexsort((c.bound, c.sample))
-        for q in order[keep[order]]:
-            k = c.sample[q]
-            if not self.exact and c.bound[q] >= out["delta_min"][k]:
+        order = order[keep[order]]
+        rank = np.arange(len(order)) - np.searchsorted(c.sample[order], c.sample[order])
+        for r in range(int(rank.max()) + 1 if len(order) else 0):
+            q = order[rank == r]
+            if not self.exact:
+                q = q[c.bound[q] < out["delta_min"][c.sample[q]]]
+            if not len(q):
                 continue
-            m = self.refine(c.states[c.start[k]:c.start[k + 1]], times, c.lo[q], c.hi[q], float(c.start_s[q]),
-                            float(c.start_f[q]), tmax, delta)
-            if m.delta < out["delta_min"][k]:
-                out["delta_min"][k], out["tau_s"][k], out["tau_f"][k] = m.delta, m.tau_s, m.tau_f
-                out["m_f"][k], out["terminal"][k] = m.y_tau_s[6], m.terminal
+            m = self.refine(c, q, times, tmax, delta)
+            k = c.sample[q]
+            better = m.delta < out["delta_min"][k]
+            k = k[better]
+            out["delta_min"][k], out["tau_s"][k], out["tau_f"][k] = m.delta[better], m.tau_s[better], m.tau_f[better]
+            out["m_f"][k], out["terminal"][k] = m.y_tau_s[better, 6], m.terminal[better]
         out["dv_mps"] = p.dv_mps(out["m_f"])
         out["feasible"] = out["delta_min"] < delta
         return out
+
+
+def _least_squares_step(r: np.ndarray, A: np.ndarray, _box) -> np.ndarray:
+    """argmin_p |r + A p|_2 for stacks r (n, 6), A (n, 6, 2), by the pseudo-inverse (a flat valley leaves A near
+    rank one)."""
+    return -np.einsum("nij,nj->ni", np.linalg.pinv(A), r)
 
 
 def _abs_max(a: np.ndarray) -> np.ndarray:
@@ -424,5 +463,20 @@ class Candidates:
     def nruns(self) -> int:
         return len(self.sample)
 
+    @staticmethod
+    def join(parts: list["Candidates"]) -> "Candidates":
+        """The candidates of consecutive sub-batches as those of one batch."""
+        if len(parts) == 1:
+            return parts[0]
+        offsets = np.cumsum([0] + [len(p.states) for p in parts])
+        first = np.cumsum([0] + [len(p.coarse_min) for p in parts])
+        cat = np.concatenate
+        return Candidates(cat([p.states for p in parts]),
+                          cat([p.start[:-1] + o for p, o in zip(parts, offsets)] + [offsets[-1:]]),
+                          cat([p.status for p in parts]), cat([p.coarse_min for p in parts]),
+                          cat([p.sample + f for p, f in zip(parts, first)]), cat([p.lo for p in parts]),
+                          cat([p.hi for p in parts]), cat([p.start_s for p in parts]), cat([p.start_f for p in parts]),
+                          cat([p.bound for p in parts]))
 
-__all__ = ["DONE", "RESULT_FIELDS", "Candidates", "Match", "Screener", "minimax_step"]
+
+__all__ = ["DONE", "RESULT_FIELDS", "Candidates", "Matches", "Screener", "minimax_step"]

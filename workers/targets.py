@@ -53,9 +53,10 @@ class TargetSet:
             t = np.mod(t, self.period)
         return np.asarray(self._c_out(-t)).copy()
 
-    def rate(self, tau_f: float) -> np.ndarray:
-        """d(terminal point)/d(tau_f) = -(ballistic flow) at that point."""
-        return -self.coast(self.at(tau_f)[0])
+    def rate(self, tau_f) -> np.ndarray:
+        """d(terminal point)/d(tau_f) = -(ballistic flow) at that point: (6,) for a scalar tau_f, (n, 6) for n."""
+        r = -self.coast(self.at(tau_f))
+        return r[0] if np.ndim(tau_f) == 0 else r
 
     def near_box(self, points: np.ndarray, margin: np.ndarray | float, coords: slice = slice(None)) -> np.ndarray:
         """Mask of points whose inf-distance to the set's bounding box is below margin (exact pre-filter); points
