@@ -21,19 +21,23 @@ BAT = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 LAM = [SOL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3")]
 
 
-def dm_label(guidance: float, interpolation: str | None = None, projection_steps: int | None = None) -> str:
-    """The method label of a DM row: dm_w<w>, with _<alpha_interpolation> and _k<Tweedie projections> where the
-    evaluation sets them."""
+def dm_label(guidance: float, interpolation: str | None = None, projection_steps: int | None = None,
+             separation: float = 0.0) -> str:
+    """The method label of a DM row: dm_w<w>, with _<alpha_interpolation>, _k<Tweedie projections> and
+    _s<separation> where the evaluation sets them."""
     return (f"dm_w{guidance:g}" + (f"_{interpolation}" if interpolation else "")
-            + (f"_k{projection_steps}" if projection_steps is not None else ""))
+            + (f"_k{projection_steps}" if projection_steps is not None else "")
+            + (f"_s{separation:g}" if separation else ""))
 
 
-def dm_setting(label: str) -> tuple[float, str | None, int | None]:
-    """(guidance w, alpha_interpolation, projections K; None: the model's own) of a DM row's label (dm_label)."""
+def dm_setting(label: str) -> tuple[float, str | None, int | None, float]:
+    """(guidance w, alpha_interpolation, projections K (None: the model's own), separation) of a DM row's label
+    (dm_label)."""
     w, *rest = label.removeprefix("dm_w").split("_")
     k = [int(p[1:]) for p in rest if p.startswith("k")]
-    interpolation = [p for p in rest if not p.startswith("k")]
-    return float(w), (interpolation or [None])[0], (k or [None])[0]
+    s = [float(p[1:]) for p in rest if p.startswith("s")]
+    interpolation = [p for p in rest if p[0] not in "ks"]
+    return float(w), (interpolation or [None])[0], (k or [None])[0], (s or [0.0])[0]
 
 
 def costate_space(training: np.ndarray) -> tuple[list[int], np.ndarray]:

@@ -42,9 +42,8 @@ def starts(method: str, args, scenario, rng, training: np.ndarray) -> np.ndarray
     if method == "dm":
         model = load(args.model, problem=scenario.problem.id)
         x = model.sample(args.alpha, args.samples, guidance=args.guidance, seed=args.seed, eta=args.eta,
-                         interpolation=args.interpolation, separation=args.separation,
-                         projection=model.projection(args.projection_steps))
-        return costates_from_features(scenario.problem, x)
+                         interpolation=args.interpolation, projection=model.projection(args.projection_steps))
+        return costates_from_features(scenario.problem, x[model.apart(x, args.separation)] if args.separation else x)
     if method == "act":
         return draw("act", scenario, args.alpha, args.samples, rng)
     pool = neighbour_pool(training, args.alpha)
@@ -149,8 +148,8 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=1500, help="starts per method (REUSE: its pool, once)")
     ap.add_argument("--guidance", type=float, default=1.0)
     ap.add_argument("--eta", type=float, help="the model's DDIM stochasticity (default: its config's)")
-    ap.add_argument("--separation", type=float, default=0.0, help="the model's samples at least this fraction of "
-                    "its normaliser's span apart (Model.sample)")
+    ap.add_argument("--separation", type=float, default=0.0, help="drop the model's samples within this fraction "
+                    "of its normaliser's span of an earlier one (Model.apart)")
     ap.add_argument("--projection-steps", type=int, help="the model's Tweedie projections K after sampling "
                     "(0: none; default: its config's)")
     ap.add_argument("--interpolation", choices=INTERPOLATIONS, help="the model's alpha_interpolation (default: its "

@@ -39,13 +39,14 @@ from .run_config import RunConfig
 
 
 
-def method_labels(methods, dm_guidance, dm_interpolation=(None,), dm_projection=(None,)) -> list[str]:
-    """Store group names of the methods in config order (the DM once per guidance w, alpha_interpolation and
-    projection count)."""
+def method_labels(methods, dm_guidance, dm_interpolation=(None,), dm_projection=(None,),
+                  dm_separation=(0.0,)) -> list[str]:
+    """Store group names of the methods in config order (the DM once per guidance w, alpha_interpolation,
+    projection count and separation)."""
     out = []
     for m in methods:
-        out += ([dm_label(w, ip, k) for w in dm_guidance for ip in dm_interpolation for k in dm_projection]
-                if m == "dm" else [m])
+        out += ([dm_label(w, ip, k, s) for w in dm_guidance for ip in dm_interpolation for k in dm_projection
+                 for s in dm_separation] if m == "dm" else [m])
     return out
 
 
@@ -153,11 +154,10 @@ class Evaluation:
             return run(group, label, "continuation", alpha, len(pick),
                        _slices(starts[pick], self.batch_size(len(pick))))
         if label.startswith("dm_w"):
-            w, interpolation, k = dm_setting(label)
+            w, interpolation, k, separation = dm_setting(label)
             return run(group, label, "dm", alpha, cfg.samples,
-                       model_source(self.sampler, cfg.model, cfg.dm_steps, w, interpolation, k, cfg.dm_separation),
-                       guidance=w,
-                       projection_steps=k)
+                       model_source(self.sampler, cfg.model, cfg.dm_steps, w, interpolation, k, separation),
+                       guidance=w, projection_steps=k)
         raise ValueError(f"unknown method {label!r}")
 
     # -- stages -----------------------------------------------------------------------------------------------
@@ -214,7 +214,8 @@ class Evaluation:
                          "train: ")
         group = _open_group(cfg, self.problem)
         training = SolutionStore.open(cfg.training_store).solutions()
-        labels = method_labels(cfg.methods, cfg.dm_guidance, cfg.dm_interpolation, cfg.dm_projection_steps)
+        labels = method_labels(cfg.methods, cfg.dm_guidance, cfg.dm_interpolation, cfg.dm_projection_steps,
+                               cfg.dm_separation)
         bandwidth = self.choose_bandwidth(training) if "jitter" in labels else None
         group.attrs["jitter_bandwidth"] = bandwidth
         # The methods take turns, a share of each one's batches per round: the CPU-time figures they are compared
@@ -293,8 +294,10 @@ def evaluation_tables(url: str) -> dict:
     space = costate_space(training)
     for alpha in cfg["test_alphas"]:
         out["levels"][f"{alpha:g}"] = {}
+    separation = cfg.get("dm_separation") or 0.0          # one number in evaluations of before 2026-12-21
     for label in method_labels(cfg["methods"], cfg["dm_guidance"], cfg.get("dm_interpolation") or (None,),
-                               cfg.get("dm_projection_steps") or (None,)):
+                               cfg.get("dm_projection_steps") or (None,),
+                               separation if isinstance(separation, list) else (separation,)):
         if label not in group["methods"]:
             continue
         store = SolutionStore.open(f"{url.rstrip('/')}/methods/{label}")

@@ -30,7 +30,8 @@ class EvaluationConfig:
     dm_interpolation: tuple[str | None, ...]    # alpha_interpolation values swept (None: the model's own)
     dm_steps: int | None
     dm_projection_steps: tuple[int | None, ...]  # Tweedie projection counts K swept (None: the model's own)
-    dm_separation: float                # the model's samples drawn this fraction of its span apart (0: not)
+    dm_separation: tuple[float, ...]    # separations swept: a model sample within this fraction of its span of
+                                        # an earlier one of the level is dropped before screening (0: none)
     jitter_bandwidths: tuple[float, ...]
     jitter_holdout: float
     jitter_selection_samples: int
@@ -79,7 +80,8 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         dm_interpolation=_interpolations(top),
         dm_steps=top.integer("dm_steps", 1, 100_000) if top.raw("dm_steps", None) is not None else None,
         dm_projection_steps=_projections(top),
-        dm_separation=top.number("dm_separation", 0, 0.1, default=0.0),
+        dm_separation=(top.number_list("dm_separation", 0, 0.1) if isinstance(top.raw("dm_separation", 0), list)
+                       else (top.number("dm_separation", 0, 0.1, default=0.0),)),
         jitter_bandwidths=(top.number_list("jitter_bandwidths", 1e-9, 1.0) if top.has("jitter_bandwidths")
                            else (1e-3,)),
         jitter_holdout=top.number("jitter_holdout", lo, hi),

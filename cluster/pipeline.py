@@ -157,7 +157,7 @@ def model_source(sampler, model: str, steps: int | None = None, guidance: float 
     spec = ModelSpec(model, ... if steps is None else steps, guidance, interpolation, projection_steps, separation)
 
     def source(alpha: float, index: int, size: int, seed: int):
-        return sampler.costates_timed.options(num_returns=2).remote(spec, alpha, size, seed)
+        return sampler.costates_timed.options(num_returns=2).remote(spec, alpha, size, seed, index)
     return source
 
 

@@ -94,7 +94,7 @@ def fit_in_actor(store_url: str, config, out: str, samplers=("act",), epochs: in
 class ModelSpec:
     """Which model a SamplerActor samples: a checkpoint (path or URL), DDIM steps (... the checkpoint config's,
     None DDPM), guidance w, alpha_interpolation, Tweedie projection count K (None: the config's) and the
-    separation of Model.sample (0: none)."""
+    separation below which a sample is dropped (Model.apart; 0: none)."""
     path: str
     steps: object = ...             # int, None or ...
     guidance: float | None = None
@@ -106,10 +106,16 @@ class ModelSpec:
 class SamplerActor:
     """Generates initial costates for the SearchWorkers (sampler `dm`). Each call names its model, so that one
     actor serves every model of a campaign or evaluation in turn (a new actor costs seconds of torch import and
-    checkpoint load), and a restarted actor never samples a stale one; the last model loaded is kept."""
+    checkpoint load), and a restarted actor never samples a stale one; the last model loaded is kept. With a
+    spec's separation > 0, a batch's samples within it of an earlier one are dropped before they are screened
+    (Model.apart): of the batch, or of the batches of lower index it drew for the same spec and level (most of a
+    level's duplicates lie in different batches). A batch then returns fewer costates than it drew, and depends
+    on which of those batches this actor drew before it: all of them in a run from the start, those since a
+    restart or a resumed run's start."""
 
     def __init__(self):
         self._path, self._model, self._problem = None, None, None
+        self._kept: dict[tuple, dict[int, np.ndarray]] = {}       # (spec, alpha) -> {batch index: kept samples}
 
     def _load(self, path: str):
         if path != self._path:
@@ -118,19 +124,25 @@ class SamplerActor:
             self._problem, self._path = load_problem(self._model.meta["problem"]), path
         return self._model
 
-    def costates(self, spec: ModelSpec, alpha: float, n: int, seed: int) -> np.ndarray:
+    def costates(self, spec: ModelSpec, alpha: float, n: int, seed: int, index: int = 0) -> np.ndarray:
+        """Costates of n samples at alpha from seed, those too close to earlier ones dropped where the spec
+        separates them; index: the batch's index within the level (see the class)."""
         model = self._load(spec.path)
         x = model.sample(alpha, n, steps=spec.steps, guidance=spec.guidance, seed=seed,
-                         interpolation=spec.interpolation, projection=model.projection(spec.projection_steps),
-                         separation=spec.separation)
+                         interpolation=spec.interpolation, projection=model.projection(spec.projection_steps))
+        if spec.separation > 0:
+            kept = self._kept.setdefault((spec, float(alpha)), {})
+            earlier = [v for i, v in sorted(kept.items()) if i < index]
+            x = kept[index] = x[model.apart(x, spec.separation, np.concatenate(earlier) if earlier else None)]
         return costates_from_features(self._problem, x)
 
-    def costates_timed(self, spec: ModelSpec, alpha: float, n: int, seed: int) -> tuple[np.ndarray, float]:
+    def costates_timed(self, spec: ModelSpec, alpha: float, n: int, seed: int,
+                       index: int = 0) -> tuple[np.ndarray, float]:
         """(costates, cost of sampling them): call with num_returns=2. The cost is CPU seconds of this process
         (core-seconds over all torch threads, as the workers' cpu_s) on a CPU, wall seconds on a GPU; loading
         the checkpoint is not counted."""
         model = self._load(spec.path)
         clock = time.process_time if next(model.net.parameters()).device.type == "cpu" else time.perf_counter
         t0 = clock()
-        lam = self.costates(spec, alpha, n, seed)
+        lam = self.costates(spec, alpha, n, seed, index)
         return lam, clock() - t0

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from scipy.spatial import cKDTree
 
 from analysis.metrics import distinct_mask
 from workers.config import ConfigError, Section, read_yaml
@@ -258,33 +259,6 @@ def _net(cfg: TrainConfig, length: int) -> torch.nn.Module:
                   cfg.time_embedding_dim)
 
 
-SEPARATION_DRAWS = 8          # separated(): at most this many draws per sample returned
-
-
-def separated(z: np.ndarray, draw, radius: float, max_draws: int = SEPARATION_DRAWS,
-              cols: list[int] | None = None) -> np.ndarray:
-    """len(z) rows, none closer than radius (inf-norm over the columns cols, None: all) to an earlier one: the
-    rows of z in order, a row that is closer replaced by further draws (draw(k): k more rows) until len(z) are
-    kept or max_draws x len(z) rows were drawn; then dropped rows fill the rest, in the order drawn. Why: a
-    model's samples between distant training levels crowd (GTO, 0.8 between 0.6 and 1.0: 544 of 1,500 kept at 1e-3
-    of the unit box), and starts that close converge to one solution, so a crowded sample costs a screening and a
-    solve for a duplicate."""
-    n = len(z)
-    kept, dropped, drawn = z[:0], [], 0
-    pending = z
-    while True:
-        drawn += len(pending)
-        rows = np.concatenate([kept, pending])
-        pick = rows if cols is None else rows[:, cols]
-        keep = distinct_mask(pick, np.ones(pick.shape[1]), radius)   # the kept rows come first and all stay kept
-        dropped.append(rows[~keep])
-        kept = rows[keep]
-        if len(kept) >= n or drawn >= max_draws * n:
-            break
-        pending = draw(min(max(2 * (n - len(kept)), 256), max_draws * n - drawn))
-    return np.concatenate([kept[:n], *dropped])[:n]
-
-
 class Model:
     """A trained conditional diffusion model with its normalisation, alpha range and identity."""
 
@@ -330,17 +304,14 @@ class Model:
     def sample(self, alpha: float, n: int, steps: int | None = ..., guidance: float | None = None,
                seed: int | None = None, eta: float | None = None, unconditional: bool = False,
                batch: int = 4096, trace: dict | None = None, projection: tuple[int, int] | None = None,
-               progress=None, interpolation: str | None = None, separation: float = 0.0) -> np.ndarray:
+               progress=None, interpolation: str | None = None) -> np.ndarray:
         """n samples (n, L) in original units for thrust level alpha; steps: DDIM steps (None: DDPM, all N;
         default: the config's), guidance w (default: the config's); trace: a dict that receives the predicted
         z0 at every diffusion step n, in original units (n <= batch); projection (n_c, K): Tweedie projections
         after the last step (default: the config's projection_level, projection_steps; (0, 0): none);
         progress: a stream for one progress update per batch; interpolation: alpha_interpolation instead of the
-        config's (condition_mix); separation: a sample closer than this fraction of the normaliser's span
-        (inf-norm over the costate features, the space where solutions count as duplicates; all features where
-        the model's names are unknown) to an earlier one of the call is drawn again (separated). The n samples
-        are drawn in batches of `batch`, whose activations stay in the CPU's cache (4096: 1.6x faster than 50,000
-        at once on this machine)."""
+        config's (condition_mix). The n samples are drawn in batches of `batch`, whose activations stay in the
+        CPU's cache (4096: 1.6x faster than 50,000 at once on this machine)."""
         steps = self.config.sample_steps if steps is ... else steps
         if projection is None:
             projection = self.projection()
@@ -372,12 +343,26 @@ class Model:
                        " samples")
             return np.concatenate(out) if out else np.zeros((0, self.length))
 
-        z = draw(n, trace)
-        if separation > 0:
-            names = self.meta.get("features") or []
-            cols = [j for j, f in enumerate(names) if f in COSTATE_FEATURES] or None
-            z = separated(z, lambda k: draw(k, None), 2 * separation, cols=cols)     # the unit box spans 2
-        return self.normalizer.from_unit(z)
+        return self.normalizer.from_unit(draw(n, trace))
+
+    def apart(self, x: np.ndarray, separation: float, earlier: np.ndarray | None = None) -> np.ndarray:
+        """Mask of the samples x (n, L; original units) to keep so that none lies within `separation` of the
+        normaliser's span (inf-norm over the costate features, the space where solutions count as duplicates;
+        all features where the model's names are unknown) of a kept one before it or of a row of `earlier`
+        (samples drawn before). Why: the model's samples crowd (Europa's balanced model at 0.75: 4,441 of 8,000
+        feasible, 2,006 distinct; GTO at 0.8: 544 of 1,500 apart at 1e-3), and starts that close end on one
+        solution, so a crowded sample costs a screening (and a solve) for a duplicate."""
+        names = self.meta.get("features") or []
+        cols = [j for j, f in enumerate(names) if f in COSTATE_FEATURES] or list(range(x.shape[1]))
+        radius = 2 * separation                                    # the unit box spans 2
+        z = self.normalizer.to_unit(np.asarray(x, dtype=float))[:, cols]
+        clear = np.ones(len(z), dtype=bool)
+        if earlier is not None and len(earlier):
+            e = self.normalizer.to_unit(np.asarray(earlier, dtype=float))[:, cols]
+            clear = cKDTree(e).query(z, p=np.inf, distance_upper_bound=radius)[0] > radius
+        keep = np.zeros(len(z), dtype=bool)
+        keep[clear] = distinct_mask(z[clear], np.ones(len(cols)), radius)
+        return keep
 
     def state(self) -> dict:
         return {"version": CHECKPOINT_VERSION, "weights": self.net.state_dict(), "config": asdict(self.config),

@@ -375,6 +375,8 @@ class Screener:
         tmax = p.tmax(alpha)
         times = self.grid(p.tau_s_max(alpha) if tau_s_max is None else tau_s_max)
         lam0 = np.atleast_2d(np.asarray(lam0, dtype=float))
+        if len(lam0) == 0:                 # a model batch whose samples were all dropped as too close
+            return _unscreened(lam0.reshape(0, 7), "")
         bad = ~np.all(np.isfinite(lam0), axis=1)
         if bad.any():                      # NaN/inf costates (from a model, say): status nan, never propagated
             out = _unscreened(lam0, "nan")

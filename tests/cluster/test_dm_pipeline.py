@@ -67,6 +67,21 @@ def test_one_sampler_serves_each_model_it_is_asked_for(tmp_path):
     lam, cost = shared.costates_timed(b, 0.75, 20, 7)
     np.testing.assert_array_equal(lam, second)
     assert cost >= 0
+    # with a separation, samples too close to one of the batch or of the level's batches of lower index the
+    # actor drew are dropped
+    apart = ModelSpec(paths[0], 5, separation=1e-2)
+    model0 = trainer.load(paths[0])
+    x0, x1 = (model0.sample(0.75, 20, steps=5, seed=seed) for seed in (7, 8))
+    first_batch = shared.costates(apart, 0.75, 20, 7, index=0)
+    europa = load_problem("europa_dro")
+    np.testing.assert_array_equal(first_batch, costates_from_features(europa, x0[model0.apart(x0, 1e-2)]))
+    after_first, again = (shared.costates(apart, 0.75, 20, 8, index=1) for _ in range(2))
+    np.testing.assert_array_equal(after_first, again)           # a retried batch: the same samples
+    kept0 = x0[model0.apart(x0, 1e-2)]
+    np.testing.assert_array_equal(after_first, costates_from_features(europa, x1[model0.apart(x1, 1e-2, kept0)]))
+    alone = SamplerActor().costates(apart, 0.75, 20, 8, index=1)   # an actor that drew no batch 0
+    np.testing.assert_array_equal(alone, costates_from_features(europa, x1[model0.apart(x1, 1e-2)]))
+    assert len(after_first) < len(alone) <= 20
     # the spec's alpha_interpolation overrides the checkpoint's: 0.75 lies between its levels 0.5 and 1.0
     none, linear = (shared.costates(ModelSpec(paths[1], 5, None, ip), 0.75, 20, 7) for ip in ("none", "linear"))
     assert not np.allclose(none, linear)

@@ -167,17 +167,20 @@ def test_kill_minus_9_and_rerun_finishes_without_duplicates(evaluated, training,
     assert np.array_equal(np.sort(a[:, S["lr1"]]), np.sort(ref[:, S["lr1"]]))
 
 
-def test_dm_rows_are_one_per_guidance_interpolation_and_projection_count_and_their_labels_say_which():
+def test_dm_rows_are_one_per_guidance_interpolation_projection_count_and_separation_and_their_labels_say_which():
     from analysis.evaluation import dm_setting
     labels = method_labels(["act", "dm"], [0, 1.5], ["none", "linear"])
     assert labels == ["act", "dm_w0_none", "dm_w0_linear", "dm_w1.5_none", "dm_w1.5_linear"]
-    assert [dm_setting(x) for x in labels[1:]] == [(0, "none", None), (0, "linear", None), (1.5, "none", None),
-                                                   (1.5, "linear", None)]
-    assert method_labels(["dm"], [1]) == ["dm_w1"] and dm_setting("dm_w1") == (1.0, None, None)
+    assert [dm_setting(x) for x in labels[1:]] == [(0, "none", None, 0), (0, "linear", None, 0),
+                                                   (1.5, "none", None, 0), (1.5, "linear", None, 0)]
+    assert method_labels(["dm"], [1]) == ["dm_w1"] and dm_setting("dm_w1") == (1.0, None, None, 0)
     labels = method_labels(["dm"], [1], ["none"], [0, 10])
     assert labels == ["dm_w1_none_k0", "dm_w1_none_k10"]
-    assert [dm_setting(x) for x in labels] == [(1.0, "none", 0), (1.0, "none", 10)]
-    assert dm_setting(method_labels(["dm"], [3], [None], [5])[0]) == (3.0, None, 5)
+    assert [dm_setting(x) for x in labels] == [(1.0, "none", 0, 0), (1.0, "none", 10, 0)]
+    assert dm_setting(method_labels(["dm"], [3], [None], [5])[0]) == (3.0, None, 5, 0)
+    labels = method_labels(["dm"], [0], ["linear"], [20], [0, 1e-3])          # separation: only where set
+    assert labels == ["dm_w0_linear_k20", "dm_w0_linear_k20_s0.001"]
+    assert dm_setting(labels[1]) == (0.0, "linear", 20, 1e-3)
 
 
 @pytest.mark.parametrize("change,message", [
@@ -195,6 +198,7 @@ def test_dm_rows_are_one_per_guidance_interpolation_and_projection_count_and_the
     ({"dm_interpolation": ["linear", "cubic"]}, "dm_interpolation[1]' = 'cubic': allowed values: none, linear"),
     ({"dm_projection_steps": [10, -1]}, "key 'dm_projection_steps[1]' = -1: allowed: integers in [0, 1000]"),
     ({"dm_separation": 0.5}, "key 'dm_separation' = 0.5: allowed range [0, 0.1]"),
+    ({"dm_separation": [0, 0.5]}, "key 'dm_separation[1]' = 0.5: allowed range [0, 0.1]"),
     ({"screen_delta": {"dm": 2}}, "key 'screen_delta.dm' = 2: allowed range (0.0, 1.0]"),
     ({"screen_delta": {"dm": 0.1}}, "key 'screen_delta' = {'dm': 0.1}: applies to the upper path only"),
     ({"rounds": 0}, "key 'rounds' = 0: allowed range [1, 1000]"),

@@ -390,31 +390,34 @@ def test_sampling_with_a_condition_mix_uses_the_mixed_noise_prediction(guidance)
     assert torch.allclose(plain, 0.9 * v.expand(32, 3), atol=1e-4)
 
 
-def test_separated_samples_are_apart_deterministic_and_keep_the_count(tiny_model):
-    """A cold start crowds DDIM's samples (see the temperature test): with a separation none lies closer than it
-    to another (in the normaliser's unit box, inf-norm), the same seed gives the same samples, and where the
-    draw cap leaves too few apart the crowded ones fill the count."""
+def test_apart_keeps_samples_no_closer_than_the_separation_to_earlier_ones(tiny_model):
+    """A cold start crowds DDIM's samples (see the temperature test): Model.apart keeps the first of each crowd,
+    in order, none of the kept closer than the separation to another (in the normaliser's unit box, inf-norm) or
+    to a row of `earlier`; with costate names it measures over the costates alone, where solutions count as
+    duplicates."""
     model, _, _ = tiny_model
     cold = trainer.Model(model.net, dataclasses.replace(model.config, sample_temperature=0.05, eta=0.0),
                          model.normalizer, model.alpha_range, model.meta, model.history)
     span = model.normalizer.upper - model.normalizer.lower
 
-    def closest(x):
-        z = x / span
+    def closest(x, cols=slice(None)):
+        z = (x / span)[:, cols]
         return min(np.max(np.abs(z[i] - z[j])) for i in range(len(z)) for j in range(i))
     crowded = cold.sample(0.5, 200, seed=3, projection=(0, 0))
-    apart = cold.sample(0.5, 200, seed=3, projection=(0, 0), separation=5e-3)
-    assert closest(crowded) < 5e-3 <= closest(apart) and apart.shape == (200, 6)
-    assert np.array_equal(apart, cold.sample(0.5, 200, seed=3, projection=(0, 0), separation=5e-3))
-    assert np.array_equal(apart[:1], crowded[:1])                   # the first draw's rows come first
-    capped = cold.sample(0.5, 200, seed=3, projection=(0, 0), separation=0.5)   # a box holds few that far apart
-    assert capped.shape == (200, 6) and np.all(np.isfinite(capped))
-    # with costate names, the separation is over the costates alone: where solutions count as duplicates
+    keep = cold.apart(crowded, 5e-3)
+    assert closest(crowded) < 5e-3 <= closest(crowded[keep]) and keep[0] and 1 < keep.sum() < 200
+    # every dropped sample lies within the separation of a kept one before it
+    z = crowded / span
+    for i in np.flatnonzero(~keep):
+        assert np.min(np.max(np.abs(z[:i][keep[:i]] - z[i]), axis=1)) <= 5e-3
+    later = cold.sample(0.5, 100, seed=4, projection=(0, 0))
+    apart_later = later[cold.apart(later, 5e-3, earlier=crowded[keep])]
+    assert closest(np.concatenate([crowded[keep], apart_later])) >= 5e-3
+    assert len(apart_later) < cold.apart(later, 5e-3).sum()
     named = trainer.Model(cold.net, cold.config, cold.normalizer, cold.alpha_range,
                           {**model.meta, "features": ["tau_s", "tau_f", "lr1", "lr2", "lv1", "lv2"]}, model.history)
-    costates_apart = named.sample(0.5, 200, seed=3, projection=(0, 0), separation=5e-3)
-    costates = np.r_[0, 0, 1, 1, 1, 1]                              # the distance over the last four columns
-    assert closest(crowded * costates) < 5e-3 <= closest(costates_apart * costates)
+    on_costates = named.apart(crowded, 5e-3)
+    assert closest(crowded[on_costates], slice(2, None)) >= 5e-3 and on_costates.sum() <= keep.sum()
 
 
 def test_balance_weights_flatten_each_level_and_keep_its_total():
