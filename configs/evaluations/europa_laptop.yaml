@@ -19,15 +19,18 @@ dm_interpolation: [linear]           # alpha_interpolation: linear between the t
                                      # docs/campaign_europa_laptop_9: 0.75 w 0 643 / 579 against 727 / 708
                                      # distinct per core-minute, 0.9 w 1 646 / 492 against 2,346 / 1,630):
                                      # its rows cost ~3 min of `make demo`
-dm_projection_steps: [20, 40]        # and per Tweedie projection count K after the DDIM steps: against the
-                                     # model's K 10, on the demo's round-2 model (3,000 samples each,
-                                     # docs/dm_projection_europa.jsonl) novel distinct feasible per CPU-minute
-                                     # of sampling and screening at 0.75 w 0 linear K 10 / 20 / 40 / 80: 673 /
-                                     # 739 / 791 / 542; at 0.9 w 1 linear K 10 / 20 / 40: 1,650 / 2,261 / 2,050,
-                                     # w 0 none K 10 / 40: 1,617 / 2,072 (0.75 none: 572 / 529)
-dm_steps: 20                         # DDIM steps (null: the model config's)
-dm_separation: 0                     # > 0: each batch's samples drawn this fraction of the model's span apart in the
-                                     # costates (1e-3: 1.05-1.08x per core-minute, within noise: README)
+dm_projection_steps: [0, 2]          # and per Tweedie projection count K after the DDIM steps. The balanced
+                                     # model's projections crowd its samples onto modes: on the demo's round-2
+                                     # model at 0.75, w 0, 8,000 samples (/tmp script, README "Fewer steps, fewer
+                                     # projections") DDIM 20 + K 20 gave 4,441 feasible, 2,006 distinct; 10 + K 10
+                                     # 4,362 / 2,284; 10 + K 2 4,062 / 3,051; 10 + K 0 3,342 / 3,148, at a quarter
+                                     # of the sampling. In the evaluation on that store and model, 10 + K 2
+                                     # against 20 + K 20 (two runs): 0.75 3,409 against 2,633 distinct, 2.93x
+                                     # against 1.52x JITTER per core-minute; 0.9 4.85x against 2.89x
+dm_steps: 10                         # DDIM steps (null: the model config's)
+dm_separation: 0                     # > 0 (a list sweeps): a sample within this fraction of the model's span of
+                                     # an earlier one of the level is dropped before screening. At 1e-3 (20 + K 20):
+                                     # 1,666 against 2,633 distinct, 4,041 against 4,177 per core-minute at 0.75
 jitter_bandwidths: [3.0e-4, 1.0e-3, 3.0e-3, 1.0e-2]   # Gaussian sd as a fraction of each costate's range
 jitter_holdout: 0.7                  # training level held out to choose the bandwidth (from 0.6 and 0.8)
 jitter_selection_samples: 4000
