@@ -23,11 +23,10 @@ from .scenario import Scenario
 
 RESULT_FIELDS = ("delta_min", "tau_s", "tau_f", "m_f", "dv_mps", "impact", "feasible")
 SUB_BATCH = 64             # samples screened together: 16-64 cost ~0.5 ms each in matching, 2,048 cost 1.4
-REFINE_GROUP = 512         # samples whose refinements step together (their grid states kept until then: ~40 MB for
+REFINE_GROUP = 512         # samples whose refinements step together (their grid states kept until then: ~100 MB for
                            # the model's co-orbiting Europa samples), so a step's numpy overheads are shared by more
-                           # runs: the model's 2,000 samples at 0.75 refine in 1.7 s against 3.2 in groups of 64,
-                           # but the candidate search's fresh arrays then cost ~0.5 s more (1,024 samples, three
-                           # turns each: 4.32 against 4.47 s in all)
+                           # runs: the model's 2,000 samples at 0.75 refine in 1.7 s against 3.2 in groups of 64
+                           # (1,024 of them screened, three turns each: 2.9-3.7 against 3.5-4.0 s in all)
 REFINE_GAIN = 1e-6         # a refinement stops once a step gains less than this share of delta
 REFINE_TRUST = 1e-9        # ... or once its trust range [TU] is this small: the state moves < 1e-9 NU
 GRID_SAFETY = 1.5          # the bound uses rates at grid points; rates between them may be a little larger
@@ -445,11 +444,32 @@ def _unscreened(lam0: np.ndarray, status: str) -> dict:
     return out
 
 
+class _Rows:
+    """Consecutive arrays indexed as their concatenation, by integer arrays of rows, without the copy: joining
+    the grid states of 512 of the model's samples (~100 MB) cost ~0.5 s of fresh pages on this VM, all that the
+    refinements in lockstep saved."""
+
+    def __init__(self, arrays: list[np.ndarray]):
+        self.arrays = arrays
+        self.offsets = np.cumsum([0] + [len(a) for a in arrays])
+
+    def __len__(self) -> int:
+        return int(self.offsets[-1])
+
+    def __getitem__(self, rows: np.ndarray) -> np.ndarray:
+        part = np.searchsorted(self.offsets, rows, side="right") - 1
+        out = np.empty((len(rows),) + self.arrays[0].shape[1:])
+        for p in np.unique(part):
+            here = part == p
+            out[here] = self.arrays[p][rows[here] - self.offsets[p]]
+        return out
+
+
 @dataclass
 class Candidates:
     """The coarse pass of a batch: every sample's grid states end to end, and its valleys of candidate grid
     points (arrays, one entry per valley, called runs)."""
-    states: np.ndarray                 # (N, 14): sample 0's grid states, then sample 1's, ...
+    states: np.ndarray | _Rows         # (N, 14): sample 0's grid states, then sample 1's, ...
     start: np.ndarray                  # (n + 1,) index of each sample's first state; start[n] = N
     status: np.ndarray                 # (n,) how each propagation ended
     coarse_min: np.ndarray             # (n,) smallest coarse distance of a grid point searched within its
@@ -473,7 +493,7 @@ class Candidates:
         offsets = np.cumsum([0] + [len(p.states) for p in parts])
         first = np.cumsum([0] + [len(p.coarse_min) for p in parts])
         cat = np.concatenate
-        return Candidates(cat([p.states for p in parts]),
+        return Candidates(_Rows([p.states for p in parts]),
                           cat([p.start[:-1] + o for p, o in zip(parts, offsets)] + [offsets[-1:]]),
                           cat([p.status for p in parts]), cat([p.coarse_min for p in parts]),
                           cat([p.sample + f for p, f in zip(parts, first)]), cat([p.lo for p in parts]),
