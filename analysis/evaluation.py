@@ -30,6 +30,12 @@ def dm_label(guidance: float, interpolation: str | None = None, projection_steps
             + (f"_s{separation:g}" if separation else ""))
 
 
+def separations(value) -> tuple[float, ...]:
+    """The separations swept by a stored evaluation config's `dm_separation`: a list, or one number (evaluations
+    written before 2026-12-21), or absent."""
+    return tuple(value) if isinstance(value, (list, tuple)) else (float(value or 0.0),)
+
+
 def dm_setting(label: str) -> tuple[float, str | None, int | None, float]:
     """(guidance w, alpha_interpolation, projections K (None: the model's own), separation) of a DM row's label
     (dm_label)."""

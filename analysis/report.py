@@ -16,7 +16,7 @@ import zarr
 
 from store.zarr_store import SolutionStore
 
-from .evaluation import SOL, dm_setting
+from .evaluation import SOL, dm_setting, separations
 from .metrics import pareto_mask, rate_ratio_interval
 from .plots import _save, plot_loss, plot_transfer
 
@@ -155,10 +155,9 @@ def _sampler_sentence(cfg: dict) -> str:
     """The model's sampler settings (the checkpoint config's where the evaluation leaves them open)."""
     steps = cfg.get("dm_steps")
     steps_s = f"{steps} DDIM steps" if steps is not None else "the DDIM steps of its config"
-    sep = cfg.get("dm_separation") or 0
     apart = ("; a row's _s<s>: each sample within s of the model's span (inf-norm over the costates) of an "
              "earlier one of the level dropped before screening, counted as drawn"
-             if any(v > 0 for v in (sep if isinstance(sep, list) else [sep])) else "")
+             if any(separations(cfg.get("dm_separation"))) else "")
     return (f" The model's sampler: {steps_s}, then the Tweedie projections of its config (a row's _k<K>: K of "
             f"them){apart}.")
 
@@ -197,7 +196,8 @@ def _level_figures(url: str, cfg: dict, alpha: float, alpha_s: str, table: dict,
         best = rows[np.argmin(rows[:, SOL["dv_mps"]])]
         figs.append(plot_transfer(scenario_for(cfg["problem"]), alpha, best, out / f"transfer_alpha_{alpha_s}.png"))
         w, interpolation, k, _ = dm_setting(dm)      # the reverse process of the samples, before any is dropped
-        figs.append(_plot_reverse_process(cfg, alpha, w, interpolation, k, out / f"reverse_process_alpha_{alpha_s}.png"))
+        figs.append(_plot_reverse_process(cfg, alpha, w, interpolation, k,
+                                          out / f"reverse_process_alpha_{alpha_s}.png"))
     return figs
 
 

@@ -24,7 +24,8 @@ import numpy as np
 import ray
 import zarr
 
-from analysis.evaluation import BAT, costate_space, dm_label, dm_setting, level_rows, method_metrics
+from analysis.evaluation import (BAT, costate_space, dm_label, dm_setting, level_rows, method_metrics,
+                                 separations)
 from analysis.metrics import novel_distinct_mask
 from store.zarr_store import SolutionStore, StoreError
 from workers.problem import load_problem
@@ -294,10 +295,8 @@ def evaluation_tables(url: str) -> dict:
     space = costate_space(training)
     for alpha in cfg["test_alphas"]:
         out["levels"][f"{alpha:g}"] = {}
-    separation = cfg.get("dm_separation") or 0.0          # one number in evaluations of before 2026-12-21
     for label in method_labels(cfg["methods"], cfg["dm_guidance"], cfg.get("dm_interpolation") or (None,),
-                               cfg.get("dm_projection_steps") or (None,),
-                               separation if isinstance(separation, list) else (separation,)):
+                               cfg.get("dm_projection_steps") or (None,), separations(cfg.get("dm_separation"))):
         if label not in group["methods"]:
             continue
         store = SolutionStore.open(f"{url.rstrip('/')}/methods/{label}")

@@ -150,9 +150,9 @@ def sampler_actor():
 def model_source(sampler, model: str, steps: int | None = None, guidance: float | None = None,
                  interpolation: str | None = None, projection_steps: int | None = None, separation: float = 0.0):
     """A costate source (see run_pipeline) drawing from a SamplerActor the checkpoint at `model` with DDIM
-    `steps`, guidance, alpha_interpolation and Tweedie projections (None: its config's) and the samples'
-    separation (Model.sample; 0: none): the costates go to the worker and the sampling seconds to the writer,
-    both as object refs."""
+    `steps`, guidance, alpha_interpolation and Tweedie projections (None: its config's), and the separation
+    below which the actor drops a sample (SamplerActor; 0: none): the costates go to the worker and the sampling
+    seconds to the writer, both as object refs."""
     from trainer.actors import ModelSpec
     spec = ModelSpec(model, ... if steps is None else steps, guidance, interpolation, projection_steps, separation)
 

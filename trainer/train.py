@@ -16,9 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
 
-from analysis.metrics import distinct_mask
+from analysis.metrics import distinct_mask, novel_mask
 from workers.config import ConfigError, Section, read_yaml
 from workers.problem import COSTATE_FEATURES
 from workers.progress import report
@@ -356,12 +355,11 @@ class Model:
         cols = [j for j, f in enumerate(names) if f in COSTATE_FEATURES] or list(range(x.shape[1]))
         radius = 2 * separation                                    # the unit box spans 2
         z = self.normalizer.to_unit(np.asarray(x, dtype=float))[:, cols]
-        clear = np.ones(len(z), dtype=bool)
-        if earlier is not None and len(earlier):
-            e = self.normalizer.to_unit(np.asarray(earlier, dtype=float))[:, cols]
-            clear = cKDTree(e).query(z, p=np.inf, distance_upper_bound=radius)[0] > radius
+        ones = np.ones(len(cols))
+        clear = np.ones(len(z), dtype=bool) if earlier is None else novel_mask(
+            z, self.normalizer.to_unit(np.asarray(earlier, dtype=float))[:, cols], ones, radius)
         keep = np.zeros(len(z), dtype=bool)
-        keep[clear] = distinct_mask(z[clear], np.ones(len(cols)), radius)
+        keep[clear] = distinct_mask(z[clear], ones, radius)
         return keep
 
     def state(self) -> dict:

@@ -490,11 +490,11 @@ class Candidates:
         """The candidates of consecutive sub-batches as those of one batch."""
         if len(parts) == 1:
             return parts[0]
-        offsets = np.cumsum([0] + [len(p.states) for p in parts])
+        states = _Rows([p.states for p in parts])
         first = np.cumsum([0] + [len(p.coarse_min) for p in parts])
         cat = np.concatenate
-        return Candidates(_Rows([p.states for p in parts]),
-                          cat([p.start[:-1] + o for p, o in zip(parts, offsets)] + [offsets[-1:]]),
+        return Candidates(states, cat([p.start[:-1] + o for p, o in zip(parts, states.offsets)]
+                                      + [states.offsets[-1:]]),
                           cat([p.status for p in parts]), cat([p.coarse_min for p in parts]),
                           cat([p.sample + f for p, f in zip(parts, first)]), cat([p.lo for p in parts]),
                           cat([p.hi for p in parts]), cat([p.start_s for p in parts]), cat([p.start_f for p in parts]),
