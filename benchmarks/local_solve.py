@@ -2,7 +2,9 @@
 solve's integrator tolerance, the feasible phase's algorithm) in the same run: the Jacobian's time and its
 agreement with the reference setting (the first: central finite differences at 1e-13 by default), a propagation
 without it, the solve time distribution, evaluations, the convergence rate and converged solutions per core-minute
-of solving, as one JSON line. A setting is GRADIENT[:TOL[:FEASIBLE_SOLVER[:SECANT_RETRIES]]] (slsqp or
+of solving, as one JSON line; then the same starts through `solve_many` (the feasible phases in lockstep, their
+propagations on the solver's SIMD lanes, as a search batch solves them): its total CPU time beside the one-at-a-time
+solves' and how many statuses agree. A setting is GRADIENT[:TOL[:FEASIBLE_SOLVER[:SECANT_RETRIES]]] (slsqp or
 levenberg_marquardt; the rejected Levenberg-Marquardt steps from an updated Jacobian before the exact one, 0: the
 exact one at once; defaults: the problem's, LM_SECANT_RETRIES).
 
@@ -139,6 +141,22 @@ def main() -> None:
                     "optimal": sum(r.optimal for r in converged),
                     "m_f_mean": round(float(np.mean([r.m_f for r in converged])), 6) if converged else None,
                     "reference_violation_max": float(max(recheck)) if len(recheck) else None})
+        # the same starts through solve_many: the feasible phases in lockstep on the solver's SIMD lanes (what a
+        # search batch runs), beside the one-at-a-time solves above
+        starts = [(cand["lam0"][k], cand["tau_s"][k], cand["tau_f"][k], cand["terminal"][k]) for k in range(n)]
+        solver.solve_many(starts[:2], args.alpha, mode=args.mode, stall=args.stall)   # compiles the lanes' integrators
+        t0 = time.process_time()
+        many = solver.solve_many(starts, args.alpha, mode=args.mode, stall=args.stall)
+        seconds = time.process_time() - t0
+        good = [r for r in many if r.status == "converged"]
+        recheck = terminal_violations(sc, args.alpha, [r.lam0 for r in good], [r.tau_s for r in good],
+                                      [r.terminal for r in good]) if good else []
+        lock_verified = int(np.sum(np.asarray(recheck) <= sc.problem.feasibility_tolerance))
+        res["lockstep"] = {"lanes": solver.lanes, "converged": len(good), "reference_verified": lock_verified,
+                           "solve_s_total": round(seconds, 3),
+                           "verified_per_core_minute": round(60 * lock_verified / seconds, 1),
+                           "speedup_over_one_at_a_time": round(sum(times) / seconds, 2),
+                           "same_statuses": sum(a == b.status for a, b in zip(statuses, many))}
         res["evaluation_speedup"] = round(out[first]["evaluation_ms"] / res["evaluation_ms"], 2)
         res["solve_median_speedup"] = round(out[first]["solve_s_median"] / res["solve_s_median"], 2)
     print(json.dumps(out))

@@ -7,7 +7,8 @@ records the lane's stop time and parks the lane: its state is reset to its start
 harmless coast) until the lane is refilled. The flow is autonomous, so a lane refilled with a new sample simply
 restarts its own clock at 0 while the others run on. The grid is propagated in chunks that end where the
 first lane finishes (or later: a chunk spans a quarter of the grid at least); finished lanes take the next
-samples, so lanes stay busy whatever the trajectories' lengths.
+samples, so lanes stay busy whatever the trajectories' lengths. `states_at` is the local solve's propagation to
+each sample's own end time, the state at a stop being the one the lane had when it stopped (as the scalar flow's).
 """
 from __future__ import annotations
 
@@ -95,6 +96,39 @@ class BatchFlow:
                 ta.reset_cooldowns()
         return out
 
+    def states_at(self, y0s: np.ndarray, ts: np.ndarray, tmax: float) -> np.ndarray:
+        """OptimalFlow.state_at(y0s[i], 0, ts[i], tmax) for every row, `lanes` at a time (n, 14); rows whose start
+        is degenerate or whose integration fails are NaN."""
+        y0s = np.atleast_2d(np.asarray(y0s, dtype=float))
+        n, B = len(y0s), self.lanes
+        out = np.full((n, 14), np.nan)
+        ta, lane = self.ta, self._lane
+        for lo in range(0, n, B):
+            rows = np.arange(lo, min(lo + B, n))
+            t_end = np.zeros(B)                      # idle lanes end where they start
+            ta.state[:] = 1.0
+            ta.pars[:] = 0.0
+            good = np.zeros(B, dtype=bool)
+            for j, i in enumerate(rows):
+                try:
+                    y, sigma = initial_throttle(y0s[i], self.problem.c, self.problem.planar)
+                except ValueError:
+                    continue
+                good[j], t_end[j] = True, max(float(ts[i]), 0.0)
+                ta.state[:, j] = lane["home"][:, j] = y
+                ta.pars[:, j] = tmax, sigma
+            lane["stop"][:], lane["t_stop"][:] = 0, np.inf
+            ta.set_time(np.zeros(B))
+            ta.reset_cooldowns()
+            try:
+                ta.propagate_until(t_end)
+            except (RuntimeError, ValueError):
+                continue
+            for j, i in enumerate(rows):
+                if good[j] and ta.propagate_res[j][0] == hy.taylor_outcome.time_limit:
+                    out[i] = lane["y_stop"][:, j] if lane["stop"][j] else ta.state[:, j]
+        return out
+
 
 @lru_cache(maxsize=8)
 def _batch_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, fast_math: bool,
@@ -103,8 +137,9 @@ def _batch_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: f
     rhs, aux = optimal_rhs_exprs(ys, mu, c, planar)
     switch, stops = event_exprs(ys, aux, c, radii, dry_mass)
     # per lane: the stop's code (index into statuses, 0 = running), its time and the start to park at
+    # and the state it stopped at
     lane = {"stop": np.zeros(lanes, dtype=int), "t_stop": np.full(lanes, np.inf), "home": np.zeros((14, lanes)),
-            "statuses": (DONE, *stops)}
+            "y_stop": np.zeros((14, lanes)), "statuses": (DONE, *stops)}
 
     def on_switch(ta, d_sgn, j):
         # as in the scalar flow: upward crossings turn the engine on, downward off, tangencies change nothing
@@ -116,6 +151,7 @@ def _batch_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: f
         def cb(ta, d_sgn, j):
             if lane["stop"][j] == 0:
                 lane["stop"][j], lane["t_stop"][j] = code, ta.time[j]
+                lane["y_stop"][:, j] = ta.state[:, j]
                 ta.state[:, j] = lane["home"][:, j]
                 ta.pars[0, j] = 0.0
             return True

@@ -12,6 +12,10 @@ step, accepted or not, and recomputed only where LM_SECANT_RETRIES + 1 steps in 
 most LM steps cost one propagation without the Jacobian (GTO: 0.25 against 2.7 ms for the variational one; with
 the rejected steps' updates the model's GTO samples converge in 1.4-1.6x less CPU time), where SLSQP asks for the
 Jacobian at every point it evaluates. Where no LM step reduces the residual, SLSQP goes on from LM's best point.
+The LM phases of a batch of starts (`solve_many`) step in lockstep: each live start takes one step, then all their
+trial points are propagated together, `search.solver_lanes` at a time on heyoka's SIMD batch integrator (and the
+exact Jacobians likewise), so the integrations use the CPU's vector width and numpy's overheads are paid once per
+step of the batch, not per start.
 
 A stall budget W (`stall`, evaluations with or without the Jacobian; 0: off) ends a feasible phase whose least
 violation has not fallen by STALL_FACTOR within its last W evaluations: a good warm start converges in a few dozen
@@ -56,22 +60,16 @@ class _Stalled(Exception):
     """Raised from inside NLopt's callbacks to end a feasible phase that stopped making progress."""
 
 
-class _Limit(Exception):
-    """The Levenberg-Marquardt phase ran out of evaluations or time; the message is the status."""
-
-
-class _Stuck(Exception):
-    """No Levenberg-Marquardt step reduces the residual, even with the exact Jacobian: SLSQP takes over."""
-
-
-def secant_update(J: np.ndarray, free: np.ndarray, step: np.ndarray, dc: np.ndarray) -> np.ndarray:
-    """J with Broyden's rank-one update in the columns `free`, so that J[:, free] @ step = dc (the change of the
-    residuals along the step); a step that under- or overflows leaves J as it is."""
-    norm2 = float(step @ step)
-    if not 0 < norm2 < math.inf:
-        return J
+def secant_updates(J: np.ndarray, free: np.ndarray, step: np.ndarray, dc: np.ndarray) -> np.ndarray:
+    """Each J[a] (m, n) of a stack with Broyden's rank-one update in the columns `free`, so that
+    J[a][:, free] @ step[a] = dc[a] (the change of the residuals along the step); one whose step under- or
+    overflows is left as it is."""
+    norm2 = np.sum(step * step, axis=1)
+    ok = (norm2 > 0) & (norm2 < math.inf)
+    weight = step * np.where(ok, 1 / np.where(ok, norm2, 1.0), 0.0)[:, None]
     J = J.copy()
-    J[:, free] += np.outer(dc - J[:, free] @ step, step) / norm2
+    Jf = J[:, :, free]
+    J[:, :, free] = Jf + (dc - (Jf @ step[:, :, None])[:, :, 0])[:, :, None] * weight[:, None, :]
     return J
 
 
@@ -86,21 +84,58 @@ class SolveResult:
     m_f: float                # normalised by m0
     iterations: int           # SLSQP: objective calls; Levenberg-Marquardt: accepted steps
     evaluations: int          # propagations at distinct decision vectors, with or without the Jacobian
-    time_s: float
+    time_s: float             # the solve's own time: where solves step in lockstep, its share of each batch
     optimal: bool = False     # optimal mode: the m_f maximisation ended with NLopt's success (KKT) verdict
 
 
+class _Run:
+    """One start's solve: its box, the best point seen (least violation until one meets the tolerance, then the
+    largest m_f among those), its counts, the feasible phase's stop and stall rule, and the seconds charged."""
+
+    def __init__(self, lam0, terminal, x0, lower, upper, tolerance: float, stall: int, max_eval: int,
+                 time_limit: float):
+        self.lam0, self.terminal, self.x0, self.lower, self.upper = lam0, terminal, x0, lower, upper
+        self.tolerance, self.stall, self.max_eval, self.time_limit = tolerance, stall, max_eval, time_limit
+        self.best_x, self.best_key = x0, (1, math.inf)
+        # The feasible phase ends at the first point inside the constraints' own tolerance (half the feasibility
+        # tolerance: a margin for the reference re-check); SLSQP would go on polishing a zero objective.
+        self.stop_at = -1.0
+        self.least: list[float] = []    # least violation after each evaluation of the feasible phase (stall rule)
+        self.evals = self.iters = 0
+        self.seconds = 0.0
+        self.status = ""
+
+    def note(self, x, c, m_f) -> str | None:
+        """Book one propagation at x: the best point; 'reached' or 'stalled' where the feasible phase ends."""
+        self.evals += 1
+        viol = float(np.max(np.abs(c)))
+        rank = (0, -m_f) if viol <= self.tolerance else (1, viol)
+        if rank < self.best_key:
+            self.best_x, self.best_key = x.copy(), rank
+        if viol <= self.stop_at:
+            return "reached"
+        if self.stop_at > 0 and self.stall:
+            least = self.least
+            least.append(min(viol, least[-1]) if least else viol)
+            if len(least) > self.stall and least[-1] > STALL_FACTOR * least[-1 - self.stall]:
+                return "stalled"
+        return None
+
+
 class LocalSolver:
-    """SLSQP over (tau_s, [tau_f], lambda_r0, lambda_v0); one per process (nlopt objects are not picklable,
-    so the optimiser is built inside `solve`)."""
+    """SLSQP or Levenberg-Marquardt over (tau_s, [tau_f], lambda_r0, lambda_v0); one per process (nlopt objects
+    are not picklable, so each SLSQP optimiser is built where it runs). `solve_many` steps the Levenberg-Marquardt
+    phases of many starts in lockstep, their propagations `lanes` at a time on heyoka's batch integrators."""
 
     def __init__(self, scenario: Scenario, tol: float | None = None, compact: bool = False,
-                 gradient: str | None = None, feasible_solver: str | None = None, secant_retries: int | None = None):
+                 gradient: str | None = None, feasible_solver: str | None = None, secant_retries: int | None = None,
+                 lanes: int | None = None):
         """tol: the integrator tolerance of the solve (default: the problem's search.solver_tol); compact: the
         variational integrator in heyoka's compact mode (see SensitivityFlow); gradient: variational or
         finite_differences (default: the problem's search.solver_gradient); feasible_solver: slsqp or
         levenberg_marquardt (default: the problem's search.feasible_solver); secant_retries: rejected LM steps in a
-        row from an updated Jacobian before the exact one (default LM_SECANT_RETRIES; 0: the exact one at once)."""
+        row from an updated Jacobian before the exact one (default LM_SECANT_RETRIES; 0: the exact one at once);
+        lanes: the lockstep solves' SIMD lanes (default: the problem's search.solver_lanes; 1: scalar)."""
         self.scenario = scenario
         self.problem = scenario.problem
         self.secant_retries = LM_SECANT_RETRIES if secant_retries is None else int(secant_retries)
@@ -111,8 +146,10 @@ class LocalSolver:
         self.feasible_solver = self.problem.feasible_solver if feasible_solver is None else feasible_solver
         if self.feasible_solver not in FEASIBLE_SOLVERS:
             raise ValueError(f"feasible_solver {self.feasible_solver!r}: allowed values: {', '.join(FEASIBLE_SOLVERS)}")
+        self.lanes = self.problem.solver_lanes if lanes is None else int(lanes)
         exact = dataclasses.replace(self.problem, fast_math=False)
         self.flow = OptimalFlow(exact, tol)
+        self._batch = (exact, tol)                  # the batch integrator, compiled on first lockstep use
         # Planar problems keep the out-of-plane costates, position and velocity at zero.
         self.lam_idx = np.array([0, 1, 3, 4] if self.problem.planar else [0, 1, 2, 3, 4, 5])
         self.con_idx = np.array([0, 1, 3, 4] if self.problem.planar else [0, 1, 2, 3, 4, 5])
@@ -120,7 +157,8 @@ class LocalSolver:
         # samples the same solves at 1e-10 take 1.8x less time than finite differences at 1e-13; the hard
         # (many-iteration) solves from ACT candidates converge somewhat less often (13 vs 16 of 30 at 1e-10;
         # benchmarks/local_solve.py).
-        self.sensitivity = SensitivityFlow(exact, self.lam_idx, tol, compact) if gradient == "variational" else None
+        self.sensitivity = (SensitivityFlow(exact, self.lam_idx, tol, compact, self.lanes)
+                            if gradient == "variational" else None)
 
     # -- the map decision vector -> constraint residuals, with its Jacobian -------------------------------------
     def _unpack(self, x, lam_base):
@@ -142,79 +180,316 @@ class LocalSolver:
 
     def residuals(self, x, lam_base, terminal, tmax, free_tau_f):
         """(constraint residuals, m_f, their Jacobians) at decision vector x."""
-        tau_s, tau_f, lam = self._unpack(x, lam_base)
-        J = np.zeros((len(self.con_idx), len(x)))
-        gm = np.zeros(len(x))
+        tau_s, _, lam = self._unpack(x, lam_base)
         if self.sensitivity is not None:
             y, phi = self.sensitivity.state_and_jacobian(self.scenario.initial_full_state(lam), tau_s, tmax)
-            J[:, 2:], gm[2:] = phi[0:6][self.con_idx], phi[6]
         else:
-            y = self._state(tau_s, lam, tmax)
-            self._finite_differences(x, lam_base, tau_s, tmax, J, gm)
-        c = (y[0:6] - self._terminal(tau_f, terminal, free_tau_f))[self.con_idx]
+            y, phi = self._state(tau_s, lam, tmax), self._finite_differences(x, lam_base, tau_s, tmax)
+        return self._assemble(x, y, phi, terminal, tmax, free_tau_f)
+
+    def _assemble(self, x, y, phi, terminal, tmax, free_tau_f):
+        """(c, m_f, J, grad m_f) at x from the state y at tau_s and its derivatives phi (14, free costates)."""
+        J = np.zeros((len(self.con_idx), len(x)))
+        gm = np.zeros(len(x))
+        J[:, 2:], gm[2:] = phi[0:6][self.con_idx], phi[6]
+        c = (y[0:6] - self._terminal(float(x[1]), terminal, free_tau_f))[self.con_idx]
         rate = cr3bp.optimal_rhs(y, self.problem.mu, tmax, self.problem.c)
         J[:, 0], gm[0] = rate[0:6][self.con_idx], rate[6]
         if free_tau_f:
-            J[:, 1] = -self.scenario.target.rate(tau_f)[self.con_idx]
+            J[:, 1] = -self.scenario.target.rate(float(x[1]))[self.con_idx]
         return c, y[6], J, gm
 
-    def _finite_differences(self, x, lam_base, tau_s, tmax, J, gm) -> None:
-        """Central differences of (r, v, m)(tau_s) in the costates, into J[:, 2:] and gm[2:]."""
+    def _perturbed(self, x, lam_base):
+        """The central differences' decision vectors around x (2 per free costate, + then -) and their steps."""
+        xs, hs = [], []
         for i in range(2, len(x)):
             h = FD_STEP * max(1.0, abs(x[i]))
-            xp, xm = x.copy(), x.copy()
-            xp[i] += h
-            xm[i] -= h
-            yp = self._state(tau_s, self._unpack(xp, lam_base)[2], tmax)
-            ym = self._state(tau_s, self._unpack(xm, lam_base)[2], tmax)
-            J[:, i] = (yp[0:6] - ym[0:6])[self.con_idx] / (2 * h)
-            gm[i] = (yp[6] - ym[6]) / (2 * h)
+            for sign in (1, -1):
+                xp = x.copy()
+                xp[i] += sign * h
+                xs.append(xp)
+            hs.append(h)
+        return xs, np.array(hs)
+
+    def _finite_differences(self, x, lam_base, tau_s, tmax) -> np.ndarray:
+        """Central differences of y(tau_s) (14, free costates) in the costates."""
+        xs, hs = self._perturbed(x, lam_base)
+        ys = np.array([self._state(tau_s, self._unpack(xp, lam_base)[2], tmax) for xp in xs])
+        return ((ys[0::2] - ys[1::2]) / (2 * hs[:, None])).T
+
+    # -- many decision vectors at once (the lockstep solves) ------------------------------------------------------
+    def _states_many(self, xs, runs, tmax) -> np.ndarray:
+        """y(tau_s) (k, 14) at decision vectors xs of `runs` (NaN where a propagation fails), on the batch
+        integrator, the rows sorted by tau_s so that a call's lanes end close together."""
+        from .batch_flow import BatchFlow
+        if not isinstance(self._batch, BatchFlow):
+            self._batch = BatchFlow(self._batch[0], self.lanes, self._batch[1])
+        y0s = np.full((len(xs), 14), np.nan)
+        for q, (x, run) in enumerate(zip(xs, runs)):
+            try:
+                y0s[q] = self.scenario.initial_full_state(self._unpack(x, run.lam0)[2])
+            except ValueError:
+                pass
+        order = np.argsort(xs[:, 0], kind="stable")
+        out = np.full((len(xs), 14), np.nan)
+        out[order] = self._batch.states_at(y0s[order], xs[order, 0], tmax)
+        return out
+
+    def _values_many(self, xs, runs, tmax, free_tau_f):
+        """values() at each row of xs (k, n): residuals (k, m), m_f (k,), and which are finite; each run is
+        charged its share of the time."""
+        t0 = time.perf_counter()
+        k = len(xs)
+        c, m_f = np.full((k, len(self.con_idx)), np.nan), np.full(k, np.nan)
+        if k == 1 or self.lanes == 1:
+            for q, (x, run) in enumerate(zip(xs, runs)):
+                try:
+                    c[q], m_f[q] = self.values(x, run.lam0, run.terminal, tmax, free_tau_f)
+                except (ValueError, RuntimeError):
+                    pass
+        else:
+            ys = self._states_many(xs, runs, tmax)
+            for q, (x, y, run) in enumerate(zip(xs, ys, runs)):
+                c[q], m_f[q] = (y[0:6] - self._terminal(float(x[1]), run.terminal, free_tau_f))[self.con_idx], y[6]
+        _charge(runs, time.perf_counter() - t0)
+        return c, m_f, np.all(np.isfinite(c), axis=1)
+
+    def _residuals_many(self, xs, runs, tmax, free_tau_f) -> list:
+        """residuals() at each row of xs: (c, m_f, J, grad m_f), or None where not finite; each run is charged its
+        share of the time."""
+        t0 = time.perf_counter()
+        k = len(xs)
+        if k == 1 or self.lanes == 1:
+            out = []
+            for x, run in zip(xs, runs):
+                try:
+                    out.append(self.residuals(x, run.lam0, run.terminal, tmax, free_tau_f))
+                except (ValueError, RuntimeError):
+                    out.append(None)
+        else:
+            if self.sensitivity is not None:
+                y0s = np.full((k, 14), np.nan)
+                for q, (x, run) in enumerate(zip(xs, runs)):
+                    try:
+                        y0s[q] = self.scenario.initial_full_state(self._unpack(x, run.lam0)[2])
+                    except ValueError:
+                        pass
+                order = np.argsort(xs[:, 0], kind="stable")
+                ys, phis = np.full((k, 14), np.nan), np.full((k, 14, len(self.lam_idx)), np.nan)
+                ys[order], phis[order] = self.sensitivity.states_and_jacobians(y0s[order], xs[order, 0], tmax)
+            else:
+                perturbed = [self._perturbed(x, run.lam0) for x, run in zip(xs, runs)]
+                ps = len(perturbed[0][0])
+                all_x = np.vstack([xs] + [np.array(p[0]) for p in perturbed])
+                all_runs = list(runs) + [run for run in runs for _ in range(ps)]
+                all_y = self._states_many(all_x, all_runs, tmax)
+                ys = all_y[:k]
+                side = all_y[k:].reshape(k, ps, 14)
+                phis = np.array([((s[0::2] - s[1::2]) / (2 * p[1][:, None])).T for s, p in zip(side, perturbed)])
+            out = []
+            for x, y, phi, run in zip(xs, ys, phis, runs):
+                out.append(self._assemble(x, y, phi, run.terminal, tmax, free_tau_f)
+                           if np.all(np.isfinite(y)) and np.all(np.isfinite(phi)) else None)
+        out = [v if v is not None and np.all(np.isfinite(v[2])) and np.all(np.isfinite(v[0])) else None for v in out]
+        _charge(runs, time.perf_counter() - t0)
+        return out
 
     # -- solve ----------------------------------------------------------------------------------------------------
     def solve(self, lam0, tau_s: float, tau_f: float, terminal, alpha: float, mode: str = "feasible",
               tolerance: float | None = None, time_limit: float | None = None,
               free_tau_f: bool = False, max_eval: int | None = None, stall: int | None = None) -> SolveResult:
+        """One start (lambda_0 (7,), tau_s, tau_f, terminal point (6,)): solve_many of one."""
+        return self.solve_many([(lam0, tau_s, tau_f, terminal)], alpha, mode, tolerance, time_limit, free_tau_f,
+                               max_eval, stall)[0]
+
+    def solve_many(self, starts, alpha: float, mode: str = "feasible", tolerance: float | None = None,
+                   time_limit: float | None = None, free_tau_f: bool = False, max_eval: int | None = None,
+                   stall: int | None = None) -> list[SolveResult]:
+        """One solve from each start (lambda_0, tau_s, tau_f, terminal); the Levenberg-Marquardt feasible phases
+        step in lockstep. Each start's result is what it would be alone, up to the batch integrator's rounding;
+        its time limit and time_s are its share of the batches' time."""
         p = self.problem
         tolerance = p.feasibility_tolerance if tolerance is None else tolerance
         time_limit = p.solver_time_limit_s if time_limit is None else time_limit
         max_eval = p.solver_max_evaluations if max_eval is None else max_eval
         stall = p.solver_stall_evaluations if stall is None else stall
-        lam0 = np.asarray(lam0, dtype=float)
-        terminal = np.asarray(terminal, dtype=float)
-        t0 = time.perf_counter()
-        x0 = np.r_[tau_s, tau_f, lam0[self.lam_idx]]
-        bad = self._bad_start(x0, lam0, terminal, alpha, mode)
-        if bad:
-            return SolveResult(bad, lam0, tau_s, tau_f, terminal, math.inf, math.nan, 0, 0, 0.0)
+        if mode not in ("feasible", "optimal"):
+            raise ValueError(f"mode = {mode!r}: allowed values: feasible, optimal")
+        p.check_alpha(alpha)
         tmax = p.tmax(alpha)
         lo_f, hi_f = self.scenario.target.tau_f_range
-        # tau_s is bounded by the flight-time cap tau_s,max (the paper's upper bound on the time of flight);
-        # the costates get a wide box around the start only to keep SLSQP's line search finite.
-        wide = 10 * (1 + np.abs(x0[2:]))
-        lower = np.r_[1e-3, lo_f if free_tau_f else tau_f, x0[2:] - wide]
-        upper = np.r_[max(p.tau_s_max(alpha), tau_s), hi_f if free_tau_f else tau_f, x0[2:] + wide]
-        cache: dict = {}
-        counts = {"eval": 0, "iter": 0}
-        # The best point seen: least violation until one meets the tolerance, then the largest m_f among those.
-        best = {"x": x0, "key": (1, math.inf)}
-        # The feasible phase ends at the first point inside the constraints' own tolerance (half the feasibility
-        # tolerance: a margin for the reference re-check); SLSQP would go on polishing a zero objective.
-        stop = {"at": -1.0}
-        least: list[float] = []      # least violation after each evaluation of the feasible phase (stall rule)
+        results: list = [None] * len(starts)
+        runs: dict[int, _Run] = {}
+        for i, (lam0, tau_s, tau_f, terminal) in enumerate(starts):
+            lam0, terminal = np.asarray(lam0, dtype=float), np.asarray(terminal, dtype=float)
+            x0 = np.r_[tau_s, tau_f, lam0[self.lam_idx]]
+            bad = self._bad_start(x0, lam0, terminal)
+            if bad:
+                results[i] = SolveResult(bad, lam0, tau_s, tau_f, terminal, math.inf, math.nan, 0, 0, 0.0)
+                continue
+            # tau_s is bounded by the flight-time cap tau_s,max (the paper's upper bound on the time of flight);
+            # the costates get a wide box around the start only to keep SLSQP's line search finite.
+            wide = 10 * (1 + np.abs(x0[2:]))
+            lower = np.r_[1e-3, lo_f if free_tau_f else tau_f, x0[2:] - wide]
+            upper = np.r_[max(p.tau_s_max(alpha), tau_s), hi_f if free_tau_f else tau_f, x0[2:] + wide]
+            runs[i] = _Run(lam0, terminal, np.clip(x0, lower, upper), lower, upper, tolerance, stall, max_eval,
+                           time_limit)
+        for run in runs.values():
+            run.stop_at = 0.5 * tolerance
+        if self.feasible_solver == "levenberg_marquardt":
+            self._levenberg_marquardt(list(runs.values()), tmax, free_tau_f)
+        for run in runs.values():
+            if self.feasible_solver == "slsqp":
+                run.status = self._slsqp(run, "feasible", run.x0, time_limit, tmax, free_tau_f)
+            elif run.status == "stuck":
+                # Where no step reduces |c|_2 (a valley of the least-squares merit, or a kink of the bang-bang
+                # map): SLSQP's L1 merit goes on from the best point with the time that is left, under the same
+                # stall rule (ACT starts, GTO 0.5: 18 of 30 converge, 15 without)
+                run.status = self._slsqp(run, "feasible", run.best_x, time_limit - run.seconds, tmax, free_tau_f)
+        # Optimal mode first finds a feasible point, then maximises m_f from it with the time that is left: the
+        # best point is kept, so optimal mode is never worse than feasible mode from the same start.
+        for i, run in runs.items():
+            optimal = False
+            if mode == "optimal" and run.best_key[0] == 0 and run.status != "nan":
+                run.stop_at = -1.0
+                left = time_limit - run.seconds
+                optimal = left > 0 and self._slsqp(run, "optimal", run.best_x, left, tmax, free_tau_f) == "converged"
+            results[i] = self._result(run, optimal, tmax, free_tau_f)
+        return results
 
-        def note(x, c, m_f) -> None:
-            """Book one propagation at x: the best point, the feasible phase's stop and its stall rule."""
-            counts["eval"] += 1
-            viol = float(np.max(np.abs(c)))
-            rank = (0, -m_f) if viol <= tolerance else (1, viol)
-            if rank < best["key"]:
-                best.update(x=x.copy(), key=rank)
-            if viol <= stop["at"]:
-                raise _Reached
-            if stop["at"] > 0 and stall:
-                least.append(min(viol, least[-1]) if least else viol)
-                if len(least) > stall and least[-1] > STALL_FACTOR * least[-1 - stall]:
-                    raise _Stalled
+    def _result(self, run: _Run, optimal: bool, tmax: float, free_tau_f: bool) -> SolveResult:
+        """The result at the run's best point, re-propagated: NLopt's verdict is not trusted."""
+        t0 = time.perf_counter()
+        status = run.status
+        tau_s_f, tau_f_f, lam_f = self._unpack(run.best_x, run.lam0)
+        try:
+            y = self._state(tau_s_f, lam_f, tmax)
+            term = self.scenario.target.at(tau_f_f)[0] if free_tau_f else run.terminal
+            violation, m_f = float(np.max(np.abs(y[0:6] - term))), float(y[6])
+        except ValueError:
+            violation, m_f, term = math.inf, math.nan, run.terminal
+        if not math.isfinite(violation):
+            status = "nan"
+        elif violation <= run.tolerance:
+            status = "converged"        # RoundoffLimited also ends good solves
+        elif status == "converged":
+            status = "infeasible"
+        run.seconds += time.perf_counter() - t0
+        return SolveResult(status, lam_f, tau_s_f, tau_f_f, np.asarray(term), violation, m_f, run.iters,
+                           run.evals, run.seconds, optimal)
+
+    def _levenberg_marquardt(self, runs: list[_Run], tmax: float, free_tau_f: bool) -> None:
+        """Damped Gauss-Newton on c(x) for every run in lockstep (one step of each live run, then one batched
+        propagation of all their trial points); sets each run's status: converged (the stop), stalled,
+        eval_limit, time_limit, nan (at a Jacobian), failed, or stuck (no step reduces the residual even with the
+        exact Jacobian: SLSQP takes over)."""
+        if not runs:
+            return
+        n, m = len(runs[0].x0), len(self.con_idx)
+        free = np.array([0] + ([1] if free_tau_f else []) + list(range(2, n)))
+        A = len(runs)
+        X = np.array([r.x0 for r in runs])
+        lower, upper = np.array([r.lower for r in runs]), np.array([r.upper for r in runs])
+        C, J = np.zeros((A, m)), np.zeros((A, m, n))
+        need = np.ones(A, dtype=bool)               # the exact Jacobian at X before the next step
+        exact = np.zeros(A, dtype=bool)
+        misled = np.zeros(A, dtype=int)             # rejected steps in a row from an updated Jacobian
+        damping, growth = np.full(A, 1e-3), np.full(A, 2.0)   # the scaled Jacobian's columns have norms <= 1
+        scale = np.zeros((A, len(free)))
+        live = np.ones(A, dtype=bool)
+        eye = np.eye(m)
+
+        def end(i: int, status: str) -> None:
+            runs[i].status = status
+            live[i] = False
+
+        def booked(i: int, x, c, m_f) -> bool:
+            """note() at x; True where the run goes on."""
+            signal = runs[i].note(x, c, m_f)
+            if signal:
+                end(i, "converged" if signal == "reached" else "stalled")
+            return not signal
+
+        while live.any():
+            ask = np.flatnonzero(live & need)
+            if len(ask):
+                for i, value in zip(ask, self._residuals_many(X[ask], [runs[i] for i in ask], tmax, free_tau_f)):
+                    if value is None:
+                        runs[i].evals += 1
+                        end(i, "nan")
+                    elif booked(i, X[i], value[0], value[1]):
+                        C[i], J[i], exact[i], need[i] = value[0], value[2], True, False
+            for i in np.flatnonzero(live):
+                if runs[i].evals >= runs[i].max_eval:
+                    end(i, "eval_limit")
+                elif runs[i].seconds > runs[i].time_limit:
+                    end(i, "time_limit")
+            a = np.flatnonzero(live)
+            if not len(a):
+                break
+            t0 = time.perf_counter()
+            Xa, Ca, Jf = X[a], C[a], J[a][:, :, free]
+            scale[a] = np.maximum(scale[a], np.sqrt(np.sum(Jf * Jf, axis=1)))   # More: the largest column norms
+            safe = np.where(scale[a] > 0, scale[a], 1.0)
+            Js = Jf / safe[:, None, :]
+            M = Js @ Js.transpose(0, 2, 1) + damping[a, None, None] * eye
+            try:
+                u = np.linalg.solve(M, Ca[:, :, None])[:, :, 0]
+            except np.linalg.LinAlgError:
+                u = np.full((len(a), m), np.nan)
+            d = np.zeros((len(a), n))
+            d[:, free] = -(u[:, None, :] @ Js)[:, 0, :] / safe
+            trial = np.minimum(np.maximum(Xa + d, lower[a]), upper[a])
+            step = (trial - Xa)[:, free]
+            c2 = np.sum(Ca * Ca, axis=1)
+            predicted = c2 - np.sum((Ca + (Jf @ step[:, :, None])[:, :, 0]) ** 2, axis=1)
+            bad = ~np.all(np.isfinite(trial), axis=1)
+            for i in a[bad]:
+                end(i, "failed")
+            _charge([runs[i] for i in a], time.perf_counter() - t0)
+            a, trial, step, predicted, c2 = a[~bad], trial[~bad], step[~bad], predicted[~bad], c2[~bad]
+            if not len(a):
+                continue
+            c_trial, m_trial, measured = self._values_many(trial, [runs[i] for i in a], tmax, free_tau_f)
+            t0 = time.perf_counter()
+            for q, i in enumerate(a):
+                if measured[q]:
+                    booked(i, trial[q], c_trial[q], m_trial[q])
+                else:
+                    runs[i].evals += 1
+            go = live[a]
+            reduced = c2 - np.sum(np.where(measured[:, None], c_trial, 0.0) ** 2, axis=1)
+            gain = np.where(measured & (predicted > 0), reduced / np.where(predicted > 0, predicted, 1.0), -1.0)
+            accept = go & (gain > 1e-4)             # accepted: Broyden's rank-one update stands in for the Jacobian
+            # A rejected step still measures the map along it: J takes that secant's update and the step is redone
+            # from x at the same damping (Powell's hybrid method updates on every step too)
+            retry = go & ~accept & ~exact[a] & (misled[a] < self.secant_retries) & measured
+            refresh = go & ~accept & ~exact[a] & ~retry     # the updated Jacobian misled the step: the exact one
+            grow = go & ~accept & exact[a]
+            upd = accept | retry
+            if upd.any():
+                J[a[upd]] = secant_updates(J[a[upd]], free, step[upd], c_trial[upd] - C[a[upd]])
+            ia, g = a[accept], gain[accept]
+            X[ia], C[ia], exact[ia], misled[ia] = trial[accept], c_trial[accept], False, 0
+            damping[ia] *= np.maximum(1 / 3, 1 - (2 * g - 1) ** 3)
+            growth[ia] = 2.0
+            for i in ia:
+                runs[i].iters += 1
+            misled[a[retry]] += 1
+            need[a[refresh]] = True
+            ig = a[grow]
+            damping[ig] *= growth[ig]
+            growth[ig] *= 2
+            for i in ig[damping[ig] > LM_DAMPING_MAX]:
+                end(i, "stuck")
+            _charge([runs[i] for i in a], time.perf_counter() - t0)
+
+    def _slsqp(self, run: _Run, phase: str, x_start: np.ndarray, seconds: float, tmax: float,
+               free_tau_f: bool) -> str:
+        """One SLSQP phase of one run (feasible: a zero objective under the constraints, ended by the run's stop
+        or stall rule; optimal: maximise m_f), from x_start with `seconds`; returns the phase's status."""
+        started = time.perf_counter()
+        cache: dict = {}
 
         def evaluate(x):
             """(c, m_f, J, grad m_f) at x, finite or ForcedStop; cached for NLopt's paired callbacks."""
@@ -222,15 +497,30 @@ class LocalSolver:
             if key not in cache:
                 cache.clear()
                 try:
-                    value = self.residuals(x, lam0, terminal, tmax, free_tau_f)
+                    value = self.residuals(x, run.lam0, run.terminal, tmax, free_tau_f)
                 except (ValueError, RuntimeError):
                     value = None
                 if value is None or not (np.all(np.isfinite(value[2])) and np.all(np.isfinite(value[0]))):
-                    counts["eval"] += 1
+                    run.evals += 1
                     raise nlopt.ForcedStop("NaN in propagation")
                 cache[key] = value
-                note(x, value[0], value[1])
+                signal = run.note(x, value[0], value[1])
+                if signal == "reached":
+                    raise _Reached
+                if signal == "stalled":
+                    raise _Stalled
             return cache[key]
+
+        def objective(x, grad):
+            run.iters += 1
+            _, m_f, _, gm = evaluate(x)
+            if phase == "optimal":
+                if grad.size:
+                    grad[:] = -gm
+                return -m_f
+            if grad.size:
+                grad[:] = 0.0
+            return 0.0
 
         def constraints(result, x, grad):
             c, _, J, _ = evaluate(x)
@@ -238,144 +528,42 @@ class LocalSolver:
             if grad.size:
                 grad[:] = J
 
-        def levenberg_marquardt(x, seconds: float) -> None:
-            """Damped Gauss-Newton on c(x); it ends only by an exception: note()'s _Reached or _Stalled, _Limit,
-            ForcedStop (NaN at a Jacobian), _Stuck."""
-            free = np.array([0] + ([1] if free_tau_f else []) + list(range(2, len(x))))
-            deadline = time.perf_counter() + seconds
-            c, _, J, _ = evaluate(x)
-            exact = True
-            scale = np.zeros(len(free))
-            damping, growth = 1e-3, 2.0                # the scaled Jacobian's columns have norms <= 1
-            misled = 0                                 # rejected steps in a row from an updated Jacobian
-            while True:
-                if counts["eval"] >= max_eval:
-                    raise _Limit("eval_limit")
-                if time.perf_counter() > deadline:
-                    raise _Limit("time_limit")
-                Jf = J[:, free]
-                scale = np.maximum(scale, np.linalg.norm(Jf, axis=0))   # More: the largest column norms so far
-                safe = np.where(scale > 0, scale, 1.0)
-                Js = Jf / safe
-                d = np.zeros(len(x))
-                d[free] = -Js.T @ np.linalg.solve(Js @ Js.T + damping * np.eye(len(c)), c) / safe
-                trial = np.clip(x + d, lower, upper)
-                step = (trial - x)[free]
-                predicted = float(c @ c - np.sum((c + Jf @ step) ** 2))
-                try:
-                    c_trial, m_trial = self.values(trial, lam0, terminal, tmax, free_tau_f)
-                except (ValueError, RuntimeError):
-                    c_trial = None
-                measured = c_trial is not None and bool(np.all(np.isfinite(c_trial)))
-                if measured:
-                    note(trial, c_trial, m_trial)
-                    gain = float(c @ c - c_trial @ c_trial) / predicted if predicted > 0 else -1.0
-                else:
-                    counts["eval"] += 1
-                    gain = -1.0
-                if gain > 1e-4:             # accepted: Broyden's rank-one update stands in for the Jacobian
-                    J = secant_update(J, free, step, c_trial - c)
-                    x, c, exact, misled = trial, c_trial, False, 0
-                    counts["iter"] += 1
-                    damping *= max(1 / 3, 1 - (2 * gain - 1) ** 3)
-                    growth = 2.0
-                elif not exact and misled < self.secant_retries and measured:
-                    # A rejected step still measures the map along it: J takes that secant's update and the step
-                    # is redone from x at the same damping (Powell's hybrid method updates on every step too)
-                    J = secant_update(J, free, step, c_trial - c)
-                    misled += 1
-                elif not exact:             # the updated Jacobian misled the step: the exact one at x, same damping
-                    cache.clear()
-                    c, _, J, _ = evaluate(x)
-                    exact = True
-                else:
-                    damping *= growth
-                    growth *= 2
-                    if damping > LM_DAMPING_MAX:
-                        raise _Stuck
-
-        def slsqp(phase: str, x_start: np.ndarray, seconds: float) -> str:
-            def objective(x, grad):
-                counts["iter"] += 1
-                _, m_f, _, gm = evaluate(x)
-                if phase == "optimal":
-                    if grad.size:
-                        grad[:] = -gm
-                    return -m_f
-                if grad.size:
-                    grad[:] = 0.0
-                return 0.0
-
-            opt = nlopt.opt(nlopt.LD_SLSQP, len(x0))
-            opt.set_lower_bounds(lower)
-            opt.set_upper_bounds(upper)
+        try:
+            opt = nlopt.opt(nlopt.LD_SLSQP, len(run.x0))
+            opt.set_lower_bounds(run.lower)
+            opt.set_upper_bounds(run.upper)
             opt.set_min_objective(objective)
-            opt.add_equality_mconstraint(constraints, np.full(len(self.con_idx), tolerance * 0.5))
+            opt.add_equality_mconstraint(constraints, np.full(len(self.con_idx), run.tolerance * 0.5))
             opt.set_maxtime(max(seconds, 1e-3))
-            opt.set_maxeval(max_eval)
+            opt.set_maxeval(run.max_eval)
             opt.set_xtol_rel(1e-12)
             if phase == "optimal":
                 opt.set_ftol_rel(1e-10)
-            opt.optimize(x_start)
+            opt.optimize(np.clip(x_start, run.lower, run.upper))
             code = opt.last_optimize_result()
-            return {nlopt.MAXTIME_REACHED: "time_limit", nlopt.MAXEVAL_REACHED: "eval_limit"}.get(code, "converged")
-
-        def run_phase(phase: str, x_start: np.ndarray, seconds: float) -> str:
-            stop["at"] = 0.5 * tolerance if phase == "feasible" else -1.0
-            x_start = np.clip(x_start, lower, upper)
-            started = time.perf_counter()
-            try:
-                if phase == "feasible" and self.feasible_solver == "levenberg_marquardt":
-                    try:
-                        levenberg_marquardt(x_start, seconds)       # ends by one of the exceptions below
-                    except _Stuck:
-                        # Where no step reduces |c|_2 (a valley of the least-squares merit, or a kink of the
-                        # bang-bang map): SLSQP's L1 merit goes on from the best point with the time that is
-                        # left, under the same stall rule (ACT starts, GTO 0.5: 18 of 30 converge, 15 without)
-                        x_start, seconds = best["x"], seconds - (time.perf_counter() - started)
-                return slsqp(phase, x_start, seconds)
-            except _Reached:
-                return "converged"
-            except _Stalled:
-                return "stalled"
-            except _Limit as limit:
-                return str(limit)
-            except nlopt.RoundoffLimited:
-                return "roundoff"
-            except nlopt.ForcedStop:
-                return "nan"
-            except (RuntimeError, ValueError):
-                return "failed"
-
-        # Optimal mode first finds a feasible point, then maximises m_f from it with the time that is left: the
-        # best point is kept, so optimal mode is never worse than feasible mode from the same start.
-        status = run_phase("feasible", x0, time_limit)
-        optimal = False
-        if mode == "optimal" and best["key"][0] == 0 and status != "nan":
-            left = time_limit - (time.perf_counter() - t0)
-            optimal = left > 0 and run_phase("optimal", best["x"], left) == "converged"
-        tau_s_f, tau_f_f, lam_f = self._unpack(best["x"], lam0)
-        try:
-            y = self._state(tau_s_f, lam_f, tmax)
-            term = self.scenario.target.at(tau_f_f)[0] if free_tau_f else terminal
-            violation, m_f = float(np.max(np.abs(y[0:6] - term))), float(y[6])
-        except ValueError:
-            violation, m_f, term = math.inf, math.nan, terminal
-        if not math.isfinite(violation):
+            status = {nlopt.MAXTIME_REACHED: "time_limit", nlopt.MAXEVAL_REACHED: "eval_limit"}.get(code, "converged")
+        except _Reached:
+            status = "converged"
+        except _Stalled:
+            status = "stalled"
+        except nlopt.RoundoffLimited:
+            status = "roundoff"
+        except nlopt.ForcedStop:
             status = "nan"
-        elif violation <= tolerance:
-            status = "converged"        # NLopt's verdict is not trusted: RoundoffLimited also ends good solves
-        elif status == "converged":
-            status = "infeasible"
-        return SolveResult(status, lam_f, tau_s_f, tau_f_f, np.asarray(term), violation, m_f, counts["iter"],
-                           counts["eval"], time.perf_counter() - t0, optimal)
+        except (RuntimeError, ValueError):
+            status = "failed"
+        run.seconds += time.perf_counter() - started
+        return status
 
-    def _bad_start(self, x0, lam0, terminal, alpha, mode) -> str | None:
-        if mode not in ("feasible", "optimal"):
-            raise ValueError(f"mode = {mode!r}: allowed values: feasible, optimal")
-        self.problem.check_alpha(alpha)
+    def _bad_start(self, x0, lam0, terminal) -> str | None:
         if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(lam0)) and np.all(np.isfinite(terminal))):
             return "nan"
         if x0[0] <= 0:
             return "failed"
         return None
+
+
+def _charge(runs, seconds: float) -> None:
+    """Share `seconds` of lockstep work equally among the runs it served."""
+    for run in runs:
+        run.seconds += seconds / len(runs)

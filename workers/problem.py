@@ -63,6 +63,7 @@ class Problem:
     solver_tol: float                       # the solve's integrator tolerance, workers/local_solve.py
     solver_max_evaluations: int
     solver_stall_evaluations: int           # stall budget of the feasible phase (0: off), workers/local_solve.py
+    solver_lanes: int                       # SIMD lanes of the lockstep solves' batch integrators (1: scalar)
     path: str
     horizon_rule: str
     horizon_value: float
@@ -182,6 +183,7 @@ def load_problem(name_or_path: str) -> Problem:
     solver_tol = search.number("solver_tol", *SOLVER_TOL_RANGE)
     max_evaluations = search.integer("solver_max_evaluations", 1, 1_000_000)
     stall_evaluations = search.integer("solver_stall_evaluations", 0, 1_000_000)
+    solver_lanes = search.integer("solver_lanes", 1, 64)
     path_kind = search.string("path", ("lower", "upper"))
     hz = search.section("horizon")
     rule = hz.string("rule", ("dv_cap", "fixed"))
@@ -232,7 +234,8 @@ def load_problem(name_or_path: str) -> Problem:
         target_table_state=target_state, target_settings=settings, delta=delta, feasibility_tolerance=feas,
         solver_time_limit_s=time_limit, solver_mode=mode, solver_gradient=gradient,
         feasible_solver=feasible_solver, solver_tol=solver_tol,
-        solver_max_evaluations=max_evaluations, solver_stall_evaluations=stall_evaluations, path=path_kind,
+        solver_max_evaluations=max_evaluations, solver_stall_evaluations=stall_evaluations,
+        solver_lanes=solver_lanes, path=path_kind,
         horizon_rule=rule, horizon_value=horizon_value, grid_dt=grid_dt, act_box=box, act_s_shifted=s_shifted,
         uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, lanes=lanes, features=tuple(features), raw=top.data,
     )

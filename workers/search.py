@@ -3,7 +3,6 @@ passed with the local solver; records every attempt. The lower path takes the sc
 (delta is then the feasibility tolerance)."""
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,19 +83,19 @@ class Searcher:
         return self.solve_records(records, alpha, solve)
 
     def solve_records(self, records: dict, alpha: float, solve: SolveSettings) -> dict:
-        """One solver attempt from each record's (lambda0, tau_s, tau_f, terminal); records updated in place."""
+        """One solver attempt from each record's (lambda0, tau_s, tau_f, terminal), the attempts in lockstep
+        (LocalSolver.solve_many); records updated in place."""
         solver = self.solver(solve.gradient, solve.integrator_tol, solve.feasible_solver)
-        for j in range(len(records["status"])):
-            t0 = time.perf_counter()
-            res = solver.solve(records["lam0"][j], records["tau_s"][j], records["tau_f"][j],
-                                    records["terminal"][j], alpha, mode=solve.mode, tolerance=solve.tolerance,
-                                    time_limit=solve.time_limit, free_tau_f=solve.free_tau_f,
-                                    stall=solve.stall)
+        starts = [(records["lam0"][j], records["tau_s"][j], records["tau_f"][j], records["terminal"][j])
+                  for j in range(len(records["status"]))]
+        results = solver.solve_many(starts, alpha, mode=solve.mode, tolerance=solve.tolerance,
+                                    time_limit=solve.time_limit, free_tau_f=solve.free_tau_f, stall=solve.stall)
+        for j, res in enumerate(results):
             records["lam0"][j], records["tau_s"][j], records["tau_f"][j] = res.lam0, res.tau_s, res.tau_f
             records["terminal"][j], records["violation"][j], records["m_f"][j] = res.terminal, res.violation, res.m_f
             records["status"][j], records["iterations"][j] = res.status, res.iterations
             records["optimal"][j] = res.optimal
-            records["solve_s"][j] = time.perf_counter() - t0
+            records["solve_s"][j] = res.time_s
         records["dv_mps"] = self.scenario.problem.dv_mps(records["m_f"])
         return records
 

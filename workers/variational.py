@@ -27,20 +27,26 @@ LAMBDA0_ROW = 7               # lambda_r0 is y[7]; the decision costates are row
 
 class SensitivityFlow:
     """y(t) and dy(t)/dlambda_0[free] for one problem and one set of free costates (indices into the 7-vector
-    lambda_0 = (lambda_r, lambda_v, lambda_m)); one compiled integrator per (problem, free, tol, compact).
+    lambda_0 = (lambda_r, lambda_v, lambda_m)); one compiled integrator per (problem, free, tol, compact), and
+    one on heyoka's SIMD batch integrator with `lanes` lanes for `states_and_jacobians`, each compiled on first
+    use.
 
     compact: heyoka's compact mode, which compiles the 14 + 14k equations in ~1 s instead of 40-130 s (a cold
     disk cache, this 2-core machine) and integrates them ~1.3x slower: for a few Jacobians in a fresh process,
     not for a worker's thousands of solves."""
 
-    def __init__(self, problem: Problem, free, tol: float, compact: bool = False):
+    def __init__(self, problem: Problem, free, tol: float, compact: bool = False, lanes: int = 1):
         self.problem = problem
         self.free = tuple(int(i) for i in free)
         self.k = len(self.free)
-        self.ta = _sensitivity_integrator(problem.mu, problem.c, problem.radii, problem.dry_mass, tol, self.free,
-                                            compact, problem.planar)
+        self.lanes = lanes
+        self._key = (problem.mu, problem.c, problem.radii, problem.dry_mass, tol, self.free, compact, problem.planar)
         self.phi0 = np.zeros((14, self.k))
         self.phi0[[LAMBDA0_ROW + i for i in self.free], range(self.k)] = 1.0
+
+    @property
+    def ta(self):
+        return _sensitivity_integrator(*self._key, 1)
 
     def state_and_jacobian(self, y0, t: float, tmax: float) -> tuple[np.ndarray, np.ndarray]:
         """(y(t) (14,), Phi(t) (14, k)) from y0 at time 0, or at the stop (impact, dry mass) as the propagator's
@@ -55,6 +61,42 @@ class SensitivityFlow:
         if t > 0:
             ta.propagate_until(float(t))
         return ta.state[:14].copy(), ta.state[14:].reshape(14, self.k).copy()
+
+    def states_and_jacobians(self, y0s: np.ndarray, ts: np.ndarray, tmax: float) -> tuple[np.ndarray, np.ndarray]:
+        """state_and_jacobian for every row, `lanes` at a time on the batch integrator: (n, 14) and (n, 14, k);
+        rows whose start is degenerate or whose integration fails are NaN."""
+        y0s = np.atleast_2d(np.asarray(y0s, dtype=float))
+        n, B, k = len(y0s), self.lanes, self.k
+        ta, lane = _sensitivity_integrator(*self._key, B)
+        ys, phis = np.full((n, 14), np.nan), np.full((n, 14, k), np.nan)
+        for lo in range(0, n, B):
+            rows = np.arange(lo, min(lo + B, n))
+            t_end = np.zeros(B)                      # idle lanes end where they start
+            ta.state[:14] = 1.0
+            ta.state[14:] = self.phi0.ravel()[:, None]
+            ta.pars[:] = 0.0
+            good = np.zeros(B, dtype=bool)
+            for j, i in enumerate(rows):
+                try:
+                    y, sigma = initial_throttle(y0s[i], self.problem.c, self.problem.planar)
+                except ValueError:
+                    continue
+                good[j], t_end[j] = True, max(float(ts[i]), 0.0)
+                ta.state[:14, j] = y
+                lane["home"][:, j] = ta.state[:, j]
+                ta.pars[:, j] = tmax, sigma
+            lane["stopped"][:] = False
+            ta.set_time(np.zeros(B))
+            ta.reset_cooldowns()
+            try:
+                ta.propagate_until(t_end)
+            except (RuntimeError, ValueError):
+                continue
+            for j, i in enumerate(rows):
+                if good[j] and ta.propagate_res[j][0] == hy.taylor_outcome.time_limit:
+                    s = lane["at_stop"][:, j] if lane["stopped"][j] else ta.state[:, j]
+                    ys[i], phis[i] = s[:14], s[14:].reshape(14, k)
+        return ys, phis
 
 
 def _saltation(state: np.ndarray, k: int, c: float, tmax: float, dsigma: float) -> None:
@@ -74,7 +116,10 @@ def _saltation(state: np.ndarray, k: int, c: float, tmax: float, dsigma: float) 
 
 @lru_cache(maxsize=8)
 def _sensitivity_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: float, free: tuple,
-                            compact: bool, planar: bool):
+                            compact: bool, planar: bool, lanes: int):
+    """The scalar integrator (lanes = 1), or (batch integrator, its per-lane stop record) where lanes > 1: a stop
+    would end every lane's integration, so it records the lane's state and parks the lane on a coast from its
+    start, as workers/batch_flow.py does."""
     ys = hy.make_vars(*STATE_NAMES)
     rhs, aux = optimal_rhs_exprs(ys, mu, c, planar)
     k = len(free)
@@ -102,10 +147,38 @@ def _sensitivity_integrator(mu: float, c: float, radii: tuple, dry_mass: float, 
         return False
 
     down = hy.event_direction.negative          # impacts and the dry mass stop it, as in the propagator
-    t_events = [hy.t_event(switch, callback=on_switch)] + [
-        hy.t_event(e, callback=stop, direction=down) for e in stops.values()]
-    return hy.taylor_adaptive(sys, [1.0] * len(sys), t_events=t_events, pars=[0.0, 0.0], tol=tol,
-                            compact_mode=compact)
+    if lanes == 1:
+        t_events = [hy.t_event(switch, callback=on_switch)] + [
+            hy.t_event(e, callback=stop, direction=down) for e in stops.values()]
+        return hy.taylor_adaptive(sys, [1.0] * len(sys), t_events=t_events, pars=[0.0, 0.0], tol=tol,
+                                  compact_mode=compact)
+    lane = {"home": np.zeros((len(sys), lanes)), "at_stop": np.zeros((len(sys), lanes)),
+            "stopped": np.zeros(lanes, dtype=bool)}
+
+    def on_switch_lane(ta, d_sgn, j):
+        if d_sgn != 0:
+            new = 1.0 if d_sgn > 0 else 0.0
+            dsigma = new - ta.pars[1, j]
+            if dsigma:
+                state = ta.state[:, j].copy()
+                _saltation(state, k, c, ta.pars[0, j], dsigma)
+                ta.state[:, j] = state
+                ta.pars[1, j] = new
+        return True
+
+    def park(ta, d_sgn, j):
+        if not lane["stopped"][j]:
+            lane["stopped"][j] = True
+            lane["at_stop"][:, j] = ta.state[:, j]
+            ta.state[:, j] = lane["home"][:, j]
+            ta.pars[0, j] = 0.0
+        return True
+
+    t_events = [hy.t_event_batch(switch, callback=on_switch_lane)] + [
+        hy.t_event_batch(e, callback=park, direction=down) for e in stops.values()]
+    ta = hy.taylor_adaptive_batch(sys, np.ones((len(sys), lanes)), t_events=t_events, pars=np.zeros((2, lanes)),
+                                  tol=tol, compact_mode=compact)
+    return ta, lane
 
 
 __all__ = ["SensitivityFlow"]

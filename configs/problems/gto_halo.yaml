@@ -70,6 +70,10 @@ search:
                                     # in 7,353 evaluations, 13 of them within 200 each (2,545 if capped there)
   solver_stall_evaluations: 0       # end a feasible phase whose least violation fell < 10 % in this many
                                     # evaluations (0: off; runs and evaluations may set their own)
+  solver_lanes: 4                   # the Levenberg-Marquardt solves of a batch step in lockstep, their propagations
+                                    # on heyoka's batch integrator, this many per call (GTO alpha 0.8, AVX-512
+                                    # EPYC: the variational one 1.7x faster per propagation at 4 lanes, 1.15x at 8,
+                                    # the plain one 2.0x / 2.2x); 1: one at a time, scalar
   path: upper                       # screen at delta, then the NLP solver drives to the tolerance
   horizon:
     rule: fixed

@@ -61,3 +61,24 @@ def test_degenerate_start_is_refused(europa):
     y0[10:13] = 0.0
     with pytest.raises(ValueError, match="lambda_v = 0"):
         BatchFlow(europa.problem, 8).grids(y0[None], np.arange(0.0, 10.0, 0.1), europa.problem.tmax(1.0))
+
+
+def test_states_at_each_lanes_own_end_time_with_stops(gto):
+    """The lockstep solves' propagation: every row to its own end time, the lanes' state at an impact the one the
+    scalar flow stops at, a degenerate start NaN, whatever the number of rows."""
+    p = dataclasses.replace(gto.problem, fast_math=False)
+    lam = draw("act", gto, 0.5, 11, np.random.default_rng(1))
+    y0s = np.array([gto.initial_full_state(l) for l in lam])
+    y0s[4, 10:13] = 0.0                                        # lambda_v = 0: no thrust direction
+    ts = np.random.default_rng(2).uniform(2.0, 12.0, len(y0s))
+    scalar = OptimalFlow(p, 1e-10)
+    out = BatchFlow(p, 4, 1e-10).states_at(y0s, ts, p.tmax(0.5))
+    stopped = 0
+    for k, (y0, t) in enumerate(zip(y0s, ts)):
+        if k == 4:
+            assert np.all(np.isnan(out[k]))
+            continue
+        ref = scalar.state_at(y0, 0.0, t, p.tmax(0.5))
+        stopped += scalar._events["stop"] != DONE
+        np.testing.assert_allclose(out[k], ref, rtol=1e-8, atol=1e-8)
+    assert stopped >= 1                                        # some lanes stop at the Earth before their end time

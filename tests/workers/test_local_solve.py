@@ -226,14 +226,52 @@ def test_free_tau_f_continues_a_solution_to_a_nearby_thrust(europa, europa_solut
 
 
 def test_secant_update_meets_the_secant_in_the_free_columns_only():
-    from workers.local_solve import secant_update
+    from workers.local_solve import secant_updates
     rng = np.random.default_rng(0)
-    J, step, dc = rng.normal(size=(6, 8)), rng.normal(size=7), rng.normal(size=6)
+    J, step, dc = rng.normal(size=(2, 6, 8)), rng.normal(size=(2, 7)), rng.normal(size=(2, 6))
+    step[1] = 0.0                                               # a step that underflows: that J is kept
     free = np.array([0, 2, 3, 4, 5, 6, 7])
-    out = secant_update(J, free, step, dc)
-    np.testing.assert_allclose(out[:, free] @ step, dc, rtol=1e-12, atol=1e-12)
-    np.testing.assert_array_equal(out[:, 1], J[:, 1])
+    out = secant_updates(J, free, step, dc)
+    np.testing.assert_allclose(out[0][:, free] @ step[0], dc[0], rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(out[0][:, 1], J[0][:, 1])
     ortho = rng.normal(size=7)
-    ortho -= (ortho @ step) / (step @ step) * step          # Broyden's update is least change: J is kept off the step
-    np.testing.assert_allclose(out[:, free] @ ortho, J[:, free] @ ortho, rtol=1e-12, atol=1e-12)
-    assert secant_update(J, free, np.zeros(7), dc) is J
+    ortho -= (ortho @ step[0]) / (step[0] @ step[0]) * step[0]  # Broyden's update is least change: J is kept off the step
+    np.testing.assert_allclose(out[0][:, free] @ ortho, J[0][:, free] @ ortho, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(out[1], J[1])
+
+
+@pytest.mark.parametrize("gradient", ["finite_differences", "variational"])
+def test_lockstep_solves_equal_the_solves_one_at_a_time(gto, gradient):
+    """solve_many (the Levenberg-Marquardt phases in lockstep, propagations on 4 SIMD lanes) against solve() from
+    each start alone (screened candidates, and a solution perturbed by 1e-3): the same statuses and evaluations,
+    the same solutions up to the lanes' rounding, every
+    converged one DOP853-verified; a NaN start is refused without holding up the others; each start's time_s is
+    its share of the lockstep batches."""
+    from workers.reference import terminal_violations
+    lam = draw("act", gto, 0.5, 2000, np.random.default_rng(0))
+    r = Screener(gto).screen(lam, 0.5)
+    idx = np.flatnonzero(r["feasible"])[:5]
+    starts = [(r["lam0"][i], r["tau_s"][i], r["tau_f"][i], r["terminal"][i]) for i in idx]
+    solver = LocalSolver(gto, tol=1e-10, compact=True, gradient=gradient, feasible_solver="levenberg_marquardt",
+                         lanes=4)
+    one = Screener(gto).screen(lam[1077][None], 0.5)          # the candidate of the test above
+    known = solver.solve(lam[1077], one["tau_s"][0], one["tau_f"][0], one["terminal"][0], 0.5)
+    assert known.status == "converged"
+    for seed in range(4):                                      # its solution perturbed by 1e-3: starts that converge
+        near = known.lam0.copy()
+        near[:6] *= 1 + 1e-3 * np.random.default_rng(seed).normal(size=6)
+        starts.append((near, known.tau_s, known.tau_f, known.terminal))
+    starts.insert(3, (np.full(7, np.nan), *starts[0][1:]))
+    alone = [solver.solve(*s, 0.5, stall=30) for s in starts]
+    many = solver.solve_many(starts, 0.5, stall=30)
+    assert [a.status for a in alone] == [b.status for b in many]
+    assert many[3].status == "nan" and many[3].evaluations == 0
+    assert sum(b.status == "converged" for b in many) >= 3
+    for a, b in zip(alone, many):
+        assert a.evaluations == b.evaluations
+        if a.status == "converged":        # finite differences (h = 1e-7) amplify the lanes' rounding ~1e7-fold
+            np.testing.assert_allclose(b.lam0, a.lam0, rtol=1e-4, atol=1e-6)
+    good = [b for b in many if b.status == "converged"]
+    assert all(v <= 1e-3 for v in terminal_violations(gto, 0.5, [b.lam0 for b in good], [b.tau_s for b in good],
+                                                       [b.terminal for b in good]))
+    assert 0 < sum(b.time_s for b in many)

@@ -91,3 +91,19 @@ def test_no_switch_no_saltation(gto):
     lam, switches = next(a for a in arcs if len(a[1]) == 0 or a[1][0] > 0.5)
     y, phi = sens.state_and_jacobian(gto.initial_full_state(lam), 0.5, p.tmax(0.5))
     assert np.all(phi[6] == 0.0)
+
+
+def test_batch_lanes_match_the_scalar_jacobian(gto):
+    """The lockstep solves' Jacobians (SIMD lanes, saltation per lane) against the scalar integrator's, row by row,
+    with fewer rows than lanes in the last call and a lane that stops at the Earth."""
+    p, free, _, _ = _flows(gto)
+    scalar = SensitivityFlow(p, free, 1e-10, compact=True)
+    batch = SensitivityFlow(p, free, 1e-10, compact=True, lanes=4)
+    lam = draw("act", gto, 0.5, 7, np.random.default_rng(3))
+    y0s = np.array([gto.initial_full_state(l) for l in lam])
+    ts = np.random.default_rng(4).uniform(2.0, 12.0, len(y0s))
+    ys, phis = batch.states_and_jacobians(y0s, ts, p.tmax(0.5))
+    for y0, t, y, phi in zip(y0s, ts, ys, phis):
+        ref_y, ref_phi = scalar.state_and_jacobian(y0, t, p.tmax(0.5))
+        np.testing.assert_allclose(y, ref_y, rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(phi, ref_phi, rtol=1e-6, atol=1e-6 * np.abs(ref_phi).max())
