@@ -129,7 +129,7 @@ class Screener:
 
     # -- one sample ------------------------------------------------------------------------------------------
     def refine(self, c: "Candidates", runs: np.ndarray, times: np.ndarray, tmax: float, delta: float,
-               iters: int = 25) -> Matches:
+               iters: int = 25, first_match: bool = False) -> Matches:
         """Local refinement of (tau_s, tau_f) of candidate runs (indices into c), all at once: each from its
         coarse match, tau_s within its run; the trajectory at tau_s restarts from the sample's last grid state at
         or before it (a co-orbiting run is tens of TU long, ~34 on Europa's model samples, and restarting from its
@@ -139,7 +139,8 @@ class Screener:
         steps stop short, up to 25 converge). A run's phase stops when a step gains under REFINE_GAIN delta (run
         to 25 steps or a 1e-12 trust range instead, 40 % of ~38 evaluations went to gains of ~1e-15). The runs
         step in lockstep, so numpy's overheads are paid once per step, not per run (one run at a time, those
-        overheads were ~3.4 ms of each refinement of the model's samples, half the screening)."""
+        overheads were ~3.4 ms of each refinement of the model's samples, half the screening). first_match: a run
+        stops once its match is below delta (see screen)."""
         target = self.scenario.target
         k = c.sample[runs]
         first, count = c.start[k], c.start[k + 1] - c.start[k]
@@ -179,6 +180,8 @@ class Screener:
                 y[u], term[u], res[u], ts[u], tf[u] = y_new[up], term_new[up], res_new[up], ts_new[up], tf_new[up]
                 current[u] -= gain[up]
                 active[u[gain[up] < REFINE_GAIN * delta]] = False     # converged (the tail gained ~1e-9 a step)
+                if first_match:
+                    active[best.delta[idx] < delta] = False
                 # shrink below the step that failed: once converged, the step is rounding noise far inside the
                 # trust range, and quartering only the range re-tried that same step ~20 times
                 f = a[~up]
@@ -193,6 +196,8 @@ class Screener:
         res = iterate(_least_squares_step, lambda r: np.linalg.norm(r, axis=1), np.arange(n), y, term, res, ts0,
                       tf0)
         near = np.flatnonzero(np.linalg.norm(res, axis=1) / np.sqrt(6) < delta)
+        if first_match:
+            near = near[best.delta[near] >= delta]
         if len(near):
             iterate(minimax_step, lambda r: np.max(np.abs(r), axis=1), near, *best.take(near))
         return best
@@ -367,8 +372,13 @@ class Screener:
 
     # -- batches ---------------------------------------------------------------------------------------------
     def screen(self, lam0: np.ndarray, alpha: float, delta: float | None = None,
-               tau_s_max: float | None = None) -> dict:
-        """Screen initial costates lam0 (n, 7) at thrust level alpha; returns a dict of arrays."""
+               tau_s_max: float | None = None, first_match: bool = False) -> dict:
+        """Screen initial costates lam0 (n, 7) at thrust level alpha; returns a dict of arrays. first_match (the
+        upper path, where a solve follows): a sample's refinement stops at its first match below delta, so
+        delta_min is that match, not the least; the feasible set is the same (a sample above delta is refined as
+        before). GTO, the model's samples at delta 0.1 (a /tmp script, the screening then the lockstep solves):
+        the screening 1.0-1.4 -> 0.6-0.75 ms per sample, the solves as costly (more evaluations at 0.5, the same
+        at 0.8), converged per CPU-minute 1.07-1.26x at 0.5 and 1.15-1.17x at 0.8."""
         p = self.problem
         delta = p.delta if delta is None else delta
         tmax = p.tmax(alpha)
@@ -380,12 +390,12 @@ class Screener:
         if bad.any():                      # NaN/inf costates (from a model, say): status nan, never propagated
             out = _unscreened(lam0, "nan")
             if not bad.all():
-                good = self.screen(lam0[~bad], alpha, delta, tau_s_max)
+                good = self.screen(lam0[~bad], alpha, delta, tau_s_max, first_match)
                 for k, v in good.items():
                     out[k][~bad] = v
             return out
         if len(lam0) > REFINE_GROUP:
-            parts = [self.screen(lam0[i:i + REFINE_GROUP], alpha, delta, tau_s_max)
+            parts = [self.screen(lam0[i:i + REFINE_GROUP], alpha, delta, tau_s_max, first_match)
                      for i in range(0, len(lam0), REFINE_GROUP)]
             return {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
         # the candidate search's arrays stay in cache in sub-batches
@@ -407,9 +417,11 @@ class Screener:
             q = order[rank == r]
             if not self.exact:
                 q = q[c.bound[q] < out["delta_min"][c.sample[q]]]
+            if first_match:                # the sample already has its start for the solver
+                q = q[out["delta_min"][c.sample[q]] >= delta]
             if not len(q):
                 continue
-            m = self.refine(c, q, times, tmax, delta)
+            m = self.refine(c, q, times, tmax, delta, first_match=first_match)
             k = c.sample[q]
             better = m.delta < out["delta_min"][k]
             k = k[better]

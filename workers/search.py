@@ -62,7 +62,7 @@ class Searcher:
     def run(self, lam0: np.ndarray, alpha: float, delta: float, solve: SolveSettings | None) -> tuple[dict, dict]:
         """Screen lam0 (n, 7); with `solve`, refine every sample that passed. Returns (screening result,
         records of every sample that passed: screened as is, or one solver attempt each)."""
-        screened = self.screener.screen(lam0, alpha, delta)
+        screened = self.screener.screen(lam0, alpha, delta, first_match=solve is not None)
         idx = np.flatnonzero(screened["feasible"])
         records = records_from_screen(screened, alpha, idx)
         if solve is None or len(idx) == 0:

@@ -167,3 +167,17 @@ def test_a_lone_grid_point_on_the_target_is_a_candidate(europa, k):
     cand = scr.candidates([(states, times[-1], "done")], times, europa.problem.tmax(1.0), europa.problem.delta)
     assert cand.nruns == 1 and cand.sample[0] == 0
     assert cand.bound[0] < 1e-6 and cand.lo[0] <= times[k] <= cand.hi[0]
+
+
+def test_first_match_keeps_the_feasible_set_and_stops_below_delta(gto):
+    """The upper path's screening (first_match): the same samples pass as with the full refinement, each at a
+    match below delta that is no closer than the least one."""
+    lam = draw("act", gto, 0.5, 1500, np.random.default_rng(3))
+    screener = Screener(gto)
+    full = screener.screen(lam, 0.5, 0.1)
+    first = screener.screen(lam, 0.5, 0.1, first_match=True)
+    np.testing.assert_array_equal(first["feasible"], full["feasible"])
+    ok = full["feasible"]
+    assert ok.sum() >= 10
+    assert np.all(first["delta_min"][ok] < 0.1) and np.all(first["delta_min"][ok] >= full["delta_min"][ok] - 1e-12)
+    assert np.any(first["delta_min"][ok] > full["delta_min"][ok] + 1e-6)    # some refinements stopped early
