@@ -101,6 +101,12 @@ def test_solver_tol_outside_its_range_names_key_value_and_range(tmp_path):
         load_problem(str(path))
 
 
+def test_solver_lanes_outside_its_range_is_named(tmp_path):
+    path = _write(tmp_path, lambda d: d["search"].update(solver_lanes=0))
+    with pytest.raises(ConfigError, match=r"search.solver_lanes' = 0"):
+        load_problem(str(path))
+
+
 def test_lanes_auto_is_the_cpu_simd_width_and_a_bad_value_is_named(tmp_path):
     import heyoka
     assert load_problem("europa_dro").lanes == heyoka.recommended_simd_size()
