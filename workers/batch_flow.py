@@ -99,35 +99,51 @@ class BatchFlow:
     def states_at(self, y0s: np.ndarray, ts: np.ndarray, tmax: float) -> np.ndarray:
         """OptimalFlow.state_at(y0s[i], 0, ts[i], tmax) for every row, `lanes` at a time (n, 14); rows whose start
         is degenerate or whose integration fails are NaN."""
-        y0s = np.atleast_2d(np.asarray(y0s, dtype=float))
-        n, B = len(y0s), self.lanes
-        out = np.full((n, 14), np.nan)
         ta, lane = self.ta, self._lane
-        for lo in range(0, n, B):
-            rows = np.arange(lo, min(lo + B, n))
-            t_end = np.zeros(B)                      # idle lanes end where they start
-            ta.state[:] = 1.0
-            ta.pars[:] = 0.0
-            good = np.zeros(B, dtype=bool)
-            for j, i in enumerate(rows):
-                try:
-                    y, sigma = initial_throttle(y0s[i], self.problem.c, self.problem.planar)
-                except ValueError:
-                    continue
-                good[j], t_end[j] = True, max(float(ts[i]), 0.0)
-                ta.state[:, j] = lane["home"][:, j] = y
-                ta.pars[:, j] = tmax, sigma
-            lane["stop"][:], lane["t_stop"][:] = 0, np.inf
-            ta.set_time(np.zeros(B))
-            ta.reset_cooldowns()
-            try:
-                ta.propagate_until(t_end)
-            except (RuntimeError, ValueError):
-                continue
-            for j, i in enumerate(rows):
-                if good[j] and ta.propagate_res[j][0] == hy.taylor_outcome.time_limit:
-                    out[i] = lane["y_stop"][:, j] if lane["stop"][j] else ta.state[:, j]
+        out = np.full((len(y0s), 14), np.nan)
+
+        def fill(j, y):
+            ta.state[:, j] = lane["home"][:, j] = y
+            lane["stop"][j], lane["t_stop"][j] = 0, np.inf
+
+        def read(i, j):
+            out[i] = lane["y_stop"][:, j] if lane["stop"][j] else ta.state[:, j]
+
+        until_in_lanes(ta, self.problem, y0s, ts, tmax, fill, read)
         return out
+
+
+def until_in_lanes(ta, problem: Problem, y0s: np.ndarray, ts: np.ndarray, tmax: float, fill, read) -> None:
+    """Propagate each start y0s[i] (14,) from time 0 to its own ts[i] on the batch integrator ta, its lanes at a
+    time: fill(j, y) puts a checked start y into lane j (with whatever else of the lane's state the integrator
+    carries) and clears the lane's stop record, read(i, j) takes row i's result from lane j once the call ends.
+    Idle lanes and rows with a degenerate start end where they start; those rows, and the rows of a call whose
+    integration fails, are not read."""
+    y0s = np.atleast_2d(np.asarray(y0s, dtype=float))
+    B = ta.batch_size
+    for lo in range(0, len(y0s), B):
+        rows = np.arange(lo, min(lo + B, len(y0s)))
+        t_end = np.zeros(B)
+        ta.state[:] = 1.0
+        ta.pars[:] = 0.0
+        good = np.zeros(B, dtype=bool)
+        for j, i in enumerate(rows):
+            try:
+                y, sigma = initial_throttle(y0s[i], problem.c, problem.planar)
+            except ValueError:
+                continue
+            good[j], t_end[j] = True, max(float(ts[i]), 0.0)
+            fill(j, y)
+            ta.pars[:, j] = tmax, sigma
+        ta.set_time(np.zeros(B))
+        ta.reset_cooldowns()
+        try:
+            ta.propagate_until(t_end)
+        except (RuntimeError, ValueError):
+            continue
+        for j, i in enumerate(rows):
+            if good[j] and ta.propagate_res[j][0] == hy.taylor_outcome.time_limit:
+                read(i, j)
 
 
 @lru_cache(maxsize=8)
@@ -165,4 +181,4 @@ def _batch_integrator(mu: float, c: float, radii: tuple, dry_mass: float, tol: f
     return ta, lane
 
 
-__all__ = ["BatchFlow"]
+__all__ = ["BatchFlow", "until_in_lanes"]

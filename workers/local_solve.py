@@ -39,6 +39,7 @@ import nlopt
 import numpy as np
 
 from . import cr3bp
+from .batch_flow import BatchFlow
 from .problem import FEASIBLE_SOLVERS, SOLVER_GRADIENTS
 from .propagator import OptimalFlow
 from .scenario import Scenario
@@ -149,7 +150,8 @@ class LocalSolver:
         self.lanes = self.problem.solver_lanes if lanes is None else int(lanes)
         exact = dataclasses.replace(self.problem, fast_math=False)
         self.flow = OptimalFlow(exact, tol)
-        self._batch = (exact, tol)                  # the batch integrator, compiled on first lockstep use
+        self._exact, self._tol = exact, tol
+        self._batch: BatchFlow | None = None        # the lanes' integrator, compiled on first lockstep use
         # Planar problems keep the out-of-plane costates, position and velocity at zero.
         self.lam_idx = np.array([0, 1, 3, 4] if self.problem.planar else [0, 1, 2, 3, 4, 5])
         self.con_idx = np.array([0, 1, 3, 4] if self.problem.planar else [0, 1, 2, 3, 4, 5])
@@ -219,11 +221,15 @@ class LocalSolver:
 
     # -- many decision vectors at once (the lockstep solves) ------------------------------------------------------
     def _states_many(self, xs, runs, tmax) -> np.ndarray:
-        """y(tau_s) (k, 14) at decision vectors xs of `runs` (NaN where a propagation fails), on the batch
-        integrator, the rows sorted by tau_s so that a call's lanes end close together."""
-        from .batch_flow import BatchFlow
-        if not isinstance(self._batch, BatchFlow):
-            self._batch = BatchFlow(self._batch[0], self.lanes, self._batch[1])
+        """y(tau_s) (k, 14) at decision vectors xs of `runs` (NaN where a propagation fails), in lanes."""
+        if self._batch is None:
+            self._batch = BatchFlow(self._exact, self.lanes, self._tol)
+        return self._in_lanes(xs, runs, lambda y0s, ts: (self._batch.states_at(y0s, ts, tmax),))[0]
+
+    def _in_lanes(self, xs, runs, propagate) -> tuple:
+        """propagate(y0s, ts) over the starts and tau_s of decision vectors xs of `runs`, the rows sorted by tau_s
+        so that a call's lanes end close together; its outputs in the order of xs (NaN starts where a start is
+        degenerate)."""
         y0s = np.full((len(xs), 14), np.nan)
         for q, (x, run) in enumerate(zip(xs, runs)):
             try:
@@ -231,9 +237,8 @@ class LocalSolver:
             except ValueError:
                 pass
         order = np.argsort(xs[:, 0], kind="stable")
-        out = np.full((len(xs), 14), np.nan)
-        out[order] = self._batch.states_at(y0s[order], xs[order, 0], tmax)
-        return out
+        back = np.argsort(order)
+        return tuple(out[back] for out in propagate(y0s[order], xs[order, 0]))
 
     def _values_many(self, xs, runs, tmax, free_tau_f):
         """values() at each row of xs (k, n): residuals (k, m), m_f (k,), and which are finite; each run is
@@ -268,15 +273,8 @@ class LocalSolver:
                     out.append(None)
         else:
             if self.sensitivity is not None:
-                y0s = np.full((k, 14), np.nan)
-                for q, (x, run) in enumerate(zip(xs, runs)):
-                    try:
-                        y0s[q] = self.scenario.initial_full_state(self._unpack(x, run.lam0)[2])
-                    except ValueError:
-                        pass
-                order = np.argsort(xs[:, 0], kind="stable")
-                ys, phis = np.full((k, 14), np.nan), np.full((k, 14, len(self.lam_idx)), np.nan)
-                ys[order], phis[order] = self.sensitivity.states_and_jacobians(y0s[order], xs[order, 0], tmax)
+                ys, phis = self._in_lanes(xs, runs, lambda y0s, ts: self.sensitivity.states_and_jacobians(y0s, ts,
+                                                                                                             tmax))
             else:
                 perturbed = [self._perturbed(x, run.lam0) for x, run in zip(xs, runs)]
                 ps = len(perturbed[0][0])

@@ -19,6 +19,7 @@ from functools import lru_cache
 import heyoka as hy
 import numpy as np
 
+from .batch_flow import until_in_lanes
 from .problem import Problem
 from .propagator import STATE_NAMES, event_exprs, initial_throttle, optimal_rhs_exprs
 
@@ -65,37 +66,21 @@ class SensitivityFlow:
     def states_and_jacobians(self, y0s: np.ndarray, ts: np.ndarray, tmax: float) -> tuple[np.ndarray, np.ndarray]:
         """state_and_jacobian for every row, `lanes` at a time on the batch integrator: (n, 14) and (n, 14, k);
         rows whose start is degenerate or whose integration fails are NaN."""
-        y0s = np.atleast_2d(np.asarray(y0s, dtype=float))
-        n, B, k = len(y0s), self.lanes, self.k
-        ta, lane = _sensitivity_integrator(*self._key, B)
-        ys, phis = np.full((n, 14), np.nan), np.full((n, 14, k), np.nan)
-        for lo in range(0, n, B):
-            rows = np.arange(lo, min(lo + B, n))
-            t_end = np.zeros(B)                      # idle lanes end where they start
-            ta.state[:14] = 1.0
-            ta.state[14:] = self.phi0.ravel()[:, None]
-            ta.pars[:] = 0.0
-            good = np.zeros(B, dtype=bool)
-            for j, i in enumerate(rows):
-                try:
-                    y, sigma = initial_throttle(y0s[i], self.problem.c, self.problem.planar)
-                except ValueError:
-                    continue
-                good[j], t_end[j] = True, max(float(ts[i]), 0.0)
-                ta.state[:14, j] = y
-                lane["home"][:, j] = ta.state[:, j]
-                ta.pars[:, j] = tmax, sigma
-            lane["stopped"][:] = False
-            ta.set_time(np.zeros(B))
-            ta.reset_cooldowns()
-            try:
-                ta.propagate_until(t_end)
-            except (RuntimeError, ValueError):
-                continue
-            for j, i in enumerate(rows):
-                if good[j] and ta.propagate_res[j][0] == hy.taylor_outcome.time_limit:
-                    s = lane["at_stop"][:, j] if lane["stopped"][j] else ta.state[:, j]
-                    ys[i], phis[i] = s[:14], s[14:].reshape(14, k)
+        k = self.k
+        ta, lane = _sensitivity_integrator(*self._key, self.lanes)
+        ys, phis = np.full((len(y0s), 14), np.nan), np.full((len(y0s), 14, k), np.nan)
+
+        def fill(j, y):
+            ta.state[:14, j] = y
+            ta.state[14:, j] = self.phi0.ravel()
+            lane["home"][:, j] = ta.state[:, j]
+            lane["stopped"][j] = False
+
+        def read(i, j):
+            s = lane["at_stop"][:, j] if lane["stopped"][j] else ta.state[:, j]
+            ys[i], phis[i] = s[:14], s[14:].reshape(14, k)
+
+        until_in_lanes(ta, self.problem, y0s, ts, tmax, fill, read)
         return ys, phis
 
 
