@@ -14,7 +14,9 @@ dm_interpolation: [none]             # the network at alpha: linear lost at both
 dm_projection_steps: [0, 10]         # and per Tweedie projection count K: at delta 0.1 without them the model's
                                      # samples at 0.5 converge in fewer steps (14 against 21), with them more at 0.8
                                      # (docs/evaluation_gto_lm6_k: 0.5 1,862 vs 1,603 /min, 0.8 686 vs 756)
-dm_steps: 20
+dm_steps: 10                         # DDIM steps: with the lockstep solves 10 beat 20 at both levels (the campaign's
+                                     # round-2 model, a /tmp script, two turns: 0.5 w0 K10 1.25-1.43x distinct per
+                                     # CPU-minute, 0.8 w1 K0 1.09-1.16x, w0 K10 1.12-1.13x, as many distinct or more)
 jitter_bandwidths: [3.0e-3, 1.0e-2, 3.0e-2]
 jitter_holdout: 0.4
 jitter_selection_samples: 400
