@@ -130,13 +130,16 @@ class LocalSolver:
 
     def __init__(self, scenario: Scenario, tol: float | None = None, compact: bool = False,
                  gradient: str | None = None, feasible_solver: str | None = None, secant_retries: int | None = None,
-                 lanes: int | None = None):
+                 lanes: int | None = None, shared_jacobians: int | None = None):
         """tol: the integrator tolerance of the solve (default: the problem's search.solver_tol); compact: the
         variational integrator in heyoka's compact mode (see SensitivityFlow); gradient: variational or
         finite_differences (default: the problem's search.solver_gradient); feasible_solver: slsqp or
         levenberg_marquardt (default: the problem's search.feasible_solver); secant_retries: rejected LM steps in a
         row from an updated Jacobian before the exact one (default LM_SECANT_RETRIES; 0: the exact one at once);
-        lanes: the lockstep solves' SIMD lanes (default: the problem's search.solver_lanes; 1: scalar)."""
+        lanes: the lockstep solves' SIMD lanes (default: the problem's search.solver_lanes; 1: scalar);
+        shared_jacobians: in solve_many, one exact initial Jacobian per this many starts, the others starting from
+        the nearest one's (default: the problem's search.solver_shared_jacobians; 1: each its own, every start's
+        result then independent of the batch)."""
         self.scenario = scenario
         self.problem = scenario.problem
         self.secant_retries = LM_SECANT_RETRIES if secant_retries is None else int(secant_retries)
@@ -148,6 +151,8 @@ class LocalSolver:
         if self.feasible_solver not in FEASIBLE_SOLVERS:
             raise ValueError(f"feasible_solver {self.feasible_solver!r}: allowed values: {', '.join(FEASIBLE_SOLVERS)}")
         self.lanes = self.problem.solver_lanes if lanes is None else int(lanes)
+        self.shared_jacobians = (self.problem.solver_shared_jacobians if shared_jacobians is None
+                                 else int(shared_jacobians))
         exact = dataclasses.replace(self.problem, fast_math=False)
         self.flow = OptimalFlow(exact, tol)
         self._exact, self._tol = exact, tol
@@ -304,8 +309,9 @@ class LocalSolver:
                    time_limit: float | None = None, free_tau_f: bool = False, max_eval: int | None = None,
                    stall: int | None = None) -> list[SolveResult]:
         """One solve from each start (lambda_0, tau_s, tau_f, terminal); the Levenberg-Marquardt feasible phases
-        step in lockstep. Each start's result is what it would be alone, up to the batch integrator's rounding;
-        its time limit and time_s are its share of the batches' time."""
+        step in lockstep. With shared_jacobians = 1 each start's result is what it would be alone, up to the batch
+        integrator's rounding; otherwise most starts begin from a neighbour's Jacobian. A start's time limit and
+        time_s are its share of the batches' time."""
         p = self.problem
         tolerance = p.feasibility_tolerance if tolerance is None else tolerance
         time_limit = p.solver_time_limit_s if time_limit is None else time_limit
@@ -408,15 +414,45 @@ class LocalSolver:
                 end(i, "converged" if signal == "reached" else "stalled")
             return not signal
 
+        def exact_at(ask) -> np.ndarray:
+            """The exact Jacobians at X[ask]; the mask of those that are finite."""
+            got = np.zeros(len(ask), dtype=bool)
+            for q, (i, value) in enumerate(zip(ask, self._residuals_many(X[ask], [runs[i] for i in ask], tmax,
+                                                                         free_tau_f))):
+                if value is None:
+                    runs[i].evals += 1
+                    end(i, "nan")
+                    continue
+                J[i], got[q] = value[2], True
+                if booked(i, X[i], value[0], value[1]):
+                    C[i], exact[i], need[i] = value[0], True, False
+            return got
+
+        if self.shared_jacobians > 1 and A > 1:
+            # One exact Jacobian per `shared_jacobians` starts (anchors); the others start from their nearest
+            # anchor's (in the decision variables scaled by their spread over the batch; the model's samples at GTO
+            # 0.5 / 0.8: 2.7 / 4.1 % from their own in the median at one in 4), flagged as an update, so that a
+            # step it misleads brings the exact one as after any Broyden update; their residuals from one plain
+            # propagation (0.1 against 1.0 ms per lane).
+            anchors = np.arange(0, A, self.shared_jacobians)
+            anchors = anchors[exact_at(anchors)]
+            others = np.setdiff1d(np.arange(A), np.arange(0, A, self.shared_jacobians))
+            if len(anchors) and len(others):
+                spread = X[:, free].std(axis=0)
+                z = X[:, free] / np.where(spread > 0, spread, 1.0)
+                nearest = anchors[np.argmin(((z[others, None, :] - z[None, anchors, :]) ** 2).sum(axis=2), axis=1)]
+                c0, m0, ok = self._values_many(X[others], [runs[i] for i in others], tmax, free_tau_f)
+                for q, i in enumerate(others):
+                    if not ok[q]:
+                        runs[i].evals += 1
+                        end(i, "nan")
+                    elif booked(i, X[i], c0[q], m0[q]):
+                        C[i], J[i], need[i] = c0[q], J[nearest[q]], False
+
         while live.any():
             ask = np.flatnonzero(live & need)
             if len(ask):
-                for i, value in zip(ask, self._residuals_many(X[ask], [runs[i] for i in ask], tmax, free_tau_f)):
-                    if value is None:
-                        runs[i].evals += 1
-                        end(i, "nan")
-                    elif booked(i, X[i], value[0], value[1]):
-                        C[i], J[i], exact[i], need[i] = value[0], value[2], True, False
+                exact_at(ask)
             for i in np.flatnonzero(live):
                 if runs[i].evals >= runs[i].max_eval:
                     end(i, "eval_limit")

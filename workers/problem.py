@@ -64,6 +64,7 @@ class Problem:
     solver_max_evaluations: int
     solver_stall_evaluations: int           # stall budget of the feasible phase (0: off), workers/local_solve.py
     solver_lanes: int                       # SIMD lanes of the lockstep solves' batch integrators (1: scalar)
+    solver_shared_jacobians: int            # one exact initial Jacobian per this many lockstep starts (1: each its own)
     path: str
     horizon_rule: str
     horizon_value: float
@@ -184,6 +185,7 @@ def load_problem(name_or_path: str) -> Problem:
     max_evaluations = search.integer("solver_max_evaluations", 1, 1_000_000)
     stall_evaluations = search.integer("solver_stall_evaluations", 0, 1_000_000)
     solver_lanes = search.integer("solver_lanes", 1, 64)
+    shared_jacobians = search.integer("solver_shared_jacobians", 1, 1024)
     path_kind = search.string("path", ("lower", "upper"))
     hz = search.section("horizon")
     rule = hz.string("rule", ("dv_cap", "fixed"))
@@ -235,7 +237,7 @@ def load_problem(name_or_path: str) -> Problem:
         solver_time_limit_s=time_limit, solver_mode=mode, solver_gradient=gradient,
         feasible_solver=feasible_solver, solver_tol=solver_tol,
         solver_max_evaluations=max_evaluations, solver_stall_evaluations=stall_evaluations,
-        solver_lanes=solver_lanes, path=path_kind,
+        solver_lanes=solver_lanes, solver_shared_jacobians=shared_jacobians, path=path_kind,
         horizon_rule=rule, horizon_value=horizon_value, grid_dt=grid_dt, act_box=box, act_s_shifted=s_shifted,
         uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, lanes=lanes, features=tuple(features), raw=top.data,
     )

@@ -74,6 +74,9 @@ search:
                                     # on heyoka's batch integrator, this many per call (GTO alpha 0.8, AVX-512
                                     # EPYC: the variational one 1.7x faster per propagation at 4 lanes, 1.15x at 8,
                                     # the plain one 2.0x / 2.2x); 1: one at a time, scalar
+  solver_shared_jacobians: 4        # one exact initial Jacobian per this many of a batch's solves, the others
+                                    # starting from the nearest one's (GTO, the model's samples: 2.7-4.1 % off their
+                                    # own in the median); 1: each its own
   path: upper                       # screen at delta, then the NLP solver drives to the tolerance
   horizon:
     rule: fixed

@@ -240,20 +240,33 @@ def test_secant_update_meets_the_secant_in_the_free_columns_only():
     np.testing.assert_array_equal(out[1], J[1])
 
 
+def _count_jacobian_rows(solver) -> dict:
+    """Count the decision vectors the solver's lockstep steps take exact Jacobians at, from now on."""
+    rows = {"n": 0}
+    inner = solver._residuals_many
+
+    def counted(xs, *args):
+        rows["n"] += len(xs)
+        return inner(xs, *args)
+    solver._residuals_many = counted
+    return rows
+
+
 @pytest.mark.parametrize("gradient", ["finite_differences", "variational"])
 def test_lockstep_solves_equal_the_solves_one_at_a_time(gto, gradient):
     """solve_many (the Levenberg-Marquardt phases in lockstep, propagations on 4 SIMD lanes) against solve() from
     each start alone (screened candidates, and a solution perturbed by 1e-3): the same statuses and evaluations,
     the same solutions up to the lanes' rounding, every
     converged one DOP853-verified; a NaN start is refused without holding up the others; each start's time_s is
-    its share of the lockstep batches."""
+    its share of the lockstep batches. With one exact initial Jacobian per 4 starts (the others from the nearest
+    one's) as many converge, all verified, for fewer exact Jacobians in all."""
     from workers.reference import terminal_violations
     lam = draw("act", gto, 0.5, 2000, np.random.default_rng(0))
     r = Screener(gto).screen(lam, 0.5)
     idx = np.flatnonzero(r["feasible"])[:5]
     starts = [(r["lam0"][i], r["tau_s"][i], r["tau_f"][i], r["terminal"][i]) for i in idx]
     solver = LocalSolver(gto, tol=1e-10, compact=True, gradient=gradient, feasible_solver="levenberg_marquardt",
-                         lanes=4)
+                         lanes=4, shared_jacobians=1)
     one = Screener(gto).screen(lam[1077][None], 0.5)          # the candidate of the test above
     known = solver.solve(lam[1077], one["tau_s"][0], one["tau_f"][0], one["terminal"][0], 0.5)
     assert known.status == "converged"
@@ -275,3 +288,16 @@ def test_lockstep_solves_equal_the_solves_one_at_a_time(gto, gradient):
     assert all(v <= 1e-3 for v in terminal_violations(gto, 0.5, [b.lam0 for b in good], [b.tau_s for b in good],
                                                        [b.terminal for b in good]))
     assert 0 < sum(b.time_s for b in many)
+    if gradient == "variational":                              # the same starts, one exact Jacobian per 4 at first
+        shared = LocalSolver(gto, tol=1e-10, compact=True, gradient=gradient, feasible_solver="levenberg_marquardt",
+                             lanes=4, shared_jacobians=4)
+        rows = _count_jacobian_rows(shared)
+        first = shared.solve_many(starts, 0.5, stall=30)
+        assert first[3].status == "nan"
+        good = [b for b in first if b.status == "converged"]
+        assert len(good) >= sum(b.status == "converged" for b in many) - 1
+        assert all(v <= 1e-3 for v in terminal_violations(gto, 0.5, [b.lam0 for b in good], [b.tau_s for b in good],
+                                                           [b.terminal for b in good]))
+        solo = _count_jacobian_rows(solver)
+        solver.solve_many(starts, 0.5, stall=30)
+        assert rows["n"] < solo["n"]                           # fewer exact Jacobians in all

@@ -101,9 +101,10 @@ def test_solver_tol_outside_its_range_names_key_value_and_range(tmp_path):
         load_problem(str(path))
 
 
-def test_solver_lanes_outside_its_range_is_named(tmp_path):
-    path = _write(tmp_path, lambda d: d["search"].update(solver_lanes=0))
-    with pytest.raises(ConfigError, match=r"search.solver_lanes' = 0"):
+@pytest.mark.parametrize("key", ["solver_lanes", "solver_shared_jacobians"])
+def test_lockstep_solver_settings_outside_their_range_are_named(tmp_path, key):
+    path = _write(tmp_path, lambda d: d["search"].update({key: 0}))
+    with pytest.raises(ConfigError, match=rf"search.{key}' = 0"):
         load_problem(str(path))
 
 
