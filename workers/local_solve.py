@@ -179,11 +179,14 @@ class LocalSolver:
     def _terminal(self, tau_f, terminal, free_tau_f):
         return self.scenario.target.at(tau_f)[0] if free_tau_f else terminal
 
+    def _residual(self, x, y, terminal, free_tau_f):
+        """(constraint residuals, m_f) at decision vector x from its state y (14,) at tau_s."""
+        return (y[0:6] - self._terminal(float(x[1]), terminal, free_tau_f))[self.con_idx], y[6]
+
     def values(self, x, lam_base, terminal, tmax, free_tau_f):
         """(constraint residuals, m_f) at decision vector x: one propagation, no Jacobian."""
-        tau_s, tau_f, lam = self._unpack(x, lam_base)
-        y = self._state(tau_s, lam, tmax)
-        return (y[0:6] - self._terminal(tau_f, terminal, free_tau_f))[self.con_idx], y[6]
+        tau_s, _, lam = self._unpack(x, lam_base)
+        return self._residual(x, self._state(tau_s, lam, tmax), terminal, free_tau_f)
 
     def residuals(self, x, lam_base, terminal, tmax, free_tau_f):
         """(constraint residuals, m_f, their Jacobians) at decision vector x."""
@@ -199,14 +202,15 @@ class LocalSolver:
         J = np.zeros((len(self.con_idx), len(x)))
         gm = np.zeros(len(x))
         J[:, 2:], gm[2:] = phi[0:6][self.con_idx], phi[6]
-        c = (y[0:6] - self._terminal(float(x[1]), terminal, free_tau_f))[self.con_idx]
+        c, m_f = self._residual(x, y, terminal, free_tau_f)
         rate = cr3bp.optimal_rhs(y, self.problem.mu, tmax, self.problem.c)
         J[:, 0], gm[0] = rate[0:6][self.con_idx], rate[6]
         if free_tau_f:
             J[:, 1] = -self.scenario.target.rate(float(x[1]))[self.con_idx]
-        return c, y[6], J, gm
+        return c, m_f, J, gm
 
-    def _perturbed(self, x, lam_base):
+    @staticmethod
+    def _perturbed(x):
         """The central differences' decision vectors around x (2 per free costate, + then -) and their steps."""
         xs, hs = [], []
         for i in range(2, len(x)):
@@ -218,11 +222,15 @@ class LocalSolver:
             hs.append(h)
         return xs, np.array(hs)
 
+    @staticmethod
+    def _central(ys: np.ndarray, hs: np.ndarray) -> np.ndarray:
+        """dy/dlambda (14, free costates) from the states ys at _perturbed's decision vectors and their steps."""
+        return ((ys[0::2] - ys[1::2]) / (2 * hs[:, None])).T
+
     def _finite_differences(self, x, lam_base, tau_s, tmax) -> np.ndarray:
         """Central differences of y(tau_s) (14, free costates) in the costates."""
-        xs, hs = self._perturbed(x, lam_base)
-        ys = np.array([self._state(tau_s, self._unpack(xp, lam_base)[2], tmax) for xp in xs])
-        return ((ys[0::2] - ys[1::2]) / (2 * hs[:, None])).T
+        xs, hs = self._perturbed(x)
+        return self._central(np.array([self._state(tau_s, self._unpack(xp, lam_base)[2], tmax) for xp in xs]), hs)
 
     # -- many decision vectors at once (the lockstep solves) ------------------------------------------------------
     def _states_many(self, xs, runs, tmax) -> np.ndarray:
@@ -260,7 +268,7 @@ class LocalSolver:
         else:
             ys = self._states_many(xs, runs, tmax)
             for q, (x, y, run) in enumerate(zip(xs, ys, runs)):
-                c[q], m_f[q] = (y[0:6] - self._terminal(float(x[1]), run.terminal, free_tau_f))[self.con_idx], y[6]
+                c[q], m_f[q] = self._residual(x, y, run.terminal, free_tau_f)
         _charge(runs, time.perf_counter() - t0)
         return c, m_f, np.all(np.isfinite(c), axis=1)
 
@@ -281,14 +289,14 @@ class LocalSolver:
                 ys, phis = self._in_lanes(xs, runs, lambda y0s, ts: self.sensitivity.states_and_jacobians(y0s, ts,
                                                                                                              tmax))
             else:
-                perturbed = [self._perturbed(x, run.lam0) for x, run in zip(xs, runs)]
+                perturbed = [self._perturbed(x) for x in xs]
                 ps = len(perturbed[0][0])
                 all_x = np.vstack([xs] + [np.array(p[0]) for p in perturbed])
                 all_runs = list(runs) + [run for run in runs for _ in range(ps)]
                 all_y = self._states_many(all_x, all_runs, tmax)
                 ys = all_y[:k]
                 side = all_y[k:].reshape(k, ps, 14)
-                phis = np.array([((s[0::2] - s[1::2]) / (2 * p[1][:, None])).T for s, p in zip(side, perturbed)])
+                phis = np.array([self._central(s, p[1]) for s, p in zip(side, perturbed)])
             out = []
             for x, y, phi, run in zip(xs, ys, phis, runs):
                 out.append(self._assemble(x, y, phi, run.terminal, tmax, free_tau_f)
@@ -368,7 +376,7 @@ class LocalSolver:
         tau_s_f, tau_f_f, lam_f = self._unpack(run.best_x, run.lam0)
         try:
             y = self._state(tau_s_f, lam_f, tmax)
-            term = self.scenario.target.at(tau_f_f)[0] if free_tau_f else run.terminal
+            term = self._terminal(tau_f_f, run.terminal, free_tau_f)
             violation, m_f = float(np.max(np.abs(y[0:6] - term))), float(y[6])
         except ValueError:
             violation, m_f, term = math.inf, math.nan, run.terminal
@@ -434,9 +442,9 @@ class LocalSolver:
             # 0.5 / 0.8: 2.7 / 4.1 % from their own in the median at one in 4), flagged as an update, so that a
             # step it misleads brings the exact one as after any Broyden update; their residuals from one plain
             # propagation (0.1 against 1.0 ms per lane).
-            anchors = np.arange(0, A, self.shared_jacobians)
-            anchors = anchors[exact_at(anchors)]
-            others = np.setdiff1d(np.arange(A), np.arange(0, A, self.shared_jacobians))
+            first = np.arange(0, A, self.shared_jacobians)
+            anchors = first[exact_at(first)]
+            others = np.setdiff1d(np.arange(A), first)
             if len(anchors) and len(others):
                 spread = X[:, free].std(axis=0)
                 z = X[:, free] / np.where(spread > 0, spread, 1.0)
