@@ -53,12 +53,12 @@ def act_alone(rows: np.ndarray, batches: np.ndarray, seed_levels: list[float]) -
 
 def rounds_table(cfg: dict, stages: dict, rows: np.ndarray) -> tuple[list[str], list[list]]:
     """The campaign's rounds (0: the seed) as table cells: levels, model samples, solutions added, model and ACT
-    guard yields, novel share, training-set size, the overlap guard's verdicts (model rows shared with a
+    guard yields, novel share, the carry's solutions of its starts, training-set size, the overlap guard's verdicts (model rows shared with a
     neighbouring level of those screened), the rows the model trained on, energy distance and the held-out
     feasibility per test level."""
     tests = cfg["evaluation"]["test_alphas"]
     header = ["round", "levels", "model_samples", "added", "model_yield_pct", "act_guard_yield_pct", "novel_pct",
-              "training_set", "overlap_shared", "trained_on", "energy_distance"] + [f"heldout_{a:g}_pct" for a in tests]
+              "carried", "training_set", "overlap_shared", "trained_on", "energy_distance"] + [f"heldout_{a:g}_pct" for a in tests]
     out = []
     for r in [0] + _rounds(stages):
         rec = stages.get(f"round_{r}") if r else None
@@ -67,10 +67,13 @@ def rounds_table(cfg: dict, stages: dict, rows: np.ndarray) -> tuple[list[str], 
         g = stages.get(f"guard_{r}")
         shared = f"{g['shared']}/{g['screened']}" if g else "-"
         trained = stages.get(f"train_{r}", {}).get("samples", "-")
+        k = stages.get(f"carry_{r}")
+        carried = (f"{sum(v['solutions'] for v in k['levels'].values())}/"
+                   f"{sum(v['starts'] for v in k['levels'].values())}" if k else "-")
         if rec is None:
             seed_n = int(np.sum(rows[:, SOL["sampler"]] == SAMPLERS.index(cfg["seed_sampler"])))
-            cells = [0, ", ".join(f"{a:g}" for a in cfg["seed_alphas"]), "-", seed_n, "-", "-", "-", seed_n, shared,
-                     trained, "-"]
+            cells = [0, ", ".join(f"{a:g}" for a in cfg["seed_alphas"]), "-", seed_n, "-", "-", "-", carried, seed_n,
+                     shared, trained, "-"]
         else:
             lv = rec["levels"]
             dm_n = sum(v["dm"]["samples"] for v in lv.values() if "dm" in v)
@@ -79,7 +82,7 @@ def rounds_table(cfg: dict, stages: dict, rows: np.ndarray) -> tuple[list[str], 
                      if act else "-")
             e = rec.get("energy_distance")
             cells = [r, ", ".join(lv), dm_n, rec["added"], f"{rec['dm_yield_pct']:.2f}", guard,
-                     f"{100 * rec['novel_share']:.0f}", rec["training_set"], shared, trained,
+                     f"{100 * rec['novel_share']:.0f}", carried, rec["training_set"], shared, trained,
                      f"{e:.3f}" if e is not None else "-"]
         out.append(cells + held)
     return header, out
@@ -106,14 +109,16 @@ def write_campaign_report(url: str, out_dir: str) -> Path:
     lines += ["## Rounds", "",
               "Round 0 is the seed. Model yield: solutions per model sample over the round's levels; novel: share "
               f"of the round's solutions farther than {cfg['distinct_fraction']} of the costate ranges from every "
-              f"earlier one; energy distance of the round's solutions at alpha {cfg['diversity_alpha']:g} to "
+              "earlier one; carried: the solutions of the carry after the round (of its starts: stored solutions of "
+              f"the levels next to each level, solved there); energy distance of the round's solutions at alpha "
+              f"{cfg['diversity_alpha']:g} to "
               f"{cfg['reference_solutions']} held-out ACT solutions there (costates scaled by their ranges; "
               "smaller is closer); overlap shared: the model's rows (thinned) also feasible at a neighbouring training "
               "level, of those the overlap guard screened, left out of training; trained on: the rows the model "
               "trained on after the round; held-out: that model sampled at the unseen test levels.",
               "", "| round | levels | model samples | added | model yield [%] | ACT guard yield [%] | novel [%] | "
-              "training set | overlap shared | trained on | energy distance | "
-              + " | ".join(f"held-out {a:g} [%]" for a in tests) + " |", "|---" * (11 + len(tests)) + "|"]
+              "carried | training set | overlap shared | trained on | energy distance | "
+              + " | ".join(f"held-out {a:g} [%]" for a in tests) + " |", "|---" * (12 + len(tests)) + "|"]
     header, csv_rows = rounds_table(cfg, stages, rows)
     lines += ["| " + " | ".join(str(c) for c in cells) + " |" for cells in csv_rows]
     with open(out / "rounds.csv", "w", newline="") as f:

@@ -2,10 +2,14 @@
 
     seed      ACT (or US) at the seed levels until the per-level seed target or budget (the pipeline)
     train 0   the TrainerActor fits the model on the training store
+    carry 0   (round.carry_starts) some of each seed level's solutions solved at the training levels next to it
+              (continuation in thrust, sampler continuation): a family ACT found at one level only reaches the
+              others, so the model learns it across the range instead of extrapolating it from one level
     check 0   the model's samples at the unseen test levels, screened (held-out feasibility)
     round r   the SamplerActor's costates at every training level (the seed's and new ones in between) that
               lacks the per-level target, screened / solved by the SearchWorkers into the same training store
-              (sampler dm), beside ACT samples as a collapse guard; then train r and check r on the union
+              (sampler dm), beside ACT samples as a collapse guard; then carry r (the solutions added since
+              carry r-1), train r and check r on the union
     guard r   (round.overlap_guard) the model's rows that would enter training, screened at the neighbouring
               training levels: those feasible there too stay out of train r and later
     evaluate  `lowthrust evaluate` at the test levels with the last model, and the report
@@ -39,10 +43,10 @@ from trainer.rows import model_row_keys, neighbour_screenings, training_rows
 from trainer.synthetic import energy_distance
 from workers.problem import load_problem
 from workers.progress import report
-from workers.warm_starts import LAM
+from workers.warm_starts import LAM, continuation_starts
 
 from .campaign_config import CampaignConfig, load_campaign_config
-from .evaluation import Evaluation, verify_rows
+from .evaluation import Evaluation, _slices, verify_rows
 from .evaluation_config import check_group_store, check_inputs
 from .job import lease_option, run_entry, store_session
 from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
@@ -50,7 +54,7 @@ from .run_config import RunConfig
 
 VERIFY_BLOCK = 1024          # training rows per worker re-checked between two records of the verification
 GUARD_COLUMNS = ("alpha", "batch", "sample", "shared")   # a model row's id (model_row_keys) and its verdict
-TRAINING_SAMPLERS = ("act", "us", "dm")
+TRAINING_SAMPLERS = ("act", "us", "dm", "continuation")
 
 
 class Campaign:
@@ -107,26 +111,32 @@ class Campaign:
     def run_config(self, sampler: str, alphas, solutions: int, budget: int, store: str, model=None,
                    seed_offset: int = 0, level_budgets: tuple[int, ...] | None = None) -> RunConfig:
         c = self.cfg
+        # the round's solver settings serve the model's samples and the carried solutions; a carry always solves
+        # (feasible mode on the lower path), as the evaluation's continuation does
+        solving = sampler in ("dm", "continuation")
+        carry = sampler == "continuation"
         return RunConfig(source=c.source, problem=c.problem, alphas=tuple(alphas), sampler=sampler,
                          workers=c.workers, solutions_per_level=solutions, sample_budget_per_level=budget,
                          batch_size=c.batch_size, max_inflight=c.max_inflight, store=store,
-                         seed=c.seed + seed_offset, path=c.path, mode=c.mode, model=model,
+                         seed=c.seed + seed_offset, path="upper" if carry else c.path,
+                         mode=c.mode or ("feasible" if carry and (c.path or self.problem.path) == "lower" else None),
+                         model=model,
                          dm_steps=c.dm_steps if sampler == "dm" else None,
                          dm_guidance=c.dm_guidance if sampler == "dm" else None,
                          dm_interpolation=c.dm_interpolation if sampler == "dm" else None,
                          dm_projection_steps=c.dm_projection_steps if sampler == "dm" else None,
-                         solver_stall_evaluations=c.dm_stall if sampler == "dm" else None,
-                         solver_gradient=c.dm_gradient if sampler == "dm" else None,
-                         feasible_solver=c.dm_feasible_solver if sampler == "dm" else None,
-                         solver_tol=c.dm_solver_tol if sampler == "dm" else None,
+                         solver_stall_evaluations=c.dm_stall if solving else None,
+                         solver_gradient=c.dm_gradient if solving else None,
+                         feasible_solver=c.dm_feasible_solver if solving else None,
+                         solver_tol=c.dm_solver_tol if solving else None,
                          screen_delta=c.dm_screen_delta if sampler == "dm" else None,
                          level_budgets=level_budgets)
 
-    def pipeline(self, rc: RunConfig, stage: str) -> dict:
+    def pipeline(self, rc: RunConfig, stage: str, source=None) -> dict:
         writer = store_writer(rc, self.problem, {"campaign": self.cfg.source, "stage": stage})
         try:
             actors = (writer, self.workers) + ((self.sampler,) if rc.sampler == "dm" else ())
-            return run_pipeline(rc, progress=self.progress, actors=actors)
+            return run_pipeline(rc, progress=self.progress, actors=actors, source=source)
         finally:
             ray.kill(writer)
 
@@ -280,6 +290,59 @@ class Campaign:
                                           level_budgets=budgets), stage)
         return self.finish(stage, self.round_metrics(r, marks, short))
 
+    def carry(self, r: int) -> dict | None:
+        """Carry r: up to carry_starts of the solutions each training level gained since carry r-1 (all of them
+        for r = 0), drawn at random, solved at each adjacent training level, into the training store (sampler
+        continuation). The draws come from the rows committed before the stage began (their batch marks are
+        recorded first), so a rerun resumes the same batches."""
+        stage = f"carry_{r}"
+        c = self.cfg
+        if not c.carry_starts or self.done(stage):
+            return self.done(stage)
+        starts = dict(self.group.attrs.get("carry_starts", {}))
+        if str(r) not in starts:
+            rows, batches = self.training_rows()
+            code = SAMPLERS.index("continuation")
+            starts[str(r)] = {"marks": self.batch_marks(),
+                              "samples": _samples_per_level(batches, "continuation"),
+                              "solutions": {f"{a:.9g}": int(np.sum(np.isclose(rows[:, SOL["alpha"]], a)
+                                                                   & (rows[:, SOL["sampler"]] == code)))
+                                            for a in c.levels}}
+            self.group.attrs["carry_starts"] = starts
+        now, drawn, found = (starts[str(r)][k] for k in ("marks", "samples", "solutions"))
+        since = starts.get(str(r - 1), {}).get("marks", {})
+        rows, _ = self.training_rows()
+        rows = training_rows(rows, TRAINING_SAMPLERS)
+        key = [f"{x[SOL['alpha']]:.9g}/{SAMPLERS[int(x[SOL['sampler']])]}" for x in rows]
+        window = np.array([since.get(k, 0) <= x[SOL["batch"]] < now.get(k, 0) for k, x in zip(key, rows)], bool)
+        levels = list(c.levels)
+        carried = {}
+        for j, b in enumerate(levels):
+            parts = []
+            for i in (j - 1, j + 1):
+                if 0 <= i < len(levels):
+                    at = np.flatnonzero(window & np.isclose(rows[:, SOL["alpha"]], levels[i]))
+                    rng = np.random.default_rng([c.seed, r, round(levels[i] * 1e9), round(b * 1e9)])
+                    parts.append(rows[rng.permutation(at)[:c.carry_starts]])
+            pool = np.concatenate(parts) if parts else np.zeros((0, rows.shape[1]))
+            if len(pool):
+                carried[b] = continuation_starts(pool)
+        if not carried:
+            return self.finish(stage, {"levels": {}})
+        alphas = tuple(carried)
+        before = {a: drawn.get(f"{a:.9g}", 0) for a in alphas}
+        budgets = tuple(before[a] + len(carried[a]) for a in alphas)
+        self.say(f"carry {r}: " + ", ".join(f"{len(carried[a])} to {a:g}" for a in alphas))
+        sources = {a: _slices(carried[a], c.batch_size, now.get(f"{a:.9g}/continuation", 0)) for a in alphas}
+        rc = self.run_config("continuation", alphas, 10**9, max(budgets), c.url("training"), level_budgets=budgets)
+        summary = self.pipeline(rc, stage, lambda a, index, size, seed: sources[a](a, index, size, seed))
+        per = {f"{lv['alpha']:g}": {"starts": len(carried[lv["alpha"]]),
+                                     "solutions": lv["solutions"] - found[f"{lv['alpha']:.9g}"]}
+               for lv in summary["levels"]}
+        record = self.finish(stage, {"levels": per})
+        self.say(f"carry {r}: " + ", ".join(f"{v['solutions']} of {v['starts']} at {a}" for a, v in per.items()))
+        return record
+
     def round_metrics(self, r: int, marks: dict, levels: list[float]) -> dict:
         """What round r added: yield per level and sampler, solutions, novelty against everything earlier,
         Pareto hypervolume per level, the energy distance of its solutions to the held-out ACT sample."""
@@ -375,6 +438,7 @@ class Campaign:
         try:
             self.seed()
             self.reference()
+            self.carry(0)
             model = self.train(0)
             self.check(0, model)
             stopped = None
@@ -384,6 +448,7 @@ class Campaign:
                     if record is None:
                         stopped = f"round {r}: every level has {c.target} solutions"
                         break
+                self.carry(r)
                 self.guard(r)
                 model = self.train(r)
                 self.check(r, model)

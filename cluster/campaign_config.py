@@ -29,6 +29,8 @@ class CampaignConfig:
     new_alphas: tuple[float, ...]         # levels the model adds between the seed levels from round 1 on
     round_samples: int                    # model samples per level and round
     act_share: float                      # ACT samples beside the model's, as a share of them
+    carry_starts: int                     # solutions carried to each adjacent training level by continuation in
+                                          # thrust, per ordered pair of levels, after the seed and each round (0: off)
     thin_fraction: float                  # collapse guard: the model's rows enter training thinned at this
                                           # fraction of the costate ranges (0: all of them)
     overlap_guard: bool                   # the model's rows that also screen feasible at a neighbouring training
@@ -95,7 +97,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     seed, rnd, stop = top.section("seed"), top.section("round"), top.section("stop")
     held, div = top.section("heldout"), top.section("diversity")
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
-    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "thin_fraction", "overlap_guard", "dm_steps",
+    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "carry_starts", "thin_fraction", "overlap_guard", "dm_steps",
                 "dm_guidance", "dm_interpolation", "dm_projection_steps", "solver_stall_evaluations",
                 "solver_gradient", "feasible_solver", "solver_tol", "screen_delta", "retrain_steps"}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
@@ -117,6 +119,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         trainer=top.string("trainer"), rounds=top.integer("rounds", 0, 1000),
         new_alphas=new_alphas, round_samples=rnd.integer("samples_per_level", 1),
         act_share=rnd.number("act_share", 0.0, 10.0, default=0.0),
+        carry_starts=rnd.integer("carry_starts", 0, 10**6, default=0),
         thin_fraction=rnd.number("thin_fraction", 0.0, 0.5, default=0.0),
         overlap_guard=rnd.boolean("overlap_guard", default=False),
         dm_guidance=rnd.number("dm_guidance", 0.0, 100.0, default=0.0),

@@ -261,10 +261,11 @@ def cfg_seed(seed: int, alpha: float, label: str) -> int:
     return int(np.random.SeedSequence([seed, round(alpha * 1e9), *label.encode()]).generate_state(1)[0])
 
 
-def _slices(arr: np.ndarray, batch_size: int):
-    """A costate source that hands out consecutive rows of arr, batch by batch."""
+def _slices(arr: np.ndarray, batch_size: int, first: int = 0):
+    """A costate source that hands out consecutive rows of arr, batch by batch, from batch index `first` on."""
     def source(alpha, index, size, seed):
-        return arr[index * batch_size:index * batch_size + size], None
+        k = (index - first) * batch_size
+        return arr[k:k + size], None
     return source
 
 

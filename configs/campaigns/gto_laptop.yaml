@@ -16,6 +16,10 @@ round:
   new_alphas: [0.3]
   samples_per_level: 300
   act_share: 0.25
+  carry_starts: 150                  # after the seed and each round, up to 150 of each level's new solutions solved
+                                     # at each adjacent training level (continuation in thrust): ACT finds the
+                                     # short-transfer family (tau_f ~6 TU) at 1.0 only and the long one (~11 TU)
+                                     # at 0.2-0.6 only, though both exist at 0.6 and 1.0
   thin_fraction: 1.0e-2              # collapse guard (see europa_laptop.yaml)
   dm_steps: 20
   dm_guidance: 1                     # the rounds' (training levels, delta 0.05); the evaluation sweeps its own

@@ -2,8 +2,10 @@
 of model-generated data with the ACT guard at the seed levels and a new level between them, held-out checks,
 DOP853 verification of every training solution, the evaluation and the report; a rerun redoes nothing;
 kill -9 in each stage (seed, train, a round, evaluate), then a rerun, redoes no finished stage and loses and
-duplicates no batch; bad configs exit 2 and write nothing."""
+duplicates no batch; the carries between levels (on a copy of that store); bad configs exit 2 and write nothing."""
+import dataclasses
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -93,6 +95,53 @@ def test_every_stage_is_recorded_and_rounds_add_model_data(campaign_run):
     for method in ("act", "dm_w0"):                  # the campaign's evaluation_samples, not the evaluation's 300
         ev = SolutionStore.open(cfg.url("evaluation", "methods", method)).batches()
         assert ev[:, B["samples"]].sum() == 240, method
+
+
+def _carry_starts_expected(rows, levels, per_pair: int) -> dict:
+    """Starts a carry draws for each level: up to per_pair of each adjacent level's solutions in rows."""
+    at = {a: int(np.isclose(rows[:, S["alpha"]], a).sum()) for a in levels}
+    out = {}
+    for j, a in enumerate(levels):
+        n = sum(min(per_pair, at[levels[i]]) for i in (j - 1, j + 1) if 0 <= i < len(levels))
+        if n:
+            out[f"{a:g}"] = n
+    return out
+
+
+def test_a_carry_solves_new_solutions_of_each_level_at_its_neighbours(campaign_run, tmp_path):
+    """carry_r (round.carry_starts) draws up to that many of the solutions each level gained since carry r-1 (all
+    of them at r = 0) and solves them at the adjacent training levels, into the training store as sampler
+    continuation, which training uses; carry 1 draws from carry 0's solutions alone; rerun after its record is
+    lost (a kill between the last commit and the record), a carry commits no batch twice."""
+    _, done, _, _ = campaign_run
+    shutil.copytree(done.store, tmp_path / "carried.zarr")
+    cfg = dataclasses.replace(done, store=str(tmp_path / "carried.zarr"), carry_starts=3)
+    camp = Campaign(cfg, progress=None)
+    url, cont, levels = cfg.url("training"), SAMPLERS.index("continuation"), list(cfg.levels)
+    before = training_rows(SolutionStore.open(url).solutions(), TRAINING_SAMPLERS)
+    try:
+        first = camp.carry(0)
+        rows, batches = SolutionStore.open(url).solutions(), SolutionStore.open(url).batches()
+        assert {a: v["starts"] for a, v in first["levels"].items()} == _carry_starts_expected(before, levels, 3)
+        carried = rows[rows[:, S["sampler"]] == cont]
+        assert 0 < len(carried) == sum(v["solutions"] for v in first["levels"].values())
+        assert batches[batches[:, B["sampler"]] == cont, B["samples"]].sum() == sum(
+            v["starts"] for v in first["levels"].values())
+        assert len(carried) == int(np.sum(training_rows(rows, TRAINING_SAMPLERS)[:, S["sampler"]] == cont))
+        stages = dict(camp.group.attrs["stages"])
+        del stages["carry_0"]
+        camp.group.attrs["stages"] = stages
+        again = camp.carry(0)
+        assert {k: v for k, v in again.items() if k != "finished"} == {k: v for k, v in first.items()
+                                                                      if k != "finished"}
+        assert len(SolutionStore.open(url).batches()) == len(batches)
+        second = camp.carry(1)
+        assert {a: v["starts"] for a, v in second["levels"].items()} == _carry_starts_expected(carried, levels, 3)
+    finally:
+        camp.release()
+    after = SolutionStore.open(url).batches()
+    keys = [tuple(b) for b in after[:, [B["alpha"], B["sampler"], B["batch"]]]]
+    assert len(keys) == len(set(keys))
 
 
 def _rescreen_at_neighbours(searcher, levels, row) -> bool:
@@ -337,6 +386,8 @@ def test_the_yield_rule_compares_the_levels_both_rounds_sampled(tmp_path):
     ({"rounds": -1}, "key 'rounds' = -1"),
     ({"evaluation_samples": 0}, "key 'evaluation_samples' = 0"),
     ({"round": {"new_alphas": [0.97], "samples_per_level": 300}}, "is a training level"),
+    ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "carry_starts": -1}},
+     "key 'round.carry_starts' = -1: allowed range [0, 1000000]"),
     ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "solver_stall_evaluations": -1}},
      "key 'round.solver_stall_evaluations' = -1"),
     ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "dm_interpolation": "cubic"}},
