@@ -592,7 +592,7 @@ class LocalSolver:
             status = "roundoff"
         except nlopt.ForcedStop:
             status = "nan"
-        except (RuntimeError, ValueError):
+        except (RuntimeError, ValueError, nlopt.exception):     # NLopt's own failures derive from none of the first two
             status = "failed"
         run.seconds += time.perf_counter() - started
         return status

@@ -111,6 +111,19 @@ def test_bad_starts_get_a_failed_status_not_an_exception(europa_solution, any_so
     assert res.status != "converged"
 
 
+def test_an_nlopt_failure_in_the_slsqp_hand_over_is_a_status_not_an_exception(gto):
+    """A GTO model sample at 0.8 (round-1 model of docs/campaign_gto_laptop_9, screened at delta 0.1) whose LM phase
+    gets stuck and whose SLSQP phase then ends in NLopt's generic failure (nlopt.runtime_error, not a RuntimeError):
+    the solve reports it as failed instead of raising out of the worker's batch."""
+    x = np.array([0.36694198555879565, 0.2689482721696037, -1.0236503347662005, -0.0637858765127341,
+                  -0.09731975566006346, -0.26140503999376086, -1.0, 3.395637914294764, 10.61293757809842,
+                  -0.3232607544977304, -0.13460048830806692, -0.005461857398340059, 0.4782218318062674,
+                  -1.6001461424138883, -0.1054126885330355])
+    solver = LocalSolver(gto, tol=1e-7, gradient="variational", feasible_solver="levenberg_marquardt")
+    res = solver.solve(x[:7], x[7], x[8], x[9:], 0.8, mode="feasible", stall=0)
+    assert res.status in STATUSES and res.status != "converged"
+
+
 def test_hopeless_start_is_not_reported_converged(europa, any_solver):
     solver = any_solver
     lam = draw("act", europa, 1.0, 1, np.random.default_rng(99))[0]
