@@ -53,12 +53,13 @@ def act_alone(rows: np.ndarray, batches: np.ndarray, seed_levels: list[float]) -
 
 def rounds_table(cfg: dict, stages: dict, rows: np.ndarray) -> tuple[list[str], list[list]]:
     """The campaign's rounds (0: the seed) as table cells: levels, model samples, solutions added, model and ACT
-    guard yields, novel share, the carry's solutions of its starts, training-set size, the overlap guard's verdicts (model rows shared with a
-    neighbouring level of those screened), the rows the model trained on, energy distance and the held-out
-    feasibility per test level."""
+    guard yields, novel share, the carry's solutions of its starts, training-set size, the overlap guard's
+    verdicts (model rows shared with a neighbouring level of those screened), the rows the model trained on,
+    energy distance and the held-out feasibility per test level."""
     tests = cfg["evaluation"]["test_alphas"]
     header = ["round", "levels", "model_samples", "added", "model_yield_pct", "act_guard_yield_pct", "novel_pct",
-              "carried", "training_set", "overlap_shared", "trained_on", "energy_distance"] + [f"heldout_{a:g}_pct" for a in tests]
+              "carried", "training_set", "overlap_shared", "trained_on",
+              "energy_distance"] + [f"heldout_{a:g}_pct" for a in tests]
     out = []
     for r in [0] + _rounds(stages):
         rec = stages.get(f"round_{r}") if r else None

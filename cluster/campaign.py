@@ -1,10 +1,10 @@
 """The closed loop as one resumable campaign (configs/campaigns/*.yaml):
 
     seed      ACT (or US) at the seed levels until the per-level seed target or budget (the pipeline)
-    train 0   the TrainerActor fits the model on the training store
     carry 0   (round.carry_starts) some of each seed level's solutions solved at the training levels next to it
               (continuation in thrust, sampler continuation): a family ACT found at one level only reaches the
               others, so the model learns it across the range instead of extrapolating it from one level
+    train 0   the TrainerActor fits the model on the training store
     check 0   the model's samples at the unseen test levels, screened (held-out feasibility)
     round r   the SamplerActor's costates at every training level (the seed's and new ones in between) that
               lacks the per-level target, screened / solved by the SearchWorkers into the same training store
@@ -46,7 +46,7 @@ from workers.progress import report
 from workers.warm_starts import LAM, continuation_starts
 
 from .campaign_config import CampaignConfig, load_campaign_config
-from .evaluation import Evaluation, _slices, verify_rows
+from .evaluation import Evaluation, row_slices, verify_rows
 from .evaluation_config import check_group_store, check_inputs
 from .job import lease_option, run_entry, store_session
 from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
@@ -299,18 +299,18 @@ class Campaign:
         c = self.cfg
         if not c.carry_starts or self.done(stage):
             return self.done(stage)
-        starts = dict(self.group.attrs.get("carry_starts", {}))
-        if str(r) not in starts:
+        begun = dict(self.group.attrs.get("carry_marks", {}))
+        if str(r) not in begun:
             rows, batches = self.training_rows()
             code = SAMPLERS.index("continuation")
-            starts[str(r)] = {"marks": self.batch_marks(),
-                              "samples": _samples_per_level(batches, "continuation"),
-                              "solutions": {f"{a:.9g}": int(np.sum(np.isclose(rows[:, SOL["alpha"]], a)
-                                                                   & (rows[:, SOL["sampler"]] == code)))
-                                            for a in c.levels}}
-            self.group.attrs["carry_starts"] = starts
-        now, drawn, found = (starts[str(r)][k] for k in ("marks", "samples", "solutions"))
-        since = starts.get(str(r - 1), {}).get("marks", {})
+            begun[str(r)] = {"marks": self.batch_marks(),
+                             "samples": _samples_per_level(batches, "continuation"),
+                             "solutions": {f"{a:.9g}": int(np.sum(np.isclose(rows[:, SOL["alpha"]], a)
+                                                                  & (rows[:, SOL["sampler"]] == code)))
+                                           for a in c.levels}}
+            self.group.attrs["carry_marks"] = begun
+        now, drawn, found = (begun[str(r)][k] for k in ("marks", "samples", "solutions"))
+        since = begun.get(str(r - 1), {}).get("marks", {})
         rows, _ = self.training_rows()
         rows = training_rows(rows, TRAINING_SAMPLERS)
         key = [f"{x[SOL['alpha']]:.9g}/{SAMPLERS[int(x[SOL['sampler']])]}" for x in rows]
@@ -333,7 +333,8 @@ class Campaign:
         before = {a: drawn.get(f"{a:.9g}", 0) for a in alphas}
         budgets = tuple(before[a] + len(carried[a]) for a in alphas)
         self.say(f"carry {r}: " + ", ".join(f"{len(carried[a])} to {a:g}" for a in alphas))
-        sources = {a: _slices(carried[a], c.batch_size, now.get(f"{a:.9g}/continuation", 0)) for a in alphas}
+        sources = {a: row_slices(carried[a], c.batch_size, now.get(f"{a:.9g}/continuation", 0))
+                   for a in alphas}
         rc = self.run_config("continuation", alphas, 10**9, max(budgets), c.url("training"), level_budgets=budgets)
         summary = self.pipeline(rc, stage, lambda a, index, size, seed: sources[a](a, index, size, seed))
         per = {f"{lv['alpha']:g}": {"starts": len(carried[lv["alpha"]]),

@@ -97,8 +97,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     seed, rnd, stop = top.section("seed"), top.section("round"), top.section("stop")
     held, div = top.section("heldout"), top.section("diversity")
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
-    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "carry_starts", "thin_fraction", "overlap_guard", "dm_steps",
-                "dm_guidance", "dm_interpolation", "dm_projection_steps", "solver_stall_evaluations",
+    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "carry_starts", "thin_fraction", "overlap_guard",
+                "dm_steps", "dm_guidance", "dm_interpolation", "dm_projection_steps", "solver_stall_evaluations",
                 "solver_gradient", "feasible_solver", "solver_tol", "screen_delta", "retrain_steps"}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")

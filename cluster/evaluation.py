@@ -142,7 +142,7 @@ class Evaluation:
                        lambda a, i, size, seed: (uniform_costates(box, size, np.random.default_rng(seed)), None))
         if label == "reuse":
             lam = reuse_costates(pool)
-            return run(group, label, "reuse", alpha, len(lam), _slices(lam, self.batch_size(len(lam))))
+            return run(group, label, "reuse", alpha, len(lam), row_slices(lam, self.batch_size(len(lam))))
         if label.startswith("jitter"):
             return run(group, label, "jitter", alpha, cfg.samples if group == "methods"
                        else cfg.jitter_selection_samples,
@@ -153,7 +153,7 @@ class Evaluation:
             rng = np.random.default_rng(cfg_seed(cfg.seed, alpha, label))
             pick = rng.permutation(len(starts))[:cfg.continuation_starts]
             return run(group, label, "continuation", alpha, len(pick),
-                       _slices(starts[pick], self.batch_size(len(pick))))
+                       row_slices(starts[pick], self.batch_size(len(pick))))
         if label.startswith("dm_w"):
             w, interpolation, k, separation = dm_setting(label)
             return run(group, label, "dm", alpha, cfg.samples,
@@ -261,7 +261,7 @@ def cfg_seed(seed: int, alpha: float, label: str) -> int:
     return int(np.random.SeedSequence([seed, round(alpha * 1e9), *label.encode()]).generate_state(1)[0])
 
 
-def _slices(arr: np.ndarray, batch_size: int, first: int = 0):
+def row_slices(arr: np.ndarray, batch_size: int, first: int = 0):
     """A costate source that hands out consecutive rows of arr, batch by batch, from batch index `first` on."""
     def source(alpha, index, size, seed):
         k = (index - first) * batch_size
