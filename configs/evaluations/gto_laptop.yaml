@@ -27,7 +27,14 @@ amortize_levels: 10
 hypervolume_reference: [12, 1500]
 path: upper
 mode: feasible
-solver_stall: {us: 30, act: 45, reuse: 30, jitter: 30, continuation: 30, dm: 30}
+solver_stall: {us: 30, act: 45, reuse: 30, jitter: 30, continuation: 30, dm: 10}
+                                     # retuned on the carried store (docs/campaign_gto_laptop_9, 2026-12-21;
+                                     # benchmarks/solver_stall.py at 0.8: docs/solver_stall_carried_gto_0.8.jsonl and
+                                     # _base.jsonl): DM 0.05 / 10 (1,928 against 0.1 / 30's 1,272 /min), US 0.1 / 30
+                                     # (371 against 0.075's 331), JITTER 0.075 / 30 as before (W 10: 596 against
+                                     # 1,130); the evaluation with them (docs/evaluation_gto_carried_retuned): 0.8 DM
+                                     # 39.6x ACT, 14.9x US, 3.29x JITTER; 0.5 330x ACT, 3.19x CONTINUATION.
+                                     # Before, on older stores:
                                      # stall budgets [evaluations] of the feasible phase and screening tolerances
                                      # delta [NU] (below; absent: the problem's, W off and the paper's 0.05): each
                                      # method's best pair for distinct solutions per core-minute, one per method for
@@ -50,7 +57,7 @@ solver_tol: 1.0e-7                   # tolerance (finite differences need 1e-13;
                                      # against _pairs): the same solutions, all DOP853-verified, the solves'
                                      # core-minutes 1.2-1.5x fewer (JITTER 0.67 -> 0.49, DM 1.08 -> 0.92 at 0.8);
                                      # 1e-6 lost 2 of 17 ACT solves (README "Evaluation at unseen thrust levels")
-screen_delta: {us: 0.075, act: 0.075, jitter: 0.075, dm: 0.1}
+screen_delta: {us: 0.1, act: 0.075, jitter: 0.075, dm: 0.05}
 batch_size: 250
 workers: 2
 max_inflight: 4

@@ -203,8 +203,9 @@ def test_levenberg_marquardt_feasible_phase_on_gto_candidates(gto):
 
 def test_the_gto_evaluations_loose_solve_tolerance_gives_verified_solutions(gto):
     """The shipped GTO evaluation's solves (configs/evaluations/gto_laptop.yaml: variational Levenberg-Marquardt at
-    its integrator tolerance, 1e-7 now, and the DM's stall budget): from the screened candidate and from its solution
-    perturbed by 1e-3, both converge and re-check with the DOP853 reference within the feasibility tolerance."""
+    its integrator tolerance, 1e-7 now): from the screened ACT candidate under ACT's stall budget, and from its
+    solution perturbed by 1e-3 (a warm start, as the model's) under the DM's, both converge and re-check with the
+    DOP853 reference within the feasibility tolerance."""
     from cluster.evaluation_config import load_evaluation_config
     from workers.reference import terminal_violations
     cfg = load_evaluation_config("configs/evaluations/gto_laptop.yaml")
@@ -213,7 +214,7 @@ def test_the_gto_evaluations_loose_solve_tolerance_gives_verified_solutions(gto)
     r = Screener(gto).screen(lam[None], 0.5)
     solver = LocalSolver(gto, tol=cfg.solver_tol["dm"], compact=True, gradient="variational",
                          feasible_solver="levenberg_marquardt")
-    res = solver.solve(lam, r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 0.5, stall=cfg.solver_stall["dm"])
+    res = solver.solve(lam, r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 0.5, stall=cfg.solver_stall["act"])
     start = res.lam0.copy()
     start[:6] *= 1 + 1e-3 * np.random.default_rng(3).normal(size=6)
     again = solver.solve(start, res.tau_s, res.tau_f, res.terminal, 0.5, stall=cfg.solver_stall["dm"])
