@@ -144,9 +144,11 @@ class Campaign:
         store = SolutionStore.open(self.cfg.url("training"))
         return store.solutions(), store.batches()
 
-    def batch_marks(self) -> dict:
-        """Next batch index per (level, sampler) of the training store: where a round's batches begin."""
-        _, batches = self.training_rows()
+    def batch_marks(self, batches: np.ndarray | None = None) -> dict:
+        """Next batch index per (level, sampler) of the training store (or of its batch rows already read): where a
+        round's batches begin."""
+        if batches is None:
+            _, batches = self.training_rows()
         marks = {}
         for b in batches:
             key = f"{b[BAT['alpha']]:.9g}/{SAMPLERS[int(b[BAT['sampler']])]}"
@@ -299,11 +301,11 @@ class Campaign:
         c = self.cfg
         if not c.carry_starts or self.done(stage):
             return self.done(stage)
+        rows, batches = self.training_rows()
         begun = dict(self.group.attrs.get("carry_marks", {}))
         if str(r) not in begun:
-            rows, batches = self.training_rows()
             code = SAMPLERS.index("continuation")
-            begun[str(r)] = {"marks": self.batch_marks(),
+            begun[str(r)] = {"marks": self.batch_marks(batches),
                              "samples": _samples_per_level(batches, "continuation"),
                              "solutions": {f"{a:.9g}": int(np.sum(np.isclose(rows[:, SOL["alpha"]], a)
                                                                   & (rows[:, SOL["sampler"]] == code)))
@@ -311,7 +313,6 @@ class Campaign:
             self.group.attrs["carry_marks"] = begun
         now, drawn, found = (begun[str(r)][k] for k in ("marks", "samples", "solutions"))
         since = begun.get(str(r - 1), {}).get("marks", {})
-        rows, _ = self.training_rows()
         rows = training_rows(rows, TRAINING_SAMPLERS)
         key = [f"{x[SOL['alpha']]:.9g}/{SAMPLERS[int(x[SOL['sampler']])]}" for x in rows]
         window = np.array([since.get(k, 0) <= x[SOL["batch"]] < now.get(k, 0) for k, x in zip(key, rows)], bool)
@@ -324,14 +325,12 @@ class Campaign:
                     at = np.flatnonzero(window & np.isclose(rows[:, SOL["alpha"]], levels[i]))
                     rng = np.random.default_rng([c.seed, r, round(levels[i] * 1e9), round(b * 1e9)])
                     parts.append(rows[rng.permutation(at)[:c.carry_starts]])
-            pool = np.concatenate(parts) if parts else np.zeros((0, rows.shape[1]))
-            if len(pool):
-                carried[b] = continuation_starts(pool)
+            if sum(map(len, parts)):
+                carried[b] = continuation_starts(np.concatenate(parts))
         if not carried:
             return self.finish(stage, {"levels": {}})
         alphas = tuple(carried)
-        before = {a: drawn.get(f"{a:.9g}", 0) for a in alphas}
-        budgets = tuple(before[a] + len(carried[a]) for a in alphas)
+        budgets = tuple(drawn.get(f"{a:.9g}", 0) + len(carried[a]) for a in alphas)
         self.say(f"carry {r}: " + ", ".join(f"{len(carried[a])} to {a:g}" for a in alphas))
         sources = {a: row_slices(carried[a], c.batch_size, now.get(f"{a:.9g}/continuation", 0))
                    for a in alphas}
