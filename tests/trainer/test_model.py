@@ -438,7 +438,9 @@ def test_balanced_training_samples_a_rare_family_as_often_as_the_common_one():
     n = 2000
     first = np.where(rng.random(n) < 0.1, 1.0, -1.0) + 0.02 * rng.normal(size=n)
     feats, alphas = np.c_[first, 0.1 * rng.normal(size=(n, 2))], np.full(n, 0.5)
-    cfg = {**TINY, "mlp_width": 64, "mlp_depth": 2, "min_steps": 1500, "projection_steps": 0}
+    # one torch thread: as fast alone (24 s), and beside two busy processes 41 s against two threads' 160 s (they
+    # spin waiting for each other; 143 s in the suite)
+    cfg = {**TINY, "mlp_width": 64, "mlp_depth": 2, "min_steps": 1500, "projection_steps": 0, "threads": 1}
     shares = {}
     for power in (0.0, 1.0):
         model = trainer.fit(feats, alphas, {**cfg, "balance_feature": "t", "balance_power": power},
