@@ -151,7 +151,7 @@ class Campaign:
             _, batches = self.training_rows()
         marks = {}
         for b in batches:
-            key = f"{b[BAT['alpha']]:.9g}/{SAMPLERS[int(b[BAT['sampler']])]}"
+            key = _mark_key(b[BAT["alpha"]], b[BAT["sampler"]])
             marks[key] = max(marks.get(key, 0), int(b[BAT["batch"]]) + 1)
         return marks
 
@@ -314,8 +314,7 @@ class Campaign:
         now, drawn, found = (begun[str(r)][k] for k in ("marks", "samples", "solutions"))
         since = begun.get(str(r - 1), {}).get("marks", {})
         rows = training_rows(rows, TRAINING_SAMPLERS)
-        key = [f"{x[SOL['alpha']]:.9g}/{SAMPLERS[int(x[SOL['sampler']])]}" for x in rows]
-        window = np.array([since.get(k, 0) <= x[SOL["batch"]] < now.get(k, 0) for k, x in zip(key, rows)], bool)
+        window = _in_window(rows, SOL, since, now)
         levels = list(c.levels)
         carried = {}
         for j, b in enumerate(levels):
@@ -348,13 +347,7 @@ class Campaign:
         Pareto hypervolume per level, the energy distance of its solutions to the held-out ACT sample."""
         c = self.cfg
         rows, batches = self.training_rows()
-
-        def in_round(alpha, sampler_code, batch):
-            key = f"{alpha:.9g}/{SAMPLERS[int(sampler_code)]}"
-            return batch >= marks.get(key, 0)
-
-        new_b = np.array([in_round(b[BAT["alpha"]], b[BAT["sampler"]], b[BAT["batch"]]) for b in batches], bool)
-        new_r = np.array([in_round(x[SOL["alpha"]], x[SOL["sampler"]], x[SOL["batch"]]) for x in rows], bool)
+        new_b, new_r = _in_window(batches, BAT, marks), _in_window(rows, SOL, marks)
         free, ranges = costate_space(rows)
         novel = novel_mask(rows[new_r][:, free], rows[~new_r][:, free], ranges, c.distinct_fraction)
         per = {}
@@ -470,6 +463,20 @@ def _dm_yield_pct(record: dict, levels: list[str]) -> float:
     """A round record's model solutions per model sample over the given levels, in percent."""
     dm = [record["levels"][a]["dm"] for a in levels]
     return 100 * sum(v["solutions"] for v in dm) / max(1, sum(v["samples"] for v in dm))
+
+
+def _mark_key(alpha: float, sampler_code: float) -> str:
+    """The key of a (level, sampler) in batch marks (Campaign.batch_marks)."""
+    return f"{alpha:.9g}/{SAMPLERS[int(sampler_code)]}"
+
+
+def _in_window(table: np.ndarray, col: dict, since: dict, until: dict | None = None) -> np.ndarray:
+    """Which rows of a solutions or batches table (column indices `col`) have a batch index in [since, until) of
+    their (level, sampler)'s marks (a missing mark: 0; no `until`: no end)."""
+    keys = [_mark_key(a, s) for a, s in zip(table[:, col["alpha"]], table[:, col["sampler"]])]
+    lo = np.array([since.get(k, 0) for k in keys], dtype=float)
+    hi = np.array([until.get(k, 0) for k in keys], dtype=float) if until is not None else np.inf
+    return (table[:, col["batch"]] >= lo) & (table[:, col["batch"]] < hi)
 
 
 def _samples_per_level(batches: np.ndarray, sampler: str) -> dict:
