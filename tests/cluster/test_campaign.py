@@ -20,6 +20,7 @@ from cluster.campaign import TRAINING_SAMPLERS, Campaign
 from cluster.campaign_config import load_campaign_config
 from store.table import Table
 from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore, by_id
+from tests.cli import lowthrust
 from tests.cluster.synthetic_store import TINY
 from trainer.rows import model_row_keys, training_rows
 from workers.search import Searcher
@@ -399,8 +400,8 @@ def test_the_yield_rule_compares_the_levels_both_rounds_sampled(tmp_path):
 ])
 def test_bad_campaign_config_is_one_line_exit_2_and_writes_nothing(tmp_path, change, message):
     path = _write(tmp_path, name="bad", **change)
-    res = _campaign("--config", path)
-    out, err = res.communicate(timeout=120)
+    res = lowthrust("campaign", "--config", path)
+    err = res.stderr
     assert res.returncode == 2 and message in err and "Traceback" not in err, err
     assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "bad.zarr").exists()

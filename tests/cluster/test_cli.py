@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from store.solution_csv import HEADER
+from tests.cli import lowthrust
 
 LOWTHRUST = [sys.executable, "-m", "cluster.cli"]
 
@@ -59,7 +60,7 @@ BAD_INPUTS = [
 
 @pytest.mark.parametrize("args,message", BAD_INPUTS)
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
-    res = run("screen", *args, "--csv", str(tmp_path / "x.csv"))
+    res = lowthrust("screen", *args, "--csv", str(tmp_path / "x.csv"))
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0]
@@ -116,5 +117,5 @@ def test_search_and_refine_gto(tmp_path):
 def test_refine_rejects_bad_csv(tmp_path, text, message):
     path = tmp_path / "bad.csv"
     path.write_text(text)
-    res = run("refine", "--problem", "gto_halo", "--csv", str(path), "--tolerances", "1e-4")
+    res = lowthrust("refine", "--problem", "gto_halo", "--csv", str(path), "--tolerances", "1e-4")
     assert res.returncode == 2 and message in res.stderr and len(res.stderr.strip().splitlines()) == 1

@@ -18,6 +18,7 @@ from cluster.evaluation_config import load_evaluation_config
 from cluster.pipeline import run_pipeline
 from cluster.run_config import load_run_config
 from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore
+from tests.cli import lowthrust
 from tests.cluster.synthetic_store import TINY
 
 B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
@@ -209,8 +210,8 @@ def test_bad_evaluation_config_is_one_line_exit_2_and_writes_nothing(training, e
     cfg, _, _ = evaluated
     path = _config(d, store, trainer_cfg, name="bad", **{"model": cfg.model, **change})
     before = _listing(store)
-    res = _evaluate("--config", path)
-    out, err = res.communicate(timeout=120)
+    res = lowthrust("evaluate", "--config", path)
+    err = res.stderr
     assert res.returncode == 2 and message in err and "Traceback" not in err, err
     assert len(err.strip().splitlines()) == 1
     assert not (d / "bad.zarr").exists() and _listing(store) == before

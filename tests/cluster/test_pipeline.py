@@ -220,7 +220,7 @@ def _listing(path):
 def test_bad_run_config_fails_before_work(tmp_path, text, message):
     path = tmp_path / "bad.yaml"
     path.write_text(text)
-    res = _generate("--config", str(path), "--store", str(tmp_path / "s.zarr"))
+    res = lowthrust("generate", "--config", str(path), "--store", str(tmp_path / "s.zarr"))
     assert res.returncode == 2 and message in res.stderr and "Traceback" not in res.stderr
     assert not (tmp_path / "s.zarr").exists()
 
