@@ -8,6 +8,10 @@ from |r|_2 / sqrt(6) alone beside it (the refinements the weighted bound saves);
 target k-d tree of scipy's default build (median splits, compact nodes). With --coarse-tolerances the coarse
 pass alone at each looser integrator tolerance: its time, and how far its grid states stray from the problem
 tolerance's, everywhere and within NEAR_NU of the target set (what a candidate margin would have to absorb).
+With --integrator-floor the problem's integrator alone, without events or grid, each sample propagated over the
+screening's horizon on the lanes and on the scalar integrator: what the stepping costs before anything the
+screening adds (no switch: the throttle stays at its start, so the arcs are not the screening's, their step
+counts are reported beside).
 
     .venv/bin/python benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000 --scalar --exact-check
     .venv/bin/python benchmarks/screening.py --alpha 0.9 --samples 600 --sampler dm --model out/models/europa_laptop.pt
@@ -16,6 +20,7 @@ tolerance's, everywhere and within NEAR_NU of the target set (what a candidate m
     .venv/bin/python benchmarks/screening.py --alpha 0.75 --samples 2000 --sampler dm --tree-baseline \
         --model out/campaigns/europa_laptop.zarr/models/round_2.pt
     .venv/bin/python benchmarks/screening.py --samples 2000 --coarse-tolerances 1e-9 1e-8 1e-7 1e-6
+    .venv/bin/python benchmarks/screening.py --samples 3000 --scalar --integrator-floor
 """
 from __future__ import annotations
 
@@ -23,10 +28,12 @@ import argparse
 import json
 import time
 
+import heyoka as hy
 import numpy as np
 
 from workers.batch_flow import BatchFlow
 from workers.problem import load_problem
+from workers.propagator import STATE_NAMES, initial_throttle, optimal_rhs_exprs
 from workers.samplers import draw
 from workers.scenario import build_scenario, scenario_for
 from workers.screening import Screener
@@ -82,6 +89,43 @@ def coarse_tolerances(screener: Screener, lam: np.ndarray, alpha: float, tols: l
     return out
 
 
+def integrator_floor(screener: Screener, lam: np.ndarray, alpha: float) -> dict:
+    """The problem's flow on its batch integrator (the screening's lanes) and on the scalar one, with no events
+    and no grid, every sample from 0 to the horizon: CPU ms and Taylor steps per sample."""
+    p = screener.problem
+    ys = hy.make_vars(*STATE_NAMES)
+    system = list(zip(ys, optimal_rhs_exprs(ys, p.mu, p.c, p.planar)[0]))
+    y0s = [initial_throttle(screener.scenario.initial_full_state(x), p.c, p.planar) for x in lam]
+    t_end, tmax = p.tau_s_max(alpha), p.tmax(alpha)
+    out = {}
+    for lanes in (p.lanes, 1):
+        if lanes > 1:
+            ta = hy.taylor_adaptive_batch(system, np.ones((14, lanes)), pars=np.zeros((2, lanes)), tol=p.tol,
+                                          fast_math=p.fast_math)
+        else:
+            ta = hy.taylor_adaptive(system, [1.0] * 14, pars=[0.0, 0.0], tol=p.tol, fast_math=p.fast_math)
+        steps = 0
+        t0 = time.process_time()
+        for lo in range(0, len(y0s), lanes):
+            part = y0s[lo:lo + lanes]
+            if lanes > 1:
+                part += part[-1:] * (lanes - len(part))             # the last call's idle lanes repeat a sample
+                ta.set_time(np.zeros(lanes))
+                ta.state[:] = np.array([y for y, _ in part]).T
+                ta.pars[:] = np.array([[tmax, sigma] for _, sigma in part]).T
+                ta.propagate_until(np.full(lanes, t_end))
+                steps += sum(int(r[3]) for r in ta.propagate_res)
+            else:
+                ta.time = 0.0
+                ta.state[:], ta.pars[:] = part[0][0], [tmax, part[0][1]]
+                steps += int(ta.propagate_until(t_end)[3])
+        ms = (time.process_time() - t0) / len(y0s) * 1e3
+        out["batch" if lanes > 1 else "scalar"] = {"ms_per_sample": round(ms, 4),
+                                                  "steps_per_sample": round(steps / (len(y0s) + (-len(y0s)) % lanes), 1)}
+    out["batch_over_scalar"] = round(out["scalar"]["ms_per_sample"] / out["batch"]["ms_per_sample"], 2)
+    return out
+
+
 def exact_feasible(problem: str, alpha: float, lam: np.ndarray, delta: float) -> np.ndarray:
     p = load_problem(problem)
     sc = build_scenario(p, samples=200_000)
@@ -106,6 +150,8 @@ def main() -> None:
                     help="also screen with the target's k-d tree in scipy's default build (median splits, compact)")
     ap.add_argument("--coarse-tolerances", type=float, nargs="+", default=[],
                     help="also the coarse pass alone at these integrator tolerances against the problem's")
+    ap.add_argument("--integrator-floor", action="store_true",
+                    help="also the problem's integrator alone (no events, no grid), batch and scalar")
     args = ap.parse_args()
     sc = scenario_for(args.problem)
     delta = sc.problem.delta if args.delta is None else args.delta
@@ -146,6 +192,8 @@ def main() -> None:
         out["same_feasible_set_as_default_tree"] = bool(np.array_equal(tree_result["feasible"], result["feasible"]))
     if args.coarse_tolerances:
         out["coarse_tolerances"] = coarse_tolerances(batch, lam, args.alpha, args.coarse_tolerances)
+    if args.integrator_floor:
+        out["integrator_floor"] = integrator_floor(batch, lam, args.alpha)
     if args.exact_check:
         t0 = time.perf_counter()
         exact = exact_feasible(args.problem, args.alpha, lam, delta)
