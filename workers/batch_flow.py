@@ -18,7 +18,7 @@ import heyoka as hy
 import numpy as np
 
 from .problem import Problem
-from .propagator import DONE, STATE_NAMES, event_exprs, initial_throttle, optimal_rhs_exprs
+from .propagator import DONE, START_FAULTS, STATE_NAMES, event_exprs, initial_throttles, optimal_rhs_exprs
 
 CHUNK = 0.25                  # chunks span at least this share of the grid: shorter ones cost more per step
 
@@ -38,7 +38,9 @@ class BatchFlow:
         (times[0] = 0), the stop time and the status."""
         y0s = np.atleast_2d(np.asarray(y0s, dtype=float))
         n, B, G = len(y0s), self.lanes, len(times)
-        sigma0 = np.array([initial_throttle(y, self.problem.c, self.problem.planar)[1] for y in y0s])
+        fault, sigma0 = initial_throttles(y0s, self.problem.c, self.problem.planar)
+        if np.any(fault >= 0):
+            raise ValueError(START_FAULTS[fault[fault >= 0][0]])
         ta, lane = self.ta, self._lane
         dt_pad = times[1] - times[0] if G > 1 else 1.0
         sample = np.full(B, -1)                     # the sample each lane integrates (-1: idle)
@@ -102,12 +104,13 @@ class BatchFlow:
         ta, lane = self.ta, self._lane
         out = np.full((len(y0s), 14), np.nan)
 
-        def fill(j, y):
-            ta.state[:, j] = lane["home"][:, j] = y
-            lane["stop"][j], lane["t_stop"][j] = 0, np.inf
+        def fill(js, ys):
+            ta.state[:, js] = lane["home"][:, js] = ys.T
+            lane["stop"][js], lane["t_stop"][js] = 0, np.inf
 
-        def read(i, j):
-            out[i] = lane["y_stop"][:, j] if lane["stop"][j] else ta.state[:, j]
+        def read(rows, js):
+            stopped = lane["stop"][js] != 0
+            out[rows] = np.where(stopped[None, :], lane["y_stop"][:, js], ta.state[:, js]).T
 
         until_in_lanes(ta, self.problem, y0s, ts, tmax, fill, read)
         return out
@@ -115,35 +118,34 @@ class BatchFlow:
 
 def until_in_lanes(ta, problem: Problem, y0s: np.ndarray, ts: np.ndarray, tmax: float, fill, read) -> None:
     """Propagate each start y0s[i] (14,) from time 0 to its own ts[i] on the batch integrator ta, its lanes at a
-    time: fill(j, y) puts a checked start y into lane j (with whatever else of the lane's state the integrator
-    carries) and clears the lane's stop record, read(i, j) takes row i's result from lane j once the call ends.
-    Idle lanes and rows with a degenerate start end where they start; those rows, and the rows of a call whose
-    integration fails, are not read."""
+    time: fill(js, ys) puts checked starts ys (k, 14) into lanes js (with whatever else of a lane's state the
+    integrator carries) and clears their stop records, read(rows, js) takes rows' results from lanes js once the
+    call ends. Idle lanes and rows with a degenerate start end where they start; those rows, and the rows of a
+    call whose integration fails, are not read."""
     y0s = np.atleast_2d(np.asarray(y0s, dtype=float))
+    ts = np.maximum(np.asarray(ts, dtype=float), 0.0)
+    fault, sigma = initial_throttles(y0s, problem.c, problem.planar)
     B = ta.batch_size
+    state, pars = ta.state, ta.pars                 # views of the integrator's buffers, taken once
     for lo in range(0, len(y0s), B):
         rows = np.arange(lo, min(lo + B, len(y0s)))
+        js = np.flatnonzero(fault[rows] < 0)        # the lanes of the rows with a good start
+        rows = rows[js]
+        state[:] = 1.0
+        pars[:] = 0.0
+        fill(js, y0s[rows])
+        pars[0, js], pars[1, js] = tmax, sigma[rows]
         t_end = np.zeros(B)
-        ta.state[:] = 1.0
-        ta.pars[:] = 0.0
-        good = np.zeros(B, dtype=bool)
-        for j, i in enumerate(rows):
-            try:
-                y, sigma = initial_throttle(y0s[i], problem.c, problem.planar)
-            except ValueError:
-                continue
-            good[j], t_end[j] = True, max(float(ts[i]), 0.0)
-            fill(j, y)
-            ta.pars[:, j] = tmax, sigma
+        t_end[js] = ts[rows]
         ta.set_time(np.zeros(B))
         ta.reset_cooldowns()
         try:
             ta.propagate_until(t_end)
         except (RuntimeError, ValueError):
             continue
-        for j, i in enumerate(rows):
-            if good[j] and ta.propagate_res[j][0] == hy.taylor_outcome.time_limit:
-                read(i, j)
+        reached = np.array([ta.propagate_res[j][0] == hy.taylor_outcome.time_limit for j in js], dtype=bool)
+        if reached.any():
+            read(rows[reached], js[reached])
 
 
 @lru_cache(maxsize=8)

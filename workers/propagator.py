@@ -61,17 +61,36 @@ class Arc:
         return np.asarray(self.c_out(np.atleast_1d(np.asarray(t, dtype=float)))).copy()
 
 
+START_FAULTS = ("initial state/costate must be 14 finite numbers",
+                "a planar problem's start needs z = vz = lambda_rz = lambda_vz = 0",
+                "lambda_v = 0: the thrust direction is undefined")
+
+
+def initial_throttles(y0s: np.ndarray, c: float, planar: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """For starts y0s (n, 14): each row's fault (-1: none, else an index into START_FAULTS) and its throttle
+    sigma0 (1 where S0 > 0, 0 also for a faulty row)."""
+    y0s = np.asarray(y0s, dtype=float)
+    fault = np.full(len(y0s), -1)
+    nlv = np.linalg.norm(y0s[:, 10:13], axis=1)
+    fault[nlv == 0.0] = 2
+    if planar:
+        fault[np.any(y0s[:, list(OUT_OF_PLANE)] != 0.0, axis=1)] = 1
+    fault[~np.all(np.isfinite(y0s), axis=1)] = 0
+    with np.errstate(invalid="ignore"):
+        sigma = np.where((fault < 0) & (nlv + y0s[:, 13] * y0s[:, 6] / c > 0), 1.0, 0.0)
+    return fault, sigma
+
+
 def initial_throttle(y0, c: float, planar: bool = False) -> tuple[np.ndarray, float]:
     """The checked 14-D start y0 and its throttle sigma0 (1 where S0 > 0); ValueError for a degenerate start, or
     for one out of the plane of a planar problem (whose flow leaves the out-of-plane terms out)."""
     y0 = np.asarray(y0, dtype=float)
-    if y0.shape != (14,) or not np.all(np.isfinite(y0)):
-        raise ValueError("initial state/costate must be 14 finite numbers")
-    if planar and np.any(y0[list(OUT_OF_PLANE)] != 0.0):
-        raise ValueError("a planar problem's start needs z = vz = lambda_rz = lambda_vz = 0")
-    if np.linalg.norm(y0[10:13]) == 0.0:
-        raise ValueError("lambda_v = 0: the thrust direction is undefined")
-    return y0, 1.0 if np.linalg.norm(y0[10:13]) + y0[13] * y0[6] / c > 0 else 0.0
+    if y0.shape != (14,):
+        raise ValueError(START_FAULTS[0])
+    fault, sigma = initial_throttles(y0[None], c, planar)
+    if fault[0] >= 0:
+        raise ValueError(START_FAULTS[fault[0]])
+    return y0, float(sigma[0])
 
 
 class OptimalFlow:

@@ -70,15 +70,16 @@ class SensitivityFlow:
         ta, lane = _sensitivity_integrator(*self._key, self.lanes)
         ys, phis = np.full((len(y0s), 14), np.nan), np.full((len(y0s), 14, k), np.nan)
 
-        def fill(j, y):
-            ta.state[:14, j] = y
-            ta.state[14:, j] = self.phi0.ravel()
-            lane["home"][:, j] = ta.state[:, j]
-            lane["stopped"][j] = False
+        def fill(js, y):
+            state = ta.state
+            state[:14, js] = y.T
+            state[14:, js] = self.phi0.ravel()[:, None]
+            lane["home"][:, js] = state[:, js]
+            lane["stopped"][js] = False
 
-        def read(i, j):
-            s = lane["at_stop"][:, j] if lane["stopped"][j] else ta.state[:, j]
-            ys[i], phis[i] = s[:14], s[14:].reshape(14, k)
+        def read(rows, js):
+            s = np.where(lane["stopped"][js][None, :], lane["at_stop"][:, js], ta.state[:, js]).T
+            ys[rows], phis[rows] = s[:, :14], s[:, 14:].reshape(len(rows), 14, k)
 
         until_in_lanes(ta, self.problem, y0s, ts, tmax, fill, read)
         return ys, phis
