@@ -202,20 +202,50 @@ def _level_figures(url: str, cfg: dict, alpha: float, alpha_s: str, table: dict,
 
 
 def _plot_dv_tau(groups: dict, title: str, path: Path) -> Path:
-    fig, ax = plt.subplots(figsize=(8, 5.5))
-    for (label, rows), color in zip(groups.items(), plt.cm.tab10.colors):
-        if not len(rows):
-            continue
-        tof, dv = rows[:, SOL["tau_s"]], rows[:, SOL["dv_mps"]]
-        ax.scatter(tof, dv, s=6, alpha=0.45, color=color, label=f"{label} ({len(rows)})")
-        front = pareto_mask(tof, dv)
-        order = np.argsort(tof[front])
-        ax.plot(tof[front][order], dv[front][order], "-", color=color, lw=1.5)
-    ax.set_xlabel("shooting time tau_s [TU]")
-    ax.set_ylabel("dv [m/s]")
-    ax.set_title(title + " (lines: Pareto fronts)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    """The first group (the training data) in grey under every panel but the first: the first panel holds every
+    group's Pareto front, zoomed to the fronts; each further panel one group's solutions and front, on shared
+    axes (so that no group hides another's points)."""
+    (base_label, base), *methods = [(k, v) for k, v in groups.items()]
+    colors = dict(zip(groups, plt.cm.tab10.colors))
+    colors[base_label] = "0.45"
+    n = 1 + len(methods)
+    cols = min(n, 3)
+    rows_n = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows_n, cols, figsize=(5.2 * cols, 4.0 * rows_n), squeeze=False)
+    fronts = {}
+    for label, rows in groups.items():
+        if len(rows):
+            tof, dv = rows[:, SOL["tau_s"]], rows[:, SOL["dv_mps"]]
+            keep = pareto_mask(tof, dv)
+            order = np.argsort(tof[keep])
+            fronts[label] = (tof[keep][order], dv[keep][order])
+    ax0 = axes.flat[0]
+    for label, (x, y) in fronts.items():
+        ax0.plot(x, y, "o-", color=colors[label], lw=1.4, ms=3, label=f"{label} ({len(groups[label])})")
+    ax0.set_title("Pareto fronts", fontsize=10)
+    ax0.legend(fontsize=7)
+    every = [r for r in groups.values() if len(r)]
+    if every:
+        pts = np.vstack([r[:, [SOL["tau_s"], SOL["dv_mps"]]] for r in every])
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        pad = 0.04 * np.where(hi > lo, hi - lo, 1.0)
+    for ax, (label, rows) in zip(axes.flat[1:], methods):
+        if len(base):
+            ax.scatter(base[:, SOL["tau_s"]], base[:, SOL["dv_mps"]], s=4, color="0.75", zorder=1)
+        if len(rows):
+            ax.scatter(rows[:, SOL["tau_s"]], rows[:, SOL["dv_mps"]], s=6, alpha=0.6, color=colors[label], zorder=2)
+            ax.plot(*fronts[label], "o-", color="k", lw=1.0, ms=2, zorder=3)
+        if every:
+            ax.set_xlim(lo[0] - pad[0], hi[0] + pad[0])
+            ax.set_ylim(lo[1] - pad[1], hi[1] + pad[1])
+        ax.set_title(f"{label}: {len(rows)} solutions", fontsize=10)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for ax in axes.flat[:n]:
+        ax.grid(alpha=0.3)
+        ax.set_xlabel("shooting time tau_s [TU]")
+        ax.set_ylabel("dv [m/s]")
+    fig.suptitle(f"{title} (grey: {base_label}; black: each one's Pareto front)", fontsize=11)
     return _save(fig, path)
 
 
