@@ -11,7 +11,7 @@ tolerance's, everywhere and within NEAR_NU of the target set (what a candidate m
 With --integrator-floor the problem's integrator alone, without events or grid, each sample propagated over the
 screening's horizon on the lanes and on the scalar integrator: what the stepping costs before anything the
 screening adds (no switch: the throttle stays at its start, so the arcs are not the screening's, their step
-counts are reported beside).
+counts are reported beside), then on the screening's lanes with its events, and with its coarse grid.
 
     .venv/bin/python benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000 --scalar --exact-check
     .venv/bin/python benchmarks/screening.py --alpha 0.9 --samples 600 --sampler dm --model out/models/europa_laptop.pt
@@ -123,6 +123,15 @@ def integrator_floor(screener: Screener, lam: np.ndarray, alpha: float) -> dict:
         out["batch" if lanes > 1 else "scalar"] = {"ms_per_sample": round(ms, 4),
                                                   "steps_per_sample": round(steps / (len(y0s) + (-len(y0s)) % lanes), 1)}
     out["batch_over_scalar"] = round(out["scalar"]["ms_per_sample"] / out["batch"]["ms_per_sample"], 2)
+    # the screening's own lanes, step by step towards its coarse pass: with the switch and stop events to the
+    # horizon (no grid), then on the coarse grid
+    flow, full = BatchFlow(p, p.lanes), np.array([screener.scenario.initial_full_state(x) for x in lam])
+    t0 = time.process_time()
+    flow.states_at(full, np.full(len(full), t_end), tmax)
+    out["batch_with_events_ms"] = round((time.process_time() - t0) / len(lam) * 1e3, 4)
+    t0 = time.process_time()
+    flow.grids(full, screener.grid(t_end), tmax)
+    out["batch_with_events_on_grid_ms"] = round((time.process_time() - t0) / len(lam) * 1e3, 4)
     return out
 
 
