@@ -7,8 +7,8 @@ found (as the paper does) unless `free_tau_f`, which moves it along the target s
 
 The feasible phase (the problem's `search.feasible_solver`) is SLSQP with a zero objective (the paper's), or
 Levenberg-Marquardt (LM): damped Gauss-Newton steps on the residuals in variables scaled by the Jacobian's column
-norms (More's scaling, Nielsen's damping rule), the Jacobian carried by Broyden's rank-one updates along every
-step, accepted or not, and recomputed only where LM_SECANT_RETRIES + 1 steps in a row from an updated one fail. So
+norms (More's scaling; the damping starts at LM_DAMPING_START |c|^2, then Nielsen's rule), the Jacobian carried
+by Broyden's rank-one updates along every step, accepted or not, and recomputed only where LM_SECANT_RETRIES + 1 steps in a row from an updated one fail. So
 most LM steps cost one propagation without the Jacobian (GTO: 0.25 against 2.7 ms for the variational one; with
 the rejected steps' updates the model's GTO samples converge in 1.4-1.6x less CPU time), where SLSQP asks for the
 Jacobian at every point it evaluates. Where no LM step reduces the residual, SLSQP goes on from LM's best point.
@@ -48,6 +48,12 @@ from .variational import SensitivityFlow
 STATUSES = ("converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed", "stalled")
 FD_STEP = 1e-7
 STALL_FACTOR = 0.9           # the least violation must fall below this share of its value W evaluations earlier
+LM_DAMPING_START = 1e-3      # a run's first LM damping is this times |c(x0)|_2^2 (the scaled Jacobian's columns have
+                             # norms <= 1): near a solution small, as Gauss-Newton, far from one large (the damping
+                             # lambda ~ |F|^2 of Yamashita & Fukushima); a constant 1e-3 crawled from the model's GTO
+                             # candidates (0.8: 927 against 1,158 of 1,333 converge), 1e-7 lost continuation's far starts
+LM_DAMPING_SHRINK = 0.1      # the least factor an accepted step multiplies the damping by (Nielsen's rule has 1/3:
+                             # continuation's starts at 0.8 140 against 143 of 300, the model's 1,157 against 1,158)
 LM_DAMPING_MAX = 1e16        # a Levenberg-Marquardt damping this large: no step reduces the residual (_Stuck)
 LM_SECANT_RETRIES = 2        # rejected LM steps from an updated Jacobian before the exact one (GTO: 3 and 5 lose
                              # more solves to the stall rule; README "Rejected steps update the Jacobian too")
@@ -406,7 +412,8 @@ class LocalSolver:
         need = np.ones(A, dtype=bool)               # the exact Jacobian at X before the next step
         exact = np.zeros(A, dtype=bool)
         misled = np.zeros(A, dtype=int)             # rejected steps in a row from an updated Jacobian
-        damping, growth = np.full(A, 1e-3), np.full(A, 2.0)   # the scaled Jacobian's columns have norms <= 1
+        damping, growth = np.zeros(A), np.full(A, 2.0)   # damping: set at each run's first step
+        fresh = np.ones(A, dtype=bool)
         scale = np.zeros((A, len(free)))
         live = np.ones(A, dtype=bool)
         eye = np.eye(m)
@@ -470,6 +477,9 @@ class LocalSolver:
             if not len(a):
                 break
             t0 = time.perf_counter()
+            first = a[fresh[a]]
+            damping[first] = np.maximum(LM_DAMPING_START * np.sum(C[first] ** 2, axis=1), 1e-15)
+            fresh[first] = False
             Xa, Ca, Jf = X[a], C[a], J[a][:, :, free]
             scale[a] = np.maximum(scale[a], np.sqrt(np.sum(Jf * Jf, axis=1)))   # More: the largest column norms
             safe = np.where(scale[a] > 0, scale[a], 1.0)
@@ -513,7 +523,7 @@ class LocalSolver:
                 J[a[upd]] = secant_updates(J[a[upd]], free, step[upd], c_trial[upd] - C[a[upd]])
             ia, g = a[accept], gain[accept]
             X[ia], C[ia], exact[ia], misled[ia] = trial[accept], c_trial[accept], False, 0
-            damping[ia] *= np.maximum(1 / 3, 1 - (2 * g - 1) ** 3)
+            damping[ia] *= np.maximum(LM_DAMPING_SHRINK, 1 - (2 * g - 1) ** 3)
             growth[ia] = 2.0
             for i in ia:
                 runs[i].iters += 1
