@@ -8,10 +8,11 @@ found (as the paper does) unless `free_tau_f`, which moves it along the target s
 The feasible phase (the problem's `search.feasible_solver`) is SLSQP with a zero objective (the paper's), or
 Levenberg-Marquardt (LM): damped Gauss-Newton steps on the residuals in variables scaled by the Jacobian's column
 norms (More's scaling; the damping starts at LM_DAMPING_START |c|^2, then Nielsen's rule), the Jacobian carried
-by Broyden's rank-one updates along every step, accepted or not, and recomputed only where LM_SECANT_RETRIES + 1 steps in a row from an updated one fail. So
-most LM steps cost one propagation without the Jacobian (GTO: 0.25 against 2.7 ms for the variational one; with
-the rejected steps' updates the model's GTO samples converge in 1.4-1.6x less CPU time), where SLSQP asks for the
-Jacobian at every point it evaluates. Where no LM step reduces the residual, SLSQP goes on from LM's best point.
+by Broyden's rank-one updates along every step, accepted or not, and recomputed only where LM_SECANT_RETRIES + 1
+steps in a row from an updated one fail. So most LM steps cost one propagation without the Jacobian (GTO: 0.25
+against 2.7 ms for the variational one; with the rejected steps' updates the model's GTO samples converge in
+1.4-1.6x less CPU time), where SLSQP asks for the Jacobian at every point it evaluates. Where no LM step reduces
+the residual, SLSQP goes on from LM's best point.
 The LM phases of a batch of starts (`solve_many`) step in lockstep: each live start takes one step, then all their
 trial points are propagated together, `search.solver_lanes` at a time on heyoka's SIMD batch integrator (and the
 exact Jacobians likewise), so the integrations use the CPU's vector width and numpy's overheads are paid once per
@@ -52,8 +53,9 @@ LM_DAMPING_START = 1e-3      # a run's first LM damping is this times |c(x0)|_2^
                              # norms <= 1): near a solution small, as Gauss-Newton, far from one large (the damping
                              # lambda ~ |F|^2 of Yamashita & Fukushima); a constant 1e-3 crawled from the model's GTO
                              # candidates (0.8: 927 against 1,158 of 1,333 converge), 1e-7 lost continuation's far starts
-LM_DAMPING_SHRINK = 0.1      # the least factor an accepted step multiplies the damping by (Nielsen's rule has 1/3:
-                             # continuation's starts at 0.8 140 against 143 of 300, the model's 1,157 against 1,158)
+LM_DAMPING_SHRINK = 0.1      # the least factor an accepted step multiplies the damping by (Nielsen's rule has 1/3,
+                             # which from the same first damping converges continuation's starts at 0.8 134 against
+                             # 143 of 300, the model's 1,157 against 1,158; benchmarks/lm_damping.py)
 LM_DAMPING_MAX = 1e16        # a Levenberg-Marquardt damping this large: no step reduces the residual (_Stuck)
 LM_SECANT_RETRIES = 2        # rejected LM steps from an updated Jacobian before the exact one (GTO: 3 and 5 lose
                              # more solves to the stall rule; README "Rejected steps update the Jacobian too")
