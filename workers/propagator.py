@@ -68,8 +68,10 @@ START_FAULTS = ("initial state/costate must be 14 finite numbers",
 
 def initial_throttles(y0s: np.ndarray, c: float, planar: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """For starts y0s (n, 14): each row's fault (-1: none, else an index into START_FAULTS) and its throttle
-    sigma0 (1 where S0 > 0, 0 also for a faulty row)."""
+    sigma0 (1 where S0 > 0, 0 also for a faulty row); ValueError where the rows are not 14-D starts."""
     y0s = np.asarray(y0s, dtype=float)
+    if y0s.ndim != 2 or y0s.shape[1] != 14:
+        raise ValueError(START_FAULTS[0])
     fault = np.full(len(y0s), -1)
     nlv = np.linalg.norm(y0s[:, 10:13], axis=1)
     fault[nlv == 0.0] = 2
