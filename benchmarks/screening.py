@@ -33,7 +33,7 @@ import numpy as np
 
 from workers.batch_flow import BatchFlow
 from workers.problem import load_problem
-from workers.propagator import STATE_NAMES, initial_throttle, optimal_rhs_exprs
+from workers.propagator import STATE_NAMES, initial_throttles, optimal_rhs_exprs
 from workers.samplers import draw
 from workers.scenario import build_scenario, scenario_for
 from workers.screening import Screener
@@ -95,7 +95,8 @@ def integrator_floor(screener: Screener, lam: np.ndarray, alpha: float) -> dict:
     p = screener.problem
     ys = hy.make_vars(*STATE_NAMES)
     system = list(zip(ys, optimal_rhs_exprs(ys, p.mu, p.c, p.planar)[0]))
-    y0s = [initial_throttle(screener.scenario.initial_full_state(x), p.c, p.planar) for x in lam]
+    full = np.array([screener.scenario.initial_full_state(x) for x in lam])
+    _, sigma = initial_throttles(full, p.c, p.planar)
     t_end, tmax = p.tau_s_max(alpha), p.tmax(alpha)
     out = {}
     for lanes in (p.lanes, 1):
@@ -106,26 +107,24 @@ def integrator_floor(screener: Screener, lam: np.ndarray, alpha: float) -> dict:
             ta = hy.taylor_adaptive(system, [1.0] * 14, pars=[0.0, 0.0], tol=p.tol, fast_math=p.fast_math)
         steps = 0
         t0 = time.process_time()
-        for lo in range(0, len(y0s), lanes):
-            part = y0s[lo:lo + lanes]
+        for lo in range(0, len(full), lanes):
+            part = np.resize(np.arange(lo, min(lo + lanes, len(full))), lanes)   # idle last lanes repeat samples
             if lanes > 1:
-                part += part[-1:] * (lanes - len(part))             # the last call's idle lanes repeat a sample
                 ta.set_time(np.zeros(lanes))
-                ta.state[:] = np.array([y for y, _ in part]).T
-                ta.pars[:] = np.array([[tmax, sigma] for _, sigma in part]).T
+                ta.state[:], ta.pars[0], ta.pars[1] = full[part].T, tmax, sigma[part]
                 ta.propagate_until(np.full(lanes, t_end))
                 steps += sum(int(r[3]) for r in ta.propagate_res)
             else:
                 ta.time = 0.0
-                ta.state[:], ta.pars[:] = part[0][0], [tmax, part[0][1]]
+                ta.state[:], ta.pars[:] = full[part[0]], [tmax, sigma[part[0]]]
                 steps += int(ta.propagate_until(t_end)[3])
-        ms = (time.process_time() - t0) / len(y0s) * 1e3
+        ms = (time.process_time() - t0) / len(full) * 1e3
         out["batch" if lanes > 1 else "scalar"] = {"ms_per_sample": round(ms, 4),
-                                                  "steps_per_sample": round(steps / (len(y0s) + (-len(y0s)) % lanes), 1)}
+                                                  "steps_per_sample": round(steps / (len(full) + (-len(full)) % lanes), 1)}
     out["batch_over_scalar"] = round(out["scalar"]["ms_per_sample"] / out["batch"]["ms_per_sample"], 2)
     # the screening's own lanes, step by step towards its coarse pass: with the switch and stop events to the
     # horizon (no grid), then on the coarse grid
-    flow, full = BatchFlow(p, p.lanes), np.array([screener.scenario.initial_full_state(x) for x in lam])
+    flow = BatchFlow(p, p.lanes)
     t0 = time.process_time()
     flow.states_at(full, np.full(len(full), t_end), tmax)
     out["batch_with_events_ms"] = round((time.process_time() - t0) / len(lam) * 1e3, 4)

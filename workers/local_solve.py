@@ -414,8 +414,7 @@ class LocalSolver:
         need = np.ones(A, dtype=bool)               # the exact Jacobian at X before the next step
         exact = np.zeros(A, dtype=bool)
         misled = np.zeros(A, dtype=int)             # rejected steps in a row from an updated Jacobian
-        damping, growth = np.zeros(A), np.full(A, 2.0)   # damping: set at each run's first step
-        fresh = np.ones(A, dtype=bool)
+        damping, growth = np.zeros(A), np.full(A, 2.0)   # damping: 0 until each run's first step sets it
         scale = np.zeros((A, len(free)))
         live = np.ones(A, dtype=bool)
         eye = np.eye(m)
@@ -479,9 +478,8 @@ class LocalSolver:
             if not len(a):
                 break
             t0 = time.perf_counter()
-            first = a[fresh[a]]
+            first = a[damping[a] == 0]
             damping[first] = np.maximum(LM_DAMPING_START * np.sum(C[first] ** 2, axis=1), 1e-15)
-            fresh[first] = False
             Xa, Ca, Jf = X[a], C[a], J[a][:, :, free]
             scale[a] = np.maximum(scale[a], np.sqrt(np.sum(Jf * Jf, axis=1)))   # More: the largest column norms
             safe = np.where(scale[a] > 0, scale[a], 1.0)
