@@ -35,7 +35,8 @@ class CampaignConfig:
                                           # fraction of the costate ranges (0: all of them)
     overlap_guard: bool                   # the model's rows that also screen feasible at a neighbouring training
                                           # level stay out of training (the model crowds into that overlap and
-                                          # loses the levels in between: README "The closed loop")
+                                          # loses the levels in between: docs/notes.md "The closed loop: runs
+                                          # and findings")
     dm_steps: int | None
     dm_guidance: float
     dm_interpolation: str | None      # the model's alpha_interpolation in the rounds and checks (None: its own)

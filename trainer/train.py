@@ -281,8 +281,8 @@ class Model:
         by linear interpolation: a feasible set about 1e-3 of the ranges thick moves with alpha, and the denoiser
         near it is close to a projection onto it, which interpolates between neighbouring levels where the
         network's own dependence on an unseen alpha does not (Europa, the level 0.8 held out of training: 10.7 ->
-        16.2 % feasible at w 0; the unseen 0.9 at w 1: 13.9 -> 21.3 %; README "Between training levels", where
-        GTO's wide 0.6-1.0 gap goes the other way). Else alpha itself. interpolation: none or linear instead of
+        16.2 % feasible at w 0; the unseen 0.9 at w 1: 13.9 -> 21.3 %; docs/notes.md "Between training levels:
+        measured", where GTO's wide 0.6-1.0 gap goes the other way). Else alpha itself. interpolation: none or linear instead of
         the config's."""
         how = interpolation or self.config.alpha_interpolation
         if how not in INTERPOLATIONS:

@@ -58,7 +58,8 @@ LM_DAMPING_SHRINK = 0.1      # the least factor an accepted step multiplies the 
                              # 143 of 300, the model's 1,157 against 1,158; benchmarks/lm_damping.py)
 LM_DAMPING_MAX = 1e16        # a Levenberg-Marquardt damping this large: no step reduces the residual (_Stuck)
 LM_SECANT_RETRIES = 2        # rejected LM steps from an updated Jacobian before the exact one (GTO: 3 and 5 lose
-                             # more solves to the stall rule; README "Rejected steps update the Jacobian too")
+                             # more solves to the stall rule; docs/notes.md "Rejected steps update the
+                             # Jacobian too")
 
 
 class _Reached(Exception):

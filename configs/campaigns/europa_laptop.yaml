@@ -27,12 +27,12 @@ round:
                                      # neighbouring training level stay out of training. On a fixed training
                                      # set it helped (benchmarks/overlap_guard.py: 0.75 4.20 -> 6.93 %, 0.9
                                      # 11.27 -> 12.87 %); in the loop (one demo run each) the round-2 model fell
-                                     # to 8.30 / 2.40 % against 10.80 / 4.05 % (README "The closed loop")
+                                     # to 8.30 / 2.40 % against 10.80 / 4.05 % (docs/notes.md)
   dm_steps: 20
   dm_guidance: 0
   retrain_steps: null                # retrains from scratch; N: from the last model's weights, N steps (1,500 /
                                      # 3,000 on this config's round 2: 2.8-5.7x cheaper, 0.9 down and 0.75 up,
-                                     # README "The closed loop")
+                                     # docs/notes.md "The closed loop: runs and findings")
 stop:
   solutions_per_level: 700           # a level with this many solutions (all samplers) gets no more samples,
                                      # and the model's solutions at a level stop there

@@ -26,7 +26,7 @@ round:
                                      # w and K at its own delta (configs/evaluations/gto_laptop.yaml)
   dm_interpolation: none             # the network at the level itself, not small's linear mix: on GTO the mix
                                      # lost the evaluation (0.5: 323 vs 532 /min; 0.8: 11-40 vs 167) and, in the
-                                     # rounds and checks, the loop (README "The closed loop", GTO)
+                                     # rounds and checks, the loop (docs/notes.md, GTO)
   solver_gradient: variational       # the model's samples' solves (as in configs/evaluations/gto_laptop.yaml:
   solver_tol: 1.0e-7                 # the same solutions: 1.4x fewer core-minutes than finite
                                      # differences at 1e-10, 1.2-1.5x fewer again at 1e-7)

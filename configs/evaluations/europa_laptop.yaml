@@ -21,9 +21,10 @@ dm_interpolation: [linear]           # alpha_interpolation: linear between the t
                                      # its rows cost ~3 min of `make demo`
 dm_projection_steps: [0, 2]          # and per Tweedie projection count K after the DDIM steps. The balanced
                                      # model's projections crowd its samples onto modes: on the demo's round-2
-                                     # model at 0.75, w 0, 8,000 samples (/tmp script, README "Fewer steps, fewer
-                                     # projections") DDIM 20 + K 20 gave 4,441 feasible, 2,006 distinct; 10 + K 10
-                                     # 4,362 / 2,284; 10 + K 2 4,062 / 3,051; 10 + K 0 3,342 / 3,148, at a quarter
+                                     # model at 0.75, w 0, 8,000 samples (/tmp script, docs/notes.md "Fewer
+                                     # steps, fewer projections") DDIM 20 + K 20 gave 4,441 feasible, 2,006
+                                     # distinct; 10 + K 10 4,362 / 2,284; 10 + K 2 4,062 / 3,051; 10 + K 0
+                                     # 3,342 / 3,148, at a quarter
                                      # of the sampling. In the evaluation on that store and model, 10 + K 2
                                      # against 20 + K 20 (two runs): 0.75 3,409 against 2,633 distinct, 2.93x
                                      # against 1.52x JITTER per core-minute; 0.9 4.85x against 2.89x

@@ -56,7 +56,7 @@ solver_tol: 1.0e-7                   # tolerance (finite differences need 1e-13;
                                      # method in one run at 1e-7 against 1e-10 (docs/evaluation_gto_lm6_tol7
                                      # against _pairs): the same solutions, all DOP853-verified, the solves'
                                      # core-minutes 1.2-1.5x fewer (JITTER 0.67 -> 0.49, DM 1.08 -> 0.92 at 0.8);
-                                     # 1e-6 lost 2 of 17 ACT solves (README "Evaluation at unseen thrust levels")
+                                     # 1e-6 lost 2 of 17 ACT solves (docs/notes.md)
 screen_delta: {us: 0.1, act: 0.075, jitter: 0.075, dm: 0.05}
 batch_size: 250
 workers: 2

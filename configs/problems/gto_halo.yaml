@@ -61,10 +61,10 @@ search:
                                     # Broyden-updated along every step, rejected ones too: most steps cost a
                                     # propagation without it) or slsqp (the paper's; LM hands over to it where no
                                     # step reduces the residual). With the rejected steps' updates the model's
-                                    # samples at 0.8 solve 1.6x faster again (README). Before them, screened
+                                    # samples at 0.8 solve 1.6x faster again (docs/notes.md). Before them, screened
                                     # DM samples at 0.8: 29 against 28 of 30 converge, 2.0x per core-minute; ACT
                                     # candidates at 0.5: 18 against 13, 2.1x; every method of the GTO evaluation
-                                    # gains 1.3-14x distinct solutions per core-minute (README)
+                                    # gains 1.3-14x distinct solutions per core-minute (docs/notes.md)
   solver_tol: 1.0e-13               # the solve's integrator tolerance: finite differences need a smooth, exact map
   solver_max_evaluations: 300       # per SLSQP phase; 20 GTO candidates (alpha 0.5, uncapped at 2,000): 17 solved
                                     # in 7,353 evaluations, 13 of them within 200 each (2,545 if capped there)

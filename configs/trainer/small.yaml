@@ -2,7 +2,7 @@
 # (benchmarks/dm_heldout.py): the MLP denoiser (trainer/mlp.py), features and step/alpha embeddings concatenated.
 arch: mlp                      # residual MLP denoiser (trainer/mlp.py)
 mlp_width: 256                 # mlp only: hidden width (128: GTO 0.4 held out 4.6 vs 2.0 %, Europa 0.8 14.0 vs
-                               # 15.1 %, but the whole demo loop lost at its unseen levels: README) ...
+                               # 15.1 %, but the whole demo loop lost at its unseen levels: docs/notes.md) ...
 mlp_depth: 4                   # ... and residual blocks
 encoder_input_dim: 16
 encoder_dims: [16, 32, 32]
@@ -24,7 +24,7 @@ eta: 0.0
 projection_level: 10           # Tweedie projections z <- E[z0 | z_n = z] at this step after sampling ...
 projection_steps: 10           # ... this many times (0: none); held out: 3.2 -> 5.3 % feasible
                                # (Europa); on GTO they crowd the samples, yet without them the model
-                               # gave no more per core-minute (README; dm_projection_steps overrides K)
+                               # gave no more per core-minute (docs/notes.md; dm_projection_steps overrides K)
 sample_precision: auto         # bfloat16 autocast where the CPU (AMX / AVX-512 BF16) or GPU has bf16 units, else
                                # float32: held out 5.6 vs 5.3 % at 2.8x the speed with AMX; emulated (AVX-512
                                # alone) it is 2.4x slower than float32
