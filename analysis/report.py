@@ -46,9 +46,10 @@ def _rows(url: str, label: str, alpha: float | None = None) -> np.ndarray:
     return rows if alpha is None else rows[np.isclose(rows[:, SOL["alpha"]], alpha)]
 
 
-def _best_dm(table: dict) -> str | None:
+def _best_dm(table: dict, key: str = "distinct_per_min") -> str | None:
+    """The DM row with the largest `key`: the most productive one, or (hypervolume) the best Pareto front."""
     dms = [m for m in table if m.startswith("dm")]
-    return max(dms, key=lambda m: table[m]["distinct_per_min"] or 0) if dms else None
+    return max(dms, key=lambda m: table[m][key] or 0) if dms else None
 
 
 def _cost_min(t: dict) -> float:
@@ -91,6 +92,13 @@ def comparisons(table: dict) -> dict:
                 out[f"{key}_over_best_baseline_ci95"] = _ratio_interval(d, table[best], count)
     if "act" in table and table["act"]["dv_mean_mps"] and d["dv_mean_mps"]:
         out["dv_mean_vs_act_pct"] = 100 * (d["dv_mean_mps"] / table["act"]["dv_mean_mps"] - 1)
+    # the front a designer gets: the most productive row need not hold the model's best one (GTO: its samples
+    # fill the training data's densest family, the unconditional row reaches the cheap short transfers)
+    others = {m: t["hypervolume"] or 0 for m, t in table.items() if not m.startswith("dm")}
+    if others:
+        front, best = _best_dm(table, "hypervolume"), max(others, key=others.get)
+        out |= {"hypervolume_dm_row": front, "hypervolume_dm": table[front]["hypervolume"] or 0,
+                "hypervolume_best_other": best, "hypervolume_other": others[best]}
     return out
 
 
@@ -181,9 +189,9 @@ def _training_neighbours(cfg: dict, alpha: float) -> np.ndarray:
 
 
 def _level_figures(url: str, cfg: dict, alpha: float, alpha_s: str, table: dict, out: Path) -> list[Path]:
-    dm = _best_dm(table)
+    dm, front = _best_dm(table), _best_dm(table, "hypervolume")
     groups = {"training (neighbour levels)": _training_neighbours(cfg, alpha)}
-    for label in (dm, "act", "us", "reuse", "jitter", "continuation"):
+    for label in (dm, front if front != dm else None, "act", "us", "reuse", "jitter", "continuation"):
         if label and label in table:
             groups[label.upper() if not label.startswith("dm") else f"DM ({label})"] = _rows(url, label, alpha)
     figs = [_plot_dv_tau(groups, f"{cfg['problem']}, unseen alpha = {alpha_s}: feasible solutions",

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from trainer import INTERPOLATIONS
+from trainer import GUIDANCE_RANGE, INTERPOLATIONS
 from workers.config import ConfigError, Section, read_yaml
 from workers.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems,
                              load_problem)
@@ -123,7 +123,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         carry_starts=rnd.integer("carry_starts", 0, 10**6, default=0),
         thin_fraction=rnd.number("thin_fraction", 0.0, 0.5, default=0.0),
         overlap_guard=rnd.boolean("overlap_guard", default=False),
-        dm_guidance=rnd.number("dm_guidance", 0.0, 100.0, default=0.0),
+        dm_guidance=rnd.number("dm_guidance", *GUIDANCE_RANGE, default=0.0),
         dm_interpolation=(rnd.string("dm_interpolation", INTERPOLATIONS) if rnd.has("dm_interpolation")
                           else None),
         dm_steps=rnd.integer("dm_steps", 1, 100_000) if rnd.has("dm_steps") else None,

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from store.zarr_store import SolutionStore, StoreError, open_root
+from trainer import GUIDANCE_RANGE, INTERPOLATIONS
 from workers.config import ConfigError, Section, read_yaml
 from workers.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems,
                              load_problem)
@@ -76,7 +77,7 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         test_alphas=top.number_list("test_alphas", lo, hi, "thrust levels"),
         samples=top.integer("samples", 1, 10**9),
         methods=_choice_list(top, "methods", METHODS),
-        dm_guidance=top.number_list("dm_guidance", 0, 100) if top.has("dm_guidance") else (0.0,),
+        dm_guidance=top.number_list("dm_guidance", *GUIDANCE_RANGE) if top.has("dm_guidance") else (0.0,),
         dm_interpolation=_interpolations(top),
         dm_steps=top.integer("dm_steps", 1, 100_000) if top.raw("dm_steps", None) is not None else None,
         dm_projection_steps=_projections(top),
@@ -114,7 +115,6 @@ def _interpolations(top: Section) -> tuple[str | None, ...]:
     (absent: the checkpoint config's, one row per w)."""
     if not top.has("dm_interpolation"):
         return (None,)
-    from trainer.train import INTERPOLATIONS
     return _choice_list(top, "dm_interpolation", INTERPOLATIONS)
 
 

@@ -6,7 +6,7 @@ import json
 from dataclasses import asdict, dataclass
 
 from store.zarr_store import SAMPLERS
-from trainer import INTERPOLATIONS
+from trainer import GUIDANCE_RANGE, INTERPOLATIONS
 from workers.config import ConfigError, read_yaml
 from workers.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems,
                              load_problem)
@@ -102,7 +102,7 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
         mode=top.string("mode", ("feasible", "optimal"), default=None) if top.has("mode") else None,
         model=top.string("model") if top.has("model") else None,
         dm_steps=top.integer("dm_steps", 1, 100_000) if top.has("dm_steps") else None,
-        dm_guidance=top.number("dm_guidance", 0, 100) if top.has("dm_guidance") else None,
+        dm_guidance=top.number("dm_guidance", *GUIDANCE_RANGE) if top.has("dm_guidance") else None,
         dm_interpolation=(top.string("dm_interpolation", INTERPOLATIONS) if top.has("dm_interpolation")
                           else None),
         dm_projection_steps=(top.integer("dm_projection_steps", 0, 1000) if top.has("dm_projection_steps")

@@ -2,6 +2,8 @@
 lazily, so that torch-free parts (trainer.history, read by the dashboard) do not load torch."""
 __all__ = ["Model", "fit", "load", "load_config"]
 INTERPOLATIONS = ("none", "linear")     # alpha_interpolation values (Model.condition_mix); torch-free
+GUIDANCE_RANGE = (-1.0, 100.0)          # classifier-free guidance w (trainer/diffusion.py); -1: the unconditional
+                                        # model alone, the training mixture of every level
 
 
 def __getattr__(name):

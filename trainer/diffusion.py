@@ -39,11 +39,11 @@ class Diffusion:
     def _eps(self, z: torch.Tensor, n: int, mix: list[tuple[torch.Tensor, float]], guidance: float) -> torch.Tensor:
         """The guided noise prediction; its conditional part sum_i c_i eps(z, n, alpha_i) over mix [(alpha_i (B,),
         c_i)] (one term: the plain condition). One denoiser call per term, each with a single (n, alpha) for all
-        rows, which the MLP embeds once."""
+        rows, which the MLP embeds once. guidance -1 is the unconditional prediction alone (no conditional call)."""
         b = z.shape[0]
         nn_ = torch.full((b,), n, dtype=torch.long, device=z.device)
         keep = torch.zeros(b, dtype=torch.bool, device=z.device)
-        cond = sum(c * self.net(z[:, None, :], nn_, a, keep)[:, 0, :] for a, c in mix)
+        cond = sum(c * self.net(z[:, None, :], nn_, a, keep)[:, 0, :] for a, c in mix) if guidance != -1 else 0.0
         if guidance == 0:
             return cond
         uncond = self.net(z[:, None, :], nn_, mix[0][0], ~keep)[:, 0, :]

@@ -22,7 +22,7 @@ from workers.config import ConfigError, Section, read_yaml
 from workers.problem import COSTATE_FEATURES
 from workers.progress import report
 
-from . import INTERPOLATIONS
+from . import GUIDANCE_RANGE, INTERPOLATIONS
 from .diffusion import Diffusion
 from .history import write_history
 from .mlp import MLPDenoiser
@@ -160,7 +160,7 @@ def _parse(sec: Section) -> TrainConfig:
         lr_schedule=sec.string("lr_schedule", LR_SCHEDULES),
         weight_decay=sec.number("weight_decay", 0, 1), ema_decay=sec.number("ema_decay", 0, 0.99999),
         p_uncond=sec.number("p_uncond", 0, 1), noise_level_power=sec.number("noise_level_power", 0.1, 10),
-        guidance=sec.number("guidance", 0, 100), sample_steps=steps,
+        guidance=sec.number("guidance", *GUIDANCE_RANGE), sample_steps=steps,
         eta=sec.number("eta", 0, 1), projection_level=sec.integer("projection_level", 1, 100_000),
         projection_steps=sec.integer("projection_steps", 0, 1000),
         normalization_percentile=sec.number("normalization_percentile", 0, 10),

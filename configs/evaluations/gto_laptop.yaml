@@ -7,8 +7,12 @@ trainer: small
 test_alphas: [0.8, 0.5]
 samples: 1500                        # initializations per method and level (the DM's are nearly all solved)
 methods: [us, act, reuse, jitter, continuation, dm]
-dm_guidance: [0, 1]                  # at delta 0.1 w 0 converges in 5 LM evaluations at 0.5 (w 1: 21) and w 1
-                                     # leads at 0.8; w 3 lost at both (docs/evaluation_gto_lm6_k, _w0)
+dm_guidance: [-1, 0, 1]              # at delta 0.1 w 0 converges in 5 LM evaluations at 0.5 (w 1: 21) and w 1
+                                     # leads at 0.8; w 3 lost at both (docs/evaluation_gto_lm6_k, _w0). -1 (the
+                                     # unconditional model) for the front: at 0.8 w 0 fills the long family and
+                                     # -1 reaches the short one, the best hypervolume of every method (5,175
+                                     # against JITTER's 5,136; w 0 5,068) at half w 0's rate
+                                     # (docs/evaluation_gto_guidance)
 dm_interpolation: [none]             # the network at alpha: linear lost at both levels in every LM evaluation
                                      # (docs/evaluation_gto_lm6_retuned: 0.8 579 vs 926, 0.5 1,247 vs 2,416 /min)
 dm_projection_steps: [0, 10]         # and per Tweedie projection count K: at delta 0.1 without them the model's

@@ -196,6 +196,7 @@ def test_dm_rows_are_one_per_guidance_interpolation_projection_count_and_separat
     ({"solver_gradient": {"dm": "adjoint"}}, "key 'solver_gradient.dm' = 'adjoint': allowed values"),
     ({"feasible_solver": "newton"}, "key 'feasible_solver' = 'newton': allowed values: levenberg_marquardt, slsqp"),
     ({"solver_tol": {"jitter": 1e-3}}, "key 'solver_tol.jitter' = 0.001: allowed range [1e-16, 1e-06]"),
+    ({"dm_guidance": [0, -2]}, "key 'dm_guidance[1]' = -2: allowed range [-1.0, 100.0]"),
     ({"dm_interpolation": ["linear", "cubic"]}, "dm_interpolation[1]' = 'cubic': allowed values: none, linear"),
     ({"dm_projection_steps": [10, -1]}, "key 'dm_projection_steps[1]' = -1: allowed: integers in [0, 1000]"),
     ({"dm_separation": 0.5}, "key 'dm_separation' = 0.5: allowed range [0, 0.1]"),

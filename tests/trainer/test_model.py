@@ -360,11 +360,12 @@ def test_condition_mix_interpolates_between_the_bracketing_training_levels(tiny_
         trainer.load_config({"alpha_interpolation": "cubic"})
 
 
-@pytest.mark.parametrize("guidance", [0.0, 1.0])
+@pytest.mark.parametrize("guidance", [0.0, 1.0, -0.5, -1.0])
 def test_sampling_with_a_condition_mix_uses_the_mixed_noise_prediction(guidance):
     """Data on a point c(alpha) = alpha v (the exact eps; dropped condition: the point 0): DDIM with the mix
     [(0.2, 1/2), (0.6, 1/2)] lands on c(0.4) whatever alpha it is given, and guidance w scales the mixed
-    conditional prediction against the unconditional one ((w + 1) c(0.4) - w 0)."""
+    conditional prediction against the unconditional one ((w + 1) c(0.4) - w 0); w = -1 is the unconditional
+    model alone, which never asks for the conditional prediction."""
     from trainer.diffusion import Diffusion
     from trainer.schedule import CosineSchedule
 
@@ -375,8 +376,10 @@ def test_sampling_with_a_condition_mix_uses_the_mixed_noise_prediction(guidance)
         def __init__(self):
             super().__init__()
             self.w = torch.nn.Parameter(torch.zeros(1))
+            self.conditional_calls = 0
 
         def forward(self, z, n, alpha, drop):
+            self.conditional_calls += int((~drop).any())
             ab = sched.alpha_bars[n - 1].float()[:, None, None]
             c = torch.where(drop[:, None], 0.0, alpha[:, None]) * v
             return (z - ab.sqrt() * c[:, None, :]) / (1 - ab).sqrt() + 0 * self.w
@@ -385,6 +388,7 @@ def test_sampling_with_a_condition_mix_uses_the_mixed_noise_prediction(guidance)
     out = diff.sample(torch.full((32,), 0.9), 3, steps=10, guidance=guidance, clip=False, clip_denoised=False,
                       generator=torch.Generator().manual_seed(0), mix=[(0.2, 0.5), (0.6, 0.5)])
     assert torch.allclose(out, (guidance + 1) * 0.4 * v.expand(32, 3), atol=1e-4)
+    assert (diff.net.conditional_calls == 0) == (guidance == -1)
     plain = diff.sample(torch.full((32,), 0.9), 3, steps=10, clip=False, clip_denoised=False,
                         generator=torch.Generator().manual_seed(0))
     assert torch.allclose(plain, 0.9 * v.expand(32, 3), atol=1e-4)
