@@ -214,8 +214,8 @@ def _plot_dv_tau(groups: dict, title: str, path: Path) -> Path:
     group's Pareto front, zoomed to the fronts; each further panel one group's solutions and front, on shared
     axes (so that no group hides another's points)."""
     (base_label, base), *methods = [(k, v) for k, v in groups.items()]
-    colors = dict(zip(groups, plt.cm.tab10.colors))
-    colors[base_label] = "0.45"
+    palette = [c for i, c in enumerate(plt.cm.tab10.colors) if i != 7]      # tab10's 8th is the training's grey
+    colors = {base_label: "0.45"} | {label: palette[i % len(palette)] for i, (label, _) in enumerate(methods)}
     n = 1 + len(methods)
     cols = min(n, 3)
     rows_n = (n + cols - 1) // cols
