@@ -43,11 +43,11 @@ class Diffusion:
         b = z.shape[0]
         nn_ = torch.full((b,), n, dtype=torch.long, device=z.device)
         keep = torch.zeros(b, dtype=torch.bool, device=z.device)
-        cond = sum(c * self.net(z[:, None, :], nn_, a, keep)[:, 0, :] for a, c in mix) if guidance != -1 else 0.0
+        cond = None if guidance == -1 else sum(c * self.net(z[:, None, :], nn_, a, keep)[:, 0, :] for a, c in mix)
         if guidance == 0:
             return cond
         uncond = self.net(z[:, None, :], nn_, mix[0][0], ~keep)[:, 0, :]
-        return (guidance + 1) * cond - guidance * uncond
+        return uncond if cond is None else (guidance + 1) * cond - guidance * uncond
 
     @torch.no_grad()
     def sample(self, alpha: torch.Tensor, length: int, steps: int | None = None, guidance: float = 0.0,
@@ -75,13 +75,11 @@ class Diffusion:
 
         z = noise() * temperature
         cd = 1.0 if clip_denoised else None          # clip each step's z0 estimate to the feature bounds
-        if unconditional:
-            def eps_fn(z, n):
-                return self.net(z[:, None, :], torch.full((b,), n, dtype=torch.long, device=dev), alpha,
-                                torch.ones(b, dtype=torch.bool, device=dev))[:, 0, :]
-        else:
-            def eps_fn(z, n):
-                return self._eps(z, n, terms, guidance)
+        guidance = -1.0 if unconditional else guidance      # the unconditional model: guidance -1
+
+        def eps_fn(z, n):
+            return self._eps(z, n, terms, guidance)
+
         def eps_traced(z, n):
             eps = eps_fn(z, n)
             if trace is not None:
