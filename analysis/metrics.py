@@ -96,3 +96,37 @@ def hypervolume(tof: np.ndarray, dv: np.ndarray, reference: tuple[float, float])
     t, v = t[front][order], v[front][order]
     right = np.append(t[1:], reference[0])
     return float(np.sum((right - t) * (reference[1] - v)))
+
+
+def front_coverage(tof: np.ndarray, dv: np.ndarray, ref_tof: np.ndarray, ref_dv: np.ndarray,
+                   eps: tuple[float, float]) -> float:
+    """Share of the reference front's points (ref_tof, ref_dv) that some (tof, dv) point matches or dominates
+    within eps = (eps_tof, eps_dv): tof <= ref_tof + eps_tof and dv <= ref_dv + eps_dv. 0 for an empty set;
+    NaN for an empty reference."""
+    ref_t, ref_v = np.asarray(ref_tof, float), np.asarray(ref_dv, float)
+    if len(ref_t) == 0:
+        return float("nan")
+    t, v = np.asarray(tof, float), np.asarray(dv, float)
+    if len(t) == 0:
+        return 0.0
+    # the cheapest point no slower than each reference point's tof + eps (a sorted running minimum)
+    order = np.argsort(t)
+    best = np.minimum.accumulate(v[order])
+    k = np.searchsorted(t[order], ref_t + eps[0], side="right")
+    reached = np.where(k > 0, best[np.maximum(k - 1, 0)], np.inf)
+    return float(np.mean(reached <= ref_v + eps[1]))
+
+
+def knee_index(tof: np.ndarray, dv: np.ndarray) -> int:
+    """Index of the knee of a front (tof, dv): the point farthest below the straight line joining its fastest
+    and its cheapest point, both coordinates scaled to [0, 1] over the front (the most dv saved per unit of
+    flight time given up). A front of one or two points: its cheapest."""
+    t, v = np.asarray(tof, float), np.asarray(dv, float)
+    if len(t) < 3:
+        return int(np.argmin(v))
+    ts = (t - t.min()) / max(np.ptp(t), 1e-300)
+    vs = (v - v.min()) / max(np.ptp(v), 1e-300)
+    fast, cheap = int(np.argmin(t)), int(np.argmin(v))
+    d = np.array([ts[cheap] - ts[fast], vs[cheap] - vs[fast]])
+    below = (ts - ts[fast]) * d[1] - (vs - vs[fast]) * d[0]     # cross product: > 0 below the line
+    return int(np.argmax(below))

@@ -22,6 +22,17 @@ COL = {name: i for i, name in enumerate(HEADER)}
 def plot_transfer(scenario: Scenario, alpha: float, row: np.ndarray, path: str | Path) -> Path:
     """The transfer of one solution row: thrust arcs red, coast arcs blue, the final coast on the target in
     green, the initial and target orbits and the secondary body."""
+    fig, ax = plt.subplots(figsize=(9, 7))
+    draw_transfer(ax, scenario, alpha, row)
+    ax.set_title(f"{scenario.problem.id}, alpha = {alpha:g}: dv = {row[COL['dv_mps']]:.1f} m/s, "
+                 f"tau_s = {row[COL['tau_s']]:.2f} TU, tau_f = {row[COL['tau_f']]:.2f} TU")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)   # outside: clear of the inset
+    return _save(fig, path)
+
+
+def draw_transfer(ax, scenario: Scenario, alpha: float, row: np.ndarray) -> None:
+    """One solution row's transfer on ax (plot_transfer's picture, no title or legend); a small target orbit
+    (the halo) gets a zoomed inset."""
     p = scenario.problem
     lam0 = row[COL["lr1"]:COL["lm"] + 1]
     tau_s, tau_f = row[COL["tau_s"]], row[COL["tau_f"]]
@@ -31,7 +42,6 @@ def plot_transfer(scenario: Scenario, alpha: float, row: np.ndarray, path: str |
     thrust = cr3bp.switching_function(y, p.c) > 0
     terminal = row[COL["rf1"]:COL["vf3"] + 1]
     coast = CoastFlow(p.mu).dense(terminal, tau_f)(np.linspace(0, tau_f, 400))
-    fig, ax = plt.subplots(figsize=(9, 7))
     if scenario.initial_orbit is not None:
         s, _ = scenario.initial_orbit.sample(600)
         ax.plot(s[:, 0], s[:, 1], "k--", lw=1, label="initial orbit")
@@ -72,10 +82,6 @@ def plot_transfer(scenario: Scenario, alpha: float, row: np.ndarray, path: str |
         ax.indicate_inset_zoom(inset, edgecolor="0.5")
     ax.set_xlabel("x [DU]")
     ax.set_ylabel("y [DU]")
-    ax.set_title(f"{p.id}, alpha = {alpha:g}: dv = {row[COL['dv_mps']]:.1f} m/s, "
-                 f"tau_s = {tau_s:.2f} TU, tau_f = {tau_f:.2f} TU")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)   # outside: clear of the inset
-    return _save(fig, path)
 
 
 def plot_dv_tau(rows: np.ndarray, title: str, path: str | Path) -> Path:
@@ -135,4 +141,61 @@ def plot_loss(history: dict, path: str | Path) -> Path:
     ax.set_ylabel("eps-prediction MSE")
     ax.legend()
     ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_front(scenario: Scenario, alpha: float, candidates: np.ndarray, front: np.ndarray, on_tau: np.ndarray,
+               optimal: np.ndarray, marks: dict[str, int], tof: np.ndarray | None, on_tof: np.ndarray,
+               path: str | Path) -> Path:
+    """The front of one level (lowthrust front): on top dv against tau_s (every candidate grey, the front red,
+    its polished points filled, the cheapest point, the knee and the fastest point named) and, where the final
+    coast is part of the flight, against tau_s + tau_f; below, the transfers of the three named points."""
+    p = scenario.problem
+    fig = plt.figure(figsize=(16, 10))
+    grid = fig.add_gridspec(2, 3, height_ratios=[1, 1.15])
+    ax = fig.add_subplot(grid[0, :2])
+    ax.scatter(candidates[:, COL["tau_s"]], candidates[:, COL["dv_mps"]], s=5, color="0.7",
+               label=f"candidates ({len(candidates)})")
+    f = np.flatnonzero(on_tau)
+    ax.plot(front[f, COL["tau_s"]], front[f, COL["dv_mps"]], "-", color="tab:red", lw=1,
+            label=f"Pareto front ({len(f)})")
+    ax.scatter(front[f, COL["tau_s"]], front[f, COL["dv_mps"]], s=22, facecolors=np.where(
+        optimal[f, None], np.array([[0.84, 0.15, 0.16, 1.0]]), np.array([[1.0, 1.0, 1.0, 1.0]])),
+        edgecolors="tab:red", zorder=3, label=f"front, locally mass-optimal at its tau_s: {int(optimal[f].sum())}")
+    colours = {"cheapest": "tab:green", "knee": "tab:purple", "fastest": "tab:orange"}
+    for name, i in marks.items():
+        ax.annotate(f"{name}: {front[i, COL['dv_mps']]:.1f} m/s, {front[i, COL['tau_s']]:.1f} TU",
+                    (front[i, COL["tau_s"]], front[i, COL["dv_mps"]]), xytext=(12, 12), textcoords="offset points",
+                    color=colours[name], fontsize=9, arrowprops={"arrowstyle": "->", "color": colours[name]})
+    lo, hi = np.percentile(candidates[:, COL["dv_mps"]], [0, 95]) if len(candidates) else (0, 1)
+    ax.set_ylim(lo - 0.05 * (hi - lo + 1), hi + 0.05 * (hi - lo + 1))
+    ax.set_xlabel("shooting time tau_s [TU]")
+    ax.set_ylabel("dv [m/s]")
+    ax.set_title(f"{p.id}, alpha = {alpha:g} ({p.thrust_n(alpha):.3f} N): dv against shooting time")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    side = fig.add_subplot(grid[0, 2])
+    if tof is not None:
+        g = np.flatnonzero(on_tof)
+        g = g[np.argsort(tof[g])]
+        side.plot(tof[g], front[g, COL["dv_mps"]], "o-", color="tab:blue", ms=4, label=f"front ({len(g)})")
+        side.set_xlabel("time of flight tau_s + tau_f [TU]")
+        side.set_ylabel("dv [m/s]")
+        side.set_title("dv against time of flight (final coast on the manifold included)", fontsize=9)
+        side.grid(alpha=0.3)
+        side.legend(fontsize=8)
+    else:
+        m = front[f, COL["m_f"]]
+        side.plot(front[f, COL["tau_s"]] * p.tu_s / 86400, m, "o-", color="tab:red", ms=4)
+        side.set_xlabel("shooting time [days]")
+        side.set_ylabel("final mass [kg]")
+        side.set_title("the front's final mass", fontsize=9)
+        side.grid(alpha=0.3)
+    for k, (name, i) in enumerate(marks.items()):
+        tax = fig.add_subplot(grid[1, k])
+        draw_transfer(tax, scenario, alpha, front[i])
+        tax.set_title(f"{name}: dv {front[i, COL['dv_mps']]:.1f} m/s, tau_s {front[i, COL['tau_s']]:.1f} TU, "
+                      f"m_f {front[i, COL['m_f']]:.0f} kg", color=colours[name], fontsize=9)
+        if k == 0:
+            tax.legend(fontsize=7, loc="lower left")
     return _save(fig, path)

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from store.zarr_store import SAMPLERS as STORED_SAMPLERS
+from cluster.front import FrontError
 from cluster.run_config import RunError
+from store.zarr_store import SAMPLERS as STORED_SAMPLERS
 from store.zarr_store import StoreError
 from workers.config import ConfigError
 from workers.problem import load_problem
@@ -114,6 +115,15 @@ def _build_parser() -> argparse.ArgumentParser:
     from cluster.job import lease_option
     for p in (j, ev, ca, k, mg):
         lease_option(p)
+    fr = sub.add_parser("front", help="the Pareto front of dv against flight time at one thrust level: CSV, PNG, "
+                                      "CCSDS OEM ephemerides (from the store's solutions and the model's samples)")
+    fr.add_argument("--store", required=True, help="a campaign, evaluation or solution store (read only)")
+    fr.add_argument("--model", default=None, help="checkpoint (default: the store's own: a campaign's last round)")
+    fr.add_argument("--alpha", type=float, required=True, help="normalised thrust level")
+    fr.add_argument("--budget", type=float, default=None, metavar="CORE_MIN",
+                    help="core-minutes of model sampling and search (default: the config's budget_core_min)")
+    fr.add_argument("--config", default=None, help="default: configs/fronts/<problem>.yaml")
+    fr.add_argument("--out", default=None, help="output folder (default: out/fronts/<problem>_alpha<A>)")
     v = sub.add_parser("verify", help="re-propagate solutions with the independent DOP853 reference")
     v.add_argument("--problem", required=True)
     v.add_argument("--csv", required=True)
@@ -385,6 +395,11 @@ def cmd_verify(args) -> dict:
             "violation_max": float(v.max()), "violation_median": float(np.median(v))}
 
 
+def cmd_front(args) -> dict:
+    from cluster.front import front, resolve_inputs
+    return front(resolve_inputs(args.store, args.model, args.alpha, args.budget, args.config, args.out))
+
+
 def cmd_refine(args) -> dict:
     from cluster.local_refine import refine
 
@@ -420,7 +435,7 @@ def _screen_plots(args, problem, alpha, rows) -> None:
 COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine, "verify": cmd_verify,
             "generate": cmd_generate, "evaluate": cmd_evaluate, "campaign": cmd_campaign,
             "report": cmd_report, "export": cmd_export, "train": cmd_train, "sample": cmd_sample,
-            "dashboard": cmd_dashboard, "check": cmd_check,
+            "dashboard": cmd_dashboard, "check": cmd_check, "front": cmd_front,
             "migrate": cmd_migrate}
 
 
@@ -431,7 +446,7 @@ def main(argv=None) -> int:
     except CheckResult as res:
         print(json.dumps(res.summary))
         return res.code
-    except RunError as exc:
+    except (RunError, FrontError) as exc:
         print(f"lowthrust: error: {exc}", file=sys.stderr)
         return 1
     except (CliError, ConfigError, StoreError, ValueError) as exc:

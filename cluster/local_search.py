@@ -19,7 +19,8 @@ from workers.search import Searcher, SolveSettings, concat_records
 CHUNK = 100
 
 
-def _run_chunk(searcher: Searcher, args):
+def search_chunk(searcher: Searcher, args):
+    """(screening, records, CPU seconds) of one chunk (offset, lam, alpha, delta, solve) of samples."""
     offset, lam, alpha, delta, solve = args
     t0 = time.process_time()
     screened, records = searcher.run(lam, alpha, delta, solve)
@@ -51,7 +52,7 @@ def search_costates(problem: str, lam: np.ndarray, alpha: float, delta: float | 
     chunks = [(i, lam[i:i + CHUNK], alpha, delta, solve) for i in range(0, samples, CHUNK)]
     t0 = time.perf_counter()
     screened, records, cpu, done, passed, good, last = [], [], 0.0, 0, 0, 0, 0.0
-    for s, r, cpu_s in process_map(problem, _run_chunk, chunks, workers):
+    for s, r, cpu_s in process_map(problem, search_chunk, chunks, workers):
         screened.append(s)
         records.append(r)
         cpu += cpu_s

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 
 from workers.scenario import scenario_for
 from workers.search import Searcher
@@ -21,8 +22,19 @@ def _call(args):
     return fn(_searcher, item)
 
 
+@contextmanager
+def searcher_pool(problem: str, workers: int):
+    """A pool of `workers` processes, each holding a Searcher of the problem, for several pool_map calls."""
+    with mp.get_context("spawn").Pool(workers, initializer=_init, initargs=(problem,)) as pool:
+        yield pool
+
+
+def pool_map(pool, fn: Callable, items: Iterable) -> Iterator:
+    """fn(searcher, item) for every item, in order, on the pool's processes (fn must be a module-level function)."""
+    return pool.imap(_call, [(fn, item) for item in items])
+
+
 def process_map(problem: str, fn: Callable, items: Iterable, workers: int) -> Iterator:
-    """fn(searcher, item) for every item, in order, on `workers` processes (fn must be a module-level function)."""
-    ctx = mp.get_context("spawn")
-    with ctx.Pool(workers, initializer=_init, initargs=(problem,)) as pool:
-        yield from pool.imap(_call, [(fn, item) for item in items])
+    """pool_map on a pool of its own."""
+    with searcher_pool(problem, workers) as pool:
+        yield from pool_map(pool, fn, items)

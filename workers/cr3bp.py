@@ -111,3 +111,34 @@ def hamiltonian(y: np.ndarray, mu: float, tmax: float, c: float, sigma=None) -> 
     S = switching_function(y, c)
     return (np.sum(y[..., LR] * y[..., V], axis=-1) + np.sum(y[..., LV] * g, axis=-1)
             - S * sigma * tmax / y[..., M])
+
+
+def rotating_to_inertial(t: np.ndarray, x: np.ndarray, mu: float, center: int = 0) -> np.ndarray:
+    """States x (n, 6) of the rotating frame at times t (n,) [NU] in the inertial frame centred on primary 0 (at
+    (-mu, 0, 0)) or 1 (at (1 - mu, 0, 0)) that coincides with the rotating one at t = 0 (both rotate about z at
+    unit rate): r_i = R(t) (r - r_c), v_i = R(t) (v + z x r); the primaries' own motion is the frame's."""
+    t, x = np.asarray(t, float), np.atleast_2d(np.asarray(x, float))
+    r = x[:, 0:3] - np.array([-mu if center == 0 else 1.0 - mu, 0.0, 0.0])
+    v = x[:, 3:6] + np.column_stack([-x[:, 1], x[:, 0], np.zeros(len(x))])   # v + z x r (about the barycentre)
+    if center == 1:
+        v = v - np.array([0.0, 1.0 - mu, 0.0])                              # minus the secondary's velocity
+    else:
+        v = v - np.array([0.0, -mu, 0.0])                                   # minus the primary's velocity
+    c, s = np.cos(t), np.sin(t)
+
+    def rot(a):
+        return np.column_stack([c * a[:, 0] - s * a[:, 1], s * a[:, 0] + c * a[:, 1], a[:, 2]])
+    return np.hstack([rot(r), rot(v)])
+
+
+def inertial_to_rotating(t: np.ndarray, x: np.ndarray, mu: float, center: int = 0) -> np.ndarray:
+    """The inverse of rotating_to_inertial."""
+    t, x = np.asarray(t, float), np.atleast_2d(np.asarray(x, float))
+    c, s = np.cos(t), np.sin(t)
+
+    def unrot(a):
+        return np.column_stack([c * a[:, 0] + s * a[:, 1], -s * a[:, 0] + c * a[:, 1], a[:, 2]])
+    r = unrot(x[:, 0:3]) + np.array([-mu if center == 0 else 1.0 - mu, 0.0, 0.0])
+    v = unrot(x[:, 3:6]) + np.array([0.0, -mu if center == 0 else 1.0 - mu, 0.0])
+    v = v - np.column_stack([-r[:, 1], r[:, 0], np.zeros(len(r))])
+    return np.hstack([r, v])

@@ -317,18 +317,20 @@ class LocalSolver:
     # -- solve ----------------------------------------------------------------------------------------------------
     def solve(self, lam0, tau_s: float, tau_f: float, terminal, alpha: float, mode: str = "feasible",
               tolerance: float | None = None, time_limit: float | None = None,
-              free_tau_f: bool = False, max_eval: int | None = None, stall: int | None = None) -> SolveResult:
+              free_tau_f: bool = False, max_eval: int | None = None, stall: int | None = None,
+              fixed_tau_s: bool = False) -> SolveResult:
         """One start (lambda_0 (7,), tau_s, tau_f, terminal point (6,)): solve_many of one."""
         return self.solve_many([(lam0, tau_s, tau_f, terminal)], alpha, mode, tolerance, time_limit, free_tau_f,
-                               max_eval, stall)[0]
+                               max_eval, stall, fixed_tau_s)[0]
 
     def solve_many(self, starts, alpha: float, mode: str = "feasible", tolerance: float | None = None,
                    time_limit: float | None = None, free_tau_f: bool = False, max_eval: int | None = None,
-                   stall: int | None = None) -> list[SolveResult]:
+                   stall: int | None = None, fixed_tau_s: bool = False) -> list[SolveResult]:
         """One solve from each start (lambda_0, tau_s, tau_f, terminal); the Levenberg-Marquardt feasible phases
         step in lockstep. With shared_jacobians = 1 each start's result is what it would be alone, up to the batch
         integrator's rounding; otherwise most starts begin from a neighbour's Jacobian. A start's time limit and
-        time_s are its share of the batches' time."""
+        time_s are its share of the batches' time. fixed_tau_s: every start keeps its shooting time (the
+        fixed-time problem: optimal mode then gives the most mass at that flight time, a point of the front)."""
         p = self.problem
         tolerance = p.feasibility_tolerance if tolerance is None else tolerance
         time_limit = p.solver_time_limit_s if time_limit is None else time_limit
@@ -351,14 +353,15 @@ class LocalSolver:
             # tau_s is bounded by the flight-time cap tau_s,max (the paper's upper bound on the time of flight);
             # the costates get a wide box around the start only to keep SLSQP's line search finite.
             wide = 10 * (1 + np.abs(x0[2:]))
-            lower = np.r_[1e-3, lo_f if free_tau_f else tau_f, x0[2:] - wide]
-            upper = np.r_[max(p.tau_s_max(alpha), tau_s), hi_f if free_tau_f else tau_f, x0[2:] + wide]
+            lower = np.r_[tau_s if fixed_tau_s else 1e-3, lo_f if free_tau_f else tau_f, x0[2:] - wide]
+            upper = np.r_[tau_s if fixed_tau_s else max(p.tau_s_max(alpha), tau_s), hi_f if free_tau_f else tau_f,
+                          x0[2:] + wide]
             runs[i] = _Run(lam0, terminal, np.clip(x0, lower, upper), lower, upper, tolerance, stall, max_eval,
                            time_limit)
         for run in runs.values():
             run.stop_at = 0.5 * tolerance
         if self.feasible_solver == "levenberg_marquardt":
-            self._levenberg_marquardt(list(runs.values()), tmax, free_tau_f)
+            self._levenberg_marquardt(list(runs.values()), tmax, free_tau_f, fixed_tau_s)
         for run in runs.values():
             if self.feasible_solver == "slsqp":
                 run.status = self._slsqp(run, "feasible", run.x0, time_limit, tmax, free_tau_f)
@@ -399,7 +402,8 @@ class LocalSolver:
         return SolveResult(status, lam_f, tau_s_f, tau_f_f, np.asarray(term), violation, m_f, run.iters,
                            run.evals, run.seconds, optimal)
 
-    def _levenberg_marquardt(self, runs: list[_Run], tmax: float, free_tau_f: bool) -> None:
+    def _levenberg_marquardt(self, runs: list[_Run], tmax: float, free_tau_f: bool,
+                             fixed_tau_s: bool = False) -> None:
         """Damped Gauss-Newton on c(x) for every run in lockstep (one step of each live run, then one batched
         propagation of all their trial points); sets each run's status: converged (the stop), stalled,
         eval_limit, time_limit, nan (at a Jacobian), failed, or stuck (no step reduces the residual even with the
@@ -407,7 +411,7 @@ class LocalSolver:
         if not runs:
             return
         n, m = len(runs[0].x0), len(self.con_idx)
-        free = np.array([0] + ([1] if free_tau_f else []) + list(range(2, n)))
+        free = np.array(([] if fixed_tau_s else [0]) + ([1] if free_tau_f else []) + list(range(2, n)))
         A = len(runs)
         X = np.array([r.x0 for r in runs])
         lower, upper = np.array([r.lower for r in runs]), np.array([r.upper for r in runs])

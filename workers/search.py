@@ -25,6 +25,7 @@ class SolveSettings:
     gradient: str | None = None           # SLSQP's Jacobian (None: the problem's search.solver_gradient)
     feasible_solver: str | None = None    # the feasible phase's algorithm (None: the problem's search.feasible_solver)
     integrator_tol: float | None = None   # the solve's integrator tolerance (None: the problem's search.solver_tol)
+    fixed_tau_s: bool = False             # keep each start's shooting time (the fixed-time problem)
 
 
 def records_from_screen(screened: dict, alpha: float, idx: np.ndarray) -> dict:
@@ -89,7 +90,8 @@ class Searcher:
         starts = [(records["lam0"][j], records["tau_s"][j], records["tau_f"][j], records["terminal"][j])
                   for j in range(len(records["status"]))]
         results = solver.solve_many(starts, alpha, mode=solve.mode, tolerance=solve.tolerance,
-                                    time_limit=solve.time_limit, free_tau_f=solve.free_tau_f, stall=solve.stall)
+                                    time_limit=solve.time_limit, free_tau_f=solve.free_tau_f, stall=solve.stall,
+                                    fixed_tau_s=solve.fixed_tau_s)
         for j, res in enumerate(results):
             records["lam0"][j], records["tau_s"][j], records["tau_f"][j] = res.lam0, res.tau_s, res.tau_f
             records["terminal"][j], records["violation"][j], records["m_f"][j] = res.terminal, res.violation, res.m_f

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from scipy.stats import binom, poisson
 
-from analysis.metrics import (binomial_interval, distinct_mask, hypervolume, novel_mask, pareto_mask,
-                              rate_ratio_interval)
+from analysis.metrics import (binomial_interval, distinct_mask, front_coverage, hypervolume, knee_index,
+                              novel_mask, pareto_mask, rate_ratio_interval)
 
 
 def test_distinct_merges_within_the_fraction_of_each_range_inf_norm():
@@ -96,3 +96,24 @@ def test_method_metrics_count_core_seconds_and_merge_duplicates():
     assert m["feasibility_pct"] == pytest.approx(0.3) and m["local_over_global_pct"] == pytest.approx(0.3)
     assert m["converged_over_local_pct"] is None               # lower path: no solver attempts
     assert m["dv_mean_mps"] == pytest.approx(310) and m["dv_best_mps"] == 300
+
+
+def test_front_coverage_counts_reference_points_matched_or_dominated_within_eps():
+    ref_t, ref_v = np.array([1.0, 2.0, 3.0]), np.array([10.0, 8.0, 7.0])
+    # (1.2, 9.9) covers (1, 10) within 0.5 TU; (2.0, 8.4) misses (2, 8) by 0.4 > 0.3 m/s; (3.0, 6.0) dominates (3, 7)
+    t, v = np.array([1.2, 2.0, 3.0]), np.array([9.9, 8.4, 6.0])
+    assert front_coverage(t, v, ref_t, ref_v, (0.5, 0.3)) == pytest.approx(2 / 3)
+    assert front_coverage(t, v, ref_t, ref_v, (0.5, 0.5)) == pytest.approx(1.0)
+    # a point later than tof + eps never counts, however cheap
+    assert front_coverage(np.array([5.0]), np.array([0.0]), ref_t, ref_v, (0.5, 0.5)) == 0.0
+    assert front_coverage(ref_t, ref_v, ref_t, ref_v, (0.0, 0.0)) == 1.0
+    assert front_coverage(np.zeros(0), np.zeros(0), ref_t, ref_v, (0.5, 0.5)) == 0.0
+    assert np.isnan(front_coverage(t, v, np.zeros(0), np.zeros(0), (0.5, 0.5)))
+
+
+def test_knee_is_the_point_farthest_below_the_line_between_the_front_ends():
+    tof = np.array([1.0, 2.0, 3.0, 10.0])
+    dv = np.array([100.0, 20.0, 15.0, 10.0])                 # the bend at tof 2
+    assert knee_index(tof, dv) == 1
+    assert knee_index(tof[::-1], dv[::-1]) == 2              # order of the points does not matter
+    assert knee_index(np.array([1.0, 2.0]), np.array([5.0, 3.0])) == 1

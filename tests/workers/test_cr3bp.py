@@ -72,3 +72,22 @@ def test_jacobi_constant_on_coast_arcs_and_hamiltonian_along_optimal_arc(europa,
                 assert np.ptp(cr3bp.jacobi(seg, p.mu)) < 1e-10
             sigma = 1.0 - sigma
     assert checked >= 5
+
+
+@pytest.mark.parametrize("center", [0, 1])
+def test_inertial_frame_round_trip_and_the_secondary_circles_the_primary(rng, center):
+    mu = 0.01215058560962404
+    t = rng.uniform(-10, 10, 50)
+    x = rng.normal(size=(50, 6))
+    back = cr3bp.inertial_to_rotating(t, cr3bp.rotating_to_inertial(t, x, mu, center), mu, center)
+    np.testing.assert_allclose(back, x, atol=1e-13)
+    # the secondary at rest in the rotating frame: about the primary it moves on the unit circle at unit rate
+    moon = cr3bp.rotating_to_inertial(t, np.tile([1 - mu, 0, 0, 0, 0, 0], (50, 1)), mu, 0)
+    np.testing.assert_allclose(moon, np.column_stack([np.cos(t), np.sin(t), 0 * t, -np.sin(t), np.cos(t), 0 * t]),
+                               atol=1e-14)
+    # a coast arc in the inertial frame: the inertial velocity is the derivative of the inertial position
+    flow = CoastFlow(mu)
+    x0 = np.array([0.85, 0.0, 0.02, 0.0, -0.15, 0.0])
+    s = np.linspace(0.0, 1.0, 2001)
+    xi = cr3bp.rotating_to_inertial(s, flow.dense(x0, 1.0)(s), mu, center)
+    np.testing.assert_allclose(np.gradient(xi[:, 0:3], s, axis=0)[5:-5], xi[5:-5, 3:6], atol=1e-5)

@@ -318,3 +318,15 @@ def test_lockstep_solves_equal_the_solves_one_at_a_time(gto, gradient):
         solo = _count_jacobian_rows(solver)
         solver.solve_many(starts, 0.5, stall=30)
         assert rows["n"] < solo["n"]                           # fewer exact Jacobians in all
+
+
+def test_fixed_tau_s_optimal_mode_keeps_the_shooting_time_and_adds_mass(europa, europa_solution, solver):
+    """The front's polish: the fixed-time problem at the start's tau_s (tau_f free along the target orbit)."""
+    lam, r = europa_solution
+    tau_s = r["tau_s"][0]
+    start = solver.solve(lam, tau_s, r["tau_f"][0], r["terminal"][0], 1.0, mode="feasible")
+    res = solver.solve(lam, tau_s, r["tau_f"][0], r["terminal"][0], 1.0, mode="optimal", free_tau_f=True,
+                       fixed_tau_s=True, time_limit=20.0)
+    assert res.status == "converged" and res.violation <= 1e-4
+    assert res.tau_s == tau_s
+    assert res.m_f >= start.m_f - 1e-12

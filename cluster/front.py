@@ -1,0 +1,426 @@
+"""`lowthrust front`: the answer a mission designer reads at one thrust level alpha, the Pareto front of dv
+against flight time, and its transfers.
+
+    1. candidates  the store's solutions at alpha, and the model's samples there screened (upper path: solved in
+                   feasible mode) on local processes until --budget core-minutes of sampling and search are spent
+    2. polish      where the problem's solver_mode is optimal: the candidates of the first Pareto layers solved
+                   in optimal mode at their own shooting time tau_s (the fixed-time problem, tau_f free along the
+                   target), so each front point is the locally most massive transfer at its flight time
+    3. verify      every front candidate re-propagated with the independent DOP853 reference; a point that misses
+                   the feasibility tolerance leaves the front
+    4. write       front.csv (the front's rows with their costates, against tau_s and, where the final coast on
+                   the manifold is part of the flight, against tau_s + tau_f), front.png (the front and the
+                   trajectories of its cheapest point, its knee and its fastest point with the initial and target
+                   orbits), oem/*.oem (CCSDS OEM ephemerides of every front point), summary.json
+
+The store is only read. Bad input (alpha outside the problem's range, no model, a model of another problem,
+budget <= 0) fails before any work with one line naming it."""
+from __future__ import annotations
+
+import datetime as dt
+import json
+import re
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from analysis.metrics import hypervolume, knee_index, pareto_mask
+from store.solution_csv import HEADER, record_rows, write_csv
+from store.zarr_store import SOLUTION_COLUMNS, SolutionStore, StoreError, open_root
+from workers.config import ConfigError, read_yaml
+from workers.problem import Problem, load_problem
+from workers.progress import report
+from workers.search import SolveSettings
+
+from .local_search import search_chunk
+from .pool import pool_map, searcher_pool
+
+COL = {n: i for i, n in enumerate(HEADER)}
+SOURCES = ("store", "dm")                 # where a candidate came from (the CSV's source column)
+CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "fronts"
+
+
+@dataclass(frozen=True)
+class FrontConfig:
+    source: str
+    problem: str
+    budget_core_min: float
+    chunk_samples: int
+    dm_steps: int | None
+    dm_guidance: float | None
+    polish_mode: str                      # auto | off
+    polish_layers: int
+    polish_max: int
+    polish_time_limit_s: float
+    coverage_eps: tuple[float, float]     # (tau_s [TU], dv [m/s])
+    hypervolume_reference: tuple[float, float]
+    oem_epoch: dt.datetime
+    oem_step_tu: float
+    oem_center: str                       # primary | secondary
+    workers: int
+    seed: int
+
+
+def load_front_config(path: str | Path) -> FrontConfig:
+    from trainer import GUIDANCE_RANGE
+    top = read_yaml(path)
+    known = {"problem", "budget_core_min", "chunk_samples", "dm_steps", "dm_guidance", "polish", "coverage_eps",
+             "hypervolume_reference", "oem", "workers", "seed"}
+    extra = sorted(set(top.data) - known)
+    if extra:
+        raise ConfigError(f"{path}: unknown key '{extra[0]}' (known: {', '.join(sorted(known))})")
+    polish, oem = top.section("polish"), top.section("oem")
+    steps = top.raw("dm_steps", None)
+    guidance = top.raw("dm_guidance", None)
+    epoch_text = oem.string("epoch")
+    try:
+        epoch = dt.datetime.fromisoformat(epoch_text)
+    except ValueError:
+        raise oem.fail("epoch", epoch_text, "must be an ISO date and time, e.g. 2035-01-01T00:00:00") from None
+    eps = top.vector("coverage_eps", 2)
+    if min(eps) < 0:
+        raise top.fail("coverage_eps", list(eps), "must be two numbers >= 0 ([tau_s TU, dv m/s])")
+    hv = top.vector("hypervolume_reference", 2)
+    return FrontConfig(
+        source=str(path), problem=top.string("problem"),
+        budget_core_min=top.number("budget_core_min", 0.0, 1e6, lo_open=True),
+        chunk_samples=top.integer("chunk_samples", 1, 10**7),
+        dm_steps=None if steps is None else top.integer("dm_steps", 1, 10**5),
+        dm_guidance=None if guidance is None else top.number("dm_guidance", *GUIDANCE_RANGE),
+        polish_mode=polish.string("mode", ("auto", "off")), polish_layers=polish.integer("layers", 1, 1000),
+        polish_max=polish.integer("max_candidates", 1, 10**5),
+        polish_time_limit_s=polish.number("time_limit_s", 0.0, 3600.0, lo_open=True),
+        coverage_eps=(eps[0], eps[1]), hypervolume_reference=(hv[0], hv[1]), oem_epoch=epoch,
+        oem_step_tu=oem.number("step_tu", 0.0, 100.0, lo_open=True),
+        oem_center=oem.string("center", ("primary", "secondary")),
+        workers=top.integer("workers", 1, 1024), seed=top.integer("seed", 0, 2**32 - 1))
+
+
+# -- inputs --------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FrontInputs:
+    problem: Problem
+    solutions: str | None               # the solution store read for candidates (None: an empty campaign)
+    model: str
+    alpha: float
+    budget_s: float                     # core-seconds of sampling and search
+    config: FrontConfig
+    out: Path
+
+
+def _latest_model(url: str) -> str | None:
+    """The last round's checkpoint models/round_R.pt of a campaign store (local paths only)."""
+    rounds = [(int(m.group(1)), p) for p in Path(url, "models").glob("round_*.pt")
+              if (m := re.fullmatch(r"round_(\d+)\.pt", p.name))]
+    return str(max(rounds)[1]) if rounds else None
+
+
+def resolve_inputs(store: str, model: str | None, alpha: float, budget_core_min: float | None,
+                   config: str | None = None, out: str | None = None) -> FrontInputs:
+    """Every input checked before any work (ConfigError / StoreError / ValueError, one line each): the store is a
+    solution, campaign or evaluation store; the model is --model or the store's own (a campaign's last round, an
+    evaluation's); it was trained for the store's problem; alpha lies in the problem's range; budget > 0."""
+    root = open_root(store, "r")
+    if root is None:
+        raise StoreError(f"store {store}: not found")
+    attrs = dict(root.attrs)
+    kind = attrs.get("kind") or ("solutions" if "committed" in attrs else None)
+    if kind is None or "problem_id" not in attrs:
+        raise StoreError(f"store {store}: not a lowthrust solution, campaign or evaluation store")
+    url = store.rstrip("/")
+    own_model, solutions = None, url
+    if kind == "campaign":
+        own_model, solutions = _latest_model(url), f"{url}/training"
+    elif kind == "evaluation":
+        own_model, solutions = attrs.get("model"), attrs.get("training_store")
+    problem = load_problem(attrs["problem_id"])
+    cfg = load_front_config(config or CONFIGS / f"{problem.id}.yaml")
+    if cfg.problem != problem.id:
+        raise ConfigError(f"{cfg.source}: key 'problem' = {cfg.problem!r}: the store {store} is for {problem.id!r}")
+    alpha = problem.check_alpha(alpha)
+    if budget_core_min is not None and not budget_core_min > 0:
+        raise ValueError(f"--budget = {budget_core_min:g}: must be > 0 core-minutes")
+    path = model or own_model
+    if path is None:
+        raise ValueError(f"store {store} holds no model ({kind} store): give one with --model")
+    import trainer
+    meta = trainer.load(path).meta
+    if meta.get("problem") != problem.id:
+        raise ValueError(f"--model {path}: trained for problem {meta.get('problem')!r}, the store {store} is for "
+                         f"{problem.id!r}")
+    if solutions is not None and open_root(solutions, "r") is None:
+        solutions = None                                # a campaign stopped before its first commit
+    folder = Path(out) if out else Path("out", "fronts", f"{problem.id}_alpha{alpha:g}")
+    return FrontInputs(problem, solutions, path, alpha, 60.0 * (budget_core_min or cfg.budget_core_min), cfg,
+                       folder)
+
+
+# -- the stages ----------------------------------------------------------------------------------------------
+def store_candidates(inputs: FrontInputs) -> np.ndarray:
+    """The stored solutions at alpha (HEADER columns)."""
+    if inputs.solutions is None:
+        return np.zeros((0, len(HEADER)))
+    rows = SolutionStore.open(inputs.solutions).solutions()
+    return rows[np.isclose(rows[:, SOLUTION_COLUMNS.index("alpha")], inputs.alpha), :len(HEADER)]
+
+
+def _search_settings(problem: Problem) -> tuple[float, SolveSettings | None]:
+    """(screening delta, solver settings) of the problem's path: the lower path takes screened samples at the
+    feasibility tolerance as they are, the upper one solves them in feasible mode (polishing comes later)."""
+    if problem.path == "lower":
+        return problem.feasibility_tolerance, None
+    return problem.delta, SolveSettings("feasible", problem.feasibility_tolerance, problem.solver_time_limit_s)
+
+
+def model_candidates(inputs: FrontInputs, pool, progress=sys.stderr) -> tuple[np.ndarray, dict]:
+    """The model's samples at alpha, searched chunk by chunk until the budget of core-seconds (sampling CPU in
+    this process, search CPU in the workers) is spent: (solution rows, counts)."""
+    import trainer
+    from trainer.data import costates_from_features
+
+    cfg, problem = inputs.config, inputs.problem
+    model = trainer.load(inputs.model)
+    delta, solve = _search_settings(problem)
+    good = "converged" if solve else "screened"
+    spent, samples, rows, chunk = 0.0, 0, [], 0
+    while spent < inputs.budget_s:
+        t0 = time.process_time()          # the pool is idle meanwhile: torch's threads have the cores
+        x = model.sample(inputs.alpha, cfg.chunk_samples, steps=... if cfg.dm_steps is None else cfg.dm_steps,
+                         guidance=cfg.dm_guidance, seed=cfg.seed + chunk)
+        spent += time.process_time() - t0
+        lam = costates_from_features(problem, x)
+        parts = [(i, lam[i:i + 100], inputs.alpha, delta, solve) for i in range(0, len(lam), 100)]
+        for _, rec, cpu_s in pool_map(pool, search_chunk, parts):
+            spent += cpu_s
+            rows.append(record_rows(rec, problem.m0_kg, rec["status"] == good))
+        samples += len(lam)
+        chunk += 1
+        found = sum(len(r) for r in rows)
+        report(progress, "front: model", min(spent, inputs.budget_s), inputs.budget_s,
+               f"front: {samples} model samples, {found} solutions, {spent / 60:.2f} of "
+               f"{inputs.budget_s / 60:g} core-min", " core-s")
+    out = np.concatenate(rows) if rows else np.zeros((0, len(HEADER)))
+    return out, {"samples": samples, "solutions": len(out), "core_min": spent / 60}
+
+
+def flight_time(problem: Problem, rows: np.ndarray) -> np.ndarray | None:
+    """tau_s + tau_f where the final coast along the stable manifold is part of the flight; None where the
+    transfer ends at insertion on the target orbit (tau_f then only places the insertion point)."""
+    return rows[:, COL["tau_s"]] + rows[:, COL["tau_f"]] if problem.target_kind == "stable_manifold" else None
+
+
+def pareto_layers(tof: np.ndarray, dv: np.ndarray, layers: int) -> np.ndarray:
+    """Layer index (0: the front, 1: the front of the rest, ...) of every point, -1 beyond `layers`."""
+    layer = np.full(len(tof), -1)
+    left = np.arange(len(tof))
+    for k in range(layers):
+        if not len(left):
+            break
+        on = pareto_mask(tof[left], dv[left])
+        layer[left[on]] = k
+        left = left[~on]
+    return layer
+
+
+def polish_candidates(rows: np.ndarray, layers: int, most: int) -> np.ndarray:
+    """Indices of the rows to polish: the first Pareto layers in (tau_s, dv), at most `most` of them spread evenly
+    over their tau_s order (the front's ends always among them)."""
+    layer = pareto_layers(rows[:, COL["tau_s"]], rows[:, COL["dv_mps"]], layers)
+    idx = np.flatnonzero(layer >= 0)
+    idx = idx[np.lexsort((rows[idx, COL["dv_mps"]], layer[idx]))]       # front first, cheapest first
+    if len(idx) <= most:
+        return idx
+    front = idx[layer[idx] == 0]
+    if len(front) >= most:
+        order = front[np.argsort(rows[front, COL["tau_s"]])]
+        return order[np.unique(np.linspace(0, len(order) - 1, most).round().astype(int))]
+    return idx[:most]
+
+
+def _polish_chunk(searcher, args):
+    starts, alpha, solve = args
+    return searcher.continue_from(starts, alpha, solve)
+
+
+def polish(inputs: FrontInputs, rows: np.ndarray, pool, progress=sys.stderr) -> tuple[np.ndarray, dict]:
+    """Rows solved in optimal mode at their own tau_s (tau_f free), one solve each on the pool; a polished row
+    replaces its start when it converged (the solver keeps its best feasible point, so it is never worse).
+    Returns (rows, the mask of polished rows)."""
+    cfg, problem = inputs.config, inputs.problem
+    solve = SolveSettings("optimal", problem.feasibility_tolerance, cfg.polish_time_limit_s, free_tau_f=True,
+                          fixed_tau_s=True)
+    starts = np.column_stack([rows[:, COL["lr1"]:COL["lm"] + 1], rows[:, COL["tau_s"]], rows[:, COL["tau_f"]],
+                              rows[:, COL["rf1"]:COL["vf3"] + 1]])
+    parts = [starts[i:i + 4] for i in range(0, len(starts), 4)]
+    out, optimal, done = rows.copy(), np.zeros(len(rows), dtype=bool), 0
+    for k, rec in enumerate(pool_map(pool, _polish_chunk, [(p, inputs.alpha, solve) for p in parts])):
+        at = slice(4 * k, 4 * k + len(rec["status"]))
+        polished = record_rows(rec, problem.m0_kg)
+        ok = (rec["status"] == "converged") & (polished[:, COL["dv_mps"]] <= out[at, COL["dv_mps"]])
+        out[at][ok] = polished[ok]                       # out[at] is a view
+        optimal[at] = ok & rec["optimal"]
+        done += len(rec["status"])
+        report(progress, "front: polish", done, len(rows), f"front: polished {done}/{len(rows)} in optimal mode, "
+               f"{int(optimal.sum())} optimal")
+    return out, optimal
+
+
+def _verify_chunk(searcher, rows):
+    from workers.actor import reference_violations
+    return reference_violations(searcher.scenario, rows)
+
+
+def verify(rows: np.ndarray, pool) -> np.ndarray:
+    """Each row's terminal violation re-propagated with the DOP853 reference, in blocks on the pool."""
+    if not len(rows):
+        return np.zeros(0)
+    blocks = np.array_split(rows, max(1, min(len(rows) // 8, 16)))
+    return np.concatenate(list(pool_map(pool, _verify_chunk, blocks)))
+
+
+def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
+    """Run the stages and write the outputs; a summary of the front."""
+    cfg, problem = inputs.config, inputs.problem
+    t0 = time.perf_counter()
+    stored = store_candidates(inputs)
+    with searcher_pool(problem.id, cfg.workers) as pool:
+        found, counts = model_candidates(inputs, pool, progress)
+        rows = np.concatenate([stored, found])
+        source = np.r_[np.zeros(len(stored), int), np.ones(len(found), int)]
+        if not len(rows):
+            raise FrontError(f"no solution at alpha {inputs.alpha:g}: the store holds none there and the model's "
+                             f"{counts['samples']} samples gave none in {counts['core_min']:.2f} core-min")
+        pick = polish_candidates(rows, cfg.polish_layers if cfg.polish_mode != "off" else 1,
+                                 cfg.polish_max if cfg.polish_mode != "off" else len(rows))
+        cand, cand_source = rows[pick], source[pick]
+        optimal = np.zeros(len(cand), dtype=bool)
+        t1 = time.process_time()
+        if cfg.polish_mode == "auto" and problem.solver_mode == "optimal":
+            cand, optimal = polish(inputs, cand, pool, progress)
+        violation = verify(cand, pool)
+        polish_s = time.process_time() - t1
+    ok = violation <= problem.feasibility_tolerance
+    if not ok.any():
+        raise FrontError(f"none of the {len(cand)} front candidates at alpha {inputs.alpha:g} re-checks with the "
+                         f"DOP853 reference at {problem.feasibility_tolerance:g}")
+    cand, cand_source, optimal, violation = cand[ok], cand_source[ok], optimal[ok], violation[ok]
+    tau, dv = cand[:, COL["tau_s"]], cand[:, COL["dv_mps"]]
+    on_tau = pareto_mask(tau, dv)
+    tof = flight_time(problem, cand)
+    on_tof = pareto_mask(tof, dv) if tof is not None else np.zeros(len(cand), dtype=bool)
+    keep = on_tau | on_tof
+    order = np.flatnonzero(keep)[np.argsort(tau[keep])]
+    result = FrontResult(problem, inputs.alpha, cand[order], cand_source[order], optimal[order], violation[order],
+                         on_tau[order], on_tof[order])
+    files = write_outputs(inputs, result, rows, progress)
+    best = result.rows[np.argmin(result.rows[:, COL["dv_mps"]])]
+    summary = {"problem": problem.id, "alpha": inputs.alpha, "model": inputs.model, "store": inputs.solutions,
+               "stored_solutions": len(stored), "model_samples": counts["samples"],
+               "model_solutions": counts["solutions"], "model_core_min": round(counts["core_min"], 3),
+               "candidates_polished": len(pick) if cfg.polish_mode == "auto"
+               and problem.solver_mode == "optimal" else 0,
+               "polish_verify_core_min": round(polish_s / 60, 3),
+               "front_points": int(on_tau.sum()), "front_points_tof": int(on_tof.sum()) if tof is not None else None,
+               "optimal_points": int(result.optimal[result.on_tau].sum()),
+               "dropped_by_reference": int((~ok).sum()),
+               "hypervolume": hypervolume(tau, dv, cfg.hypervolume_reference),
+               "best": {"dv_mps": float(best[COL["dv_mps"]]), "tau_s": float(best[COL["tau_s"]]),
+                        "tau_f": float(best[COL["tau_f"]]), "m_f_kg": float(best[COL["m_f"]])},
+               "wall_s": round(time.perf_counter() - t0, 1), **files}
+    if tof is not None:
+        summary["hypervolume_tof"] = hypervolume(tof, dv, tof_reference(problem, cfg))
+    settings = asdict(cfg) | {"oem_epoch": cfg.oem_epoch.isoformat()}
+    Path(files["summary"]).write_text(json.dumps(summary | {"config": settings}, indent=2))
+    return summary
+
+
+def tof_reference(problem: Problem, cfg: FrontConfig) -> tuple[float, float]:
+    """The hypervolume reference against tau_s + tau_f: the tau_s one plus the longest final coast."""
+    return cfg.hypervolume_reference[0] + problem.target_settings["tau_f_range"][1], cfg.hypervolume_reference[1]
+
+
+class FrontError(RuntimeError):
+    """No front could be formed (nothing found or nothing re-checks): exit 1, the store untouched."""
+
+
+@dataclass
+class FrontResult:
+    problem: Problem
+    alpha: float
+    rows: np.ndarray            # front rows (HEADER columns), by tau_s
+    source: np.ndarray          # index into SOURCES
+    optimal: np.ndarray         # polished to a local mass optimum at its tau_s
+    violation: np.ndarray       # DOP853 reference's terminal violation
+    on_tau: np.ndarray          # on the front against tau_s
+    on_tof: np.ndarray          # on the front against tau_s + tau_f (manifold targets)
+
+    def marked(self) -> dict[str, int]:
+        """Row indices of the cheapest, the knee and the fastest point of the tau_s front."""
+        idx = np.flatnonzero(self.on_tau)
+        tau, dv = self.rows[idx, COL["tau_s"]], self.rows[idx, COL["dv_mps"]]
+        return {"cheapest": int(idx[np.argmin(dv)]), "knee": int(idx[knee_index(tau, dv)]),
+                "fastest": int(idx[np.argmin(tau)])}
+
+
+def write_outputs(inputs: FrontInputs, result: FrontResult, candidates: np.ndarray, progress=sys.stderr) -> dict:
+    from analysis.plots import plot_front
+    from workers.scenario import scenario_for
+
+    out = inputs.out
+    out.mkdir(parents=True, exist_ok=True)
+    marks = result.marked()
+    role = np.full(len(result.rows), "", dtype=object)
+    for name, i in marks.items():
+        role[i] = "+".join(filter(None, [role[i], name]))
+    n = len(result.rows)
+    extra = {"source": [SOURCES[s] for s in result.source], "optimal": result.optimal.astype(int).tolist(),
+             "reference_violation": [repr(float(v)) for v in result.violation],
+             "front_tau_s": result.on_tau.astype(int).tolist(), "front_tof": result.on_tof.astype(int).tolist(),
+             "mark": list(role), "oem": [f"oem/front_{i:03d}.oem" for i in range(n)]}
+    write_csv(out / "front.csv", result.rows, extra)
+    scenario = scenario_for(result.problem.id)
+    png = plot_front(scenario, result.alpha, candidates, result.rows, result.on_tau, result.optimal, marks,
+                     flight_time(result.problem, result.rows), result.on_tof, out / "front.png")
+    cfg = inputs.config
+    for i in range(n):
+        write_front_oem(scenario, result.alpha, result.rows[i], out / "oem" / f"front_{i:03d}.oem",
+                        cfg.oem_epoch, cfg.oem_step_tu, cfg.oem_center, f"front point {i} of {n}"
+                        + (f" ({role[i]})" if role[i] else ""))
+    if progress is not None:
+        print(f"front: wrote {out / 'front.csv'}, {png} and {n} OEM files under {out / 'oem'}", file=progress)
+    return {"csv": str(out / "front.csv"), "png": str(png), "oem": str(out / "oem"),
+            "summary": str(out / "summary.json")}
+
+
+
+def write_front_oem(scenario, alpha: float, row: np.ndarray, path: Path, epoch: dt.datetime, step: float,
+                    center: str, note: str) -> Path:
+    """One solution row as a CCSDS OEM: its arcs (workers.ephemeris) in the inertial frame centred on the
+    primary or secondary body, km and km/s, one segment per arc."""
+    from store.oem import Segment, write_oem
+    from workers.cr3bp import rotating_to_inertial
+    from workers.ephemeris import solution_arcs
+
+    p = scenario.problem
+    body = 0 if center == "primary" else 1
+    arcs = solution_arcs(scenario, alpha, row[COL["lr1"]:COL["lm"] + 1], row[COL["tau_s"]], row[COL["tau_f"]],
+                         row[COL["rf1"]:COL["vf3"] + 1], step)
+    scale = np.r_[np.full(3, p.du_km), np.full(3, p.du_km / p.tu_s)]
+    segments = [Segment(a.t * p.tu_s, rotating_to_inertial(a.t, a.states, p.mu, body) * scale,
+                        (f"{a.kind} arc, mass {a.mass[0] * p.m0_kg:.3f} -> {a.mass[-1] * p.m0_kg:.3f} kg",))
+                for a in arcs]
+    system = p.raw["system"]
+    name = system["primary"] if body == 0 else system["secondary"]
+    header = (f"lowthrust {p.id} alpha {alpha:g} (thrust {p.thrust_n(alpha):.4f} N): {note}",
+              (f"dv {row[COL['dv_mps']]:.3f} m/s, tau_s {row[COL['tau_s']]:.6f} TU, "
+               f"tau_f {row[COL['tau_f']]:.6f} TU, final mass {row[COL['m_f']]:.3f} kg"),
+              (f"CR3BP {system['name']} (mu {p.mu:.12g}, DU {p.du_km:g} km, TU {p.tu_s:g} s): inertial frame "
+               f"centred on {name}, axes those of the rotating frame at the epoch (x from {system['primary']} "
+               f"to {system['secondary']}, z along their orbit normal); ICRF names its orientation by convention "
+               "only"),
+              "states from the DOP853 reference propagation of the initial costates "
+              + " ".join(f"{v:.15g}" for v in row[COL["lr1"]:COL["lm"] + 1]))
+    return write_oem(path, f"LOWTHRUST-{p.id.upper()}", name.upper(), "ICRF", epoch, segments, header)
