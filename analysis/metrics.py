@@ -130,3 +130,32 @@ def knee_index(tof: np.ndarray, dv: np.ndarray) -> int:
     d = np.array([ts[cheap] - ts[fast], vs[cheap] - vs[fast]])
     below = (ts - ts[fast]) * d[1] - (vs - vs[fast]) * d[0]     # cross product: > 0 below the line
     return int(np.argmax(below))
+
+
+def pareto_layers(tof: np.ndarray, dv: np.ndarray, layers: int) -> np.ndarray:
+    """Layer index (0: the front, 1: the front of the rest, ...) of every point, -1 beyond `layers`."""
+    layer = np.full(len(tof), -1)
+    left = np.arange(len(tof))
+    for k in range(layers):
+        if not len(left):
+            break
+        on = pareto_mask(tof[left], dv[left])
+        layer[left[on]] = k
+        left = left[~on]
+    return layer
+
+
+def front_candidates(tof: np.ndarray, dv: np.ndarray, layers: int, most: int) -> np.ndarray:
+    """Indices of the points worth polishing: the first Pareto layers, the front first and each layer cheapest
+    first, at most `most`; a front of more than `most` points is thinned evenly over its tof order (its fastest
+    and cheapest ends kept)."""
+    layer = pareto_layers(tof, dv, layers)
+    idx = np.flatnonzero(layer >= 0)
+    idx = idx[np.lexsort((dv[idx], layer[idx]))]
+    if len(idx) <= most:
+        return idx
+    front = idx[layer[idx] == 0]
+    if len(front) >= most:
+        order = front[np.argsort(tof[front])]
+        return order[np.unique(np.linspace(0, len(order) - 1, most).round().astype(int))]
+    return idx[:most]

@@ -27,10 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.metrics import hypervolume, knee_index, pareto_mask
+from analysis.metrics import front_candidates, hypervolume, knee_index, pareto_mask
 from store.solution_csv import HEADER, record_rows, write_csv
 from store.zarr_store import SOLUTION_COLUMNS, SolutionStore, StoreError, open_root
-from workers.config import ConfigError, read_yaml
+from workers.config import ConfigError, Section, read_yaml
+from workers.polish import PolishSettings, polish_rows
 from workers.problem import Problem, load_problem
 from workers.progress import report
 from workers.search import SolveSettings
@@ -39,6 +40,7 @@ from .local_search import search_chunk
 from .pool import pool_map, searcher_pool
 
 COL = {n: i for i, n in enumerate(HEADER)}
+POLISH_CHUNK = 4                          # rows per polishing task: the pool's workers share a front evenly
 SOURCES = ("store", "dm")                 # where a candidate came from (the CSV's source column)
 CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "fronts"
 
@@ -52,9 +54,7 @@ class FrontConfig:
     dm_steps: int | None
     dm_guidance: float | None
     polish_mode: str                      # auto | off
-    polish_layers: int
-    polish_max: int
-    polish_time_limit_s: float
+    polish: PolishSettings
     coverage_eps: tuple[float, float]     # (tau_s [TU], dv [m/s])
     hypervolume_reference: tuple[float, float]
     oem_epoch: dt.datetime
@@ -90,13 +90,17 @@ def load_front_config(path: str | Path) -> FrontConfig:
         chunk_samples=top.integer("chunk_samples", 1, 10**7),
         dm_steps=None if steps is None else top.integer("dm_steps", 1, 10**5),
         dm_guidance=None if guidance is None else top.number("dm_guidance", *GUIDANCE_RANGE),
-        polish_mode=polish.string("mode", ("auto", "off")), polish_layers=polish.integer("layers", 1, 1000),
-        polish_max=polish.integer("max_candidates", 1, 10**5),
-        polish_time_limit_s=polish.number("time_limit_s", 0.0, 3600.0, lo_open=True),
+        polish_mode=polish.string("mode", ("auto", "off")), polish=load_polish(polish),
         coverage_eps=(eps[0], eps[1]), hypervolume_reference=(hv[0], hv[1]), oem_epoch=epoch,
         oem_step_tu=oem.number("step_tu", 0.0, 100.0, lo_open=True),
         oem_center=oem.string("center", ("primary", "secondary")),
         workers=top.integer("workers", 1, 1024), seed=top.integer("seed", 0, 2**32 - 1))
+
+
+def load_polish(section: Section) -> PolishSettings:
+    """A `polish` section (a front's, an evaluation's): layers, max_candidates, time_limit_s."""
+    return PolishSettings(section.integer("layers", 1, 1000), section.integer("max_candidates", 1, 10**5),
+                          section.number("time_limit_s", 0.0, 3600.0, lo_open=True))
 
 
 # -- inputs --------------------------------------------------------------------------------------------------
@@ -212,60 +216,22 @@ def flight_time(problem: Problem, rows: np.ndarray) -> np.ndarray | None:
     return rows[:, COL["tau_s"]] + rows[:, COL["tau_f"]] if problem.target_kind == "stable_manifold" else None
 
 
-def pareto_layers(tof: np.ndarray, dv: np.ndarray, layers: int) -> np.ndarray:
-    """Layer index (0: the front, 1: the front of the rest, ...) of every point, -1 beyond `layers`."""
-    layer = np.full(len(tof), -1)
-    left = np.arange(len(tof))
-    for k in range(layers):
-        if not len(left):
-            break
-        on = pareto_mask(tof[left], dv[left])
-        layer[left[on]] = k
-        left = left[~on]
-    return layer
-
-
-def polish_candidates(rows: np.ndarray, layers: int, most: int) -> np.ndarray:
-    """Indices of the rows to polish: the first Pareto layers in (tau_s, dv), at most `most` of them spread evenly
-    over their tau_s order (the front's ends always among them)."""
-    layer = pareto_layers(rows[:, COL["tau_s"]], rows[:, COL["dv_mps"]], layers)
-    idx = np.flatnonzero(layer >= 0)
-    idx = idx[np.lexsort((rows[idx, COL["dv_mps"]], layer[idx]))]       # front first, cheapest first
-    if len(idx) <= most:
-        return idx
-    front = idx[layer[idx] == 0]
-    if len(front) >= most:
-        order = front[np.argsort(rows[front, COL["tau_s"]])]
-        return order[np.unique(np.linspace(0, len(order) - 1, most).round().astype(int))]
-    return idx[:most]
-
-
 def _polish_chunk(searcher, args):
-    starts, alpha, solve = args
-    return searcher.continue_from(starts, alpha, solve)
+    return polish_rows(searcher, *args)
 
 
-def polish(inputs: FrontInputs, rows: np.ndarray, pool, progress=sys.stderr) -> tuple[np.ndarray, dict]:
-    """Rows solved in optimal mode at their own tau_s (tau_f free), one solve each on the pool; a polished row
-    replaces its start when it converged (the solver keeps its best feasible point, so it is never worse).
-    Returns (rows, the mask of polished rows)."""
-    cfg, problem = inputs.config, inputs.problem
-    solve = SolveSettings("optimal", problem.feasibility_tolerance, cfg.polish_time_limit_s, free_tau_f=True,
-                          fixed_tau_s=True)
-    starts = np.column_stack([rows[:, COL["lr1"]:COL["lm"] + 1], rows[:, COL["tau_s"]], rows[:, COL["tau_f"]],
-                              rows[:, COL["rf1"]:COL["vf3"] + 1]])
-    parts = [starts[i:i + 4] for i in range(0, len(starts), 4)]
-    out, optimal, done = rows.copy(), np.zeros(len(rows), dtype=bool), 0
-    for k, rec in enumerate(pool_map(pool, _polish_chunk, [(p, inputs.alpha, solve) for p in parts])):
-        at = slice(4 * k, 4 * k + len(rec["status"]))
-        polished = record_rows(rec, problem.m0_kg)
-        ok = (rec["status"] == "converged") & (polished[:, COL["dv_mps"]] <= out[at, COL["dv_mps"]])
-        out[at][ok] = polished[ok]                       # out[at] is a view
-        optimal[at] = ok & rec["optimal"]
-        done += len(rec["status"])
+def polish(inputs: FrontInputs, rows: np.ndarray, pool, progress=sys.stderr) -> tuple[np.ndarray, np.ndarray]:
+    """workers.polish on the pool, a few rows per task: (rows, the mask of those polished to a local optimum)."""
+    parts = [rows[i:i + POLISH_CHUNK] for i in range(0, len(rows), POLISH_CHUNK)]
+    out, optimal, done = [], [], 0
+    tasks = [(part, inputs.alpha, inputs.config.polish.time_limit_s) for part in parts]
+    for polished, ok in pool_map(pool, _polish_chunk, tasks):
+        out.append(polished)
+        optimal.append(ok)
+        done += len(ok)
         report(progress, "front: polish", done, len(rows), f"front: polished {done}/{len(rows)} in optimal mode, "
-               f"{int(optimal.sum())} optimal")
-    return out, optimal
+               f"{int(sum(o.sum() for o in optimal))} optimal")
+    return np.concatenate(out), np.concatenate(optimal)
 
 
 def _verify_chunk(searcher, rows):
@@ -293,12 +259,14 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
         if not len(rows):
             raise FrontError(f"no solution at alpha {inputs.alpha:g}: the store holds none there and the model's "
                              f"{counts['samples']} samples gave none in {counts['core_min']:.2f} core-min")
-        pick = polish_candidates(rows, cfg.polish_layers if cfg.polish_mode != "off" else 1,
-                                 cfg.polish_max if cfg.polish_mode != "off" else len(rows))
+        polishing = cfg.polish_mode == "auto" and problem.solver_mode == "optimal"
+        pick = front_candidates(rows[:, COL["tau_s"]], rows[:, COL["dv_mps"]],
+                                cfg.polish.layers if polishing else 1,
+                                cfg.polish.max_candidates if polishing else len(rows))
         cand, cand_source = rows[pick], source[pick]
         optimal = np.zeros(len(cand), dtype=bool)
         t1 = time.process_time()
-        if cfg.polish_mode == "auto" and problem.solver_mode == "optimal":
+        if polishing:
             cand, optimal = polish(inputs, cand, pool, progress)
         violation = verify(cand, pool)
         polish_s = time.process_time() - t1

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from scipy.stats import binom, poisson
 
-from analysis.metrics import (binomial_interval, distinct_mask, front_coverage, hypervolume, knee_index,
-                              novel_mask, pareto_mask, rate_ratio_interval)
+from analysis.metrics import (binomial_interval, distinct_mask, front_candidates, front_coverage, hypervolume,
+                              knee_index, novel_mask, pareto_layers, pareto_mask, rate_ratio_interval)
 
 
 def test_distinct_merges_within_the_fraction_of_each_range_inf_norm():
@@ -117,3 +117,17 @@ def test_knee_is_the_point_farthest_below_the_line_between_the_front_ends():
     assert knee_index(tof, dv) == 1
     assert knee_index(tof[::-1], dv[::-1]) == 2              # order of the points does not matter
     assert knee_index(np.array([1.0, 2.0]), np.array([5.0, 3.0])) == 1
+
+
+def test_pareto_layers_and_the_candidates_worth_polishing():
+    tof = np.array([1.0, 2.0, 3.0, 1.5, 2.5, 3.5, 4.0])
+    dv = np.array([3.0, 2.0, 1.0, 3.5, 2.5, 1.5, 5.0])
+    assert pareto_layers(tof, dv, 2).tolist() == [0, 0, 0, 1, 1, 1, -1]
+    assert pareto_layers(tof, dv, 3).tolist() == [0, 0, 0, 1, 1, 1, 2]
+    # the front first, each layer cheapest first
+    assert front_candidates(tof, dv, 2, 10).tolist() == [2, 1, 0, 5, 4, 3]
+    assert front_candidates(tof, dv, 2, 4).tolist() == [2, 1, 0, 5]
+    # a front longer than the budget: thinned over its tof order, both ends kept
+    t = np.arange(10.0)
+    sel = front_candidates(t, 10 - t, 1, 4)
+    assert sorted(sel.tolist()) == [0, 3, 6, 9]
