@@ -14,7 +14,8 @@ import numpy as np
 
 from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore
 
-from .metrics import binomial_interval, distinct_mask, hypervolume, novel_distinct_mask, novel_mask
+from .metrics import (binomial_interval, distinct_mask, front_coverage, hypervolume, novel_distinct_mask, novel_mask,
+                      pareto_mask)
 
 SOL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 BAT = {n: i for i, n in enumerate(BATCH_COLUMNS)}
@@ -97,6 +98,28 @@ def method_metrics(rows: np.ndarray, batches: np.ndarray, sampling_s: float, tra
             "distinct_per_min_amortized": per_min(int(distinct.sum()), cost_s + amortized_s),
             "dv_mean_mps": float(dv.mean()) if k else None, "dv_best_mps": float(dv.min()) if k else None,
             "hypervolume": hypervolume(tof, dv, hv_reference)}
+
+
+def reference_front(fronts: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The reference front of a level: the Pareto front of the union of every method's (polished, re-checked)
+    front there, {label: {"tau_s": [...], "dv_mps": [...]}}: (tau_s, dv) by tau_s."""
+    tau = np.concatenate([np.asarray(f["tau_s"], float) for f in fronts.values()] or [np.zeros(0)])
+    dv = np.concatenate([np.asarray(f["dv_mps"], float) for f in fronts.values()] or [np.zeros(0)])
+    on = pareto_mask(tau, dv)
+    order = np.argsort(tau[on])
+    return tau[on][order], dv[on][order]
+
+
+def front_metrics(front: dict, reference: tuple[np.ndarray, np.ndarray], eps: tuple[float, float],
+                  hv_reference: tuple[float, float]) -> dict:
+    """One method's polished front at a level against the level's reference front: its points, how many reached
+    a local mass optimum, hypervolume, best dv, coverage of the reference (within eps), polishing CPU."""
+    tau, dv = np.asarray(front["tau_s"], float), np.asarray(front["dv_mps"], float)
+    return {"front_points": len(tau), "front_optimal": int(np.sum(front["optimal"])),
+            "front_hypervolume": hypervolume(tau, dv, hv_reference),
+            "front_dv_best_mps": float(dv.min()) if len(dv) else None,
+            "front_coverage_pct": 100 * front_coverage(tau, dv, *reference, eps),
+            "polish_core_min": front["polish_core_s"] / 60}
 
 
 def level_rows(store: SolutionStore, alpha: float) -> tuple[np.ndarray, np.ndarray, float]:

@@ -167,8 +167,11 @@ def plot_front(scenario: Scenario, alpha: float, candidates: np.ndarray, front: 
         ax.annotate(f"{name}: {front[i, COL['dv_mps']]:.1f} m/s, {front[i, COL['tau_s']]:.1f} TU",
                     (front[i, COL["tau_s"]], front[i, COL["dv_mps"]]), xytext=(12, 12), textcoords="offset points",
                     color=colours[name], fontsize=9, arrowprops={"arrowstyle": "->", "color": colours[name]})
-    lo, hi = np.percentile(candidates[:, COL["dv_mps"]], [0, 95]) if len(candidates) else (0, 1)
-    ax.set_ylim(lo - 0.05 * (hi - lo + 1), hi + 0.05 * (hi - lo + 1))
+    # zoomed to the front and the cheaper 95 % of the candidates (a few very costly ones would flatten it)
+    dv_all = np.r_[front[f, COL["dv_mps"]], np.percentile(candidates[:, COL["dv_mps"]], 95) if len(candidates)
+                   else []]
+    lo, hi = dv_all.min(), dv_all.max()
+    ax.set_ylim(lo - 0.08 * (hi - lo + 1), hi + 0.08 * (hi - lo + 1))
     ax.set_xlabel("shooting time tau_s [TU]")
     ax.set_ylabel("dv [m/s]")
     ax.set_title(f"{p.id}, alpha = {alpha:g} ({p.thrust_n(alpha):.3f} N): dv against shooting time")

@@ -29,7 +29,11 @@ COLUMNS = (("initializations", "initializations", "{:d}"), ("local_over_global_p
            ("novel_per_min", "novel/min", "{:.1f}"),
            ("distinct_per_min_amortized", "distinct/min amortized", "{:.1f}"),
            ("dv_mean_mps", "mean dv [m/s]", "{:.1f}"), ("dv_best_mps", "best dv [m/s]", "{:.1f}"),
-           ("hypervolume", "hypervolume", "{:.0f}"))
+           ("hypervolume", "hypervolume", "{:.0f}"), ("front_points", "polished front points", "{:d}"),
+           ("front_optimal", "of them optimal", "{:d}"), ("front_hypervolume", "polished front hypervolume", "{:.0f}"),
+           ("front_dv_best_mps", "polished best dv [m/s]", "{:.1f}"),
+           ("front_coverage_pct", "reference front covered [%]", "{:.0f}"),
+           ("polish_core_min", "polish [core-min]", "{:.2f}"))
 LAMBDA_PRIME = (0.5895, 0.8075)        # the paper's lambda' = 0.5895 lambda_r0,1 + 0.8075 lambda_v0,2
 
 
@@ -99,6 +103,21 @@ def comparisons(table: dict) -> dict:
         front, best = _best_dm(table, "hypervolume"), max(others, key=others.get)
         out |= {"hypervolume_dm_row": front, "hypervolume_dm": table[front]["hypervolume"] or 0,
                 "hypervolume_best_other": best, "hypervolume_other": others[best]}
+    # the polished fronts (every method's alike, cluster.evaluation.Evaluation.fronts)
+    polished = {m: t for m, t in table.items() if t.get("front_hypervolume") is not None}
+    others = {m: t["front_hypervolume"] for m, t in polished.items() if not m.startswith("dm")}
+    if others and any(m.startswith("dm") for m in polished):
+        front = _best_dm(polished, "front_hypervolume")
+        best = max(others, key=others.get)
+        cheapest = min((m for m in polished if not m.startswith("dm")),
+                       key=lambda m: polished[m]["front_dv_best_mps"] or float("inf"))
+        out |= {"polished_front_dm_row": front, "polished_hypervolume_over_best_other":
+                polished[front]["front_hypervolume"] / others[best] if others[best] else None,
+                "polished_hypervolume_best_other": best,
+                "polished_best_dv_dm": min(t["front_dv_best_mps"] or float("inf") for m, t in polished.items()
+                                           if m.startswith("dm")),
+                "polished_best_dv_other": polished[cheapest]["front_dv_best_mps"], "polished_cheapest_other": cheapest,
+                "front_coverage_dm_pct": polished[front]["front_coverage_pct"]}
     return out
 
 
@@ -129,7 +148,8 @@ def write_report(url: str, out: str | Path) -> Path:
              f"data alone for the baselines that reuse it. Jitter bandwidth "
              f"{tables['training']['jitter_bandwidth']} of the ranges, chosen at the training level "
              f"{cfg['jitter_holdout']:g} held out. Hypervolume in the (tau_s [TU], dv [m/s]) plane against "
-             f"{cfg['hypervolume_reference']}." + _sampler_sentence(cfg) + _upper_path_sentence(cfg), ""]
+             f"{cfg['hypervolume_reference']}." + _sampler_sentence(cfg) + _upper_path_sentence(cfg)
+             + _front_sentence(cfg), ""]
     figures = []
     for alpha_s, table in tables["levels"].items():
         alpha = float(alpha_s)
@@ -137,13 +157,13 @@ def write_report(url: str, out: str | Path) -> Path:
         body = []
         for label, t in table.items():
             v = verification.get(label)
-            body.append([label] + [_cell(t[k], f) for k, _, f in COLUMNS]
+            body.append([label] + [_cell(t.get(k), f) for k, _, f in COLUMNS]
                         + [f"{v['meet_tolerance']}/{v['solutions']}" if v else "-"])
         with (out / f"table_alpha_{alpha_s}.csv").open("w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["method"] + [c[0] for c in COLUMNS])
             for label, t in table.items():
-                w.writerow([label] + [t[k] for k, _, _ in COLUMNS])
+                w.writerow([label] + [t.get(k) for k, _, _ in COLUMNS])
         lines += [f"## alpha = {alpha_s}", "", "| " + " | ".join(header) + " |",
                   "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in body] + [""]
         cmp_ = comparisons(table)
@@ -157,6 +177,20 @@ def write_report(url: str, out: str | Path) -> Path:
     path = out / "report.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def _front_sentence(cfg: dict) -> str:
+    """How the polished fronts were made and what the reference front is."""
+    front = cfg.get("front")
+    if not front:
+        return ""
+    p = front.get("polish")
+    made = (f"its first {p['layers']} Pareto layers, at most {p['max_candidates']} solutions, solved in optimal mode "
+            f"at their own tau_s (tau_f free, {p['time_limit_s']:g} s per solve)" if p else "its Pareto front as found")
+    eps = front["coverage_eps"]
+    return (f" Polished fronts: for every method alike {made}, each re-checked with the DOP853 reference; the "
+            f"reference front of a level is the front of every method's polished front there, and a method covers "
+            f"a reference point that one of its own matches or dominates within {eps[0]:g} TU and {eps[1]:g} m/s.")
 
 
 def _sampler_sentence(cfg: dict) -> str:

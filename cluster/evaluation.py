@@ -24,9 +24,10 @@ import numpy as np
 import ray
 import zarr
 
-from analysis.evaluation import (BAT, costate_space, dm_label, dm_setting, level_rows, method_metrics,
-                                 separations)
-from analysis.metrics import novel_distinct_mask
+from analysis.evaluation import (BAT, costate_space, dm_label, dm_setting, front_metrics, level_rows,
+                                 method_metrics, reference_front, separations)
+from analysis.metrics import front_candidates, novel_distinct_mask, pareto_mask
+from store.solution_csv import HEADER
 from store.zarr_store import SolutionStore, StoreError
 from workers.problem import load_problem
 from workers.samplers import uniform_costates
@@ -202,6 +203,43 @@ class Evaluation:
         group.attrs["verification"] = done
         self.say(f"verified {len(v)} rows of {len(todo)} methods [{time.perf_counter() - t0:.0f} s]")
 
+    def fronts(self, group: zarr.Group, labels: list[str]) -> None:
+        """Every method's Pareto front (dv against tau_s) at each test level, made alike: its first Pareto layers
+        (at most the same number of candidates for every method) polished in optimal mode at fixed tau_s with the
+        same time limit per solve (where the problem's solver_mode is optimal), re-checked with the DOP853
+        reference; into the group's `fronts` attribute, level by level and method by method (a rerun skips what
+        is recorded for the same rows)."""
+        cfg, problem = self.cfg, self.problem
+        settings = cfg.front.polish if problem.solver_mode == "optimal" else None
+        done = {a: dict(v) for a, v in group.attrs.get("fronts", {}).items()}
+        for alpha in cfg.test_alphas:
+            key = f"{alpha:g}"
+            level = done.setdefault(key, {})
+            for label in labels:
+                rows, _, _ = level_rows(SolutionStore.open(f"{cfg.store.rstrip('/')}/methods/{label}"), alpha)
+                if label in level and level[label]["solutions"] == len(rows):
+                    continue
+                t0 = time.perf_counter()
+                head = rows[:, :len(HEADER)]
+                layers, most = (settings.layers, settings.max_candidates) if settings else (1, len(head))
+                cand = head[front_candidates(head[:, SOL["tau_s"]], head[:, SOL["dv_mps"]], layers, most)]
+                optimal, cpu = np.zeros(len(cand), dtype=bool), 0.0
+                if settings is not None and len(cand):
+                    cand, optimal, cpu = polish_on(self.workers, cand, alpha, settings.time_limit_s)
+                ok = verify_rows(self.workers, cand) <= problem.feasibility_tolerance
+                cand, optimal = cand[ok], optimal[ok]
+                on = pareto_mask(cand[:, SOL["tau_s"]], cand[:, SOL["dv_mps"]])
+                order = np.flatnonzero(on)[np.argsort(cand[on, SOL["tau_s"]])]
+                level[label] = {"solutions": len(rows), "candidates": len(ok), "rejected": int((~ok).sum()),
+                                "polish_core_s": cpu, "tau_s": cand[order, SOL["tau_s"]].tolist(),
+                                "tau_f": cand[order, SOL["tau_f"]].tolist(),
+                                "dv_mps": cand[order, SOL["dv_mps"]].tolist(), "optimal": optimal[order].tolist()}
+                group.attrs["fronts"] = done
+                self.say(f"front {label} at alpha {key}: {len(order)} points from {len(ok)} candidates, "
+                         f"{int(optimal[order].sum())} polished to a local optimum, best dv "
+                         f"{min(level[label]['dv_mps'], default=float('nan')):.1f} m/s [{cpu:.0f} core-s polish, "
+                         f"{time.perf_counter() - t0:.0f} s]")
+
     def run_all(self) -> dict:
         cfg = self.cfg
         if cfg.training is not None:
@@ -228,6 +266,8 @@ class Evaluation:
                 for label in labels:
                     self.method(label, alpha, pools[alpha], bandwidth, share=(r, cfg.rounds))
         self.verify(group, labels)
+        if cfg.front is not None:
+            self.fronts(group, labels)
         if self._own_workers:
             for w in self._workers or []:
                 ray.kill(w)
@@ -246,6 +286,16 @@ def verify_rows(workers: list, rows: np.ndarray) -> np.ndarray:
     chunks = np.array_split(rows, max(1, min(len(rows), len(workers))))
     refs = [workers[i % len(workers)].verify.remote(c) for i, c in enumerate(chunks) if len(c)]
     return np.concatenate(ray.get(refs)) if refs else np.zeros(0)
+
+
+def polish_on(workers: list, rows: np.ndarray, alpha: float, time_limit_s: float) -> tuple[np.ndarray, np.ndarray,
+                                                                                          float]:
+    """workers.polish of the rows, a share per worker: (rows, polished mask, the workers' CPU seconds)."""
+    chunks = np.array_split(rows, max(1, min(len(rows), 4 * len(workers))))
+    refs = [workers[i % len(workers)].polish.remote(c, alpha, time_limit_s) for i, c in enumerate(chunks) if len(c)]
+    parts = ray.get(refs)
+    return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+            float(sum(p[2] for p in parts)))
 
 
 def _committed_samples(url: str, alpha: float) -> int:
@@ -309,6 +359,14 @@ def evaluation_tables(url: str) -> dict:
                 out["levels"][f"{alpha:g}"][label] = method_metrics(
                     rows, batches, sampling, training, space, cfg["distinct_fraction"],
                     tuple(cfg["hypervolume_reference"]), amortized)
+    for key, level in group.attrs.get("fronts", {}).items():
+        ref = reference_front(level)
+        out.setdefault("reference_fronts", {})[key] = {"points": len(ref[0]), "tau_s": ref[0].tolist(),
+                                                       "dv_mps": ref[1].tolist()}
+        eps = tuple(cfg["front"]["coverage_eps"])
+        for label, front in level.items():
+            if label in out["levels"].get(key, {}):
+                out["levels"][key][label] |= front_metrics(front, ref, eps, tuple(cfg["hypervolume_reference"]))
     return out
 
 

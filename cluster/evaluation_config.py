@@ -8,6 +8,7 @@ from pathlib import Path
 from store.zarr_store import SolutionStore, StoreError, open_root
 from trainer import GUIDANCE_RANGE, INTERPOLATIONS
 from workers.config import ConfigError, Section, read_yaml
+from workers.polish import PolishSettings, load_polish
 from workers.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems,
                              load_problem)
 
@@ -47,6 +48,7 @@ class EvaluationConfig:
     distinct_fraction: float
     amortize_levels: int
     hypervolume_reference: tuple[float, float]
+    front: FrontSettings | None         # every method's front polished alike and re-checked (None: not done)
     batch_size: int
     workers: int
     max_inflight: int
@@ -98,6 +100,7 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         distinct_fraction=top.number("distinct_fraction", 0, 0.5, lo_open=True),
         amortize_levels=top.integer("amortize_levels", 1, 10**6),
         hypervolume_reference=top.vector("hypervolume_reference", 2),
+        front=_front(top) if top.has("front") else None,
         batch_size=top.integer("batch_size", 1, 1_000_000), workers=top.integer("workers", 1, 10_000),
         max_inflight=top.integer("max_inflight", 1, 100_000), rounds=top.integer("rounds", 1, 1000),
         store=store or top.string("store"),
@@ -108,6 +111,25 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
     if unknown:
         raise ConfigError(f"{path}: unknown key(s): {', '.join(sorted(unknown))}")
     return cfg
+
+
+@dataclass(frozen=True)
+class FrontSettings:
+    polish: PolishSettings | None       # None: fronts as found (a problem whose solver_mode is feasible)
+    coverage_eps: tuple[float, float]   # a point covers a reference front point within (tau_s [TU], dv [m/s])
+
+
+def _front(top: Section) -> FrontSettings:
+    """`front`: polish (layers, max_candidates, time_limit_s; or `polish: off`) and coverage_eps."""
+    sec = top.section("front")
+    eps = sec.vector("coverage_eps", 2)
+    if min(eps) < 0:
+        raise sec.fail("coverage_eps", list(eps), "must be two numbers >= 0 ([tau_s TU, dv m/s])")
+    polish = None if sec.raw("polish") == "off" else load_polish(sec.section("polish"))
+    unknown = set(sec.data) - {"polish", "coverage_eps"}
+    if unknown:
+        raise sec.fail(sorted(unknown)[0], sec.data[sorted(unknown)[0]], "unknown key (known: polish, coverage_eps)")
+    return FrontSettings(polish, (eps[0], eps[1]))
 
 
 def _interpolations(top: Section) -> tuple[str | None, ...]:

@@ -30,8 +30,8 @@ import numpy as np
 from analysis.metrics import front_candidates, hypervolume, knee_index, pareto_mask
 from store.solution_csv import HEADER, record_rows, write_csv
 from store.zarr_store import SOLUTION_COLUMNS, SolutionStore, StoreError, open_root
-from workers.config import ConfigError, Section, read_yaml
-from workers.polish import PolishSettings, polish_rows
+from workers.config import ConfigError, read_yaml
+from workers.polish import PolishSettings, load_polish, polish_rows
 from workers.problem import Problem, load_problem
 from workers.progress import report
 from workers.search import SolveSettings
@@ -95,12 +95,6 @@ def load_front_config(path: str | Path) -> FrontConfig:
         oem_step_tu=oem.number("step_tu", 0.0, 100.0, lo_open=True),
         oem_center=oem.string("center", ("primary", "secondary")),
         workers=top.integer("workers", 1, 1024), seed=top.integer("seed", 0, 2**32 - 1))
-
-
-def load_polish(section: Section) -> PolishSettings:
-    """A `polish` section (a front's, an evaluation's): layers, max_candidates, time_limit_s."""
-    return PolishSettings(section.integer("layers", 1, 1000), section.integer("max_candidates", 1, 10**5),
-                          section.number("time_limit_s", 0.0, 3600.0, lo_open=True))
 
 
 # -- inputs --------------------------------------------------------------------------------------------------
@@ -217,34 +211,44 @@ def flight_time(problem: Problem, rows: np.ndarray) -> np.ndarray | None:
 
 
 def _polish_chunk(searcher, args):
-    return polish_rows(searcher, *args)
-
-
-def polish(inputs: FrontInputs, rows: np.ndarray, pool, progress=sys.stderr) -> tuple[np.ndarray, np.ndarray]:
-    """workers.polish on the pool, a few rows per task: (rows, the mask of those polished to a local optimum)."""
-    parts = [rows[i:i + POLISH_CHUNK] for i in range(0, len(rows), POLISH_CHUNK)]
-    out, optimal, done = [], [], 0
-    tasks = [(part, inputs.alpha, inputs.config.polish.time_limit_s) for part in parts]
-    for polished, ok in pool_map(pool, _polish_chunk, tasks):
-        out.append(polished)
-        optimal.append(ok)
-        done += len(ok)
-        report(progress, "front: polish", done, len(rows), f"front: polished {done}/{len(rows)} in optimal mode, "
-               f"{int(sum(o.sum() for o in optimal))} optimal")
-    return np.concatenate(out), np.concatenate(optimal)
+    t0 = time.process_time()
+    rows, optimal = polish_rows(searcher, *args)
+    return rows, optimal, time.process_time() - t0
 
 
 def _verify_chunk(searcher, rows):
     from workers.actor import reference_violations
-    return reference_violations(searcher.scenario, rows)
+    t0 = time.process_time()
+    return reference_violations(searcher.scenario, rows), time.process_time() - t0
 
 
-def verify(rows: np.ndarray, pool) -> np.ndarray:
-    """Each row's terminal violation re-propagated with the DOP853 reference, in blocks on the pool."""
+def polish(inputs: FrontInputs, rows: np.ndarray, pool, progress=sys.stderr) -> tuple[np.ndarray, np.ndarray,
+                                                                                    float]:
+    """workers.polish on the pool, a few rows per task: (rows, the mask of those polished to a local optimum,
+    the workers' CPU seconds)."""
+    parts = [rows[i:i + POLISH_CHUNK] for i in range(0, len(rows), POLISH_CHUNK)]
+    out, optimal, done, cpu = [], [], 0, 0.0
+    tasks = [(part, inputs.alpha, inputs.config.polish.time_limit_s) for part in parts]
+    for polished, ok, cpu_s in pool_map(pool, _polish_chunk, tasks):
+        out.append(polished)
+        optimal.append(ok)
+        done += len(ok)
+        cpu += cpu_s
+        report(progress, "front: polish", done, len(rows), f"front: polished {done}/{len(rows)} in optimal mode, "
+               f"{int(sum(o.sum() for o in optimal))} optimal")
+    return np.concatenate(out), np.concatenate(optimal), cpu
+
+
+
+
+def verify(rows: np.ndarray, pool) -> tuple[np.ndarray, float]:
+    """(each row's terminal violation re-propagated with the DOP853 reference, in blocks on the pool; the
+    workers' CPU seconds)."""
     if not len(rows):
-        return np.zeros(0)
+        return np.zeros(0), 0.0
     blocks = np.array_split(rows, max(1, min(len(rows) // 8, 16)))
-    return np.concatenate(list(pool_map(pool, _verify_chunk, blocks)))
+    parts = list(pool_map(pool, _verify_chunk, blocks))
+    return np.concatenate([v for v, _ in parts]), sum(c for _, c in parts)
 
 
 def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
@@ -264,12 +268,10 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
                                 cfg.polish.layers if polishing else 1,
                                 cfg.polish.max_candidates if polishing else len(rows))
         cand, cand_source = rows[pick], source[pick]
-        optimal = np.zeros(len(cand), dtype=bool)
-        t1 = time.process_time()
+        optimal, polish_s = np.zeros(len(cand), dtype=bool), 0.0
         if polishing:
-            cand, optimal = polish(inputs, cand, pool, progress)
-        violation = verify(cand, pool)
-        polish_s = time.process_time() - t1
+            cand, optimal, polish_s = polish(inputs, cand, pool, progress)
+        violation, verify_s = verify(cand, pool)
     ok = violation <= problem.feasibility_tolerance
     if not ok.any():
         raise FrontError(f"none of the {len(cand)} front candidates at alpha {inputs.alpha:g} re-checks with the "
@@ -290,7 +292,7 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
                "model_solutions": counts["solutions"], "model_core_min": round(counts["core_min"], 3),
                "candidates_polished": len(pick) if cfg.polish_mode == "auto"
                and problem.solver_mode == "optimal" else 0,
-               "polish_verify_core_min": round(polish_s / 60, 3),
+               "polish_core_min": round(polish_s / 60, 3), "verify_core_min": round(verify_s / 60, 3),
                "front_points": int(on_tau.sum()), "front_points_tof": int(on_tof.sum()) if tof is not None else None,
                "optimal_points": int(result.optimal[result.on_tau].sum()),
                "dropped_by_reference": int((~ok).sum()),

@@ -10,6 +10,7 @@ import numpy as np
 
 from store.zarr_store import BATCH_COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS, solution_rows
 
+from .polish import polish_rows
 from .reference import terminal_violations
 from .samplers import draw
 from .scenario import scenario_for
@@ -84,6 +85,12 @@ class SearchWorker:
     def verify(self, rows: np.ndarray) -> np.ndarray:
         """Terminal violation of each solution row (SOLUTION_COLUMNS) re-propagated with the DOP853 reference."""
         return reference_violations(self.searcher.scenario, rows)
+
+    def polish(self, rows: np.ndarray, alpha: float, time_limit_s: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """workers.polish of solution rows (the solution CSV's columns): (rows, polished mask, CPU seconds)."""
+        c0 = time.process_time()
+        out, optimal = polish_rows(self.searcher, rows, alpha, time_limit_s)
+        return out, optimal, time.process_time() - c0
 
     def feasible_at(self, lam: np.ndarray, alpha: float) -> np.ndarray:
         """Mask of the initial costates lam (n, 7) that screen feasible at alpha at the problem's feasibility

@@ -10,6 +10,8 @@ import numpy as np
 
 from store.solution_csv import HEADER, record_rows
 
+from .config import Section
+
 from .search import Searcher, SolveSettings
 
 COL = {n: i for i, n in enumerate(HEADER)}
@@ -20,6 +22,12 @@ class PolishSettings:
     layers: int              # Pareto layers of a method's solutions that are polished (1: its front alone)
     max_candidates: int      # at most this many per method and level, spread over the layers' tau_s range
     time_limit_s: float      # per solve
+
+
+def load_polish(section: Section) -> PolishSettings:
+    """A `polish` section (a front's, an evaluation's): layers, max_candidates, time_limit_s."""
+    return PolishSettings(section.integer("layers", 1, 1000), section.integer("max_candidates", 1, 10**5),
+                          section.number("time_limit_s", 0.0, 3600.0, lo_open=True))
 
 
 def polish_settings(tolerance: float, time_limit_s: float) -> SolveSettings:

@@ -39,6 +39,12 @@ continuation_starts: 20             # neighbouring solutions solved at the test 
                                      # ~10 core-s each on this horizon)
 distinct_fraction: 1.0e-3            # duplicates merged / novelty at this fraction of the costate ranges
 amortize_levels: 10                  # new levels the training data and training are shared over
+front:                               # every method's Pareto front (dv against tau_s) made alike at each level:
+  polish:                            # its first `layers` Pareto layers, at most `max_candidates` solutions, solved in
+    layers: 2                        # optimal mode at their own tau_s (tau_f free), each re-checked with DOP853
+    max_candidates: 16
+    time_limit_s: 6.0                # per solve
+  coverage_eps: [0.5, 0.5]           # a reference front point is covered within [tau_s TU, dv m/s]
 hypervolume_reference: [150, 450]    # (tau_s [TU], dv [m/s]) reference point of the Pareto hypervolume
 path: lower                          # the paper's lower path: screening at the feasibility tolerance
 batch_size: 1000

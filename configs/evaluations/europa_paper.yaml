@@ -21,6 +21,12 @@ jitter_holdout: 0.5
 jitter_selection_samples: 50000
 distinct_fraction: 1.0e-3
 amortize_levels: 10
+front:                               # every method's Pareto front (dv against tau_s) made alike at each level:
+  polish:                            # its first `layers` Pareto layers, at most `max_candidates` solutions, solved in
+    layers: 2                        # optimal mode at their own tau_s (tau_f free), each re-checked with DOP853
+    max_candidates: 16
+    time_limit_s: 6.0                # per solve
+  coverage_eps: [0.5, 0.5]           # a reference front point is covered within [tau_s TU, dv m/s]
 hypervolume_reference: [500, 450]
 path: lower
 batch_size: 2000

@@ -13,6 +13,7 @@ import pytest
 import yaml
 import zarr
 
+from analysis.metrics import front_coverage
 from cluster.evaluation import Evaluation, evaluation_tables, method_labels
 from cluster.evaluation_config import load_evaluation_config
 from cluster.pipeline import run_pipeline
@@ -57,7 +58,8 @@ def _config(d, store, trainer_cfg, name="eval", **over):
 def evaluated(training):
     """Every lower-path method in two rounds; (config, tables, the progress lines)."""
     d, store, trainer_cfg = training
-    cfg = load_evaluation_config(_config(d, store, trainer_cfg, rounds=2))
+    front = {"polish": {"layers": 1, "max_candidates": 2, "time_limit_s": 2.0}, "coverage_eps": [0.5, 0.5]}
+    cfg = load_evaluation_config(_config(d, store, trainer_cfg, rounds=2, front=front))
     log = io.StringIO()
     tables = Evaluation(cfg, progress=log).run_all()
     return cfg, tables, log.getvalue().splitlines()
@@ -104,6 +106,27 @@ def test_every_stored_solution_rechecks_with_the_reference(evaluated):
     assert sum(v["solutions"] for v in verification.values()) > 0
     assert group.attrs["jitter_bandwidth"] in (1e-3, 3e-3)
     assert set(group["selection"].group_keys()) == {"jitter_bw0.001", "jitter_bw0.003"}
+
+
+def test_every_method_front_is_polished_alike_and_measured_against_the_reference_front(evaluated):
+    cfg, tables, log = evaluated
+    table = tables["levels"]["0.97"]
+    fronts = zarr.open_group(cfg.store, mode="r").attrs["fronts"]["0.97"]
+    ref = tables["reference_fronts"]["0.97"]
+    assert ref["points"] == len(ref["tau_s"]) >= 1
+    tau = np.concatenate([f["tau_s"] for f in fronts.values()])
+    dv = np.concatenate([f["dv_mps"] for f in fronts.values()])
+    # the reference front is the union's front: every point of it is some method's, and the union covers it
+    assert front_coverage(tau, dv, ref["tau_s"], ref["dv_mps"], (0.0, 0.0)) == 1.0
+    for label, t in table.items():
+        f = fronts[label]
+        assert f["candidates"] <= 2 and t["front_points"] == len(f["tau_s"]) <= f["candidates"]
+        assert f["rejected"] == 0                              # every polished candidate re-checks with DOP853
+        if t["feasible"]:
+            # polishing at fixed tau_s never makes a front worse than the method's own best solution
+            assert t["front_dv_best_mps"] <= t["dv_best_mps"] + 1e-9
+            assert 0.0 <= t["front_coverage_pct"] <= 100.0 and t["polish_core_min"] >= 0.0
+    assert any(line.startswith("evaluate: front dm_w0 at alpha 0.97") for line in log)
 
 
 def test_rerun_redoes_nothing(evaluated):
