@@ -24,7 +24,7 @@ import numpy as np
 import ray
 import zarr
 
-from analysis.evaluation import (BAT, costate_space, dm_label, dm_setting, front_metrics, level_rows,
+from analysis.evaluation import (BAT, SOL, costate_space, dm_label, dm_setting, front_metrics, level_rows,
                                  method_metrics, reference_front, separations)
 from analysis.metrics import front_candidates, novel_distinct_mask, pareto_mask
 from store.solution_csv import HEADER
