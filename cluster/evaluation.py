@@ -222,15 +222,20 @@ class Evaluation:
                 t0 = time.perf_counter()
                 head = rows[:, :len(HEADER)]
                 layers, most = (settings.layers, settings.max_candidates) if settings else (1, len(head))
-                cand = head[front_candidates(head[:, SOL["tau_s"]], head[:, SOL["dv_mps"]], layers, most)]
+                tau, dv = head[:, SOL["tau_s"]], head[:, SOL["dv_mps"]]
+                pick = front_candidates(tau, dv, layers, most)
+                cand = head[pick]
                 optimal, cpu = np.zeros(len(cand), dtype=bool), 0.0
                 if settings is not None and len(cand):
                     cand, optimal, cpu = polish_on(self.workers, cand, alpha, settings.time_limit_s)
+                # the points of the front as found that the thinning left out: a polished front is never worse
+                rest = np.setdiff1d(np.flatnonzero(pareto_mask(tau, dv)), pick)
+                cand, optimal = np.concatenate([cand, head[rest]]), np.r_[optimal, np.zeros(len(rest), dtype=bool)]
                 ok = verify_rows(self.workers, cand) <= problem.feasibility_tolerance
                 cand, optimal = cand[ok], optimal[ok]
                 on = pareto_mask(cand[:, SOL["tau_s"]], cand[:, SOL["dv_mps"]])
                 order = np.flatnonzero(on)[np.argsort(cand[on, SOL["tau_s"]])]
-                level[label] = {"solutions": len(rows), "candidates": len(ok), "rejected": int((~ok).sum()),
+                level[label] = {"solutions": len(rows), "candidates": len(pick), "rejected": int((~ok).sum()),
                                 "polish_core_s": cpu, "tau_s": cand[order, SOL["tau_s"]].tolist(),
                                 "tau_f": cand[order, SOL["tau_f"]].tolist(),
                                 "dv_mps": cand[order, SOL["dv_mps"]].tolist(), "optimal": optimal[order].tolist()}
@@ -363,6 +368,8 @@ def evaluation_tables(url: str) -> dict:
         ref = reference_front(level)
         out.setdefault("reference_fronts", {})[key] = {"points": len(ref[0]), "tau_s": ref[0].tolist(),
                                                        "dv_mps": ref[1].tolist()}
+        out.setdefault("fronts", {})[key] = {label: {"tau_s": f["tau_s"], "dv_mps": f["dv_mps"]}
+                                             for label, f in level.items()}
         eps = tuple(cfg["front"]["coverage_eps"])
         for label, front in level.items():
             if label in out["levels"].get(key, {}):

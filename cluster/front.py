@@ -271,6 +271,10 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
         optimal, polish_s = np.zeros(len(cand), dtype=bool), 0.0
         if polishing:
             cand, optimal, polish_s = polish(inputs, cand, pool, progress)
+        # the points of the front as found that the thinning left out: a polished front is never worse
+        rest = np.setdiff1d(np.flatnonzero(pareto_mask(rows[:, COL["tau_s"]], rows[:, COL["dv_mps"]])), pick)
+        cand, cand_source = np.concatenate([cand, rows[rest]]), np.r_[cand_source, source[rest]]
+        optimal = np.r_[optimal, np.zeros(len(rest), dtype=bool)]
         violation, verify_s = verify(cand, pool)
     ok = violation <= problem.feasibility_tolerance
     if not ok.any():

@@ -120,11 +120,12 @@ def test_every_method_front_is_polished_alike_and_measured_against_the_reference
     assert front_coverage(tau, dv, ref["tau_s"], ref["dv_mps"], (0.0, 0.0)) == 1.0
     for label, t in table.items():
         f = fronts[label]
-        assert f["candidates"] <= 2 and t["front_points"] == len(f["tau_s"]) <= f["candidates"]
+        assert f["candidates"] <= 2 and t["front_points"] == len(f["tau_s"])
         assert f["rejected"] == 0                              # every polished candidate re-checks with DOP853
         if t["feasible"]:
             # polishing at fixed tau_s never makes a front worse than the method's own best solution
             assert t["front_dv_best_mps"] <= t["dv_best_mps"] + 1e-9
+            assert t["front_hypervolume"] >= t["hypervolume"] - 1e-9
             assert 0.0 <= t["front_coverage_pct"] <= 100.0 and t["polish_core_min"] >= 0.0
     assert any(line.startswith("evaluate: front dm_w0 at alpha 0.97") for line in log)
 
