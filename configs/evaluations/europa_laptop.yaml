@@ -42,8 +42,9 @@ amortize_levels: 10                  # new levels the training data and training
 front:                               # every method's Pareto front (dv against tau_s) made alike at each level:
   polish:                            # its first `layers` Pareto layers, at most `max_candidates` solutions, solved in
     layers: 2                        # optimal mode at their own tau_s (tau_f free), each re-checked with DOP853
-    max_candidates: 12               # (16 at 6 s: 7.9 min on the demo's 9 methods x 2 levels, 2026-12-24)
-    time_limit_s: 5.0                # per solve
+    max_candidates: 8                # (12 at 5 s: 7.8 min on the demo's 9 methods x 2 levels, most solves at
+                                     # the limit, 2026-12-24)
+    time_limit_s: 4.0                # per solve
   coverage_eps: [0.5, 0.5]           # a reference front point is covered within [tau_s TU, dv m/s]
 hypervolume_reference: [150, 450]    # (tau_s [TU], dv [m/s]) reference point of the Pareto hypervolume
 path: lower                          # the paper's lower path: screening at the feasibility tolerance

@@ -2,15 +2,15 @@
 # flight tau_s + tau_f (the final coast along the manifold is part of the flight) at one thrust level, from
 # the store's solutions there and the model's samples (cluster/front.py).
 problem: gto_halo
-budget_core_min: 2.0             # default --budget: CPU of the model's sampling and screening [core-minutes]
+budget_core_min: 1.5             # default --budget: CPU of the model's sampling and screening [core-minutes]
 chunk_samples: 2000              # model samples drawn, then screened, per round until the budget is spent
 dm_steps: null                   # DDIM steps (null: the model's config)
 dm_guidance: null                # classifier-free guidance w (null: the model's config)
 polish:
   mode: auto                     # auto: optimal mode where the problem's solver_mode is optimal; off: none
   layers: 3                      # Pareto layers of the candidates that are polished (1: the front alone)
-  max_candidates: 48             # at most this many, spread over the layers' tau_s range
-  time_limit_s: 20.0             # per polishing solve
+  max_candidates: 24             # at most this many, spread over the layers' tau_s range
+  time_limit_s: 8.0              # per polishing solve
 coverage_eps: [0.1, 0.5]         # a point covers a reference one within [tau_s TU, dv m/s] (tau_s ~2-12 TU here)
 hypervolume_reference: [12, 1500]    # (tau_s [TU], dv [m/s]), as the campaign and evaluation configs; against
                                  # the time of flight tau_s + tau_f: [12 + the largest tau_f, 1500]
