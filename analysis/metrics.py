@@ -117,6 +117,16 @@ def front_coverage(tof: np.ndarray, dv: np.ndarray, ref_tof: np.ndarray, ref_dv:
     return float(np.mean(reached <= ref_v + eps[1]))
 
 
+def front_gap(tof: np.ndarray, dv: np.ndarray, front_tof: np.ndarray, front_dv: np.ndarray) -> np.ndarray:
+    """How far each point's dv lies above the cheapest front point no slower than it (0 on the front, < 0 below
+    it; inf where the front has no point that fast)."""
+    ft, fv = np.asarray(front_tof, float), np.asarray(front_dv, float)
+    order = np.argsort(ft)
+    ft, best = ft[order], np.minimum.accumulate(fv[order])
+    k = np.searchsorted(ft, np.asarray(tof, float), side="right") - 1
+    return np.asarray(dv, float) - np.where(k >= 0, best[np.maximum(k, 0)], -np.inf)
+
+
 def knee_index(tof: np.ndarray, dv: np.ndarray) -> int:
     """Index of the knee of a front (tof, dv): the point farthest below the straight line joining its fastest
     and its cheapest point, both coordinates scaled to [0, 1] over the front (the most dv saved per unit of

@@ -39,7 +39,7 @@ from analysis.evaluation import BAT, SOL, costate_space
 from analysis.metrics import hypervolume, novel_mask
 from store.table import Table
 from store.zarr_store import SAMPLERS, SolutionStore
-from trainer.rows import model_row_keys, neighbour_screenings, training_rows
+from trainer.rows import model_row_keys, neighbour_screenings, off_front_model_rows, training_rows
 from trainer.synthetic import energy_distance
 from workers.problem import load_problem
 from workers.progress import report
@@ -183,11 +183,15 @@ class Campaign:
             self.release(sampler=bool(gpu_request()))     # the CPUs (and a GPU) the TrainerActor needs
             warm = (self.cfg.url("models", f"round_{r - 1}.pt"), self.cfg.retrain_steps) \
                 if r > 0 and self.cfg.retrain_steps else None
-            exclude = self.guarded()
+            shared, off = self.guarded(), self.off_front()
+            exclude = None if shared is None and off is None else np.concatenate(
+                [k for k in (shared, off) if k is not None])
             self.say(f"train {r}: {self.cfg.trainer} on {self.cfg.url('training')}"
                      + (f", from round {r - 1}'s weights, {warm[1]} steps" if warm else "")
-                     + (f", without {len(exclude)} model rows shared with a neighbouring level"
-                        if exclude is not None else ""))
+                     + (f", without {len(shared)} model rows shared with a neighbouring level"
+                        if shared is not None else "")
+                     + (f", without {len(off)} model rows more than {self.cfg.front_gap_mps:g} m/s above their "
+                        f"level's front" if off is not None else ""))
             summary = fit_in_actor(self.cfg.url("training"), self.cfg.trainer, model, TRAINING_SAMPLERS, None,
                                    True, self.progress, f"train {r}: ", thin=self.cfg.thin_fraction,
                                    warm_start=warm, exclude=exclude)
@@ -207,6 +211,14 @@ class Campaign:
         t = self.guard_table()
         rows = t.read(t.length())
         return rows[rows[:, 3] > 0, :3]
+
+    def off_front(self) -> np.ndarray | None:
+        """Ids (model_row_keys) of the model rows the front guard keeps out of training: more than front_gap_mps
+        above their level's Pareto front (trainer.rows.off_front_model_rows; None: no guard)."""
+        if self.cfg.front_gap_mps is None:
+            return None
+        rows = training_rows(self.training_rows()[0], TRAINING_SAMPLERS)
+        return model_row_keys(rows[off_front_model_rows(rows, self.cfg.front_gap_mps)])
 
     def guard(self, r: int) -> dict | None:
         """The overlap guard before train r: each model row that would enter training (thinned) and no earlier

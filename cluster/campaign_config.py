@@ -37,6 +37,8 @@ class CampaignConfig:
                                           # level stay out of training (the model crowds into that overlap and
                                           # loses the levels in between: docs/notes.md "The closed loop: runs
                                           # and findings")
+    front_gap_mps: float | None           # front guard: the model's rows enter training only within this dv of
+                                          # their level's Pareto front (dv against tau_s; None: off)
     dm_steps: int | None
     dm_guidance: float
     dm_interpolation: str | None      # the model's alpha_interpolation in the rounds and checks (None: its own)
@@ -99,7 +101,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     held, div = top.section("heldout"), top.section("diversity")
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
     _only(rnd, {"new_alphas", "samples_per_level", "act_share", "carry_starts", "thin_fraction", "overlap_guard",
-                "dm_steps", "dm_guidance", "dm_interpolation", "dm_projection_steps", "solver_stall_evaluations",
+                "front_gap_mps", "dm_steps", "dm_guidance", "dm_interpolation", "dm_projection_steps", "solver_stall_evaluations",
                 "solver_gradient", "feasible_solver", "solver_tol", "screen_delta", "retrain_steps"}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")
@@ -123,6 +125,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         carry_starts=rnd.integer("carry_starts", 0, 10**6, default=0),
         thin_fraction=rnd.number("thin_fraction", 0.0, 0.5, default=0.0),
         overlap_guard=rnd.boolean("overlap_guard", default=False),
+        front_gap_mps=(rnd.number("front_gap_mps", 0.0, 1e4) if rnd.raw("front_gap_mps", None) is not None
+                       else None),
         dm_guidance=rnd.number("dm_guidance", *GUIDANCE_RANGE, default=0.0),
         dm_interpolation=(rnd.string("dm_interpolation", INTERPOLATIONS) if rnd.has("dm_interpolation")
                           else None),

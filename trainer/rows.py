@@ -27,6 +27,23 @@ def thin_model_rows(rows: np.ndarray, fraction: float) -> np.ndarray:
     return keep
 
 
+def off_front_model_rows(rows: np.ndarray, gap_mps: float) -> np.ndarray:
+    """Mask of the model's (sampler dm) rows whose dv lies more than gap_mps above their level's Pareto front of
+    dv against tau_s (the front of every row of the level, all samplers). In the loop the model's rows fill the
+    middle of the dv-tau_s cloud and bury the front-like ACT rows (the demo store of 2026-12-24: 7-22 % of the
+    model's rows within 2 m/s of their level's front against 52-76 % of ACT's), and a model trained on them
+    samples the middle (docs/notes.md, "The front")."""
+    from analysis.metrics import front_gap
+    model = rows[:, _COL["sampler"]] == SAMPLERS.index("dm")
+    off = np.zeros(len(rows), dtype=bool)
+    alphas = np.round(rows[:, _COL["alpha"]], 9)
+    for a in np.unique(alphas[model]):
+        level = np.flatnonzero(alphas == a)
+        tau, dv = rows[level, _COL["tau_s"]], rows[level, _COL["dv_mps"]]
+        off[level] = model[level] & (front_gap(tau, dv, tau, dv) > gap_mps)
+    return off
+
+
 def model_row_keys(rows: np.ndarray) -> np.ndarray:
     """The id (alpha, batch, sample) of each solution row (k, 3): unique among one sampler's rows of a store."""
     return np.column_stack([np.round(rows[:, _COL["alpha"]], 9), rows[:, _COL["batch"]], rows[:, _COL["sample"]]])

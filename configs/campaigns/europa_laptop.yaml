@@ -28,6 +28,8 @@ round:
                                      # set it helped (benchmarks/overlap_guard.py: 0.75 4.20 -> 6.93 %, 0.9
                                      # 11.27 -> 12.87 %); in the loop (one demo run each) the round-2 model fell
                                      # to 8.30 / 2.40 % against 10.80 / 4.05 % (docs/notes.md)
+  front_gap_mps: null                # front guard (m/s): the model's rows enter training only within this dv of
+                                     # their level's Pareto front (null: off; docs/notes.md "The front")
   dm_steps: 20
   dm_guidance: 0
   retrain_steps: null                # retrains from scratch; N: from the last model's weights, N steps (1,500 /

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from scipy.stats import binom, poisson
 
-from analysis.metrics import (binomial_interval, distinct_mask, front_candidates, front_coverage, hypervolume,
-                              knee_index, novel_mask, pareto_layers, pareto_mask, rate_ratio_interval)
+from analysis.metrics import (binomial_interval, distinct_mask, front_candidates, front_coverage, front_gap,
+                              hypervolume, knee_index, novel_mask, pareto_layers, pareto_mask, rate_ratio_interval)
 
 
 def test_distinct_merges_within_the_fraction_of_each_range_inf_norm():
@@ -131,3 +131,11 @@ def test_pareto_layers_and_the_candidates_worth_polishing():
     t = np.arange(10.0)
     sel = front_candidates(t, 10 - t, 1, 4)
     assert sorted(sel.tolist()) == [0, 3, 6, 9]
+
+
+def test_front_gap_is_the_dv_above_the_cheapest_front_point_no_slower():
+    front_t, front_v = np.array([1.0, 2.0, 4.0]), np.array([10.0, 8.0, 5.0])
+    t, v = np.array([1.0, 1.5, 3.0, 5.0, 0.5, 4.0]), np.array([10.0, 12.0, 9.0, 4.0, 1.0, 5.0])
+    gap = front_gap(t, v, front_t, front_v)
+    np.testing.assert_allclose(gap[:4], [0.0, 2.0, 1.0, -1.0])
+    assert gap[4] == np.inf and gap[5] == 0.0                # faster than the whole front; on it

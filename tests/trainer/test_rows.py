@@ -1,0 +1,28 @@
+"""Which rows a model trains on: the front guard of the closed loop."""
+import numpy as np
+
+from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS
+from trainer.rows import off_front_model_rows
+
+C = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
+
+
+def _rows(alpha, sampler, tau, dv):
+    r = np.zeros((len(tau), len(SOLUTION_COLUMNS)))
+    r[:, C["alpha"]], r[:, C["sampler"]] = alpha, SAMPLERS.index(sampler)
+    r[:, C["tau_s"]], r[:, C["dv_mps"]] = tau, dv
+    return r
+
+
+def test_the_front_guard_drops_only_model_rows_far_above_their_own_levels_front():
+    rows = np.concatenate([
+        _rows(0.8, "act", [50.0, 60.0, 70.0], [360.0, 340.0, 330.0]),      # the level's front
+        _rows(0.8, "dm", [55.0, 65.0, 72.0], [361.0, 345.0, 331.0]),       # gaps 1, 5, 1
+        _rows(0.8, "act", [65.0], [380.0]),                                # ACT far above: kept
+        _rows(1.0, "dm", [55.0, 56.0], [400.0, 350.0]),                    # level 1.0's own front: 350 at 56
+    ])
+    off = off_front_model_rows(rows, 2.0)
+    assert off.tolist() == [False, False, False, False, True, False, False, False, False]
+    assert off_front_model_rows(rows, 10.0).tolist() == [False] * 9
+    # a model row on the level's front is never dropped, however small the gap allowed
+    assert not off_front_model_rows(rows, 0.0)[[7, 8]].any()
