@@ -43,7 +43,9 @@ def store_session(store: str, address: str | None, workers: int, wait_s: float =
             env = store_env(store)
             ray.init(address=address, runtime_env={"env_vars": env} if env else None)
         else:
-            ray.init(num_cpus=max(workers, os.cpu_count() or 1), include_dashboard=ray_dashboard)
+            # "local": a Ray of its own, never one that another process started on this machine (a test suite's
+            # Ray: ray.init() alone joins it and then refuses num_cpus)
+            ray.init(address="local", num_cpus=max(workers, os.cpu_count() or 1), include_dashboard=ray_dashboard)
         stop_on_sigterm()
         try:
             yield
