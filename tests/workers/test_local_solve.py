@@ -330,3 +330,24 @@ def test_fixed_tau_s_optimal_mode_keeps_the_shooting_time_and_adds_mass(europa, 
     assert res.status == "converged" and res.violation <= 1e-4
     assert res.tau_s == tau_s
     assert res.m_f >= start.m_f - 1e-12
+
+
+def test_polishing_a_gto_solution_keeps_tau_s_and_never_loses_mass(gto):
+    """workers.polish on the GTO solution above (the problem's Levenberg-Marquardt feasible phase, then optimal
+    mode at fixed tau_s with tau_f free along the manifold): still feasible, the same tau_s, dv no higher."""
+    from store.solution_csv import record_rows
+    from workers.polish import polish_rows
+    from workers.search import Searcher, SolveSettings
+
+    lam = draw("act", gto, 0.5, 2000, np.random.default_rng(0))[1077]
+    searcher = Searcher(gto)
+    screened, rec = searcher.run(lam[None], 0.5, gto.problem.delta,
+                                 SolveSettings("feasible", gto.problem.feasibility_tolerance, 30.0))
+    assert rec["status"][0] == "converged"
+    row = record_rows(rec, gto.problem.m0_kg)
+    out, optimal = polish_rows(searcher, row, 0.5, 10.0)
+    assert out[0, 8] == row[0, 8]                                       # tau_s
+    assert out[0, 18] <= row[0, 18] + 1e-9                              # dv
+    from workers.actor import reference_violations
+    assert reference_violations(gto, out)[0] <= gto.problem.feasibility_tolerance
+    assert optimal.dtype == bool and optimal.shape == (1,)
