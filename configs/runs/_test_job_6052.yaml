@@ -1,0 +1,10 @@
+problem: europa_dro
+alphas: [1.0]
+sampler: act
+workers: 1
+solutions_per_level: 1
+sample_budget_per_level: 4000
+batch_size: 400
+max_inflight: 2
+store: unused.zarr
+seed: 0
