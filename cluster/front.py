@@ -31,7 +31,7 @@ from analysis.metrics import front_candidates, hypervolume, knee_index, pareto_m
 from store.solution_csv import HEADER, record_rows, write_csv
 from store.zarr_store import SOLUTION_COLUMNS, SolutionStore, StoreError, open_root
 from workers.config import ConfigError, read_yaml
-from workers.polish import PolishSettings, load_polish, polish_rows
+from workers.polish import COL, PolishSettings, load_polish, polish_rows
 from workers.problem import Problem, load_problem
 from workers.progress import report
 from workers.search import SolveSettings
@@ -39,7 +39,6 @@ from workers.search import SolveSettings
 from .local_search import search_chunk
 from .pool import pool_map, searcher_pool
 
-COL = {n: i for i, n in enumerate(HEADER)}
 POLISH_CHUNK = 4                          # rows per polishing task: the pool's workers share a front evenly
 SOURCES = ("store", "dm")                 # where a candidate came from (the CSV's source column)
 CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "fronts"
@@ -294,8 +293,7 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
     summary = {"problem": problem.id, "alpha": inputs.alpha, "model": inputs.model, "store": inputs.solutions,
                "stored_solutions": len(stored), "model_samples": counts["samples"],
                "model_solutions": counts["solutions"], "model_core_min": round(counts["core_min"], 3),
-               "candidates_polished": len(pick) if cfg.polish_mode == "auto"
-               and problem.solver_mode == "optimal" else 0,
+               "candidates_polished": len(pick) if polishing else 0,
                "polish_core_min": round(polish_s / 60, 3), "verify_core_min": round(verify_s / 60, 3),
                "front_points": int(on_tau.sum()), "front_points_tof": int(on_tof.sum()) if tof is not None else None,
                "optimal_points": int(result.optimal[result.on_tau].sum()),
