@@ -23,12 +23,12 @@ LAM = [SOL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3")]
 
 
 def dm_label(guidance: float, interpolation: str | None = None, projection_steps: int | None = None,
-             separation: float = 0.0) -> str:
-    """The method label of a DM row: dm_w<w>, with _<alpha_interpolation>, _k<Tweedie projections> and
-    _s<separation> where the evaluation sets them."""
+             separation: float = 0.0, walk: float = 0.0) -> str:
+    """The method label of a DM row: dm_w<w>, with _<alpha_interpolation>, _k<Tweedie projections>,
+    _s<separation> and _walk<share of the budget the front walk takes> where the evaluation sets them."""
     return (f"dm_w{guidance:g}" + (f"_{interpolation}" if interpolation else "")
             + (f"_k{projection_steps}" if projection_steps is not None else "")
-            + (f"_s{separation:g}" if separation else ""))
+            + (f"_s{separation:g}" if separation else "") + (f"_walk{walk:g}" if walk else ""))
 
 
 def separations(value) -> tuple[float, ...]:
@@ -41,10 +41,16 @@ def dm_setting(label: str) -> tuple[float, str | None, int | None, float]:
     """(guidance w, alpha_interpolation, projections K (None: the model's own), separation) of a DM row's label
     (dm_label)."""
     w, *rest = label.removeprefix("dm_w").split("_")
+    rest = [p for p in rest if not p.startswith("walk")]
     k = [int(p[1:]) for p in rest if p.startswith("k")]
     s = [float(p[1:]) for p in rest if p.startswith("s")]
     interpolation = [p for p in rest if p[0] not in "ks"]
     return float(w), (interpolation or [None])[0], (k or [None])[0], (s or [0.0])[0]
+
+
+def dm_walk_share(label: str) -> float:
+    """The share of a DM row's budget that its front walk takes (dm_label; 0: none)."""
+    return next((float(p[4:]) for p in label.split("_")[1:] if p.startswith("walk")), 0.0)
 
 
 def costate_space(training: np.ndarray) -> tuple[list[int], np.ndarray]:

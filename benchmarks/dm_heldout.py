@@ -52,6 +52,16 @@ def variant_config(spec: str) -> tuple[str, dict]:
     return name, cfg
 
 
+def print_results(results: list[dict], columns: dict) -> None:
+    """One JSON line per result on stdout, then a markdown table on stderr: columns {title: key or function}."""
+    for r in results:
+        print(json.dumps(r))
+    cells = [[str(c(r) if callable(c) else r[c]) for c in columns.values()] for r in results]
+    print("| " + " | ".join(columns) + " |\n|" + "---|" * len(columns), file=sys.stderr)
+    for row in cells:
+        print("| " + " | ".join(row) + " |", file=sys.stderr)
+
+
 def subsample_levels(alphas: np.ndarray, fraction: float, seed: int) -> np.ndarray:
     """Mask keeping round(fraction * count) random rows of every level."""
     rng = np.random.default_rng(seed)
@@ -158,14 +168,11 @@ def main() -> None:
                         "novel_distinct_pct": round(100 * (distinct & novel).sum() / n, 3),
                         **{k: (round(v, 4) if isinstance(v, float) else v) for k, v in c.items() if k != "lam"}})
         offset += n
-    for r in results:
-        print(json.dumps(r))
-    print("| method | samples | feasible % | distinct | novel distinct | novel distinct % | val loss | train s |"
-          " sampling s |\n|---|---|---|---|---|---|---|---|---|", file=sys.stderr)
-    for r in results:
-        print(f"| {r['method']} | {r['samples']} | {r['feasible_pct']} | {r['distinct']} | {r['novel_distinct']} | "
-              f"{r['novel_distinct_pct']} | {r.get('val_loss', '-')} | {round(r.get('train_s', 0))} | "
-              f"{round(r['sampling_s'], 1)} |", file=sys.stderr)
+    print_results(results, {"method": "method", "samples": "samples", "feasible %": "feasible_pct",
+                            "distinct": "distinct", "novel distinct": "novel_distinct",
+                            "novel distinct %": "novel_distinct_pct", "val loss": lambda r: r.get("val_loss", "-"),
+                            "train s": lambda r: round(r.get("train_s", 0)),
+                            "sampling s": lambda r: round(r["sampling_s"], 1)})
     if args.out:
         with open(args.out, "w") as fh:
             json.dump({"store": args.store, "holdout": args.holdout, "results": results}, fh, indent=1)

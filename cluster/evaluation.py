@@ -24,15 +24,15 @@ import numpy as np
 import ray
 import zarr
 
-from analysis.evaluation import (BAT, SOL, costate_space, dm_label, dm_setting, front_metrics, level_rows,
-                                 method_metrics, reference_front, separations)
+from analysis.evaluation import (BAT, LAM, SOL, costate_space, dm_label, dm_setting, dm_walk_share, front_metrics,
+                                 level_rows, method_metrics, reference_front, separations)
 from analysis.metrics import front_candidates, novel_distinct_mask, pareto_mask
 from store.solution_csv import HEADER
-from store.zarr_store import SolutionStore, StoreError
+from store.zarr_store import SAMPLERS, SolutionStore, StoreError
 from workers.problem import load_problem
 from workers.samplers import uniform_costates
-from workers.warm_starts import (continuation_starts, jitter_costates, neighbour_pool, reuse_costates,
-                                 us_box)
+from workers.warm_starts import (continuation_starts, jitter_costates, neighbour_pool, reuse_costates, us_box,
+                                 walk_costates)
 
 from .evaluation_config import EvaluationConfig, check_inputs, load_evaluation_config
 from .job import lease_option, run_entry, store_session
@@ -42,13 +42,13 @@ from .run_config import RunConfig
 
 
 def method_labels(methods, dm_guidance, dm_interpolation=(None,), dm_projection=(None,),
-                  dm_separation=(0.0,)) -> list[str]:
+                  dm_separation=(0.0,), dm_walk=(0.0,)) -> list[str]:
     """Store group names of the methods in config order (the DM once per guidance w, alpha_interpolation,
-    projection count and separation)."""
+    projection count, separation and front-walk share)."""
     out = []
     for m in methods:
-        out += ([dm_label(w, ip, k, s) for w in dm_guidance for ip in dm_interpolation for k in dm_projection
-                 for s in dm_separation] if m == "dm" else [m])
+        out += ([dm_label(w, ip, k, s, f) for w in dm_guidance for ip in dm_interpolation for k in dm_projection
+                 for s in dm_separation for f in dm_walk] if m == "dm" else [m])
     return out
 
 
@@ -73,6 +73,7 @@ class Evaluation:
         self.problem = load_problem(cfg.problem)
         self._workers, self._sampler = workers, sampler
         self._own_workers, self._own_sampler = workers is None, sampler is None
+        self.training_rows: np.ndarray | None = None     # the training store's solutions (run_all loads them)
 
     @property
     def workers(self) -> list:
@@ -120,7 +121,7 @@ class Evaluation:
                        solver_gradient=cfg.solver_gradient.get(sampler), solver_tol=cfg.solver_tol.get(sampler),
                        feasible_solver=cfg.feasible_solver.get(sampler),
                        screen_delta=None if solving else cfg.screen_delta.get(sampler))
-        if _committed_samples(rc.store, alpha) >= upto:        # done before (a rerun): start no actor for it
+        if _committed_samples(rc.store, alpha, sampler) >= upto:   # done before (a rerun): start no actor for it
             return
         writer = store_writer(rc, self.problem, {"method": label, "evaluation": cfg.source})
         t0 = time.perf_counter()
@@ -157,10 +158,33 @@ class Evaluation:
                        row_slices(starts[pick], self.batch_size(len(pick))))
         if label.startswith("dm_w"):
             w, interpolation, k, separation = dm_setting(label)
-            return run(group, label, "dm", alpha, cfg.samples,
-                       model_source(self.sampler, cfg.model, cfg.dm_steps, w, interpolation, k, separation),
-                       guidance=w, projection_steps=k)
+            walk = round(cfg.samples * dm_walk_share(label))
+            run(group, label, "dm", alpha, cfg.samples - walk,
+                model_source(self.sampler, cfg.model, cfg.dm_steps, w, interpolation, k, separation),
+                guidance=w, projection_steps=k)
+            if walk:
+                self.walk(group, label, alpha, walk, share)
+            return None
         raise ValueError(f"unknown method {label!r}")
+
+    def walk(self, group: str, label: str, alpha: float, budget: int, share: tuple[int, int]) -> None:
+        """The front walk of a DM row at one level: `budget` steps in cfg.dm_walk.iterations rounds, each from the
+        first Pareto layers of every solution the row holds there by then (workers.warm_starts.walk_costates; from
+        the neighbouring training levels' while it holds none); with share (r, R) the rounds up to r / R of them."""
+        cfg, ws = self.cfg, self.cfg.dm_walk
+        url = f"{cfg.store.rstrip('/')}/{group}/{label}"
+        free, ranges = costate_space(self.training_rows)
+        span = np.zeros(len(LAM) + 1)
+        span[[LAM.index(c) for c in free]] = ranges
+
+        def source(a, i, size, seed):
+            rows, _, _ = level_rows(SolutionStore.open(url), a)
+            start = rows[:, :len(HEADER)] if len(rows) else neighbour_pool(self.training_rows, a)
+            return walk_costates(start, span, ws.bandwidth, ws.layers, size, np.random.default_rng(seed)), None
+
+        r, rounds = share
+        for it in range(1, ws.iterations * r // rounds + 1):
+            self.run(group, label, "walk", alpha, round(budget * it / ws.iterations), source)
 
     # -- stages -----------------------------------------------------------------------------------------------
     def choose_bandwidth(self, training: np.ndarray) -> float:
@@ -257,9 +281,9 @@ class Evaluation:
             fit_in_actor(cfg.training_store, cfg.trainer, cfg.model, ("act", "us"), None, True, self.progress,
                          "train: ")
         group = _open_group(cfg, self.problem)
-        training = SolutionStore.open(cfg.training_store).solutions()
+        training = self.training_rows = SolutionStore.open(cfg.training_store).solutions()
         labels = method_labels(cfg.methods, cfg.dm_guidance, cfg.dm_interpolation, cfg.dm_projection_steps,
-                               cfg.dm_separation)
+                               cfg.dm_separation, cfg.dm_walk_share)
         bandwidth = self.choose_bandwidth(training) if "jitter" in labels else None
         group.attrs["jitter_bandwidth"] = bandwidth
         # The methods take turns, a share of each one's batches per round: the CPU-time figures they are compared
@@ -303,13 +327,15 @@ def polish_on(workers: list, rows: np.ndarray, alpha: float, time_limit_s: float
             float(sum(p[2] for p in parts)))
 
 
-def _committed_samples(url: str, alpha: float) -> int:
-    """Initializations of the committed batches at alpha in the store at url (0 when it holds none yet)."""
+def _committed_samples(url: str, alpha: float, sampler: str) -> int:
+    """Initializations of the sampler's committed batches at alpha in the store at url (0 when it holds none
+    yet)."""
     try:
         batches = SolutionStore.open(url).batches()
     except StoreError:
         return 0
-    return int(batches[np.isclose(batches[:, BAT["alpha"]], alpha), BAT["samples"]].sum())
+    at = np.isclose(batches[:, BAT["alpha"]], alpha) & (batches[:, BAT["sampler"]] == SAMPLERS.index(sampler))
+    return int(batches[at, BAT["samples"]].sum())
 
 
 def cfg_seed(seed: int, alpha: float, label: str) -> int:
@@ -352,7 +378,8 @@ def evaluation_tables(url: str) -> dict:
     for alpha in cfg["test_alphas"]:
         out["levels"][f"{alpha:g}"] = {}
     for label in method_labels(cfg["methods"], cfg["dm_guidance"], cfg.get("dm_interpolation") or (None,),
-                               cfg.get("dm_projection_steps") or (None,), separations(cfg.get("dm_separation"))):
+                               cfg.get("dm_projection_steps") or (None,), separations(cfg.get("dm_separation")),
+                               cfg.get("dm_walk_share") or (0.0,)):
         if label not in group["methods"]:
             continue
         store = SolutionStore.open(f"{url.rstrip('/')}/methods/{label}")

@@ -9,6 +9,7 @@ from store.zarr_store import SolutionStore, StoreError, open_root
 from trainer import GUIDANCE_RANGE, INTERPOLATIONS
 from workers.config import ConfigError, Section, read_yaml
 from workers.polish import PolishSettings, load_polish
+from workers.warm_starts import WalkSettings, load_walk
 from workers.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems,
                              load_problem)
 
@@ -34,6 +35,8 @@ class EvaluationConfig:
     dm_projection_steps: tuple[int | None, ...]  # Tweedie projection counts K swept (None: the model's own)
     dm_separation: tuple[float, ...]    # separations swept: a model sample within this fraction of its span of
                                         # an earlier one of the level is dropped before screening (0: none)
+    dm_walk_share: tuple[float, ...]    # shares of a DM row's budget the front walk takes, swept (0: none)
+    dm_walk: WalkSettings | None        # the front walk's steps (needed where a share is > 0; its share unused)
     jitter_bandwidths: tuple[float, ...]
     jitter_holdout: float
     jitter_selection_samples: int
@@ -85,6 +88,8 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         dm_projection_steps=_projections(top),
         dm_separation=(top.number_list("dm_separation", 0, 0.1) if isinstance(top.raw("dm_separation", 0), list)
                        else (top.number("dm_separation", 0, 0.1, default=0.0),)),
+        dm_walk_share=(top.number_list("dm_walk_share", 0, 0.9) if top.has("dm_walk_share") else (0.0,)),
+        dm_walk=load_walk(top.section("dm_walk"), shares=True) if top.has("dm_walk") else None,
         jitter_bandwidths=(top.number_list("jitter_bandwidths", 1e-9, 1.0) if top.has("jitter_bandwidths")
                            else (1e-3,)),
         jitter_holdout=top.number("jitter_holdout", lo, hi),
@@ -106,6 +111,12 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         store=store or top.string("store"),
         report=top.string("report"), seed=top.integer("seed", 0, 2**63 - 1))
     upper_path_only(top, "screen_delta", top.raw("screen_delta", None), path_kind)
+    if max(cfg.dm_walk_share) > 0 and cfg.dm_walk is None:
+        raise top.fail("dm_walk_share", list(cfg.dm_walk_share), "> 0 needs a `dm_walk` section (bandwidth, layers, "
+                                                                   "iterations)")
+    if max(cfg.dm_walk_share) > 0 and path_kind != "lower":
+        raise top.fail("dm_walk_share", list(cfg.dm_walk_share), "the front walk steps from screened solutions: "
+                                                                   "lower path only")
     known = set(EvaluationConfig.__dataclass_fields__) - {"source", "training"} | {"training_run"}
     unknown = set(top.data) - known
     if unknown:

@@ -2,7 +2,9 @@
 against flight time, and its transfers.
 
     1. candidates  the store's solutions at alpha, and the model's samples there screened (upper path: solved in
-                   feasible mode) on local processes until --budget core-minutes of sampling and search are spent
+                   feasible mode) on local processes until --budget core-minutes of sampling and search are spent;
+                   on the lower path the front walk takes its share of the budget: steps from the first Pareto
+                   layers of the candidates so far (workers.warm_starts.walk_costates), screened alike
     2. polish      where the problem's solver_mode is optimal: the candidates of the first Pareto layers solved
                    in optimal mode at their own shooting time tau_s (the fixed-time problem, tau_f free along the
                    target), so each front point is the locally most massive transfer at its flight time
@@ -35,12 +37,13 @@ from workers.polish import COL, PolishSettings, load_polish, polish_rows
 from workers.problem import Problem, load_problem
 from workers.progress import report
 from workers.search import SolveSettings
+from workers.warm_starts import WalkSettings, load_walk, walk_costates
 
 from .local_search import search_chunk
 from .pool import pool_map, searcher_pool
 
 POLISH_CHUNK = 4                          # rows per polishing task: the pool's workers share a front evenly
-SOURCES = ("store", "dm")                 # where a candidate came from (the CSV's source column)
+SOURCES = ("store", "dm", "walk")         # where a candidate came from (the CSV's source column)
 CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "fronts"
 
 
@@ -54,6 +57,7 @@ class FrontConfig:
     dm_guidance: float | None
     polish_mode: str                      # auto | off
     polish: PolishSettings
+    walk: WalkSettings                    # share 0: no front walk
     coverage_eps: tuple[float, float]     # (tau_s [TU], dv [m/s])
     hypervolume_reference: tuple[float, float]
     oem_epoch: dt.datetime
@@ -66,8 +70,8 @@ class FrontConfig:
 def load_front_config(path: str | Path) -> FrontConfig:
     from trainer import GUIDANCE_RANGE
     top = read_yaml(path)
-    known = {"problem", "budget_core_min", "chunk_samples", "dm_steps", "dm_guidance", "polish", "coverage_eps",
-             "hypervolume_reference", "oem", "workers", "seed"}
+    known = {"problem", "budget_core_min", "chunk_samples", "dm_steps", "dm_guidance", "polish", "walk",
+             "coverage_eps", "hypervolume_reference", "oem", "workers", "seed"}
     extra = sorted(set(top.data) - known)
     if extra:
         raise ConfigError(f"{path}: unknown key '{extra[0]}' (known: {', '.join(sorted(known))})")
@@ -90,6 +94,7 @@ def load_front_config(path: str | Path) -> FrontConfig:
         dm_steps=None if steps is None else top.integer("dm_steps", 1, 10**5),
         dm_guidance=None if guidance is None else top.number("dm_guidance", *GUIDANCE_RANGE),
         polish_mode=polish.string("mode", ("auto", "off")), polish=load_polish(polish),
+        walk=load_walk(top.section("walk")),
         coverage_eps=(eps[0], eps[1]), hypervolume_reference=(hv[0], hv[1]), oem_epoch=epoch,
         oem_step_tu=oem.number("step_tu", 0.0, 100.0, lo_open=True),
         oem_center=oem.string("center", ("primary", "secondary")),
@@ -137,6 +142,9 @@ def resolve_inputs(store: str, model: str | None, alpha: float, budget_core_min:
     cfg = load_front_config(config or CONFIGS / f"{problem.id}.yaml")
     if cfg.problem != problem.id:
         raise ConfigError(f"{cfg.source}: key 'problem' = {cfg.problem!r}: the store {store} is for {problem.id!r}")
+    if cfg.walk.share > 0 and problem.path != "lower":
+        raise ConfigError(f"{cfg.source}: key 'walk.share' = {cfg.walk.share:g}: the front walk steps from screened "
+                          f"solutions, {problem.id} takes the upper path (set it to 0)")
     alpha = problem.check_alpha(alpha)
     if budget_core_min is not None and not budget_core_min > 0:
         raise ValueError(f"--budget = {budget_core_min:g}: must be > 0 core-minutes")
@@ -172,35 +180,77 @@ def _search_settings(problem: Problem) -> tuple[float, SolveSettings | None]:
     return problem.delta, SolveSettings("feasible", problem.feasibility_tolerance, problem.solver_time_limit_s)
 
 
-def model_candidates(inputs: FrontInputs, pool, progress=sys.stderr) -> tuple[np.ndarray, dict]:
-    """The model's samples at alpha, searched chunk by chunk until the budget of core-seconds (sampling CPU in
-    this process, search CPU in the workers) is spent: (solution rows, counts)."""
+def _search(inputs: FrontInputs, pool, lam: np.ndarray) -> tuple[np.ndarray, float]:
+    """The solution rows among initial costates lam at alpha, searched on the pool; the workers' CPU seconds."""
+    problem = inputs.problem
+    delta, solve = _search_settings(problem)
+    good = "converged" if solve else "screened"
+    parts = [(i, lam[i:i + 100], inputs.alpha, delta, solve) for i in range(0, len(lam), 100)]
+    rows, cpu = [], 0.0
+    for _, rec, cpu_s in pool_map(pool, search_chunk, parts):
+        cpu += cpu_s
+        rows.append(record_rows(rec, problem.m0_kg, rec["status"] == good))
+    return (np.concatenate(rows) if rows else np.zeros((0, len(HEADER)))), cpu
+
+
+def model_candidates(inputs: FrontInputs, pool, stored: np.ndarray, progress=sys.stderr) -> tuple[np.ndarray,
+                                                                                                  np.ndarray, dict]:
+    """The model's samples at alpha, searched chunk by chunk until (1 - walk share) of the budget of core-seconds
+    (sampling CPU in this process, search CPU in the workers) is spent, then the front walk's steps from the
+    first Pareto layers of the stored and found solutions until the rest is: (solution rows, their source index
+    into SOURCES, counts)."""
     import trainer
     from trainer.data import costates_from_features
 
     cfg, problem = inputs.config, inputs.problem
     model = trainer.load(inputs.model)
-    delta, solve = _search_settings(problem)
-    good = "converged" if solve else "screened"
     spent, samples, rows, chunk = 0.0, 0, [], 0
-    while spent < inputs.budget_s:
+    model_budget = inputs.budget_s * (1 - cfg.walk.share)
+    while spent < model_budget:
         t0 = time.process_time()          # the pool is idle meanwhile: torch's threads have the cores
         x = model.sample(inputs.alpha, cfg.chunk_samples, steps=... if cfg.dm_steps is None else cfg.dm_steps,
                          guidance=cfg.dm_guidance, seed=cfg.seed + chunk)
         spent += time.process_time() - t0
-        lam = costates_from_features(problem, x)
-        parts = [(i, lam[i:i + 100], inputs.alpha, delta, solve) for i in range(0, len(lam), 100)]
-        for _, rec, cpu_s in pool_map(pool, search_chunk, parts):
-            spent += cpu_s
-            rows.append(record_rows(rec, problem.m0_kg, rec["status"] == good))
-        samples += len(lam)
+        found, cpu_s = _search(inputs, pool, costates_from_features(problem, x))
+        spent += cpu_s
+        rows.append(found)
+        samples += len(x)
         chunk += 1
-        found = sum(len(r) for r in rows)
         report(progress, "front: model", min(spent, inputs.budget_s), inputs.budget_s,
-               f"front: {samples} model samples, {found} solutions, {spent / 60:.2f} of "
+               f"front: {samples} model samples, {sum(len(r) for r in rows)} solutions, {spent / 60:.2f} of "
                f"{inputs.budget_s / 60:g} core-min", " core-s")
+    n_model = sum(len(r) for r in rows)
+    walked = 0
+    if cfg.walk.share > 0:
+        span = _costate_span(inputs, np.concatenate([stored, *rows]))
+        rng = np.random.default_rng(cfg.seed)
+        step = (inputs.budget_s - spent) / cfg.walk.iterations
+        for it in range(1, cfg.walk.iterations + 1):
+            start = np.concatenate([stored, *rows])
+            while len(start) and spent < model_budget + it * step:
+                lam = walk_costates(start, span, cfg.walk.bandwidth, cfg.walk.layers, cfg.chunk_samples // 4, rng)
+                found, cpu_s = _search(inputs, pool, lam)
+                spent += cpu_s
+                rows.append(found)
+                walked += len(lam)
+                report(progress, "front: walk", min(spent, inputs.budget_s), inputs.budget_s,
+                       f"front: {walked} walk steps, {sum(len(r) for r in rows) - n_model} solutions, "
+                       f"{spent / 60:.2f} of {inputs.budget_s / 60:g} core-min", " core-s")
     out = np.concatenate(rows) if rows else np.zeros((0, len(HEADER)))
-    return out, {"samples": samples, "solutions": len(out), "core_min": spent / 60}
+    source = np.r_[np.full(n_model, SOURCES.index("dm")), np.full(len(out) - n_model, SOURCES.index("walk"))]
+    return out, source, {"samples": samples, "solutions": n_model, "walk_steps": walked,
+                         "walk_solutions": len(out) - n_model, "core_min": spent / 60}
+
+
+def _costate_span(inputs: FrontInputs, found: np.ndarray) -> np.ndarray:
+    """Each costate's 1-99 % span (7,) over the store's solutions at every level (the found ones where it holds
+    none): the walk's step scale, as the evaluation's."""
+    from analysis.evaluation import LAM, costate_space
+    rows = SolutionStore.open(inputs.solutions).solutions() if inputs.solutions is not None else found
+    free, ranges = costate_space(rows if len(rows) > 1 else found)
+    span = np.zeros(len(LAM) + 1)
+    span[[LAM.index(c) for c in free]] = ranges
+    return span
 
 
 def flight_time(problem: Problem, rows: np.ndarray) -> np.ndarray | None:
@@ -256,9 +306,9 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
     t0 = time.perf_counter()
     stored = store_candidates(inputs)
     with searcher_pool(problem.id, cfg.workers) as pool:
-        found, counts = model_candidates(inputs, pool, progress)
+        found, found_source, counts = model_candidates(inputs, pool, stored, progress)
         rows = np.concatenate([stored, found])
-        source = np.r_[np.zeros(len(stored), int), np.ones(len(found), int)]
+        source = np.r_[np.zeros(len(stored), int), found_source]
         if not len(rows):
             raise FrontError(f"no solution at alpha {inputs.alpha:g}: the store holds none there and the model's "
                              f"{counts['samples']} samples gave none in {counts['core_min']:.2f} core-min")
@@ -292,7 +342,8 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
     best = result.rows[np.argmin(result.rows[:, COL["dv_mps"]])]
     summary = {"problem": problem.id, "alpha": inputs.alpha, "model": inputs.model, "store": inputs.solutions,
                "stored_solutions": len(stored), "model_samples": counts["samples"],
-               "model_solutions": counts["solutions"], "model_core_min": round(counts["core_min"], 3),
+               "model_solutions": counts["solutions"], "walk_steps": counts["walk_steps"],
+               "walk_solutions": counts["walk_solutions"], "model_core_min": round(counts["core_min"], 3),
                "candidates_polished": len(pick) if polishing else 0,
                "polish_core_min": round(polish_s / 60, 3), "verify_core_min": round(verify_s / 60, 3),
                "front_points": int(on_tau.sum()), "front_points_tof": int(on_tof.sum()) if tof is not None else None,

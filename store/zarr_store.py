@@ -25,7 +25,7 @@ from .solution_csv import HEADER, record_rows
 from .table import Table
 
 SCHEMA_VERSION = 2
-SAMPLERS = ("act", "us", "dm", "reuse", "jitter", "continuation")   # codes are indices: append only
+SAMPLERS = ("act", "us", "dm", "reuse", "jitter", "continuation", "walk")   # codes are indices: append only
 STATUSES = ("screened", "converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed",
             "stalled")                                                    # codes are indices: append only
 PATHS = ("lower", "upper")

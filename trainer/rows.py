@@ -33,15 +33,21 @@ def off_front_model_rows(rows: np.ndarray, gap_mps: float) -> np.ndarray:
     middle of the dv-tau_s cloud and bury the front-like ACT rows (the demo store of 2026-12-24: 7-22 % of the
     model's rows within 2 m/s of their level's front against 52-76 % of ACT's), and a model trained on them
     samples the middle (docs/notes.md, "The front")."""
-    from analysis.metrics import front_gap
     model = rows[:, _COL["sampler"]] == SAMPLERS.index("dm")
-    off = np.zeros(len(rows), dtype=bool)
+    return model & (front_gaps(rows) > gap_mps)
+
+
+def front_gaps(rows: np.ndarray) -> np.ndarray:
+    """Each solution row's dv (m/s) above its level's Pareto front of dv against tau_s (the front of every row of
+    the level; 0 on it)."""
+    from analysis.metrics import front_gap
+    gaps = np.zeros(len(rows))
     alphas = np.round(rows[:, _COL["alpha"]], 9)
-    for a in np.unique(alphas[model]):
+    for a in np.unique(alphas):
         level = np.flatnonzero(alphas == a)
         tau, dv = rows[level, _COL["tau_s"]], rows[level, _COL["dv_mps"]]
-        off[level] = model[level] & (front_gap(tau, dv, tau, dv) > gap_mps)
-    return off
+        gaps[level] = front_gap(tau, dv, tau, dv)
+    return gaps
 
 
 def model_row_keys(rows: np.ndarray) -> np.ndarray:

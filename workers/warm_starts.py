@@ -6,14 +6,20 @@ model. All are plain functions of arrays; `pool` rows are solution-table rows (s
   reuse_costates    every pool solution once (re-screened at the new alpha)
   jitter_costates   pool solutions plus Gaussian noise of `bandwidth` times each costate's range: a kernel
                     density estimate on the stored set
+  walk_costates     the front walk: Gaussian steps of `bandwidth` times each costate's range from the first
+                    Pareto layers (dv against tau_s) of the solutions found at the level itself
   continuation_starts  (lambda0, tau_s, tau_f, terminal) of pool solutions, the initial guesses of a solve at the
                     new alpha (continuation in thrust)
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from store.zarr_store import SOLUTION_COLUMNS, by_id
+
+from .config import Section
 
 _COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 LAM = [_COL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3", "lm")]
@@ -57,14 +63,50 @@ def reuse_costates(pool: np.ndarray) -> np.ndarray:
     return pool[:, LAM].copy()
 
 
-def jitter_costates(pool: np.ndarray, bandwidth: float, n: int, rng: np.random.Generator) -> np.ndarray:
+def jitter_costates(pool: np.ndarray, bandwidth: float, n: int, rng: np.random.Generator,
+                    span: np.ndarray | None = None) -> np.ndarray:
     """n draws from the kernel density of the pool's costates: a pool solution chosen at random plus
-    N(0, (bandwidth * range)^2) in every free costate."""
+    N(0, (bandwidth * range)^2) in every free costate; range: span (7,) where given, else the pool's own."""
     lam = pool[rng.integers(0, len(pool), n)][:, LAM]
     free = free_costates(pool)
-    span = np.ptp(pool[:, LAM], axis=0)[free]
-    lam[:, free] += bandwidth * span * rng.standard_normal((n, len(free)))
+    width = (np.ptp(pool[:, LAM], axis=0) if span is None else np.asarray(span, float))[free]
+    lam[:, free] += bandwidth * width * rng.standard_normal((n, len(free)))
     return lam
+
+
+@dataclass(frozen=True)
+class WalkSettings:
+    """The front walk (walk_costates) after a model's samples: `share` of the budget in `iterations` rounds of
+    steps, each from the first `layers` Pareto layers of the solutions found by then, N(0, (bandwidth * range)^2)
+    in every free costate (range: the training set's 1-99 % span)."""
+    share: float
+    bandwidth: float
+    layers: int
+    iterations: int
+
+
+def load_walk(section: Section, shares: bool = False) -> WalkSettings:
+    """A front-walk section (a front's, an evaluation's): share (unless the caller sweeps shares itself: 0 then),
+    bandwidth, layers, iterations."""
+    known = {"bandwidth", "layers", "iterations"} | ({"share"} if not shares else set())
+    unknown = sorted(set(section.data) - known)
+    if unknown:
+        raise section.fail(unknown[0], section.data[unknown[0]], f"unknown key (known: {', '.join(sorted(known))})")
+    return WalkSettings(0.0 if shares else section.number("share", 0, 0.9), section.number("bandwidth", 0, 0.1,
+                                                                                            lo_open=True),
+                        section.integer("layers", 1, 1000), section.integer("iterations", 1, 1000))
+
+
+def walk_costates(rows: np.ndarray, span: np.ndarray, bandwidth: float, layers: int, n: int,
+                  rng: np.random.Generator) -> np.ndarray:
+    """The front walk: n steps N(0, (bandwidth * span)^2) from solutions of the first `layers` Pareto layers (dv
+    against tau_s) of rows, the solutions found so far at one level. Why: the cheap edge of an unseen level is a
+    thin rim of the feasible set that the model's samples rarely land on (Europa 0.9, the demo store: 0.3-0.7 %
+    of them within 2 m/s of the reference front), but a step from a point near it stays feasible about half the
+    time and moves along it (docs/notes.md "The front walk")."""
+    from analysis.metrics import pareto_layers
+    layer = pareto_layers(rows[:, _COL["tau_s"]], rows[:, _COL["dv_mps"]], layers)
+    return jitter_costates(rows[layer >= 0], bandwidth, n, rng, span)
 
 
 def continuation_starts(pool: np.ndarray) -> np.ndarray:

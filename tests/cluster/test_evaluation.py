@@ -18,7 +18,7 @@ from cluster.evaluation import Evaluation, evaluation_tables, method_labels
 from cluster.evaluation_config import load_evaluation_config
 from cluster.pipeline import run_pipeline
 from cluster.run_config import load_run_config
-from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore
+from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore
 from tests.cli import lowthrust
 from tests.cluster.synthetic_store import TINY
 
@@ -206,6 +206,10 @@ def test_dm_rows_are_one_per_guidance_interpolation_projection_count_and_separat
     labels = method_labels(["dm"], [0], ["linear"], [20], [0, 1e-3])          # separation: only where set
     assert labels == ["dm_w0_linear_k20", "dm_w0_linear_k20_s0.001"]
     assert dm_setting(labels[1]) == (0.0, "linear", 20, 1e-3)
+    from analysis.evaluation import dm_walk_share
+    labels = method_labels(["dm"], [0], ["linear"], [2], [0], [0, 0.25])     # the front walk: only where set
+    assert labels == ["dm_w0_linear_k2", "dm_w0_linear_k2_walk0.25"]
+    assert dm_setting(labels[1]) == (0.0, "linear", 2, 0) and [dm_walk_share(x) for x in labels] == [0, 0.25]
 
 
 @pytest.mark.parametrize("change,message", [
@@ -227,6 +231,11 @@ def test_dm_rows_are_one_per_guidance_interpolation_projection_count_and_separat
     ({"dm_separation": [0, 0.5]}, "key 'dm_separation[1]' = 0.5: allowed range [0, 0.1]"),
     ({"screen_delta": {"dm": 2}}, "key 'screen_delta.dm' = 2: allowed range (0.0, 1.0]"),
     ({"screen_delta": {"dm": 0.1}}, "key 'screen_delta' = {'dm': 0.1}: applies to the upper path only"),
+    ({"dm_walk_share": [0, 0.5]}, "key 'dm_walk_share' = [0.0, 0.5]: > 0 needs a `dm_walk` section"),
+    ({"dm_walk_share": [0.95], "dm_walk": {"bandwidth": 3e-3, "layers": 2, "iterations": 2}},
+     "key 'dm_walk_share[0]' = 0.95: allowed range [0, 0.9]"),
+    ({"dm_walk_share": [0.5], "dm_walk": {"bandwidth": 0, "layers": 2, "iterations": 2}},
+     "key 'dm_walk.bandwidth' = 0: allowed range (0, 0.1]"),
     ({"rounds": 0}, "key 'rounds' = 0: allowed range [1, 1000]"),
     ({"rounds": None}, "missing key 'rounds'"),
 ])
@@ -240,6 +249,28 @@ def test_bad_evaluation_config_is_one_line_exit_2_and_writes_nothing(training, e
     assert res.returncode == 2 and message in err and "Traceback" not in err, err
     assert len(err.strip().splitlines()) == 1
     assert not (d / "bad.zarr").exists() and _listing(store) == before
+
+
+def test_the_front_walk_takes_its_share_of_a_dm_rows_budget_in_rounds_from_the_rows_own_solutions(training,
+                                                                                                  evaluated):
+    """A DM row with the front walk: the model's samples take (1 - share) of the budget, then the walk's steps the
+    rest, in its iterations (two per evaluation round here), each from the solutions the row holds by then; its
+    rows count in the method's table; a rerun adds nothing."""
+    d, store, trainer_cfg = training
+    cfg0, _, _ = evaluated
+    path = _config(d, store, trainer_cfg, name="walk", model=cfg0.model, methods=["dm"], dm_guidance=[0],
+                   rounds=2, dm_walk_share=[0.5], dm_walk={"bandwidth": 3e-3, "layers": 2, "iterations": 4})
+    cfg = load_evaluation_config(path)
+    tables = Evaluation(cfg, progress=None).run_all()
+    assert list(tables["levels"]["0.97"]) == ["dm_w0_walk0.5"]
+    st = SolutionStore.open(f"{cfg.store}/methods/dm_w0_walk0.5")
+    b, rows = st.batches(), st.solutions()
+    dm, walk = (b[:, B["sampler"]] == SAMPLERS.index(s) for s in ("dm", "walk"))
+    assert b[dm, B["samples"]].sum() == 150 and b[walk, B["samples"]].sum() == 150
+    assert len(np.unique(b[walk, B["batch"]])) >= 4                      # one run per iteration at least
+    assert tables["levels"]["0.97"]["dm_w0_walk0.5"]["feasible"] == len(rows)
+    Evaluation(cfg, progress=None).run_all()
+    assert len(SolutionStore.open(f"{cfg.store}/methods/dm_w0_walk0.5").batches()) == len(b)
 
 
 def test_model_of_another_problem_is_refused(training, tmp_path):

@@ -84,6 +84,31 @@ def test_front_of_stored_solutions_polished_verified_and_exported(europa_store, 
         assert segs and all(s.metadata["CENTER_NAME"] == "JUPITER" for s in segs)
 
 
+def test_the_front_walk_takes_its_share_and_steps_from_the_first_pareto_layers(europa_store, europa, tmp_path):
+    """With a walk share the model's chunks stop at (1 - share) of the budget and the walk's steps from the first
+    Pareto layers of the stored solutions spend the rest; its solutions are real (they re-check at alpha 1) and
+    each starts within a few step widths of a stored solution."""
+    root, rows = europa_store
+    cfg = yaml.safe_load(Path("configs/fronts/europa_dro.yaml").read_text())
+    cfg.update(chunk_samples=200, walk={"share": 0.6, "bandwidth": 1e-3, "layers": 2, "iterations": 2},
+               polish={"mode": "off", "layers": 1, "max_candidates": 1, "time_limit_s": 1.0})
+    path = tmp_path / "front.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    res = lowthrust("front", "--store", root / "s.zarr", "--model", root / "m.pt", "--alpha", "1.0", "--budget",
+                    "0.15", "--config", path, "--out", tmp_path / "front")
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout.strip().splitlines()[-1])
+    assert summary["walk_steps"] >= 50 and summary["walk_solutions"] >= 1, summary
+    front, extra = read_csv(tmp_path / "front" / "front.csv")
+    assert np.all(reference_violations(europa, front) <= europa.problem.feasibility_tolerance)
+    walked = front[np.array(extra["source"]) == "walk"]
+    if len(walked):                               # a walk solution on the front starts near a stored one
+        lam, base = walked[:, 1:8], rows[:, 1:8]
+        span = np.percentile(base, 99, axis=0) - np.percentile(base, 1, axis=0)
+        gap = np.abs(lam[:, None, [0, 1, 3, 4]] - base[None, :, [0, 1, 3, 4]]) / span[[0, 1, 3, 4]]
+        assert gap.max(-1).min(1).max() < 1e-2
+
+
 @pytest.mark.parametrize("args, message", [
     (["--alpha", "1.5"], "outside its range"),
     (["--alpha", "1.0", "--budget", "0"], "--budget = 0: must be > 0"),

@@ -5,7 +5,7 @@ import pytest
 from store.zarr_store import SOLUTION_COLUMNS
 from workers.search import Searcher
 from workers.warm_starts import (continuation_starts, jitter_costates, neighbour_levels, neighbour_pool,
-                                 reuse_costates, us_box)
+                                 reuse_costates, us_box, walk_costates)
 
 C = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 
@@ -63,6 +63,29 @@ def test_reuse_box_and_jitter_keep_planar_costates_and_lambda_m():
     noise = lam[:, [0, 1, 3, 4]] - base[nearest][:, [0, 1, 3, 4]]
     span = np.ptp(base[:, [0, 1, 3, 4]], axis=0)
     assert np.allclose(noise.std(axis=0) / span, 1e-2, rtol=0.05)
+
+
+def test_the_front_walk_steps_from_the_first_pareto_layers_at_the_given_span():
+    """Rows on two Pareto layers of dv against tau_s and a dominated cloud far from them in costate space: every
+    step starts at a layer row, none at the cloud, and its spread is bandwidth x the span given (not the rows')."""
+    rng = np.random.default_rng(2)
+    rows = _rows([0.9], n=60)
+    tau = np.r_[np.linspace(40, 80, 10), np.linspace(41, 81, 10), rng.uniform(40, 80, 40)]
+    dv = np.r_[400 - 2 * (tau[:10] - 40), 405 - 2 * (tau[10:20] - 41), rng.uniform(450, 500, 40)]
+    rows[:, C["tau_s"]], rows[:, C["dv_mps"]] = tau, dv
+    rows[20:, C["lr1"]] += 100.0                                  # the dominated cloud, far away
+    span = np.zeros(7)
+    span[[0, 1, 3, 4]] = [10.0, 1.0, 1.0, 1.0]
+    lam = walk_costates(rows, span, 1e-2, 2, 20_000, np.random.default_rng(1))
+    assert np.all(lam[:, [2, 5]] == 0) and np.all(lam[:, 6] == -1)
+    base = reuse_costates(rows)
+    nearest = np.abs(lam[:, None, [0, 1, 3, 4]] - base[None, :, [0, 1, 3, 4]]).sum(-1).argmin(1)
+    assert nearest.max() < 20                                     # the first two layers only
+    noise = lam[:, [0, 1, 3, 4]] - base[nearest][:, [0, 1, 3, 4]]
+    assert np.allclose(noise.std(axis=0), 1e-2 * span[[0, 1, 3, 4]], rtol=0.05)
+    one = walk_costates(rows, span, 1e-2, 1, 2_000, np.random.default_rng(1))
+    first = np.abs(one[:, None, [0, 1, 3, 4]] - base[None, :, [0, 1, 3, 4]]).sum(-1).argmin(1)
+    assert first.max() < 10                                       # the front alone
 
 
 def test_continuation_recovers_a_solution_at_a_nearby_thrust(europa):
