@@ -8,7 +8,7 @@ at the evaluation's reference point, best dv, and coverage of the evaluation's r
 polished fronts, within its coverage_eps).
 
     .venv/bin/python benchmarks/dm_front.py --campaign configs/campaigns/europa_laptop.yaml \\
-        --variant small --variant fw5=small,front_weight_mps=5,front_weight_floor=0.1 [--samples 8000]
+        --variant small --variant w128=small,mlp_width=128 [--samples 8000]
         [--projection-steps 2] [--save DIR] [--load DIR] [--out results.json]
 
 A variant is NAME[=CONFIG][,key=value...] as in benchmarks/dm_heldout.py. One JSON line per row, then a markdown
@@ -69,7 +69,7 @@ def main() -> None:
     fronts = zarr.open_group(eval_url, mode="r").attrs.get("fronts") or {}
     if not fronts:
         sys.exit(f"{eval_url}: no fronts recorded (run the campaign's evaluation first)")
-    features, alphas, _, gaps = training_data(camp.url("training"), TRAINING_SAMPLERS, thin=camp.thin_fraction)
+    features, alphas, _ = training_data(camp.url("training"), TRAINING_SAMPLERS, thin=camp.thin_fraction)
     train_rows = SolutionStore.open(camp.url("training")).solutions()
     space = costate_space(train_rows)
     eps, hv_ref = ev.front.coverage_eps, ev.hypervolume_reference
@@ -90,7 +90,7 @@ def main() -> None:
             model = trainer.load(f"{args.load.rstrip('/')}/{name}.pt", problem=problem.id, device="cpu")
         else:
             model = fit(features, alphas, cfg, alpha_range=problem.alpha_range, problem=problem.id,
-                        feature_names=list(problem.features), progress=None, gaps=gaps)
+                        feature_names=list(problem.features), progress=None)
         train_s = time.perf_counter() - t0
         if args.save:
             model.save(f"{args.save.rstrip('/')}/{name}.pt")

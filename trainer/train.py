@@ -134,8 +134,6 @@ class TrainConfig:
     balance_feature: str | None = None  # rows drawn with balance_weights over this feature's bins per level ...
     balance_power: float = 0.0          # ... weight count^-power (0: uniform, the paper) ...
     balance_bins: int = 10              # ... in this many equal-width bins of the level's range
-    front_weight_mps: float | None = None   # rows drawn with front_weights: exp(-gap / this) over the dv gap to
-    front_weight_floor: float = 0.0         # their level's front, never below this floor (None: off)
 
 
 def _parse(sec: Section) -> TrainConfig:
@@ -176,9 +174,7 @@ def _parse(sec: Section) -> TrainConfig:
         alpha_interpolation=sec.string("alpha_interpolation", INTERPOLATIONS),
         balance_feature=_optional_name(sec, "balance_feature"),
         balance_power=sec.number("balance_power", 0, 4, default=0.0),
-        balance_bins=sec.integer("balance_bins", 1, 10_000, default=10),
-        front_weight_mps=_optional_positive(sec, "front_weight_mps"),
-        front_weight_floor=sec.number("front_weight_floor", 0, 1, default=0.0))
+        balance_bins=sec.integer("balance_bins", 1, 10_000, default=10))
     if cfg.projection_level > cfg.diffusion_steps:
         raise sec.fail("projection_level", cfg.projection_level,
                        f"must be at most diffusion_steps = {cfg.diffusion_steps}")
@@ -190,26 +186,6 @@ def _optional_name(sec: Section, key: str) -> str | None:
     if v is not None and not (isinstance(v, str) and v):
         raise sec.fail(key, v, "must be a feature name or null")
     return v
-
-
-def _optional_positive(sec: Section, key: str) -> float | None:
-    v = sec.raw(key, None)
-    if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and 0 < v < math.inf):
-        raise sec.fail(key, v, "must be a positive number (m/s) or null")
-    return None if v is None else float(v)
-
-
-def front_weights(gaps: np.ndarray, alphas: np.ndarray, scale: float, floor: float) -> np.ndarray:
-    """Per-row draw weights floor + (1 - floor) exp(-gap / scale) over each row's dv gap (m/s) above its level's
-    Pareto front, scaled so that every level keeps its number of rows as its total weight. Why: a designer flies
-    the front, and a model drawn from all of a level's rows samples the dense middle of the dv-tau_s cloud (the
-    loop's own rows, 7-22 % within 2 m/s of the front against ACT's 52-76 %: docs/notes.md "The front"); the
-    floor keeps the rest of the cloud, and with it the spread, in the model."""
-    w = floor + (1 - floor) * np.exp(-np.maximum(np.asarray(gaps, float), 0.0) / scale)
-    for level in np.unique(alphas):
-        on = np.flatnonzero(alphas == level)
-        w[on] *= len(on) / w[on].sum()
-    return w
 
 
 def balance_weights(values: np.ndarray, alphas: np.ndarray, bins: int, power: float) -> np.ndarray:
@@ -442,12 +418,10 @@ def _warm_weights(location: str | Path, net: torch.nn.Module, ema: torch.nn.Modu
 
 def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=None, problem: str | None = None,
         feature_names: list[str] | None = None, checkpoint: str | Path | None = None, resume: bool = False,
-        progress=sys.stderr, epochs: int | None = None, warm_start: tuple[str | Path, int] | None = None,
-        gaps: np.ndarray | None = None) -> Model:
+        progress=sys.stderr, epochs: int | None = None, warm_start: tuple[str | Path, int] | None = None) -> Model:
     """Train on features (n, L) in original units at conditions alphas (n,). warm_start (checkpoint, steps): start
     from that checkpoint's weights (same architecture) and train `steps` optimiser steps at least instead of
-    min_steps (a retrain on a grown set); the normaliser is refitted to the new features either way. gaps (n,):
-    each row's dv above its level's front (trainer.rows.front_gaps), needed by the config's front_weight_mps."""
+    min_steps (a retrain on a grown set); the normaliser is refitted to the new features either way."""
     cfg = load_config(config)
     features = np.asarray(features, dtype=float)
     alphas = np.asarray(alphas, dtype=float)
@@ -456,9 +430,6 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
                          f"{alphas.shape}")
     if not np.all(np.isfinite(features)) or not np.all(np.isfinite(alphas)):
         raise ValueError("features and alphas must be finite")
-    if cfg.front_weight_mps is not None and (gaps is None or len(gaps) != len(features)):
-        raise ValueError("front_weight_mps is set: fit needs each row's gap to its level's front (gaps=, one per "
-                         "row; trainer.rows.front_gaps)")
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
@@ -471,7 +442,6 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
             "samples": len(features), "levels": sorted(set(np.round(alphas, 9).tolist()))}
     balanced = cfg.balance_power > 0 and cfg.balance_feature in (feature_names or [])
     meta["balanced_on"] = cfg.balance_feature if balanced else None
-    meta["front_weight_mps"] = cfg.front_weight_mps
     z = torch.tensor(norm.to_unit(features[keep]), dtype=torch.float32)
     a = torch.tensor((alphas[keep] - alpha_range[0]) / (alpha_range[1] - alpha_range[0]
                      if alpha_range[1] > alpha_range[0] else 1.0), dtype=torch.float32)
@@ -501,15 +471,11 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
         torch.set_rng_state(state["train"]["torch_rng"])
     diffusion = Diffusion(net, CosineSchedule(cfg.diffusion_steps), cfg.p_uncond)
     zt, at = z[tr].to(device), a[tr].to(device)
-    # draw weights on the training rows (the validation rows keep the data's own distribution)
-    weights = np.ones(len(tr))
-    if balanced:
+    draw_weights = None
+    if balanced:            # on the training rows (the validation rows keep the data's own distribution)
         col = feature_names.index(cfg.balance_feature)
-        weights *= balance_weights(features[keep][tr, col], alphas[keep][tr], cfg.balance_bins, cfg.balance_power)
-    if cfg.front_weight_mps is not None:
-        weights *= front_weights(np.asarray(gaps, float)[keep][tr], alphas[keep][tr], cfg.front_weight_mps,
-                                 cfg.front_weight_floor)
-    draw_weights = torch.tensor(weights) if balanced or cfg.front_weight_mps is not None else None
+        draw_weights = torch.tensor(balance_weights(features[keep][tr, col], alphas[keep][tr], cfg.balance_bins,
+                                                    cfg.balance_power))
     zv, av = z[val].to(device), a[val].to(device)
     net_params = list(net.parameters())
     ema_params = list(ema.parameters()) if ema is not None else []
