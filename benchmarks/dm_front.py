@@ -8,7 +8,7 @@ at the evaluation's reference point, best dv, and coverage of the evaluation's r
 polished fronts, within its coverage_eps).
 
     .venv/bin/python benchmarks/dm_front.py --campaign configs/campaigns/europa_laptop.yaml \\
-        --variant small --variant w128=small,mlp_width=128 [--samples 8000]
+        --variant small --variant w128=small,mlp_width=128 [--samples 8000] [--seeds 3]
         [--projection-steps 2] [--save DIR] [--load DIR] [--out results.json]
 
 A variant is NAME[=CONFIG][,key=value...] as in benchmarks/dm_heldout.py. One JSON line per row, then a markdown
@@ -56,6 +56,9 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, default=3, help="sampling seeds per level (seed, seed + 1, ...): one "
+                    "draw's front is noisy (the demo's model at 0.9, 8,000 samples, seeds 0-4: hypervolume "
+                    "11,501-12,325, best dv 329.1-337.8)")
     ap.add_argument("--save", default=None)
     ap.add_argument("--load", default=None)
     ap.add_argument("--out", default=None)
@@ -95,16 +98,16 @@ def main() -> None:
         if args.save:
             model.save(f"{args.save.rstrip('/')}/{name}.pt")
         print(f"{name}: trained {train_s:.0f} s", file=sys.stderr)
-        for alpha in ev.test_alphas:
-            x = model.sample(alpha, samples, steps=ev.dm_steps, guidance=0.0, seed=args.seed,
+        for alpha, seed in [(a, args.seed + k) for a in ev.test_alphas for k in range(args.seeds)]:
+            x = model.sample(alpha, samples, steps=ev.dm_steps, guidance=0.0, seed=seed,
                              projection=(model.config.projection_level, args.projection_steps))
             lam = costates_from_features(problem, x)
             s = search_costates(problem.id, lam, alpha, problem.feasibility_tolerance, args.workers,
                                 progress=None).screened
             ok = s["feasible"]
-            row = front_row(f"variant {name}", s["tau_s"][ok], s["dv_mps"][ok], lam[ok], space,
+            row = front_row(f"variant {name} seed {seed}", s["tau_s"][ok], s["dv_mps"][ok], lam[ok], space,
                             reference_front(fronts[f"{alpha:g}"]), eps, hv_ref)
-            results.append({"alpha": alpha, **row, "samples": samples, "train_s": round(train_s, 1)})
+            results.append({"alpha": alpha, **row, "samples": samples, "seed": seed, "train_s": round(train_s, 1)})
             print(json.dumps(results[-1]), file=sys.stderr)
     print_results(results, {"alpha": lambda r: f"{r['alpha']:g}", "method": "method", "feasible": "feasible",
                              "distinct": "distinct", "front points": "front_points", "hypervolume": "hypervolume",
