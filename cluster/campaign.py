@@ -39,7 +39,7 @@ from analysis.evaluation import BAT, SOL, costate_space
 from analysis.metrics import hypervolume, novel_mask
 from store.table import Table
 from store.zarr_store import SAMPLERS, SolutionStore
-from trainer.rows import model_row_keys, neighbour_screenings, off_front_model_rows, training_rows
+from trainer.rows import carry_rows, model_row_keys, neighbour_screenings, off_front_model_rows, training_rows
 from trainer.synthetic import energy_distance
 from workers.problem import load_problem
 from workers.progress import report
@@ -306,8 +306,8 @@ class Campaign:
 
     def carry(self, r: int) -> dict | None:
         """Carry r: up to carry_starts of the solutions each training level gained since carry r-1 (all of them
-        for r = 0), drawn at random, solved at each adjacent training level, into the training store (sampler
-        continuation). The draws come from the rows committed before the stage began (their batch marks are
+        for r = 0), drawn at random (carry_from random) or from their first Pareto layers of dv against tau_s
+        (front), solved at each adjacent training level, into the training store (sampler continuation). The draws come from the rows committed before the stage began (their batch marks are
         recorded first), so a rerun resumes the same batches."""
         stage = f"carry_{r}"
         c = self.cfg
@@ -335,7 +335,7 @@ class Campaign:
                 if 0 <= i < len(levels):
                     at = np.flatnonzero(window & np.isclose(rows[:, SOL["alpha"]], levels[i]))
                     rng = np.random.default_rng([c.seed, r, round(levels[i] * 1e9), round(b * 1e9)])
-                    parts.append(rows[rng.permutation(at)[:c.carry_starts]])
+                    parts.append(carry_rows(rows[at], c.carry_from, c.carry_starts, rng))
             if sum(map(len, parts)):
                 carried[b] = continuation_starts(np.concatenate(parts))
         if not carried:

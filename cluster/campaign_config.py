@@ -29,6 +29,7 @@ class CampaignConfig:
     new_alphas: tuple[float, ...]         # levels the model adds between the seed levels from round 1 on
     round_samples: int                    # model samples per level and round
     act_share: float                      # ACT samples beside the model's, as a share of them
+    carry_from: str                       # random | front: which of a level's solutions the carries start from
     carry_starts: int                     # solutions carried to each adjacent training level by continuation in
                                           # thrust, per ordered pair of levels, after the seed and each round (0: off)
     thin_fraction: float                  # collapse guard: the model's rows enter training thinned at this
@@ -100,8 +101,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     seed, rnd, stop = top.section("seed"), top.section("round"), top.section("stop")
     held, div = top.section("heldout"), top.section("diversity")
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
-    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "carry_starts", "thin_fraction", "overlap_guard",
-                "front_gap_mps", "dm_steps", "dm_guidance", "dm_interpolation", "dm_projection_steps", "solver_stall_evaluations",
+    _only(rnd, {"new_alphas", "samples_per_level", "act_share", "carry_starts", "carry_from", "thin_fraction",
+                "overlap_guard", "front_gap_mps", "dm_steps", "dm_guidance", "dm_interpolation", "dm_projection_steps", "solver_stall_evaluations",
                 "solver_gradient", "feasible_solver", "solver_tol", "screen_delta", "retrain_steps"}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")
@@ -123,6 +124,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         new_alphas=new_alphas, round_samples=rnd.integer("samples_per_level", 1),
         act_share=rnd.number("act_share", 0.0, 10.0, default=0.0),
         carry_starts=rnd.integer("carry_starts", 0, 10**6, default=0),
+        carry_from=rnd.string("carry_from", ("random", "front"), default="random"),
         thin_fraction=rnd.number("thin_fraction", 0.0, 0.5, default=0.0),
         overlap_guard=rnd.boolean("overlap_guard", default=False),
         front_gap_mps=(rnd.number("front_gap_mps", 0.0, 1e4) if rnd.raw("front_gap_mps", None) is not None

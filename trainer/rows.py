@@ -50,6 +50,23 @@ def front_gaps(rows: np.ndarray) -> np.ndarray:
     return gaps
 
 
+CARRY_LAYERS = 3            # carry_rows front: the first Pareto layers a carry starts from
+
+
+def carry_rows(rows: np.ndarray, how: str, n: int, rng: np.random.Generator) -> np.ndarray:
+    """The at most n rows of one level a carry in thrust starts from: drawn at random (how random), or its first
+    CARRY_LAYERS Pareto layers of dv against tau_s, the front first and spread over its tau_s (front). Why front:
+    at an unseen level between two training levels the cheap transfers are a family of one side (Europa 0.9: 45 of
+    JITTER's 46 near-front solutions start at 0.8's), which the model's interpolation keeps only where the other
+    side holds it too (docs/notes.md "The model's cheap edge")."""
+    if how == "front":
+        from analysis.metrics import front_candidates
+        return rows[front_candidates(rows[:, _COL["tau_s"]], rows[:, _COL["dv_mps"]], CARRY_LAYERS, n)]
+    if how != "random":
+        raise ValueError(f"carry_from {how!r}: allowed values: random, front")
+    return rows[rng.permutation(len(rows))[:n]]
+
+
 def model_row_keys(rows: np.ndarray) -> np.ndarray:
     """The id (alpha, batch, sample) of each solution row (k, 3): unique among one sampler's rows of a store."""
     return np.column_stack([np.round(rows[:, _COL["alpha"]], 9), rows[:, _COL["batch"]], rows[:, _COL["sample"]]])

@@ -389,6 +389,8 @@ def test_the_yield_rule_compares_the_levels_both_rounds_sampled(tmp_path):
     ({"round": {"new_alphas": [0.97], "samples_per_level": 300}}, "is a training level"),
     ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "carry_starts": -1}},
      "key 'round.carry_starts' = -1: allowed range [0, 1000000]"),
+    ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "carry_from": "best"}},
+     "key 'round.carry_from' = 'best': allowed values: random, front"),
     ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "solver_stall_evaluations": -1}},
      "key 'round.solver_stall_evaluations' = -1"),
     ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "dm_interpolation": "cubic"}},

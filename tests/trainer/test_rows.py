@@ -1,8 +1,10 @@
-"""Which rows a model trains on: the front guard of the closed loop."""
+"""Which rows a model trains on (the front guard of the closed loop) and which a carry in thrust starts from."""
 import numpy as np
+import pytest
 
+from analysis.metrics import pareto_layers
 from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS
-from trainer.rows import off_front_model_rows
+from trainer.rows import CARRY_LAYERS, carry_rows, off_front_model_rows
 
 C = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 
@@ -26,3 +28,19 @@ def test_the_front_guard_drops_only_model_rows_far_above_their_own_levels_front(
     assert off_front_model_rows(rows, 10.0).tolist() == [False] * 9
     # a model row on the level's front is never dropped, however small the gap allowed
     assert not off_front_model_rows(rows, 0.0)[[7, 8]].any()
+
+
+def test_a_front_carry_starts_from_the_first_pareto_layers_and_a_random_one_from_any_row():
+    rng = np.random.default_rng(0)
+    rows = np.zeros((60, len(SOLUTION_COLUMNS)))
+    tau = rng.uniform(40, 80, 60)
+    rows[:, C["tau_s"]], rows[:, C["dv_mps"]] = tau, 500 - 2 * tau + rng.uniform(0, 30, 60)
+    layer = pareto_layers(tau, rows[:, C["dv_mps"]], CARRY_LAYERS)
+    front = carry_rows(rows, "front", 8, rng)
+    assert len(front) == 8 and all(any(np.array_equal(f, r) for r in rows[layer >= 0]) for f in front)
+    assert np.array_equal(carry_rows(rows, "front", 1000, rng), rows[layer >= 0][np.lexsort(
+        (rows[layer >= 0, C["dv_mps"]], layer[layer >= 0]))])
+    drawn = carry_rows(rows, "random", 20, np.random.default_rng(1))
+    assert len(drawn) == 20 and len({tuple(r) for r in drawn}) == 20
+    with pytest.raises(ValueError, match="carry_from 'best'"):
+        carry_rows(rows, "best", 3, rng)
