@@ -61,6 +61,15 @@ def costate_space(training: np.ndarray) -> tuple[list[int], np.ndarray]:
     return free, np.percentile(x, 99, axis=0) - np.percentile(x, 1, axis=0)
 
 
+def costate_span(rows: np.ndarray) -> np.ndarray:
+    """costate_space's ranges as one span per initial costate lambda0 (7,), 0 where fixed: the front walk's step
+    scale."""
+    free, ranges = costate_space(rows)
+    span = np.zeros(len(LAM) + 1)
+    span[[LAM.index(c) for c in free]] = ranges
+    return span
+
+
 def novel_distinct_count(lam: np.ndarray, training: np.ndarray, space: tuple[list[int], np.ndarray],
                          fraction: float) -> int:
     """Distinct solutions among initial costates lam (n, 7) that are also novel against the training solution

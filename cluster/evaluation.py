@@ -24,8 +24,8 @@ import numpy as np
 import ray
 import zarr
 
-from analysis.evaluation import (BAT, LAM, SOL, costate_space, dm_label, dm_setting, dm_walk_share, front_metrics,
-                                 level_rows, method_metrics, reference_front, separations)
+from analysis.evaluation import (BAT, SOL, costate_space, costate_span, dm_label, dm_setting, dm_walk_share,
+                                 front_metrics, level_rows, method_metrics, reference_front, separations)
 from analysis.metrics import front_candidates, novel_distinct_mask, pareto_mask
 from store.solution_csv import HEADER
 from store.zarr_store import SAMPLERS, SolutionStore, StoreError
@@ -173,9 +173,7 @@ class Evaluation:
         the neighbouring training levels' while it holds none); with share (r, R) the rounds up to r / R of them."""
         cfg, ws = self.cfg, self.cfg.dm_walk
         url = f"{cfg.store.rstrip('/')}/{group}/{label}"
-        free, ranges = costate_space(self.training_rows)
-        span = np.zeros(len(LAM) + 1)
-        span[[LAM.index(c) for c in free]] = ranges
+        span = costate_span(self.training_rows)
 
         def source(a, i, size, seed):
             rows, _, _ = level_rows(SolutionStore.open(url), a)

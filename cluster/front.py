@@ -245,12 +245,9 @@ def model_candidates(inputs: FrontInputs, pool, stored: np.ndarray, progress=sys
 def _costate_span(inputs: FrontInputs, found: np.ndarray) -> np.ndarray:
     """Each costate's 1-99 % span (7,) over the store's solutions at every level (the found ones where it holds
     none): the walk's step scale, as the evaluation's."""
-    from analysis.evaluation import LAM, costate_space
+    from analysis.evaluation import costate_span
     rows = SolutionStore.open(inputs.solutions).solutions() if inputs.solutions is not None else found
-    free, ranges = costate_space(rows if len(rows) > 1 else found)
-    span = np.zeros(len(LAM) + 1)
-    span[[LAM.index(c) for c in free]] = ranges
-    return span
+    return costate_span(rows if len(rows) > 1 else found)
 
 
 def flight_time(problem: Problem, rows: np.ndarray) -> np.ndarray | None:
