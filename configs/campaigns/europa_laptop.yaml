@@ -17,8 +17,9 @@ round:
   samples_per_level: 1000            # model samples per level and round (at training levels the model's
                                      # yield is tens of percent)
   act_share: 1.0                     # as many ACT samples beside the model's (at 0.1 % they add little)
-  carry_starts: 0                    # no carries between levels (0: off; measured on the laptop GTO campaign only,
-                                     # configs/campaigns/gto_laptop.yaml)
+  carry_starts: 0                    # no carries between levels (0: off). 8 per pair with carry_from: front gave
+                                     # the model the best front at 0.9 and 0.75 but cut the loop's yield 2-4x and
+                                     # the counts lead at 0.9 (docs/notes.md "The model's cheap edge")
   thin_fraction: 1.0e-2              # collapse guard: the model's solutions train only where they are farther
                                      # than 1 % of the ranges from those kept before them (ACT first); trained
                                      # on all of them the model lost the unseen levels (0.9: 2.0 -> 0.45 %),
