@@ -102,8 +102,9 @@ def walk_costates(rows: np.ndarray, span: np.ndarray, bandwidth: float, layers: 
     """The front walk: n steps N(0, (bandwidth * span)^2) from solutions of the first `layers` Pareto layers (dv
     against tau_s) of rows, the solutions found so far at one level. Why: the cheap edge of an unseen level is a
     thin rim of the feasible set that the model's samples rarely land on (Europa 0.9, the demo store: 0.3-0.7 %
-    of them within 2 m/s of the reference front), but a step from a point near it stays feasible about half the
-    time and moves along it (docs/notes.md "The front walk")."""
+    of them within 2 m/s of the reference front), but a step of 1e-3 of the span from a point near it stays
+    feasible 65-75 % of the time and moves along it (measured there: +0.5 % hypervolume for a third of the
+    distinct solutions per core-minute, so off in the shipped configs; docs/notes.md "The model's cheap edge")."""
     from analysis.metrics import pareto_layers
     layer = pareto_layers(rows[:, _COL["tau_s"]], rows[:, _COL["dv_mps"]], layers)
     return jitter_costates(rows[layer >= 0], bandwidth, n, rng, span)

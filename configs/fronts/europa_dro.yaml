@@ -13,7 +13,7 @@ polish:
 walk:                            # the front walk (lower path only), after the model: `share` of the budget.
   share: 0.0                     # Off: at 0.85 on the demo store, 0.25 gave 50 front points against 15 but
                                  # hypervolume 12,083 against 12,201, best dv 330.2 against 328.6, and 5.8 min
-                                 # against 3.6 (docs/notes.md "The front walk")
+                                 # against 3.6 (docs/notes.md "The model's cheap edge")
   bandwidth: 1.0e-3              # step sd as a fraction of each costate's 1-99 % span over the store
   layers: 3                      # steps start from the first Pareto layers of the candidates so far ...
   iterations: 4                  # ... recomputed this many times over the walk's share
