@@ -37,7 +37,7 @@ def main() -> None:
     args = ap.parse_args()
     cfg = load_campaign_config(args.campaign)
     url, ckpt = cfg.url("training"), cfg.url("models", f"round_{cfg.rounds}.pt")
-    features, alphas, problem = training_data(url, ("act", "us", "dm"), thin=cfg.thin_fraction)
+    features, alphas, _, problem = training_data(url, ("act", "us", "dm"), thin=cfg.thin_fraction)
     training = SolutionStore.open(url).solutions()
     space = costate_space(training)
     fraction = cfg.distinct_fraction

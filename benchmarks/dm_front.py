@@ -8,7 +8,7 @@ at the evaluation's reference point, best dv, and coverage of the evaluation's r
 polished fronts, within its coverage_eps).
 
     .venv/bin/python benchmarks/dm_front.py --campaign configs/campaigns/europa_laptop.yaml \\
-        --variant small --variant w128=small,mlp_width=128 [--samples 8000] [--seeds 3]
+        --variant small --variant w128=small,mlp_width=128 [--samples 8000] [--seeds 3] [--dv-rank R ...]
         [--projection-steps 2] [--save DIR] [--load DIR] [--out results.json]
 
 A variant is NAME[=CONFIG][,key=value...] as in benchmarks/dm_heldout.py. One JSON line per row, then a markdown
@@ -59,6 +59,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3, help="sampling seeds per level (seed, seed + 1, ...): one "
                     "draw's front is noisy (the demo's model at 0.9, 8,000 samples, seeds 0-4: hypervolume "
                     "11,501-12,325, best dv 329.1-337.8)")
+    ap.add_argument("--dv-rank", type=float, action="append", default=None,
+                    help="a dv-rank-conditioned variant is sampled at ranks uniform in [0, R], once per R given "
+                    "(default: its config's sample_dv_rank)")
     ap.add_argument("--save", default=None)
     ap.add_argument("--load", default=None)
     ap.add_argument("--out", default=None)
@@ -72,7 +75,7 @@ def main() -> None:
     fronts = zarr.open_group(eval_url, mode="r").attrs.get("fronts") or {}
     if not fronts:
         sys.exit(f"{eval_url}: no fronts recorded (run the campaign's evaluation first)")
-    features, alphas, _ = training_data(camp.url("training"), TRAINING_SAMPLERS, thin=camp.thin_fraction)
+    features, alphas, dv, _ = training_data(camp.url("training"), TRAINING_SAMPLERS, thin=camp.thin_fraction)
     train_rows = SolutionStore.open(camp.url("training")).solutions()
     space = costate_space(train_rows)
     eps, hv_ref = ev.front.coverage_eps, ev.hypervolume_reference
@@ -93,21 +96,25 @@ def main() -> None:
             model = trainer.load(f"{args.load.rstrip('/')}/{name}.pt", problem=problem.id, device="cpu")
         else:
             model = fit(features, alphas, cfg, alpha_range=problem.alpha_range, problem=problem.id,
-                        feature_names=list(problem.features), progress=None)
+                        feature_names=list(problem.features), progress=None, dv=dv)
         train_s = time.perf_counter() - t0
         if args.save:
             model.save(f"{args.save.rstrip('/')}/{name}.pt")
         print(f"{name}: trained {train_s:.0f} s", file=sys.stderr)
-        for alpha, seed in [(a, args.seed + k) for a in ev.test_alphas for k in range(args.seeds)]:
+        ranks = (args.dv_rank or [None]) if model.config.dv_rank_condition else [None]
+        for alpha, seed, rank in [(a, args.seed + k, q) for a in ev.test_alphas for k in range(args.seeds)
+                                  for q in ranks]:
             x = model.sample(alpha, samples, steps=ev.dm_steps, guidance=0.0, seed=seed,
-                             projection=(model.config.projection_level, args.projection_steps))
+                             projection=(model.config.projection_level, args.projection_steps), dv_rank=rank)
             lam = costates_from_features(problem, x)
             s = search_costates(problem.id, lam, alpha, problem.feasibility_tolerance, args.workers,
                                 progress=None).screened
             ok = s["feasible"]
-            row = front_row(f"variant {name} seed {seed}", s["tau_s"][ok], s["dv_mps"][ok], lam[ok], space,
+            label = f"variant {name}{'' if rank is None else f' rank {rank:g}'} seed {seed}"
+            row = front_row(label, s["tau_s"][ok], s["dv_mps"][ok], lam[ok], space,
                             reference_front(fronts[f"{alpha:g}"]), eps, hv_ref)
-            results.append({"alpha": alpha, **row, "samples": samples, "seed": seed, "train_s": round(train_s, 1)})
+            results.append({"alpha": alpha, **row, "samples": samples, "seed": seed, "dv_rank": rank,
+                            "train_s": round(train_s, 1)})
             print(json.dumps(results[-1]), file=sys.stderr)
     print_results(results, {"alpha": lambda r: f"{r['alpha']:g}", "method": "method", "feasible": "feasible",
                              "distinct": "distinct", "front points": "front_points", "hypervolume": "hypervolume",

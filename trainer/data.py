@@ -19,14 +19,14 @@ _COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 
 def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation: float | None = None,
                   thin: float = 0.0, exclude: np.ndarray | None = None):
-    """(features (n, L), alphas (n,), problem) of the committed solutions in the store at url that training_rows
-    keeps."""
+    """(features (n, L), alphas (n,), dv (n,), problem) of the committed solutions in the store at url that
+    training_rows keeps (dv: the cost a dv-rank-conditioned model ranks them by)."""
     store = SolutionStore.open(url)
     problem = load_problem(store.problem_id)
     rows = training_rows(store.solutions(), samplers, max_violation, thin, exclude)
     if len(rows) == 0:
         raise ValueError(f"store {url}: no solutions from samplers {', '.join(samplers)}")
-    return rows[:, [_COL[f] for f in problem.features]], rows[:, _COL["alpha"]], problem
+    return rows[:, [_COL[f] for f in problem.features]], rows[:, _COL["alpha"]], rows[:, _COL["dv_mps"]], problem
 
 
 def fit_store(url: str, config="small", out: str | None = None, samplers: tuple[str, ...] = ("act",),
@@ -34,10 +34,10 @@ def fit_store(url: str, config="small", out: str | None = None, samplers: tuple[
               warm_start: tuple[str, int] | None = None, exclude: np.ndarray | None = None):
     """Train on a store's solutions, checkpointing to `out` (path or URL) each epoch; (model, summary).
     warm_start (checkpoint, steps): see trainer.train.fit; thin, exclude: see training_data."""
-    features, alphas, problem = training_data(url, tuple(samplers), thin=thin, exclude=exclude)
+    features, alphas, dv, problem = training_data(url, tuple(samplers), thin=thin, exclude=exclude)
     model = fit(features, alphas, config, alpha_range=problem.alpha_range, problem=problem.id,
                 feature_names=list(problem.features), checkpoint=out, resume=resume, progress=progress,
-                epochs=epochs, warm_start=warm_start)
+                epochs=epochs, warm_start=warm_start, dv=dv)
     h = model.history
     return model, {"model": model.save(out) if out else None, "problem": problem.id, "samples": len(features),
                    "dropped_outliers": model.meta["dropped_outliers"], "epochs": len(h["val_loss"]),

@@ -54,7 +54,7 @@ class Diffusion:
                eta: float = 0.0, generator: torch.Generator | None = None, unconditional: bool = False,
                clip: bool = True, clip_denoised: bool = True, trace: dict | None = None,
                projection: tuple[int, int] = (0, 0), temperature: float = 1.0,
-               mix: list[tuple[float, float]] | None = None) -> torch.Tensor:
+               mix: list[tuple[float, float]] | None = None, extra: torch.Tensor | None = None) -> torch.Tensor:
         """Samples (B, L) for conditions alpha (B,): DDPM over all N steps when steps is None or N, else DDIM.
         Noise comes from `generator` on the CPU, so a seed gives the same samples on any device. trace: a dict
         that receives the predicted z0 at every step n (the reverse process, for figures).
@@ -63,12 +63,16 @@ class Diffusion:
         of the ranges thick rewards that precision more than the sampler's last step gives it.
         temperature: the standard deviation of the initial noise z_N (the later steps' noise is not scaled).
         mix [(alpha_i, c_i)]: the conditional noise prediction as sum_i c_i eps(z, n, alpha_i) instead of at alpha
-        (conditions in the units of alpha; see Model.condition_mix)."""
+        (conditions in the units of alpha; see Model.condition_mix). extra (B, k): condition columns beside alpha
+        in every term (Model's dv rank)."""
         dev = next(self.net.parameters()).device
         b = alpha.shape[0]
         alpha = alpha.to(dev)
         terms = [(alpha, 1.0)] if mix is None else [(torch.full((b,), a, dtype=alpha.dtype, device=dev), c)
                                                     for a, c in mix]
+        if extra is not None:
+            extra = extra.to(dev, alpha.dtype)
+            terms = [(torch.cat([a[:, None], extra], dim=1), c) for a, c in terms]
 
         def noise():
             return torch.randn((b, length), generator=generator).to(dev)

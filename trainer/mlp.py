@@ -11,7 +11,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from .unet1d import sinusoidal
+from .unet1d import condition_columns, sinusoidal
 
 
 class Block(nn.Module):
@@ -26,11 +26,11 @@ class Block(nn.Module):
 
 class MLPDenoiser(nn.Module):
     def __init__(self, length: int, width: int = 256, depth: int = 4, class_dims: tuple = (64, 128),
-                 time_dim: int = 64):
+                 time_dim: int = 64, conditions: int = 1):
         super().__init__()
         self.length, self.time_dim = length, time_dim
         self.time_mlp = nn.Sequential(nn.Linear(time_dim, width), nn.SiLU(), nn.Linear(width, width))
-        self.class_mlp = nn.Sequential(nn.Linear(1, class_dims[0]), nn.SiLU(),
+        self.class_mlp = nn.Sequential(nn.Linear(conditions, class_dims[0]), nn.SiLU(),
                                        nn.Linear(class_dims[0], class_dims[1]), nn.SiLU())
         self.null = nn.Parameter(torch.zeros(class_dims[1]))     # the dropped condition, alpha = empty set
         self.class_out = nn.Linear(class_dims[1], width)
@@ -43,7 +43,7 @@ class MLPDenoiser(nn.Module):
         # While sampling every row has the same (n, alpha, drop): embed it once and broadcast (a fifth of a
         # pass's multiply-adds: the embeddings and their columns of the input layer).
         k = 1 if bool((n == n[0]).all() and (alpha == alpha[0]).all() and (drop == drop[0]).all()) else len(n)
-        c = self.class_mlp(alpha[:k, None].float())
+        c = self.class_mlp(condition_columns(alpha)[:k].float())
         c = self.class_out(torch.where(drop[:k, None], self.null.expand_as(c), c))
         t = self.time_mlp(sinusoidal(n[:k], self.time_dim))
         w = self.inp.weight

@@ -134,6 +134,10 @@ class TrainConfig:
     balance_feature: str | None = None  # rows drawn with balance_weights over this feature's bins per level ...
     balance_power: float = 0.0          # ... weight count^-power (0: uniform, the paper) ...
     balance_bins: int = 10              # ... in this many equal-width bins of the level's range
+    dv_rank_condition: bool = False     # condition on each row's dv rank (dv_ranks) beside alpha ...
+    sample_dv_rank: float = 1.0         # ... and sample at ranks uniform in [0, this] (1: the data's own spread)
+    normalization_fence: float = 0.0    # > 0: the bounds no farther than this many 1-99 % spans beyond the 1st
+                                        # and 99th percentiles (Normalizer.fit)
 
 
 def _parse(sec: Section) -> TrainConfig:
@@ -174,7 +178,10 @@ def _parse(sec: Section) -> TrainConfig:
         alpha_interpolation=sec.string("alpha_interpolation", INTERPOLATIONS),
         balance_feature=_optional_name(sec, "balance_feature"),
         balance_power=sec.number("balance_power", 0, 4, default=0.0),
-        balance_bins=sec.integer("balance_bins", 1, 10_000, default=10))
+        balance_bins=sec.integer("balance_bins", 1, 10_000, default=10),
+        dv_rank_condition=sec.boolean("dv_rank_condition", default=False),
+        sample_dv_rank=sec.number("sample_dv_rank", 0, 1, default=1.0),
+        normalization_fence=sec.number("normalization_fence", 0, 100, default=0.0))
     if cfg.projection_level > cfg.diffusion_steps:
         raise sec.fail("projection_level", cfg.projection_level,
                        f"must be at most diffusion_steps = {cfg.diffusion_steps}")
@@ -208,6 +215,25 @@ def balance_weights(values: np.ndarray, alphas: np.ndarray, bins: int, power: fl
     return w
 
 
+def dv_ranks(tau_s: np.ndarray, dv: np.ndarray, alphas: np.ndarray, bins: int) -> np.ndarray:
+    """Each row's rank of dv among the rows of its level in its bin of tau_s (`bins` equal-width bins of the
+    level's range), as (rank + 1/2) / count in (0, 1): 0 the bin's cheapest. Why a condition on it: the front a
+    designer flies is each flight time's cheapest transfers, a few rows per bin that a model of the whole
+    distribution rarely draws at an unseen level; conditioned on the rank, sampling at low ranks asks for them,
+    and ranks uniform in [0, 1] give back the data's own distribution (the rank is uniform in every bin)."""
+    q = np.zeros(len(dv))
+    for level in np.unique(alphas):
+        on = np.flatnonzero(alphas == level)
+        t = tau_s[on]
+        lo, hi = t.min(), t.max()
+        b = np.minimum(((t - lo) / (hi - lo) * bins).astype(int), bins - 1) if hi > lo else np.zeros(len(t), int)
+        for k in np.unique(b):
+            members = on[b == k]
+            order = np.argsort(dv[members], kind="stable")
+            q[members[order]] = (np.arange(len(members)) + 0.5) / len(members)
+    return q
+
+
 def load_config(config: str | dict | TrainConfig) -> TrainConfig:
     """A config name (configs/trainer/<name>.yaml), a path, a TrainConfig, or a mapping of overrides on small."""
     if isinstance(config, TrainConfig):
@@ -236,8 +262,18 @@ class Normalizer:
     upper: np.ndarray
 
     @classmethod
-    def fit(cls, x: np.ndarray, percentile: float, margin: float) -> Normalizer:
+    def fit(cls, x: np.ndarray, percentile: float, margin: float, fence: float = 0.0) -> Normalizer:
+        """Per-feature bounds at the percentile and 100 - percentile, widened by margin of their span; fence > 0:
+        first cut to no farther than fence times the 1-99 % span S beyond the 1st and 99th percentiles. Why the
+        fence: with a few hundred rows the 0.1 percentile is the minimum, and one row far out sets the box
+        (Europa's round 0 with six carried solutions: spans 7-42x wider, the seed rows in a tenth of the box). The
+        demo's training rows lie within 0.18 S of those percentiles, the far carries 6-26 S. Not interquartile
+        ranges: a family holding three quarters of a feature (a balanced test's rows, Europa's direct transfers)
+        makes the IQR that family's own width and fences the others out."""
         lo, hi = np.percentile(x, percentile, axis=0), np.percentile(x, 100 - percentile, axis=0)
+        if fence > 0:
+            p1, p99 = np.percentile(x, [1, 99], axis=0)
+            lo, hi = np.maximum(lo, p1 - fence * (p99 - p1)), np.minimum(hi, p99 + fence * (p99 - p1))
         span = np.where(hi > lo, hi - lo, 1.0)
         return cls(lo - margin * span, hi + margin * span)
 
@@ -252,10 +288,12 @@ class Normalizer:
 
 
 def _net(cfg: TrainConfig, length: int) -> torch.nn.Module:
+    conditions = 2 if cfg.dv_rank_condition else 1
     if cfg.arch == "mlp":
-        return MLPDenoiser(length, cfg.mlp_width, cfg.mlp_depth, cfg.class_embedding_dims, cfg.time_embedding_dim)
+        return MLPDenoiser(length, cfg.mlp_width, cfg.mlp_depth, cfg.class_embedding_dims, cfg.time_embedding_dim,
+                           conditions)
     return UNet1D(length, 1, cfg.encoder_input_dim, cfg.encoder_dims, cfg.class_embedding_dims,
-                  cfg.time_embedding_dim)
+                  cfg.time_embedding_dim, conditions)
 
 
 class Model:
@@ -303,19 +341,25 @@ class Model:
     def sample(self, alpha: float, n: int, steps: int | None = ..., guidance: float | None = None,
                seed: int | None = None, eta: float | None = None, unconditional: bool = False,
                batch: int = 4096, trace: dict | None = None, projection: tuple[int, int] | None = None,
-               progress=None, interpolation: str | None = None) -> np.ndarray:
+               progress=None, interpolation: str | None = None, dv_rank: float | None = None) -> np.ndarray:
         """n samples (n, L) in original units for thrust level alpha; steps: DDIM steps (None: DDPM, all N;
         default: the config's), guidance w (default: the config's); trace: a dict that receives the predicted
         z0 at every diffusion step n, in original units (n <= batch); projection (n_c, K): Tweedie projections
         after the last step (default: the config's projection_level, projection_steps; (0, 0): none);
         progress: a stream for one progress update per batch; interpolation: alpha_interpolation instead of the
-        config's (condition_mix). The n samples are drawn in batches of `batch`, whose activations stay in the
-        CPU's cache (4096: 1.6x faster than 50,000 at once on this machine)."""
+        config's (condition_mix); dv_rank: a model conditioned on the dv rank draws each sample's rank uniform
+        in [0, dv_rank] (default: the config's sample_dv_rank). The n samples are drawn in batches of `batch`,
+        whose activations stay in the CPU's cache (4096: 1.6x faster than 50,000 at once on this machine)."""
         steps = self.config.sample_steps if steps is ... else steps
         if projection is None:
             projection = self.projection()
         guidance = self.config.guidance if guidance is None else guidance
         eta = self.config.eta if eta is None else eta
+        if dv_rank is not None and not self.config.dv_rank_condition:
+            raise ValueError("dv_rank: this model is not conditioned on the dv rank (dv_rank_condition false)")
+        if dv_rank is not None and not 0 <= dv_rank <= 1:
+            raise ValueError(f"dv_rank {dv_rank}: allowed range [0, 1]")
+        top = self.config.sample_dv_rank if dv_rank is None else dv_rank
         gen = torch.Generator().manual_seed(int(seed if seed is not None else torch.seed() % 2**63))
         self.net.eval()
         device = next(self.net.parameters()).device
@@ -325,11 +369,12 @@ class Model:
         def one_batch(b: int, traced: dict | None) -> np.ndarray:
             """b samples in the normaliser's unit box; traced: receives the predicted z0 per step."""
             a = torch.full((b,), float(self.alpha_unit(alpha)), dtype=torch.float32)
+            ranks = top * torch.rand((b, 1), generator=gen) if self.config.dv_rank_condition else None
             steps_z0: dict | None = {} if traced is not None else None
             with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
                 z = self.diffusion.sample(a, self.length, steps, guidance, eta, gen, unconditional, trace=steps_z0,
                                           projection=projection, temperature=self.config.sample_temperature,
-                                          mix=self.condition_mix(alpha, interpolation)).float()
+                                          mix=self.condition_mix(alpha, interpolation), extra=ranks).float()
             if traced is not None:
                 traced.update({k: self.normalizer.from_unit(v.double().numpy()) for k, v in steps_z0.items()})
             return z.cpu().double().numpy()
@@ -418,10 +463,13 @@ def _warm_weights(location: str | Path, net: torch.nn.Module, ema: torch.nn.Modu
 
 def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=None, problem: str | None = None,
         feature_names: list[str] | None = None, checkpoint: str | Path | None = None, resume: bool = False,
-        progress=sys.stderr, epochs: int | None = None, warm_start: tuple[str | Path, int] | None = None) -> Model:
-    """Train on features (n, L) in original units at conditions alphas (n,). warm_start (checkpoint, steps): start
-    from that checkpoint's weights (same architecture) and train `steps` optimiser steps at least instead of
-    min_steps (a retrain on a grown set); the normaliser is refitted to the new features either way."""
+        progress=sys.stderr, epochs: int | None = None, warm_start: tuple[str | Path, int] | None = None,
+        dv: np.ndarray | None = None) -> Model:
+    """Train on features (n, L) in original units at conditions alphas (n,); dv (n,): the rows' cost, needed by
+    a config with dv_rank_condition (ranked within tau_s bins: feature_names must hold tau_s). warm_start
+    (checkpoint, steps): start from that checkpoint's weights (same architecture) and train `steps` optimiser
+    steps at least instead of min_steps (a retrain on a grown set); the normaliser is refitted to the new features
+    either way."""
     cfg = load_config(config)
     features = np.asarray(features, dtype=float)
     alphas = np.asarray(alphas, dtype=float)
@@ -430,12 +478,14 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
                          f"{alphas.shape}")
     if not np.all(np.isfinite(features)) or not np.all(np.isfinite(alphas)):
         raise ValueError("features and alphas must be finite")
+    if cfg.dv_rank_condition and (dv is None or len(dv) != len(features) or "tau_s" not in (feature_names or [])):
+        raise ValueError("dv_rank_condition needs dv (n,) beside the features and a tau_s feature to rank within")
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     device = pick_device(cfg.device)
-    norm = Normalizer.fit(features, cfg.normalization_percentile, cfg.normalization_margin)
+    norm = Normalizer.fit(features, cfg.normalization_percentile, cfg.normalization_margin, cfg.normalization_fence)
     keep = norm.inside(features)
     alpha_range = tuple(alpha_range) if alpha_range is not None else (float(alphas.min()), float(alphas.max()))
     meta = {"problem": problem, "features": feature_names, "dropped_outliers": int((~keep).sum()),
@@ -445,6 +495,10 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     z = torch.tensor(norm.to_unit(features[keep]), dtype=torch.float32)
     a = torch.tensor((alphas[keep] - alpha_range[0]) / (alpha_range[1] - alpha_range[0]
                      if alpha_range[1] > alpha_range[0] else 1.0), dtype=torch.float32)
+    if cfg.dv_rank_condition:
+        tau = features[keep][:, feature_names.index("tau_s")]
+        q = dv_ranks(tau, np.asarray(dv, dtype=float)[keep], alphas[keep], cfg.balance_bins)
+        a = torch.stack([a, torch.tensor(q, dtype=torch.float32)], dim=1)
     perm = rng.permutation(len(z))
     n_val = max(1, round(cfg.validation_fraction * len(z)))
     val, tr = perm[:n_val], perm[n_val:]

@@ -61,14 +61,19 @@ class Attention(nn.Module):
         return x + self.proj(h.reshape(b, c, length))
 
 
+def condition_columns(alpha: torch.Tensor) -> torch.Tensor:
+    """The condition as (B, conditions): alpha (B,) alone, or (B, k) with its extra columns (Model's dv rank)."""
+    return alpha[:, None] if alpha.ndim == 1 else alpha
+
+
 class UNet1D(nn.Module):
     def __init__(self, length: int, channels: int = 1, base: int = 64, dims: tuple = (256, 256, 512),
-                 class_dims: tuple = (128, 256), time_dim: int = 256):
+                 class_dims: tuple = (128, 256), time_dim: int = 256, conditions: int = 1):
         super().__init__()
         self.length, self.time_dim = length, time_dim
         emb = time_dim
         self.time_mlp = nn.Sequential(nn.Linear(time_dim, emb), nn.SiLU(), nn.Linear(emb, emb))
-        self.class_mlp = nn.Sequential(nn.Linear(1, class_dims[0]), nn.SiLU(),
+        self.class_mlp = nn.Sequential(nn.Linear(conditions, class_dims[0]), nn.SiLU(),
                                        nn.Linear(class_dims[0], class_dims[1]), nn.SiLU())
         self.class_out = nn.Linear(class_dims[1], emb)
         self.null = nn.Parameter(torch.zeros(class_dims[1]))     # the dropped condition, alpha = empty set
@@ -89,8 +94,9 @@ class UNet1D(nn.Module):
         self.out = nn.Conv1d(base, channels, 1)
 
     def forward(self, z: torch.Tensor, n: torch.Tensor, alpha: torch.Tensor, drop: torch.Tensor) -> torch.Tensor:
-        """z (B, C, L); n (B,) steps; alpha (B,) normalised condition; drop (B,) bool: use the null condition."""
-        c = self.class_mlp(alpha[:, None].float())
+        """z (B, C, L); n (B,) steps; alpha (B,) normalised condition, or (B, conditions) with more columns beside
+        it; drop (B,) bool: use the null condition."""
+        c = self.class_mlp(condition_columns(alpha).float())
         c = torch.where(drop[:, None], self.null.expand_as(c), c)
         e = self.time_mlp(sinusoidal(n, self.time_dim)) + self.class_out(c)
         x = self.inp(z)

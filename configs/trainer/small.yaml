@@ -40,6 +40,8 @@ balance_bins: 10               # convert at an unseen level ~0.05 %, the longer 
                                # features hold no tau_s: there the rows are drawn as stored)
 normalization_percentile: 0.1  # per-feature bounds at the 0.1 / 99.9 percentiles ...
 normalization_margin: 0.05     # ... widened by 5% of their range; rows outside are dropped (and counted)
+normalization_fence: 1.0       # ... and no farther than one 1-99 % span beyond the 1st / 99th percentiles (a few
+                               # far-out rows set the box otherwise: Normalizer.fit)
 validation_fraction: 0.1       # 9:1 split
 checkpoint_every: 10      # epochs between resumable checkpoints (and the last one)
 checkpoint_min_s: 30      # ... and seconds at least between two (240 rows make one-step epochs: every 10

@@ -7,7 +7,7 @@ import torch
 
 import trainer
 from trainer.mlp import MLPDenoiser
-from trainer.train import balance_weights
+from trainer.train import Normalizer, balance_weights, dv_ranks
 from trainer.unet1d import UNet1D
 from workers.config import ConfigError
 
@@ -456,3 +456,52 @@ def test_balanced_training_samples_a_rare_family_as_often_as_the_common_one():
         trainer.load_config({"balance_power": -1})
     with pytest.raises(ConfigError, match="balance_feature"):
         trainer.load_config({"balance_feature": 3})
+
+
+def test_dv_ranks_order_each_level_and_tau_bin_from_its_cheapest():
+    tau = np.r_[0.0, 0.1, 0.2, 9.0, 9.5, 0.0, 5.0]
+    dv = np.r_[3.0, 1.0, 2.0, 7.0, 5.0, 4.0, 4.0]
+    alphas = np.r_[np.full(5, 0.5), 0.9, 0.9]
+    q = dv_ranks(tau, dv, alphas, 2)
+    np.testing.assert_allclose(q, [5 / 6, 1 / 6, 3 / 6, 3 / 4, 1 / 4, 1 / 2, 1 / 2])
+
+
+def test_a_dv_rank_conditioned_model_samples_the_cheap_rows_at_low_rank():
+    """One level, dv rising with the second feature in every tau_s bin: conditioned on the dv rank, samples at
+    ranks in [0, 0.1] sit at the low end of that feature, ranks in [0, 1] spread like the data. A model without
+    the condition refuses a rank, and a rank outside [0, 1] is refused."""
+    rng = np.random.default_rng(0)
+    n = 2000
+    tau, u = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
+    dv = u + 0.05 * rng.normal(size=n)
+    cfg = {**TINY, "mlp_width": 64, "mlp_depth": 2, "min_steps": 1500, "projection_steps": 0, "threads": 1,
+           "dv_rank_condition": True}
+    model = trainer.fit(np.c_[tau, u], np.full(n, 0.5), cfg, feature_names=["tau_s", "u"], progress=None, dv=dv)
+    low, full = (model.sample(0.5, 2000, seed=0, dv_rank=r)[:, 1] for r in (0.1, 1.0))
+    assert np.mean(low < -0.6) > 0.6 and abs(np.mean(full < -0.6) - 0.2) < 0.08, (np.mean(low < -0.6),
+                                                                                  np.mean(full < -0.6))
+    assert np.ptp(model.sample(0.5, 500, seed=1, dv_rank=0.1)[:, 0]) > 1.5     # every tau_s at a low rank too
+    with pytest.raises(ValueError, match="dv_rank_condition needs dv"):
+        trainer.fit(np.c_[tau, u], np.full(n, 0.5), cfg, feature_names=["tau_s", "u"], progress=None)
+    with pytest.raises(ValueError, match="allowed range"):
+        model.sample(0.5, 10, dv_rank=1.5)
+    plain = trainer.fit(np.c_[tau, u][:100], np.full(100, 0.5), {**TINY, "epochs": 1}, progress=None)
+    with pytest.raises(ValueError, match="not conditioned on the dv rank"):
+        plain.sample(0.5, 10, dv_rank=0.1)
+
+
+def test_the_normalisation_fence_keeps_a_few_far_out_rows_from_setting_the_box():
+    """300 rows in [0, 1] and two at 40: the 0.1 percentile bounds reach past 39 and squeeze the rows into a
+    fortieth of the unit box; fenced at one 1-99 % span the box is the rows' own, and the far ones fall outside
+    it (fit drops them and counts them). A rare family (a tenth of the rows) stays inside."""
+    rng = np.random.default_rng(0)
+    x = np.r_[rng.uniform(0, 1, (300, 2)), np.full((2, 2), 40.0)]
+    plain, fenced = Normalizer.fit(x, 0.1, 0.05), Normalizer.fit(x, 0.1, 0.05, fence=1.0)
+    assert np.all(plain.upper > 30) and np.all(fenced.upper < 2.2)
+    assert fenced.inside(x).sum() == 300 and plain.inside(x).sum() == 302
+    rare = np.where(rng.random(300) < 0.1, 1.0, -1.0) + 0.02 * rng.normal(size=300)
+    assert Normalizer.fit(rare[:, None], 0.1, 0.05, fence=1.0).inside(rare[:, None]).all()
+    model = trainer.fit(x, np.full(len(x), 0.5), {**TINY, "epochs": 1, "normalization_fence": 1.0}, progress=None)
+    assert model.meta["dropped_outliers"] == 2
+    with pytest.raises(ConfigError, match="normalization_fence"):
+        trainer.load_config({"normalization_fence": -1})
