@@ -195,6 +195,16 @@ def _optional_name(sec: Section, key: str) -> str | None:
     return v
 
 
+def level_bins(values: np.ndarray, alphas: np.ndarray, bins: int):
+    """Per level: (its row indices, each row's bin among `bins` equal-width bins of the level's range of values)."""
+    for level in np.unique(alphas):
+        on = np.flatnonzero(alphas == level)
+        v = values[on]
+        lo, hi = v.min(), v.max()
+        yield on, (np.minimum(((v - lo) / (hi - lo) * bins).astype(int), bins - 1) if hi > lo
+                   else np.zeros(len(v), int))
+
+
 def balance_weights(values: np.ndarray, alphas: np.ndarray, bins: int, power: float) -> np.ndarray:
     """Per-row draw weights that flatten each level's distribution of one feature: within a level, rows fall in
     `bins` equal-width bins of that level's range and weigh count^-power (0: all 1), scaled so that every level
@@ -204,11 +214,7 @@ def balance_weights(values: np.ndarray, alphas: np.ndarray, bins: int, power: fl
     w = np.ones(len(values))
     if power == 0:
         return w
-    for level in np.unique(alphas):
-        on = np.flatnonzero(alphas == level)
-        v = values[on]
-        lo, hi = v.min(), v.max()
-        b = np.minimum(((v - lo) / (hi - lo) * bins).astype(int), bins - 1) if hi > lo else np.zeros(len(v), int)
+    for on, b in level_bins(values, alphas, bins):
         counts = np.bincount(b, minlength=bins)
         wl = counts[b].astype(float) ** -power
         w[on] = wl * len(on) / wl.sum()
@@ -222,11 +228,7 @@ def dv_ranks(tau_s: np.ndarray, dv: np.ndarray, alphas: np.ndarray, bins: int) -
     distribution rarely draws at an unseen level; conditioned on the rank, sampling at low ranks asks for them,
     and ranks uniform in [0, 1] give back the data's own distribution (the rank is uniform in every bin)."""
     q = np.zeros(len(dv))
-    for level in np.unique(alphas):
-        on = np.flatnonzero(alphas == level)
-        t = tau_s[on]
-        lo, hi = t.min(), t.max()
-        b = np.minimum(((t - lo) / (hi - lo) * bins).astype(int), bins - 1) if hi > lo else np.zeros(len(t), int)
+    for on, b in level_bins(tau_s, alphas, bins):
         for k in np.unique(b):
             members = on[b == k]
             order = np.argsort(dv[members], kind="stable")
