@@ -3,7 +3,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup demo test bench browser
+.PHONY: setup demo test lint bench browser
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -28,8 +28,12 @@ browser:
 # Two pytest processes, each test file whole in one (its module fixtures built once), each with its own local Ray
 # (workers at niceness 0: tests/conftest.py): from a fresh clone on 2 cores 762-868 s (2026-12-21); one process took
 # 1,316 s and three 1,161 s (the suite waits on process and actor start-ups, and its CPU is the 2 cores).
-test: setup browser
+test: lint browser
 	$(PY) -m pytest -q -n 2 --dist loadfile
+
+# The layer contracts of pyproject.toml ([tool.importlinter]; docs/architecture.md).
+lint: setup
+	$(VENV)/bin/lint-imports --no-cache
 
 bench: setup
 	$(PY) benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000 --scalar

@@ -10,9 +10,8 @@ from pathlib import Path
 import numpy as np
 import zarr
 
-from store.zarr_store import SAMPLERS, SolutionStore
-
-from .evaluation import BAT, SOL
+from core.records import BAT, SAMPLERS, SOL
+from store.zarr_store import SolutionStore
 
 
 def _rounds(stages: dict) -> list[int]:

@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import zarr
 
+from core.metrics import pareto_mask
+from core.records import BAT, BATCH_COLUMNS, SAMPLERS, SOL, SOLUTION_COLUMNS
 from store.check import solution_groups
-from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore, StoreError
-
-from .evaluation import BAT, SOL
-from .metrics import pareto_mask
+from store.errors import StoreError
+from store.zarr_store import SolutionStore
 
 RECENT_S = 300.0                      # the window of "solutions per minute over the last minutes"
 POINTS_PER_LEVEL = 3000               # scatter points sent per level (the Pareto front is computed on all)
@@ -229,7 +229,7 @@ def training(view: StoreView, extra_models: tuple[str, ...] = (), old: dict | No
 
 
 def _history_from_checkpoint(location: str) -> dict | None:
-    from trainer.train import read_checkpoint          # loads torch: only for checkpoints without a history file
+    from trainer.train import read_checkpoint  # loads torch: only for checkpoints without a history file
     state = read_checkpoint(location)
     if state is None:
         return None
@@ -260,7 +260,7 @@ def evaluation(view: StoreView) -> dict | None:
         url = f"{view.url}/evaluation"
     else:
         return None
-    from cluster.evaluation import evaluation_tables
+    from .evaluation import evaluation_tables
     return evaluation_tables(url)
 
 

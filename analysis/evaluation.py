@@ -11,14 +11,21 @@ solution."""
 from __future__ import annotations
 
 import numpy as np
+import zarr
 
-from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore
+from core.metrics import (
+    binomial_interval,
+    costate_space,
+    distinct_mask,
+    front_coverage,
+    hypervolume,
+    novel_distinct_mask,
+    novel_mask,
+    pareto_mask,
+)
+from core.records import BAT, SAMPLERS, SOL
+from store.zarr_store import SolutionStore
 
-from .metrics import (binomial_interval, distinct_mask, front_coverage, hypervolume, novel_distinct_mask, novel_mask,
-                      pareto_mask)
-
-SOL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
-BAT = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 LAM = [SOL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3")]
 
 
@@ -51,23 +58,6 @@ def dm_setting(label: str) -> tuple[float, str | None, int | None, float]:
 def dm_walk_share(label: str) -> float:
     """The share of a DM row's budget that its front walk takes (dm_label; 0: none)."""
     return next((float(p[4:]) for p in label.split("_")[1:] if p.startswith("walk")), 0.0)
-
-
-def costate_space(training: np.ndarray) -> tuple[list[int], np.ndarray]:
-    """Columns of the costates that vary in the training set, and their ranges (1st-99th percentile span)."""
-    lam = training[:, LAM]
-    free = [c for c, j in zip(LAM, range(6)) if np.ptp(lam[:, j]) > 0]
-    x = training[:, free]
-    return free, np.percentile(x, 99, axis=0) - np.percentile(x, 1, axis=0)
-
-
-def costate_span(rows: np.ndarray) -> np.ndarray:
-    """costate_space's ranges as one span per initial costate lambda0 (7,), 0 where fixed: the front walk's step
-    scale."""
-    free, ranges = costate_space(rows)
-    span = np.zeros(len(LAM) + 1)
-    span[[LAM.index(c) for c in free]] = ranges
-    return span
 
 
 def novel_distinct_count(lam: np.ndarray, training: np.ndarray, space: tuple[list[int], np.ndarray],
@@ -149,3 +139,68 @@ def level_rows(store: SolutionStore, alpha: float) -> tuple[np.ndarray, np.ndarr
 
 def sampler_of(batches: np.ndarray) -> str | None:
     return SAMPLERS[int(batches[0, BAT["sampler"]])] if len(batches) else None
+
+
+def method_labels(methods, dm_guidance, dm_interpolation=(None,), dm_projection=(None,),
+                  dm_separation=(0.0,), dm_walk=(0.0,)) -> list[str]:
+    """Store group names of the methods in config order (the DM once per guidance w, alpha_interpolation,
+    projection count, separation and front-walk share)."""
+    out = []
+    for m in methods:
+        out += ([dm_label(w, ip, k, s, f) for w in dm_guidance for ip in dm_interpolation for k in dm_projection
+                 for s in dm_separation for f in dm_walk] if m == "dm" else [m])
+    return out
+
+
+def training_cost_s(training_store: str, model: str) -> tuple[float, float]:
+    """(core-seconds that generated the training store, seconds that trained the model)."""
+    from trainer.history import read_history
+    gen = float(SolutionStore.open(training_store).batches()[:, BAT["cpu_s"]].sum())
+    state = read_history(model)
+    if state is None:                     # a checkpoint written before histories were kept beside it
+        from trainer.train import read_checkpoint
+        state = read_checkpoint(model)
+    train = float(sum(state["history"]["epoch_s"])) if state else 0.0
+    return gen, train
+
+
+def evaluation_tables(url: str) -> dict:
+    """Per test level, the metrics of every method in the evaluation store at url."""
+    group = zarr.open_group(url, mode="r")
+    cfg = group.attrs["config"]
+    training = SolutionStore.open(cfg["training_store"]).solutions()
+    gen_s, train_s = training_cost_s(cfg["training_store"], cfg["model"])
+    share = (gen_s + train_s) / cfg["amortize_levels"]
+    out = {"training": {"solutions": len(training), "levels": sorted({round(float(a), 9) for a in training[:, 0]}),
+                        "generation_core_min": gen_s / 60, "training_min": train_s / 60,
+                        "amortize_levels": cfg["amortize_levels"], "jitter_bandwidth": group.attrs.get(
+                            "jitter_bandwidth")},
+           "levels": {}}
+    space = costate_space(training)
+    for alpha in cfg["test_alphas"]:
+        out["levels"][f"{alpha:g}"] = {}
+    for label in method_labels(cfg["methods"], cfg["dm_guidance"], cfg.get("dm_interpolation") or (None,),
+                               cfg.get("dm_projection_steps") or (None,), separations(cfg.get("dm_separation")),
+                               cfg.get("dm_walk_share") or (0.0,)):
+        if label not in group["methods"]:
+            continue
+        store = SolutionStore.open(f"{url.rstrip('/')}/methods/{label}")
+        # the model pays for data and training; the baselines that reuse stored solutions pay for the data
+        amortized = share if label.startswith("dm") else (gen_s / cfg["amortize_levels"] if label != "act" else 0.0)
+        for alpha in cfg["test_alphas"]:
+            rows, batches, sampling = level_rows(store, alpha)
+            if len(batches):
+                out["levels"][f"{alpha:g}"][label] = method_metrics(
+                    rows, batches, sampling, training, space, cfg["distinct_fraction"],
+                    tuple(cfg["hypervolume_reference"]), amortized)
+    for key, level in group.attrs.get("fronts", {}).items():
+        ref = reference_front(level)
+        out.setdefault("reference_fronts", {})[key] = {"points": len(ref[0]), "tau_s": ref[0].tolist(),
+                                                       "dv_mps": ref[1].tolist()}
+        out.setdefault("fronts", {})[key] = {label: {"tau_s": f["tau_s"], "dv_mps": f["dv_mps"]}
+                                             for label, f in level.items()}
+        eps = tuple(cfg["front"]["coverage_eps"])
+        for label, front in level.items():
+            if label in out["levels"].get(key, {}):
+                out["levels"][key][label] |= front_metrics(front, ref, eps, tuple(cfg["hypervolume_reference"]))
+    return out

@@ -10,13 +10,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from analysis.metrics import pareto_mask
-from store.solution_csv import HEADER
+from core.metrics import pareto_mask
+from core.records import HDR
 from workers import cr3bp
 from workers.propagator import CoastFlow, OptimalFlow
 from workers.scenario import Scenario
-
-COL = {name: i for i, name in enumerate(HEADER)}
 
 
 def plot_transfer(scenario: Scenario, alpha: float, row: np.ndarray, path: str | Path) -> Path:
@@ -24,8 +22,8 @@ def plot_transfer(scenario: Scenario, alpha: float, row: np.ndarray, path: str |
     green, the initial and target orbits and the secondary body."""
     fig, ax = plt.subplots(figsize=(9, 7))
     draw_transfer(ax, scenario, alpha, row)
-    ax.set_title(f"{scenario.problem.id}, alpha = {alpha:g}: dv = {row[COL['dv_mps']]:.1f} m/s, "
-                 f"tau_s = {row[COL['tau_s']]:.2f} TU, tau_f = {row[COL['tau_f']]:.2f} TU")
+    ax.set_title(f"{scenario.problem.id}, alpha = {alpha:g}: dv = {row[HDR['dv_mps']]:.1f} m/s, "
+                 f"tau_s = {row[HDR['tau_s']]:.2f} TU, tau_f = {row[HDR['tau_f']]:.2f} TU")
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)   # outside: clear of the inset
     return _save(fig, path)
 
@@ -34,13 +32,13 @@ def draw_transfer(ax, scenario: Scenario, alpha: float, row: np.ndarray) -> None
     """One solution row's transfer on ax (plot_transfer's picture, no title or legend); a small target orbit
     (the halo) gets a zoomed inset."""
     p = scenario.problem
-    lam0 = row[COL["lr1"]:COL["lm"] + 1]
-    tau_s, tau_f = row[COL["tau_s"]], row[COL["tau_f"]]
+    lam0 = row[HDR["lr1"]:HDR["lm"] + 1]
+    tau_s, tau_f = row[HDR["tau_s"]], row[HDR["tau_f"]]
     arc = OptimalFlow(p).propagate(scenario.initial_full_state(lam0), tau_s, p.tmax(alpha))
     t = np.linspace(0.0, arc.t_end, 4000)
     y = arc(t)
     thrust = cr3bp.switching_function(y, p.c) > 0
-    terminal = row[COL["rf1"]:COL["vf3"] + 1]
+    terminal = row[HDR["rf1"]:HDR["vf3"] + 1]
     coast = CoastFlow(p.mu).dense(terminal, tau_f)(np.linspace(0, tau_f, 400))
     if scenario.initial_orbit is not None:
         s, _ = scenario.initial_orbit.sample(600)
@@ -85,7 +83,7 @@ def draw_transfer(ax, scenario: Scenario, alpha: float, row: np.ndarray) -> None
 
 
 def plot_dv_tau(rows: np.ndarray, title: str, path: str | Path) -> Path:
-    tof, dv = rows[:, COL["tau_s"]], rows[:, COL["dv_mps"]]
+    tof, dv = rows[:, HDR["tau_s"]], rows[:, HDR["dv_mps"]]
     front = pareto_mask(tof, dv)
     fig, ax = plt.subplots(figsize=(7, 5))
     ax.scatter(tof, dv, s=10, alpha=0.6, label=f"feasible ({len(rows)})")
@@ -105,8 +103,8 @@ def plot_samplers(groups: dict, title: str, path: str | Path) -> Path:
     direction)."""
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
     for label, rows in groups.items():
-        a1.scatter(rows[:, COL["tau_s"]], rows[:, COL["dv_mps"]], s=8, alpha=0.6, label=f"{label} ({len(rows)})")
-        a2.scatter(rows[:, COL["lv1"]], rows[:, COL["lv2"]], s=8, alpha=0.6, label=f"{label} ({len(rows)})")
+        a1.scatter(rows[:, HDR["tau_s"]], rows[:, HDR["dv_mps"]], s=8, alpha=0.6, label=f"{label} ({len(rows)})")
+        a2.scatter(rows[:, HDR["lv1"]], rows[:, HDR["lv2"]], s=8, alpha=0.6, label=f"{label} ({len(rows)})")
     a1.set_xlabel("shooting time tau_s [TU]")
     a1.set_ylabel("dv [m/s]")
     a2.set_xlabel("lambda_v1(0)")
@@ -154,21 +152,21 @@ def plot_front(scenario: Scenario, alpha: float, candidates: np.ndarray, front: 
     fig = plt.figure(figsize=(16, 10))
     grid = fig.add_gridspec(2, 3, height_ratios=[1, 1.15])
     ax = fig.add_subplot(grid[0, :2])
-    ax.scatter(candidates[:, COL["tau_s"]], candidates[:, COL["dv_mps"]], s=5, color="0.7",
+    ax.scatter(candidates[:, HDR["tau_s"]], candidates[:, HDR["dv_mps"]], s=5, color="0.7",
                label=f"candidates ({len(candidates)})")
     f = np.flatnonzero(on_tau)
-    ax.plot(front[f, COL["tau_s"]], front[f, COL["dv_mps"]], "-", color="tab:red", lw=1,
+    ax.plot(front[f, HDR["tau_s"]], front[f, HDR["dv_mps"]], "-", color="tab:red", lw=1,
             label=f"Pareto front ({len(f)})")
-    ax.scatter(front[f, COL["tau_s"]], front[f, COL["dv_mps"]], s=22, facecolors=np.where(
+    ax.scatter(front[f, HDR["tau_s"]], front[f, HDR["dv_mps"]], s=22, facecolors=np.where(
         optimal[f, None], np.array([[0.84, 0.15, 0.16, 1.0]]), np.array([[1.0, 1.0, 1.0, 1.0]])),
         edgecolors="tab:red", zorder=3, label=f"front, locally mass-optimal at its tau_s: {int(optimal[f].sum())}")
     colours = {"cheapest": "tab:green", "knee": "tab:purple", "fastest": "tab:orange"}
     for name, i in marks.items():
-        ax.annotate(f"{name}: {front[i, COL['dv_mps']]:.1f} m/s, {front[i, COL['tau_s']]:.1f} TU",
-                    (front[i, COL["tau_s"]], front[i, COL["dv_mps"]]), xytext=(12, 12), textcoords="offset points",
+        ax.annotate(f"{name}: {front[i, HDR['dv_mps']]:.1f} m/s, {front[i, HDR['tau_s']]:.1f} TU",
+                    (front[i, HDR["tau_s"]], front[i, HDR["dv_mps"]]), xytext=(12, 12), textcoords="offset points",
                     color=colours[name], fontsize=9, arrowprops={"arrowstyle": "->", "color": colours[name]})
     # zoomed to the front and the cheaper 95 % of the candidates (a few very costly ones would flatten it)
-    dv_all = np.r_[front[f, COL["dv_mps"]], np.percentile(candidates[:, COL["dv_mps"]], 95) if len(candidates)
+    dv_all = np.r_[front[f, HDR["dv_mps"]], np.percentile(candidates[:, HDR["dv_mps"]], 95) if len(candidates)
                    else []]
     lo, hi = dv_all.min(), dv_all.max()
     ax.set_ylim(lo - 0.08 * (hi - lo + 1), hi + 0.08 * (hi - lo + 1))
@@ -181,15 +179,15 @@ def plot_front(scenario: Scenario, alpha: float, candidates: np.ndarray, front: 
     if tof is not None:
         g = np.flatnonzero(on_tof)
         g = g[np.argsort(tof[g])]
-        side.plot(tof[g], front[g, COL["dv_mps"]], "o-", color="tab:blue", ms=4, label=f"front ({len(g)})")
+        side.plot(tof[g], front[g, HDR["dv_mps"]], "o-", color="tab:blue", ms=4, label=f"front ({len(g)})")
         side.set_xlabel("time of flight tau_s + tau_f [TU]")
         side.set_ylabel("dv [m/s]")
         side.set_title("dv against time of flight (final coast on the manifold included)", fontsize=9)
         side.grid(alpha=0.3)
         side.legend(fontsize=8)
     else:
-        m = front[f, COL["m_f"]]
-        side.plot(front[f, COL["tau_s"]] * p.tu_s / 86400, m, "o-", color="tab:red", ms=4)
+        m = front[f, HDR["m_f"]]
+        side.plot(front[f, HDR["tau_s"]] * p.tu_s / 86400, m, "o-", color="tab:red", ms=4)
         side.set_xlabel("shooting time [days]")
         side.set_ylabel("final mass [kg]")
         side.set_title("the front's final mass", fontsize=9)
@@ -197,8 +195,8 @@ def plot_front(scenario: Scenario, alpha: float, candidates: np.ndarray, front: 
     for k, (name, i) in enumerate(marks.items()):
         tax = fig.add_subplot(grid[1, k])
         draw_transfer(tax, scenario, alpha, front[i])
-        tax.set_title(f"{name}: dv {front[i, COL['dv_mps']]:.1f} m/s, tau_s {front[i, COL['tau_s']]:.1f} TU, "
-                      f"m_f {front[i, COL['m_f']]:.0f} kg", color=colours[name], fontsize=9)
+        tax.set_title(f"{name}: dv {front[i, HDR['dv_mps']]:.1f} m/s, tau_s {front[i, HDR['tau_s']]:.1f} TU, "
+                      f"m_f {front[i, HDR['m_f']]:.0f} kg", color=colours[name], fontsize=9)
         if k == 0:
             tax.legend(fontsize=7, loc="lower left")
     return _save(fig, path)

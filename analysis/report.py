@@ -14,10 +14,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 import zarr
 
+from core.metrics import pareto_mask, rate_ratio_interval
+from core.records import SOL
 from store.zarr_store import SolutionStore
 
-from .evaluation import SOL, dm_setting, separations
-from .metrics import pareto_mask, rate_ratio_interval
+from .evaluation import dm_setting, separations
 from .plots import _save, plot_loss, plot_transfer
 
 COLUMNS = (("initializations", "initializations", "{:d}"), ("local_over_global_pct", "local/global [%]", "{:.3g}"),
@@ -122,7 +123,7 @@ def comparisons(table: dict) -> dict:
 
 
 def write_report(url: str, out: str | Path) -> Path:
-    from cluster.evaluation import evaluation_tables
+    from .evaluation import evaluation_tables
     group = zarr.open_group(url, mode="r")
     if group.attrs.get("kind") != "evaluation":
         raise ValueError(f"store {url}: not a lowthrust evaluation store")

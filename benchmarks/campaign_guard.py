@@ -16,12 +16,12 @@ import time
 
 import numpy as np
 
-from analysis.evaluation import SOL
-from store.zarr_store import SAMPLERS, SolutionStore
+from core.problem import load_problem
+from core.records import SAMPLERS, SOL
+from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
 from trainer.rows import thin_model_rows
 from trainer.train import fit
-from workers.problem import load_problem
 from workers.scenario import scenario_for
 from workers.screening import Screener
 

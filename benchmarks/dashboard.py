@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore
+from core.records import BAT, BATCH_COLUMNS, SOL, SOLUTION_COLUMNS
+from store.zarr_store import SolutionStore
 
 PAGE = ["/", "/static/plotly.min.js", "/api/meta", "/api/levels", "/api/workers", "/api/training",
         "/api/evaluation", "/api/campaign", "/api/scatter?table=(root)", "/api/costates?table=(root)"]
@@ -30,25 +31,23 @@ def make_store(url: str, solutions: int, batches: int, seed: int = 0) -> None:
     """Solution-like rows written as one block (the committed counts set once, as after a long run)."""
     rng = np.random.default_rng(seed)
     store = SolutionStore.create_or_open(url, "europa_dro", 1, {"benchmark": True})
-    col = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
     per = solutions // batches
     alphas = np.round(np.linspace(0.1, 1.0, 10), 9)
     b = np.zeros((batches, len(BATCH_COLUMNS)))
-    bc = {n: i for i, n in enumerate(BATCH_COLUMNS)}
-    b[:, bc["alpha"]] = alphas[np.arange(batches) % len(alphas)]
-    b[:, bc["batch"]] = np.arange(batches) // len(alphas)
-    b[:, bc["samples"]] = 100 * per
-    b[:, bc["passed"]] = b[:, bc["feasible"]] = per
-    b[:, bc["cpu_s"]] = b[:, bc["wall_s"]] = rng.uniform(20, 40, batches)
-    b[:, bc["worker"]] = np.arange(batches) % 2
+    b[:, BAT["alpha"]] = alphas[np.arange(batches) % len(alphas)]
+    b[:, BAT["batch"]] = np.arange(batches) // len(alphas)
+    b[:, BAT["samples"]] = 100 * per
+    b[:, BAT["passed"]] = b[:, BAT["feasible"]] = per
+    b[:, BAT["cpu_s"]] = b[:, BAT["wall_s"]] = rng.uniform(20, 40, batches)
+    b[:, BAT["worker"]] = np.arange(batches) % 2
     rows = np.zeros((per * batches, len(SOLUTION_COLUMNS)))
-    rows[:, col["alpha"]] = np.repeat(b[:, bc["alpha"]], per)
-    rows[:, col["batch"]] = np.repeat(b[:, bc["batch"]], per)
+    rows[:, SOL["alpha"]] = np.repeat(b[:, BAT["alpha"]], per)
+    rows[:, SOL["batch"]] = np.repeat(b[:, BAT["batch"]], per)
     for name in ("lr1", "lr2", "lv1", "lv2"):
-        rows[:, col[name]] = rng.normal(0, 0.2, len(rows))
-    rows[:, col["lm"]] = -1.0
-    rows[:, col["tau_s"]] = rng.uniform(30, 70, len(rows)) / rows[:, col["alpha"]]
-    rows[:, col["dv_mps"]] = 330 + 50 * rng.random(len(rows))
+        rows[:, SOL[name]] = rng.normal(0, 0.2, len(rows))
+    rows[:, SOL["lm"]] = -1.0
+    rows[:, SOL["tau_s"]] = rng.uniform(30, 70, len(rows)) / rows[:, SOL["alpha"]]
+    rows[:, SOL["dv_mps"]] = 330 + 50 * rng.random(len(rows))
     store.table("solutions").append(rows)
     store.table("batches").append(b)
     store.group.attrs["committed"] = {"solutions": len(rows), "batches": batches}

@@ -17,9 +17,10 @@ import time
 
 import numpy as np
 
-from analysis.evaluation import costate_space, novel_distinct_count
+from analysis.evaluation import novel_distinct_count
 from cluster.campaign_config import load_campaign_config
 from cluster.local_search import search_costates
+from core.metrics import costate_space
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features, training_data
 from trainer.train import fit, load

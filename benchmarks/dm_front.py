@@ -23,18 +23,19 @@ import time
 
 import numpy as np
 import zarr
+from dm_heldout import print_results, variant_config  # benchmarks/ is on sys.path when run as a script
 
 import trainer
-from analysis.evaluation import SOL, costate_space, reference_front
-from analysis.metrics import distinct_mask, front_coverage, hypervolume, pareto_mask
-from dm_heldout import print_results, variant_config   # benchmarks/ is on sys.path when run as a script
+from analysis.evaluation import reference_front
 from cluster.campaign import TRAINING_SAMPLERS
 from cluster.campaign_config import load_campaign_config
 from cluster.local_search import search_costates
+from core.metrics import costate_space, distinct_mask, front_coverage, hypervolume, pareto_mask
+from core.problem import load_problem
+from core.records import SOL
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features, training_data
 from trainer.train import fit
-from workers.problem import load_problem
 
 
 def front_row(label: str, tau: np.ndarray, dv: np.ndarray, lam: np.ndarray, space, reference, eps, hv_ref) -> dict:

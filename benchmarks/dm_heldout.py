@@ -29,14 +29,14 @@ import numpy as np
 import yaml
 
 import trainer
-from analysis.evaluation import SOL, costate_space
-from analysis.metrics import distinct_mask, novel_mask
 from cluster.local_search import search_costates
+from core.config import read_yaml
+from core.metrics import costate_space, distinct_mask, novel_mask
+from core.problem import load_problem
+from core.records import SOL
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
 from trainer.train import CONFIG_DIR, INTERPOLATIONS, PRECISIONS, Model, fit
-from workers.config import read_yaml
-from workers.problem import load_problem
 from workers.warm_starts import jitter_costates, neighbour_pool, reuse_costates
 
 

@@ -19,11 +19,11 @@ import time
 import torch
 
 import trainer
-from analysis.metrics import binomial_interval
 from cluster.local_search import search_costates
+from core.metrics import binomial_interval
+from core.problem import load_problem
 from trainer.data import costates_from_features
 from trainer.train import INTERPOLATIONS
-from workers.problem import load_problem
 
 
 def main() -> None:

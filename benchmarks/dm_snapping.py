@@ -16,12 +16,12 @@ import json
 import numpy as np
 import torch
 
-from analysis.evaluation import SOL
 from cluster.local_search import feasible_at
+from core.problem import load_problem
+from core.records import SOL
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
 from trainer.train import load
-from workers.problem import load_problem
 from workers.warm_starts import neighbour_levels
 
 

@@ -20,9 +20,8 @@ import ray
 from analysis.plots import plot_samplers
 from cluster.job import prepare
 from cluster.pipeline import run_pipeline
-from store.zarr_store import SOLUTION_COLUMNS, SolutionStore
-
-_COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
+from core.records import SOL
+from store.zarr_store import SolutionStore
 
 
 def run(config: str, store: str) -> tuple[dict, np.ndarray]:
@@ -31,7 +30,7 @@ def run(config: str, store: str) -> tuple[dict, np.ndarray]:
     rows = SolutionStore.open(store).solutions()
     levels = {}
     for lv in summary["levels"]:
-        dv = rows[np.isclose(rows[:, _COL["alpha"]], lv["alpha"]), _COL["dv_mps"]]
+        dv = rows[np.isclose(rows[:, SOL["alpha"]], lv["alpha"]), SOL["dv_mps"]]
         levels[lv["alpha"]] = {"samples": lv["samples"], "solutions": lv["solutions"],
                                "yield_pct": round(100 * lv["solutions"] / lv["samples"], 3),
                                "dv_mean_mps": round(float(dv.mean()), 1) if len(dv) else None}
@@ -60,7 +59,7 @@ def main() -> None:
         if act["solutions_per_min"] else None
     if args.plots:
         rows = {"act": act_rows, "dm": dm_rows}
-        out["plots"] = [str(plot_samplers({k.upper(): r[np.isclose(r[:, _COL["alpha"]], a)] for k, r in rows.items()},
+        out["plots"] = [str(plot_samplers({k.upper(): r[np.isclose(r[:, SOL["alpha"]], a)] for k, r in rows.items()},
                                           f"unseen alpha = {a:g}", Path(args.plots) / f"dm_vs_act_alpha_{a:g}.png"))
                         for a in act["levels"]]
     print(json.dumps(out))

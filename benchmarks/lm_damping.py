@@ -17,8 +17,8 @@ import time
 import numpy as np
 
 import workers.local_solve as local_solve
-from analysis.evaluation import LAM, costate_space
-from analysis.metrics import distinct_mask
+from core.metrics import costate_space, distinct_mask
+from core.records import LAM
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
 from trainer.train import load

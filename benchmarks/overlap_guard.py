@@ -15,14 +15,13 @@ import time
 
 import numpy as np
 
-from analysis.evaluation import SOL
 from cluster.local_search import feasible_at
-from store.zarr_store import SAMPLERS, SolutionStore
+from core.problem import load_problem
+from core.records import LAM, SAMPLERS, SOL
+from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
 from trainer.rows import neighbour_screenings, thin_model_rows
 from trainer.train import fit
-from workers.problem import load_problem
-from workers.warm_starts import LAM
 
 
 def main() -> None:

@@ -17,15 +17,14 @@ import dataclasses
 import json
 import time
 
-import numpy as np
 import torch
 
 import trainer
-from analysis.metrics import binomial_interval
 from cluster.local_search import feasible_at
+from core.metrics import binomial_interval
+from core.problem import load_problem
 from trainer.data import costates_from_features
 from trainer.train import INTERPOLATIONS, Model, native_bfloat16
-from workers.problem import load_problem
 
 N = 50_000
 

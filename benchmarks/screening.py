@@ -31,8 +31,8 @@ import time
 import heyoka as hy
 import numpy as np
 
+from core.problem import load_problem
 from workers.batch_flow import BatchFlow
-from workers.problem import load_problem
 from workers.propagator import STATE_NAMES, initial_throttles, optimal_rhs_exprs
 from workers.samplers import draw
 from workers.scenario import build_scenario, scenario_for
@@ -166,7 +166,7 @@ def main() -> None:
     if args.sampler == "dm":
         if args.model is None:
             ap.error("--sampler dm needs --model CHECKPOINT")
-        import trainer                                   # torch only for the model's samples
+        import trainer  # torch only for the model's samples
         from trainer.data import costates_from_features
         model = trainer.load(args.model, problem=args.problem, device="cpu")
         lam = costates_from_features(sc.problem, model.sample(args.alpha, args.samples, seed=args.seed))

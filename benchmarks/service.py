@@ -24,10 +24,10 @@ import ray
 
 from cluster.pipeline import _actors, run_pipeline
 from cluster.run_config import load_run_config
+from core.problem import load_problem
+from core.records import BAT, BATCH_COLUMNS, SOLUTION_COLUMNS
 from store.writer import StoreWriter
-from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS
 from workers.actor import BatchSpec, batch_seed, run_batch
-from workers.problem import load_problem
 from workers.scenario import scenario_for
 from workers.search import Searcher
 
@@ -46,14 +46,13 @@ def commit_cost(url: str, problem, commits: int) -> dict:
     time.sleep(5.0)
     idle = (cpu_s(pid) - c0) / (time.perf_counter() - t0)           # Ray's own threads in the actor
     out = {"writer_idle_cpu_share": round(idle, 4)}
-    col = {n: i for i, n in enumerate(BATCH_COLUMNS)}
     for k in (0, 1):
         c0, t0 = cpu_s(pid), time.perf_counter()
         for i in range(commits):
             rows = np.zeros((k, len(SOLUTION_COLUMNS)))
             rows[:, SOLUTION_COLUMNS.index("alpha")], rows[:, SOLUTION_COLUMNS.index("batch")] = 1.0, k * commits + i
             batch = np.zeros(len(BATCH_COLUMNS))
-            batch[[col["alpha"], col["batch"], col["samples"], col["feasible"]]] = (1.0, k * commits + i, 500, k)
+            batch[[BAT["alpha"], BAT["batch"], BAT["samples"], BAT["feasible"]]] = (1.0, k * commits + i, 500, k)
             ray.get(writer.commit.remote(rows, batch))
         wall = time.perf_counter() - t0
         out[f"commit_{k}_rows_cpu_ms"] = round((cpu_s(pid) - c0 - idle * wall) / commits * 1e3, 1)

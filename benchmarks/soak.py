@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from store.zarr_store import BATCH_COLUMNS, SolutionStore
+from core.records import BAT
+from store.zarr_store import SolutionStore
 
-B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 ROLES = {"StoreWriter": "writer", "SearchWorker": "worker"}
 
 
@@ -94,8 +94,8 @@ def main() -> None:
     store = SolutionStore.open(url)
     batches = store.batches()
     gaps = {}
-    for alpha in np.unique(batches[:, B["alpha"]]):
-        idx = np.sort(batches[batches[:, B["alpha"]] == alpha, B["batch"]]).astype(int)
+    for alpha in np.unique(batches[:, BAT["alpha"]]):
+        idx = np.sort(batches[batches[:, BAT["alpha"]] == alpha, BAT["batch"]]).astype(int)
         gaps[f"{alpha:g}"] = {"batches": len(idx), "contiguous_from_0": bool(np.array_equal(idx, np.arange(len(idx))))}
     per_min = np.diff([s["batches"] for s in samples[1:]]) if len(samples) > 2 else np.array([])
     roles = sorted({k.split("_")[0] for s in samples for k in s["rss_mib"]})

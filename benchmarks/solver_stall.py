@@ -22,14 +22,14 @@ import time
 
 import numpy as np
 
-from analysis.evaluation import LAM, costate_space
-from analysis.metrics import distinct_mask
+from core.metrics import costate_space, distinct_mask
+from core.problem import FEASIBLE_SOLVERS, SOLVER_GRADIENTS
+from core.records import LAM
 from store.zarr_store import SolutionStore
 from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features
 from trainer.train import load
 from workers.local_solve import STALL_FACTOR, LocalSolver
-from workers.problem import FEASIBLE_SOLVERS, SOLVER_GRADIENTS
 from workers.samplers import draw, uniform_costates
 from workers.scenario import scenario_for
 from workers.screening import Screener

@@ -14,16 +14,15 @@ import argparse
 import json
 import time
 
-import numpy as np
-
-from analysis.evaluation import costate_space, novel_distinct_count
+from analysis.evaluation import novel_distinct_count
 from cluster.campaign_config import load_campaign_config
 from cluster.local_search import feasible_at
+from core.metrics import costate_space
+from core.problem import load_problem
 from store.zarr_store import SolutionStore
 from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features, fit_store
 from trainer.train import load
-from workers.problem import load_problem
 
 
 def fast_setting(text: str) -> tuple[int, int, str]:

@@ -14,15 +14,14 @@ import json
 import sys
 import time
 
-import numpy as np
-
-from analysis.evaluation import costate_space, novel_distinct_count
+from analysis.evaluation import novel_distinct_count
 from cluster.campaign_config import load_campaign_config
 from cluster.local_search import feasible_at
+from core.metrics import costate_space
+from core.problem import load_problem
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features, fit_store
 from trainer.train import load
-from workers.problem import load_problem
 
 
 def main() -> None:

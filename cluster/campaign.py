@@ -35,15 +35,15 @@ import numpy as np
 import ray
 import zarr
 
-from analysis.evaluation import BAT, SOL, costate_space
-from analysis.metrics import hypervolume, novel_mask
+from core.metrics import costate_space, hypervolume, novel_mask
+from core.problem import load_problem
+from core.progress import report
+from core.records import BAT, LAMBDA0, SAMPLERS, SOL
 from store.table import Table
-from store.zarr_store import SAMPLERS, SolutionStore
+from store.zarr_store import SolutionStore
 from trainer.rows import carry_rows, model_row_keys, neighbour_screenings, off_front_model_rows, training_rows
 from trainer.synthetic import energy_distance
-from workers.problem import load_problem
-from workers.progress import report
-from workers.warm_starts import LAM, continuation_starts
+from workers.warm_starts import continuation_starts
 
 from .campaign_config import CampaignConfig, load_campaign_config
 from .evaluation import Evaluation, row_slices, verify_rows
@@ -243,7 +243,7 @@ class Campaign:
             for part in np.array_split(idx, len(self.workers)):
                 if len(part):
                     w = self.workers[len(jobs) % len(self.workers)]
-                    jobs.append((part, w.feasible_at.remote(rows[part][:, LAM], neighbour)))
+                    jobs.append((part, w.feasible_at.remote(rows[part][:, LAMBDA0], neighbour)))
         self.say(f"guard {r}: screening {len(rows)} model rows at their neighbouring levels")
         for n, (part, ref) in enumerate(jobs, 1):
             shared[part] |= ray.get(ref)

@@ -5,10 +5,16 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from core.config import ConfigError, Section, read_yaml
+from core.problem import (
+    FEASIBLE_SOLVERS,
+    SCREEN_DELTA_RANGE,
+    SOLVER_GRADIENTS,
+    SOLVER_TOL_RANGE,
+    known_problems,
+    load_problem,
+)
 from trainer import GUIDANCE_RANGE, INTERPOLATIONS
-from workers.config import ConfigError, Section, read_yaml
-from workers.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems,
-                             load_problem)
 
 from .evaluation_config import EvaluationConfig, load_evaluation_config
 from .run_config import upper_path_only

@@ -11,10 +11,10 @@ import numpy as np
 
 from cluster.front import FrontError
 from cluster.run_config import RunError
-from store.zarr_store import SAMPLERS as STORED_SAMPLERS
-from store.zarr_store import StoreError
-from workers.config import ConfigError
-from workers.problem import load_problem
+from core.config import ConfigError
+from core.problem import load_problem
+from core.records import SAMPLERS as STORED_SAMPLERS
+from store.errors import StoreError
 from workers.samplers import SAMPLERS
 
 
@@ -172,7 +172,8 @@ def _check_open_interval(name, value, lo, hi):
 
 
 def _write_records(args, problem, records, mask) -> None:
-    from store.solution_csv import record_rows, write_csv
+    from core.records import record_rows
+    from store.solution_csv import write_csv
 
     k = int(mask.sum())
     extra = {"sampler": [args.sampler] * k, "seed": [args.seed] * k, "sample": records["sample"][mask].tolist(),
@@ -194,7 +195,7 @@ def cmd_screen(args) -> dict:
     rec = run.records
     _write_records(args, problem, rec, np.ones(len(rec["status"]), dtype=bool))
     if args.plots:
-        from store.solution_csv import record_rows
+        from core.records import record_rows
         _screen_plots(args, problem, alpha, record_rows(rec, problem.m0_kg))
     passed = len(rec["status"])
     return {"samples": args.samples, "passed": passed, "ratio": passed / args.samples,
@@ -418,14 +419,15 @@ def cmd_refine(args) -> dict:
 
 
 def _screen_plots(args, problem, alpha, rows) -> None:
-    from analysis.plots import COL, plot_dv_tau, plot_transfer
+    from analysis.plots import plot_dv_tau, plot_transfer
+    from core.records import HDR
     from workers.scenario import scenario_for
 
     out = Path(args.plots)
     if len(rows) == 0:
         print("no feasible sample: no plots", file=sys.stderr)
         return
-    best = rows[np.argmin(rows[:, COL["dv_mps"]])]
+    best = rows[np.argmin(rows[:, HDR["dv_mps"]])]
     a = plot_transfer(scenario_for(args.problem), alpha, best, out / f"{problem.id}_alpha{alpha:g}_best.png")
     b = plot_dv_tau(rows, f"{problem.id}, alpha = {alpha:g}, {args.sampler}: feasible solutions",
                     out / f"{problem.id}_alpha{alpha:g}_dv_tau.png")

@@ -24,32 +24,26 @@ import numpy as np
 import ray
 import zarr
 
-from analysis.evaluation import (BAT, SOL, costate_space, costate_span, dm_label, dm_setting, dm_walk_share,
-                                 front_metrics, level_rows, method_metrics, reference_front, separations)
-from analysis.metrics import front_candidates, novel_distinct_mask, pareto_mask
-from store.solution_csv import HEADER
-from store.zarr_store import SAMPLERS, SolutionStore, StoreError
-from workers.problem import load_problem
+from analysis.evaluation import dm_setting, dm_walk_share, evaluation_tables, level_rows, method_labels
+from core.metrics import costate_space, costate_span, front_candidates, novel_distinct_mask, pareto_mask
+from core.problem import load_problem
+from core.records import BAT, HEADER, SAMPLERS, SOL
+from store.errors import StoreError
+from store.zarr_store import SolutionStore
 from workers.samplers import uniform_costates
-from workers.warm_starts import (continuation_starts, jitter_costates, neighbour_pool, reuse_costates, us_box,
-                                 walk_costates)
+from workers.warm_starts import (
+    continuation_starts,
+    jitter_costates,
+    neighbour_pool,
+    reuse_costates,
+    us_box,
+    walk_costates,
+)
 
 from .evaluation_config import EvaluationConfig, check_inputs, load_evaluation_config
 from .job import lease_option, run_entry, store_session
 from .pipeline import model_source, run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
-
-
-
-def method_labels(methods, dm_guidance, dm_interpolation=(None,), dm_projection=(None,),
-                  dm_separation=(0.0,), dm_walk=(0.0,)) -> list[str]:
-    """Store group names of the methods in config order (the DM once per guidance w, alpha_interpolation,
-    projection count, separation and front-walk share)."""
-    out = []
-    for m in methods:
-        out += ([dm_label(w, ip, k, s, f) for w in dm_guidance for ip in dm_interpolation for k in dm_projection
-                 for s in dm_separation for f in dm_walk] if m == "dm" else [m])
-    return out
 
 
 def _open_group(cfg: EvaluationConfig, problem) -> zarr.Group:
@@ -346,60 +340,6 @@ def row_slices(arr: np.ndarray, batch_size: int, first: int = 0):
         k = (index - first) * batch_size
         return arr[k:k + size], None
     return source
-
-
-def training_cost_s(training_store: str, model: str) -> tuple[float, float]:
-    """(core-seconds that generated the training store, seconds that trained the model)."""
-    from trainer.history import read_history
-    gen = float(SolutionStore.open(training_store).batches()[:, BAT["cpu_s"]].sum())
-    state = read_history(model)
-    if state is None:                     # a checkpoint written before histories were kept beside it
-        from trainer.train import read_checkpoint
-        state = read_checkpoint(model)
-    train = float(sum(state["history"]["epoch_s"])) if state else 0.0
-    return gen, train
-
-
-def evaluation_tables(url: str) -> dict:
-    """Per test level, the metrics of every method in the evaluation store at url."""
-    group = zarr.open_group(url, mode="r")
-    cfg = group.attrs["config"]
-    training = SolutionStore.open(cfg["training_store"]).solutions()
-    gen_s, train_s = training_cost_s(cfg["training_store"], cfg["model"])
-    share = (gen_s + train_s) / cfg["amortize_levels"]
-    out = {"training": {"solutions": len(training), "levels": sorted({round(float(a), 9) for a in training[:, 0]}),
-                        "generation_core_min": gen_s / 60, "training_min": train_s / 60,
-                        "amortize_levels": cfg["amortize_levels"], "jitter_bandwidth": group.attrs.get(
-                            "jitter_bandwidth")},
-           "levels": {}}
-    space = costate_space(training)
-    for alpha in cfg["test_alphas"]:
-        out["levels"][f"{alpha:g}"] = {}
-    for label in method_labels(cfg["methods"], cfg["dm_guidance"], cfg.get("dm_interpolation") or (None,),
-                               cfg.get("dm_projection_steps") or (None,), separations(cfg.get("dm_separation")),
-                               cfg.get("dm_walk_share") or (0.0,)):
-        if label not in group["methods"]:
-            continue
-        store = SolutionStore.open(f"{url.rstrip('/')}/methods/{label}")
-        # the model pays for data and training; the baselines that reuse stored solutions pay for the data
-        amortized = share if label.startswith("dm") else (gen_s / cfg["amortize_levels"] if label != "act" else 0.0)
-        for alpha in cfg["test_alphas"]:
-            rows, batches, sampling = level_rows(store, alpha)
-            if len(batches):
-                out["levels"][f"{alpha:g}"][label] = method_metrics(
-                    rows, batches, sampling, training, space, cfg["distinct_fraction"],
-                    tuple(cfg["hypervolume_reference"]), amortized)
-    for key, level in group.attrs.get("fronts", {}).items():
-        ref = reference_front(level)
-        out.setdefault("reference_fronts", {})[key] = {"points": len(ref[0]), "tau_s": ref[0].tolist(),
-                                                       "dv_mps": ref[1].tolist()}
-        out.setdefault("fronts", {})[key] = {label: {"tau_s": f["tau_s"], "dv_mps": f["dv_mps"]}
-                                             for label, f in level.items()}
-        eps = tuple(cfg["front"]["coverage_eps"])
-        for label, front in level.items():
-            if label in out["levels"].get(key, {}):
-                out["levels"][key][label] |= front_metrics(front, ref, eps, tuple(cfg["hypervolume_reference"]))
-    return out
 
 
 def evaluate(config: str, store: str | None = None, address: str | None = None, report: bool = True,

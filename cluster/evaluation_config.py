@@ -5,13 +5,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from store.zarr_store import SolutionStore, StoreError, open_root
+from core.config import ConfigError, Section, read_yaml
+from core.problem import (
+    FEASIBLE_SOLVERS,
+    SCREEN_DELTA_RANGE,
+    SOLVER_GRADIENTS,
+    SOLVER_TOL_RANGE,
+    known_problems,
+    load_problem,
+)
+from store.errors import StoreError
+from store.zarr_store import SolutionStore, open_root
 from trainer import GUIDANCE_RANGE, INTERPOLATIONS
-from workers.config import ConfigError, Section, read_yaml
 from workers.polish import PolishSettings, load_polish
 from workers.warm_starts import WalkSettings, load_walk
-from workers.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems,
-                             load_problem)
 
 from .run_config import RunConfig, load_run_config, upper_path_only
 

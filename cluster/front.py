@@ -29,13 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.metrics import front_candidates, hypervolume, knee_index, pareto_mask
-from store.solution_csv import HEADER, record_rows, write_csv
-from store.zarr_store import SOLUTION_COLUMNS, SolutionStore, StoreError, open_root
-from workers.config import ConfigError, read_yaml
-from workers.polish import COL, PolishSettings, load_polish, polish_rows
-from workers.problem import Problem, load_problem
-from workers.progress import report
+from core.config import ConfigError, read_yaml
+from core.metrics import front_candidates, hypervolume, knee_index, pareto_mask
+from core.problem import Problem, load_problem
+from core.progress import report
+from core.records import HDR, HEADER, SOLUTION_COLUMNS, record_rows
+from store.errors import StoreError
+from store.solution_csv import write_csv
+from store.zarr_store import SolutionStore, open_root
+from workers.polish import PolishSettings, load_polish, polish_rows
 from workers.search import SolveSettings
 from workers.warm_starts import WalkSettings, load_walk, walk_costates
 
@@ -245,7 +247,7 @@ def model_candidates(inputs: FrontInputs, pool, stored: np.ndarray, progress=sys
 def _costate_span(inputs: FrontInputs, found: np.ndarray) -> np.ndarray:
     """Each costate's 1-99 % span (7,) over the store's solutions at every level (the found ones where it holds
     none): the walk's step scale, as the evaluation's."""
-    from analysis.evaluation import costate_span
+    from core.metrics import costate_span
     rows = SolutionStore.open(inputs.solutions).solutions() if inputs.solutions is not None else found
     return costate_span(rows if len(rows) > 1 else found)
 
@@ -253,7 +255,7 @@ def _costate_span(inputs: FrontInputs, found: np.ndarray) -> np.ndarray:
 def flight_time(problem: Problem, rows: np.ndarray) -> np.ndarray | None:
     """tau_s + tau_f where the final coast along the stable manifold is part of the flight; None where the
     transfer ends at insertion on the target orbit (tau_f then only places the insertion point)."""
-    return rows[:, COL["tau_s"]] + rows[:, COL["tau_f"]] if problem.target_kind == "stable_manifold" else None
+    return rows[:, HDR["tau_s"]] + rows[:, HDR["tau_f"]] if problem.target_kind == "stable_manifold" else None
 
 
 def _polish_chunk(searcher, args):
@@ -310,7 +312,7 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
             raise FrontError(f"no solution at alpha {inputs.alpha:g}: the store holds none there and the model's "
                              f"{counts['samples']} samples gave none in {counts['core_min']:.2f} core-min")
         polishing = cfg.polish_mode == "auto" and problem.solver_mode == "optimal"
-        pick = front_candidates(rows[:, COL["tau_s"]], rows[:, COL["dv_mps"]],
+        pick = front_candidates(rows[:, HDR["tau_s"]], rows[:, HDR["dv_mps"]],
                                 cfg.polish.layers if polishing else 1,
                                 cfg.polish.max_candidates if polishing else len(rows))
         cand, cand_source = rows[pick], source[pick]
@@ -318,7 +320,7 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
         if polishing:
             cand, optimal, polish_s = polish(inputs, cand, pool, progress)
         # the points of the front as found that the thinning left out: a polished front is never worse
-        rest = np.setdiff1d(np.flatnonzero(pareto_mask(rows[:, COL["tau_s"]], rows[:, COL["dv_mps"]])), pick)
+        rest = np.setdiff1d(np.flatnonzero(pareto_mask(rows[:, HDR["tau_s"]], rows[:, HDR["dv_mps"]])), pick)
         cand, cand_source = np.concatenate([cand, rows[rest]]), np.r_[cand_source, source[rest]]
         optimal = np.r_[optimal, np.zeros(len(rest), dtype=bool)]
         violation, verify_s = verify(cand, pool)
@@ -327,7 +329,7 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
         raise FrontError(f"none of the {len(cand)} front candidates at alpha {inputs.alpha:g} re-checks with the "
                          f"DOP853 reference at {problem.feasibility_tolerance:g}")
     cand, cand_source, optimal, violation = cand[ok], cand_source[ok], optimal[ok], violation[ok]
-    tau, dv = cand[:, COL["tau_s"]], cand[:, COL["dv_mps"]]
+    tau, dv = cand[:, HDR["tau_s"]], cand[:, HDR["dv_mps"]]
     on_tau = pareto_mask(tau, dv)
     tof = flight_time(problem, cand)
     on_tof = pareto_mask(tof, dv) if tof is not None else np.zeros(len(cand), dtype=bool)
@@ -336,7 +338,7 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
     result = FrontResult(problem, inputs.alpha, cand[order], cand_source[order], optimal[order], violation[order],
                          on_tau[order], on_tof[order])
     files = write_outputs(inputs, result, rows, progress)
-    best = result.rows[np.argmin(result.rows[:, COL["dv_mps"]])]
+    best = result.rows[np.argmin(result.rows[:, HDR["dv_mps"]])]
     summary = {"problem": problem.id, "alpha": inputs.alpha, "model": inputs.model, "store": inputs.solutions,
                "stored_solutions": len(stored), "model_samples": counts["samples"],
                "model_solutions": counts["solutions"], "walk_steps": counts["walk_steps"],
@@ -347,8 +349,8 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
                "optimal_points": int(result.optimal[result.on_tau].sum()),
                "dropped_by_reference": int((~ok).sum()),
                "hypervolume": hypervolume(tau, dv, cfg.hypervolume_reference),
-               "best": {"dv_mps": float(best[COL["dv_mps"]]), "tau_s": float(best[COL["tau_s"]]),
-                        "tau_f": float(best[COL["tau_f"]]), "m_f_kg": float(best[COL["m_f"]])},
+               "best": {"dv_mps": float(best[HDR["dv_mps"]]), "tau_s": float(best[HDR["tau_s"]]),
+                        "tau_f": float(best[HDR["tau_f"]]), "m_f_kg": float(best[HDR["m_f"]])},
                "wall_s": round(time.perf_counter() - t0, 1), **files}
     if tof is not None:
         summary["hypervolume_tof"] = hypervolume(tof, dv, tof_reference(problem, cfg))
@@ -380,7 +382,7 @@ class FrontResult:
     def marked(self) -> dict[str, int]:
         """Row indices of the cheapest, the knee and the fastest point of the tau_s front."""
         idx = np.flatnonzero(self.on_tau)
-        tau, dv = self.rows[idx, COL["tau_s"]], self.rows[idx, COL["dv_mps"]]
+        tau, dv = self.rows[idx, HDR["tau_s"]], self.rows[idx, HDR["dv_mps"]]
         return {"cheapest": int(idx[np.argmin(dv)]), "knee": int(idx[knee_index(tau, dv)]),
                 "fastest": int(idx[np.argmin(tau)])}
 
@@ -426,8 +428,8 @@ def write_front_oem(scenario, alpha: float, row: np.ndarray, path: Path, epoch: 
 
     p = scenario.problem
     body = 0 if center == "primary" else 1
-    arcs = solution_arcs(scenario, alpha, row[COL["lr1"]:COL["lm"] + 1], row[COL["tau_s"]], row[COL["tau_f"]],
-                         row[COL["rf1"]:COL["vf3"] + 1], step)
+    arcs = solution_arcs(scenario, alpha, row[HDR["lr1"]:HDR["lm"] + 1], row[HDR["tau_s"]], row[HDR["tau_f"]],
+                         row[HDR["rf1"]:HDR["vf3"] + 1], step)
     scale = np.r_[np.full(3, p.du_km), np.full(3, p.du_km / p.tu_s)]
     segments = [Segment(a.t * p.tu_s, rotating_to_inertial(a.t, a.states, p.mu, body) * scale,
                         (f"{a.kind} arc, mass {a.mass[0] * p.m0_kg:.3f} -> {a.mass[-1] * p.m0_kg:.3f} kg",))
@@ -435,12 +437,12 @@ def write_front_oem(scenario, alpha: float, row: np.ndarray, path: Path, epoch: 
     system = p.raw["system"]
     name = system["primary"] if body == 0 else system["secondary"]
     header = (f"lowthrust {p.id} alpha {alpha:g} (thrust {p.thrust_n(alpha):.4f} N): {note}",
-              (f"dv {row[COL['dv_mps']]:.3f} m/s, tau_s {row[COL['tau_s']]:.6f} TU, "
-               f"tau_f {row[COL['tau_f']]:.6f} TU, final mass {row[COL['m_f']]:.3f} kg"),
+              (f"dv {row[HDR['dv_mps']]:.3f} m/s, tau_s {row[HDR['tau_s']]:.6f} TU, "
+               f"tau_f {row[HDR['tau_f']]:.6f} TU, final mass {row[HDR['m_f']]:.3f} kg"),
               (f"CR3BP {system['name']} (mu {p.mu:.12g}, DU {p.du_km:g} km, TU {p.tu_s:g} s): inertial frame "
                f"centred on {name}, axes those of the rotating frame at the epoch (x from {system['primary']} "
                f"to {system['secondary']}, z along their orbit normal); ICRF names its orientation by convention "
                "only"),
               "states from the DOP853 reference propagation of the initial costates "
-              + " ".join(f"{v:.15g}" for v in row[COL["lr1"]:COL["lm"] + 1]))
+              + " ".join(f"{v:.15g}" for v in row[HDR["lr1"]:HDR["lm"] + 1]))
     return write_oem(path, f"LOWTHRUST-{p.id.upper()}", name.upper(), "ICRF", epoch, segments, header)

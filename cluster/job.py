@@ -13,11 +13,12 @@ import ray
 
 from cluster.pipeline import run_pipeline
 from cluster.run_config import RunError, load_run_config
+from core.config import ConfigError
+from core.problem import load_problem
 from store.backend import store_env
+from store.errors import StoreError
 from store.lease import Held
-from store.zarr_store import SolutionStore, StoreError
-from workers.config import ConfigError
-from workers.problem import load_problem
+from store.zarr_store import SolutionStore
 
 
 def prepare(config: str, store: str | None):

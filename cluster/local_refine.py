@@ -8,19 +8,17 @@ import time
 import numpy as np
 
 from cluster.pool import process_map
-from store.solution_csv import HEADER
-from workers.progress import report
+from core.progress import report
+from core.records import HDR
 from workers.search import Searcher
-
-COL = {name: i for i, name in enumerate(HEADER)}
 
 
 def _solve_row(searcher: Searcher, args):
     row, tolerances, mode, time_limit = args
     out = []
     for tol in tolerances:
-        res = searcher.solver().solve(row[COL["lr1"]:COL["lm"] + 1], row[COL["tau_s"]], row[COL["tau_f"]],
-                                      row[COL["rf1"]:COL["vf3"] + 1], row[COL["alpha"]], mode=mode,
+        res = searcher.solver().solve(row[HDR["lr1"]:HDR["lm"] + 1], row[HDR["tau_s"]], row[HDR["tau_f"]],
+                                      row[HDR["rf1"]:HDR["vf3"] + 1], row[HDR["alpha"]], mode=mode,
                                       tolerance=tol, time_limit=time_limit)
         out.append((res.status, res.violation, res.time_s))
     return out

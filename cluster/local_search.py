@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cluster.pool import process_map
-from workers.progress import report
+from core.progress import report
 from workers.samplers import draw
 from workers.scenario import scenario_for
 from workers.search import Searcher, SolveSettings, concat_records

@@ -26,16 +26,14 @@ import numpy as np
 import ray
 from ray.exceptions import ActorDiedError, ActorUnavailableError, GetTimeoutError, RayActorError, RayTaskError
 
+from core.problem import Problem, load_problem
+from core.progress import report
+from core.records import BAT, BATCH_COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS, batch_key
 from store.writer import StoreWriter
-from store.zarr_store import BATCH_COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS, batch_key
 from workers.actor import BatchSpec, SearchWorker, batch_seed
-from workers.problem import Problem, load_problem
-from workers.progress import report
 from workers.search import SolveSettings
 
 from .run_config import RunConfig, RunError
-
-_BATCH = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 
 
 @dataclass
@@ -321,13 +319,13 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
         lv.done[t.spec.index] = (rows, batch, t.sampling_s, failure)
         while lv.next_commit in lv.done:
             rows, batch, sampling_s, failure = lv.done.pop(lv.next_commit)
-            lv.in_flight -= int(batch[_BATCH["samples"]])
+            lv.in_flight -= int(batch[BAT["samples"]])
             if not lv.finished:
                 _call(lambda: writer.commit.remote(rows, batch, sampling_s, failure),
                       f"StoreWriter of store {cfg.store} (committing alpha {lv.alpha:g} batch {lv.next_commit}; "
                       f"every earlier batch is committed)", cfg.unreachable_s)
                 lv.solutions += len(rows)
-                lv.samples += int(batch[_BATCH["samples"]])
+                lv.samples += int(batch[BAT["samples"]])
                 lv.batches += 1
                 lv.finished = (lv.solutions >= cfg.solutions_per_level
                                or lv.samples >= lv.budget)

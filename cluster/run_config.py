@@ -5,11 +5,17 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass
 
-from store.zarr_store import SAMPLERS
+from core.config import ConfigError, read_yaml
+from core.problem import (
+    FEASIBLE_SOLVERS,
+    SCREEN_DELTA_RANGE,
+    SOLVER_GRADIENTS,
+    SOLVER_TOL_RANGE,
+    known_problems,
+    load_problem,
+)
+from core.records import SAMPLERS
 from trainer import GUIDANCE_RANGE, INTERPOLATIONS
-from workers.config import ConfigError, read_yaml
-from workers.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE, known_problems,
-                             load_problem)
 
 
 class RunError(RuntimeError):

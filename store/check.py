@@ -18,22 +18,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import zarr
 
-from .table import INT_FILL, Table
-from .zarr_store import (BATCH_COLUMNS, COLUMNS, KEY_COLUMNS, SOLUTION_COLUMNS, SolutionStore, StoreError,
-                         batch_key)
+from core.records import BAT, BATCH_COLUMNS, SOL, batch_key
 
-_SOL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
-_BAT = {n: i for i, n in enumerate(BATCH_COLUMNS)}
-
-
-@dataclass
-class Damage:
-    table: str          # "solutions" or "batches"
-    row: int            # first committed row it affects
-    what: str
-
-    def __str__(self) -> str:
-        return f"{self.table}: {self.what}"
+from .damage import Damage, table_damage
+from .errors import StoreError
+from .table import Table
+from .zarr_store import SolutionStore
 
 
 @dataclass
@@ -75,55 +65,6 @@ class StoreCheck:
                 + ("" if len(damaged) == 1 else f"; {len(damaged)} damaged groups"))
 
 
-def column_damage(arr: zarr.Array, present, n: int, name: str, required: bool) -> tuple[list[Damage],
-                                                                                      np.ndarray | None]:
-    """Damage in the first n rows of one column (chunks missing or unreadable; fills in a key column) and, when
-    every chunk read, those values. present: a callable listing its chunk keys; required: a key column (no
-    committed row leaves it empty)."""
-    step = arr.chunks[0]
-    if arr.shape[0] < n:
-        return [Damage(name, arr.shape[0], f"holds {arr.shape[0]} rows, {n} committed")], None
-    try:
-        present = present()
-    except Exception as exc:                        # noqa: BLE001 - the backend's own failure is the finding
-        return [Damage(name, 0, f"chunks cannot be listed ({type(exc).__name__}: {exc})")], None
-    damage = []
-    for lo in range(0, n, step):
-        key = arr.metadata.encode_chunk_key((lo // step,))
-        if key not in present:
-            damage.append(Damage(name, lo, f"chunk {key} (rows {lo}-{min(n, lo + step) - 1}) missing"))
-    try:
-        values = arr[:n]
-    except Exception:                               # noqa: BLE001 - a codec error: find the corrupt chunks
-        values = None
-        for lo in range(0, n, step):
-            key = arr.metadata.encode_chunk_key((lo // step,))
-            try:
-                arr[lo:min(n, lo + step)]
-            except Exception as exc:                # noqa: BLE001 - any codec error means a corrupt chunk
-                damage.append(Damage(name, lo, f"chunk {key} (rows {lo}-{min(n, lo + step) - 1}) unreadable "
-                                               f"({type(exc).__name__}: {str(exc)[:80]})"))
-    if values is not None and required and not damage:
-        bad = np.flatnonzero(~np.isfinite(values) if values.dtype.kind == "f" else values == INT_FILL)
-        if len(bad):
-            damage.append(Damage(name, int(bad[0]), f"fill values in {len(bad)} committed row(s) from row "
-                                                    f"{int(bad[0])}"))
-    return sorted(damage, key=lambda d: d.row), (values if not damage else None)
-
-
-def table_damage(group: zarr.Group, n: int, table: str) -> tuple[list[Damage], np.ndarray | None]:
-    """Damage in the first n rows of a table (every column) and, when there is none, those rows."""
-    t = Table(group)
-    keys = {COLUMNS[table][k] for k in KEY_COLUMNS[table]}
-    damage, out = [], np.empty((n, len(t.columns)))
-    for j, col in enumerate(t.columns):
-        d, values = column_damage(t.column(col), lambda: t.chunk_keys(col), n, f"{table}/{col}", col in keys)
-        damage += d
-        if values is not None:
-            out[:, j] = np.where(values == INT_FILL, np.nan, values) if values.dtype.kind == "i" else values
-    return sorted(damage, key=lambda d: d.row), (out if not damage else None)
-
-
 def check_group(group: zarr.Group, path: str) -> GroupCheck:
     c = group.attrs["committed"]
     n_sol, n_bat = int(c["solutions"]), int(c["batches"])
@@ -137,7 +78,7 @@ def check_group(group: zarr.Group, path: str) -> GroupCheck:
         batches = Table(group["batches"]).read(first_bad_batch)
     if batches is None:
         batches = np.zeros((0, len(BATCH_COLUMNS)))
-    ids = [batch_key(r[_BAT["alpha"]], r[_BAT["sampler"]], r[_BAT["batch"]]) for r in batches]
+    ids = [batch_key(r[BAT["alpha"]], r[BAT["sampler"]], r[BAT["batch"]]) for r in batches]
     seen: dict = {}
     for i, key in enumerate(ids):
         if key in seen:
@@ -146,14 +87,14 @@ def check_group(group: zarr.Group, path: str) -> GroupCheck:
             first_bad_batch = min(first_bad_batch, i)
             break
         seen[key] = i
-    negative = np.flatnonzero((batches[:first_bad_batch, _BAT["samples"]] < 0)
-                              | (batches[:first_bad_batch, _BAT["feasible"]] < 0))
+    negative = np.flatnonzero((batches[:first_bad_batch, BAT["samples"]] < 0)
+                              | (batches[:first_bad_batch, BAT["feasible"]] < 0))
     if len(negative):
         i = int(negative[0])
-        out.damage.append(Damage("batches", i, f"batch row {i}: {batches[i, _BAT['samples']]:g} samples, "
-                                               f"{batches[i, _BAT['feasible']]:g} solutions (negative counts)"))
+        out.damage.append(Damage("batches", i, f"batch row {i}: {batches[i, BAT['samples']]:g} samples, "
+                                               f"{batches[i, BAT['feasible']]:g} solutions (negative counts)"))
         first_bad_batch = i
-    counts = batches[:first_bad_batch, _BAT["feasible"]].astype(int)
+    counts = batches[:first_bad_batch, BAT["feasible"]].astype(int)
     offsets = np.r_[0, np.cumsum(counts)]
     if solutions is not None or first_bad_sol:
         sol = solutions if solutions is not None else Table(group["solutions"]).read(first_bad_sol)
@@ -161,10 +102,10 @@ def check_group(group: zarr.Group, path: str) -> GroupCheck:
         expected = np.repeat(np.arange(len(counts)), counts)[:m]
         got = sol[:m]
         own = np.array([ids[j] for j in expected]) if m else np.zeros((0, 3))
-        wrong = np.flatnonzero((np.abs(np.round(got[:, _SOL["alpha"]], 9) - own[:, 0]) > 0)
-                               | (got[:, _SOL["sampler"]] != own[:, 1]) | (got[:, _SOL["batch"]] != own[:, 2]))
+        wrong = np.flatnonzero((np.abs(np.round(got[:, SOL["alpha"]], 9) - own[:, 0]) > 0)
+                               | (got[:, SOL["sampler"]] != own[:, 1]) | (got[:, SOL["batch"]] != own[:, 2]))
         known = set(ids)
-        orphan = [i for i, r in enumerate(sol) if batch_key(r[_SOL["alpha"]], r[_SOL["sampler"]], r[_SOL["batch"]])
+        orphan = [i for i, r in enumerate(sol) if batch_key(r[SOL["alpha"]], r[SOL["sampler"]], r[SOL["batch"]])
                   not in known]
         if orphan:
             out.damage.append(Damage("solutions", orphan[0], f"{len(orphan)} row(s) of batches not in the "

@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass
 import fsspec
 from fsspec.implementations.local import LocalFileSystem
 
-from .zarr_store import StoreError
+from .errors import StoreError
 
 NAME = "lease.json"
 SETTLE_S = 0.5                # a new lease is read back after this long (the race window of two takers)

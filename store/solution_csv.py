@@ -7,17 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-HEADER = ("alpha", "lr1", "lr2", "lr3", "lv1", "lv2", "lv3", "lm", "tau_s", "tau_f",
-          "rf1", "rf2", "rf3", "vf1", "vf2", "vf3", "violation", "m_f", "dv_mps")
-
-
-def record_rows(records: dict, m0_kg: float, mask=None) -> np.ndarray:
-    """Rows (k, len(HEADER)) of search records (workers.search), for those selected by mask (default all)."""
-    mask = np.ones(len(records["status"]), dtype=bool) if mask is None else mask
-    k = int(np.sum(mask))
-    return np.column_stack([records["alpha"][mask], records["lam0"][mask], records["tau_s"][mask],
-                            records["tau_f"][mask], records["terminal"][mask], records["violation"][mask],
-                            records["m_f"][mask] * m0_kg, records["dv_mps"][mask]]).reshape(k, len(HEADER))
+from core.records import HEADER
 
 
 def write_csv(path: str | Path, rows: np.ndarray, extra: dict[str, np.ndarray] | None = None) -> None:

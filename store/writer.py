@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .zarr_store import BATCH_COLUMNS, SolutionStore, batch_key
+from core.records import BAT, batch_key
 
-_COL = {n: i for i, n in enumerate(BATCH_COLUMNS)}
+from .zarr_store import SolutionStore
 
 
 class StoreWriter:
@@ -20,18 +20,18 @@ class StoreWriter:
         levels: dict = {}
         b = self.store.batches()
         for row in b:
-            key = batch_key(row[_COL["alpha"]], row[_COL["sampler"]], 0)[:2]
+            key = batch_key(row[BAT["alpha"]], row[BAT["sampler"]], 0)[:2]
             lvl = levels.setdefault(key, {"batches": [], "solutions": 0, "samples": 0})
-            lvl["batches"].append(int(row[_COL["batch"]]))
-            lvl["solutions"] += int(row[_COL["feasible"]])
-            lvl["samples"] += int(row[_COL["samples"]])
+            lvl["batches"].append(int(row[BAT["batch"]]))
+            lvl["solutions"] += int(row[BAT["feasible"]])
+            lvl["samples"] += int(row[BAT["samples"]])
         return {"run": self.run, "levels": levels}
 
     def commit(self, solutions: np.ndarray, batch: np.ndarray, sampling_s: float | None = None,
                failure: str | None = None) -> bool:
         """Commit one batch (failure: why it has no solutions); a batch id already committed is acknowledged and
         dropped (returns False)."""
-        key = batch_key(batch[_COL["alpha"]], batch[_COL["sampler"]], batch[_COL["batch"]])
+        key = batch_key(batch[BAT["alpha"]], batch[BAT["sampler"]], batch[BAT["batch"]])
         if key in self.done:
             return False
         self.store.append_batch(solutions, batch, sampling_s, failure)

@@ -21,42 +21,25 @@ from dataclasses import dataclass
 import numpy as np
 import zarr
 
-from .solution_csv import HEADER, record_rows
+from core.records import (
+    BAT,
+    BATCH_COLUMNS,
+    COLUMNS,
+    KEY_COLUMNS,
+    PATHS,
+    SAMPLERS,
+    SOLUTION_COLUMNS,
+    STATUSES,
+    batch_key,
+)
+
+from .damage import table_damage
+from .errors import StoreError
+from .lease import NAME
 from .table import Table
 
 SCHEMA_VERSION = 2
-SAMPLERS = ("act", "us", "dm", "reuse", "jitter", "continuation", "walk")   # codes are indices: append only
-STATUSES = ("screened", "converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed",
-            "stalled")                                                    # codes are indices: append only
-PATHS = ("lower", "upper")
-SOLUTION_COLUMNS = HEADER + ("sampler", "batch", "seed", "status", "sample", "screen_violation", "solve_s",
-                             "iterations", "optimal", "run")
-BATCH_COLUMNS = ("alpha", "sampler", "batch", "path", "seed", "samples", "passed", "attempts", "converged",
-                 "feasible", "wall_s", "cpu_s", "worker")
 DIMENSIONS = {"solutions": "solution", "batches": "commit"}     # a batches row is one commit
-_S = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
-_B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
-# Columns no committed row leaves empty (others may be NaN by design, e.g. a continuation start's screening
-# violation): NaN there is a fill value, i.e. damage.
-COLUMNS = {"solutions": SOLUTION_COLUMNS, "batches": BATCH_COLUMNS}
-KEY_COLUMNS = {"solutions": [_S[c] for c in ("alpha", "sampler", "batch", "seed", "status", "sample")],
-               "batches": [_B[c] for c in ("alpha", "sampler", "batch", "samples", "feasible", "cpu_s")]}
-
-
-class StoreError(ValueError):
-    """The store cannot be used for this run: message names the URL and why."""
-
-
-def by_id(rows: np.ndarray) -> np.ndarray:
-    """Solution rows in the order of their ids (alpha, sampler, batch, sample), not the store's: that follows the
-    workers' commit order, so anything drawn from the rows by position (a training's batches, a baseline's pool)
-    would differ between two runs of one config."""
-    return rows[np.lexsort([rows[:, _S[c]] for c in ("sample", "batch", "sampler", "alpha")])]
-
-
-def batch_key(alpha: float, sampler_code: int, index: int) -> tuple[float, int, int]:
-    """The id of a batch: (alpha, sampler code, batch index)."""
-    return (round(float(alpha), 9), int(sampler_code), int(index))
 
 
 @dataclass
@@ -168,7 +151,6 @@ class SolutionStore:
                 return rows
         except Exception:                   # noqa: BLE001 - any read failure is reported as the damage found
             pass
-        from .check import table_damage
         damage = table_damage(self.group[table], n, table)[0]
         raise StoreError(f"store {self.url}: damaged: {damage[0] if damage else table + ': unreadable'}; "
                          f"`lowthrust check {self.url}` lists it, `--repair` drops the damaged batches for a rerun")
@@ -180,8 +162,7 @@ class SolutionStore:
 
     def committed_batches(self) -> set[tuple[float, int, int]]:
         b = self.batches()
-        col = {n: i for i, n in enumerate(BATCH_COLUMNS)}
-        return {batch_key(r[col["alpha"]], r[col["sampler"]], r[col["batch"]]) for r in b}
+        return {batch_key(r[BAT["alpha"]], r[BAT["sampler"]], r[BAT["batch"]]) for r in b}
 
     # -- writing (one writer) ---------------------------------------------------------------------------------
     def register_run(self, run_id: str, config: dict) -> int:
@@ -208,7 +189,7 @@ class SolutionStore:
         tables["batches"].append(np.asarray(batch, dtype=float)[None, :], start=c.batches)
         new = Committed(c.solutions + len(solutions), c.batches + 1)
         update = {"committed": {"solutions": new.solutions, "batches": new.batches}}
-        key = batch_key(batch[_B["alpha"]], batch[_B["sampler"]], batch[_B["batch"]])
+        key = batch_key(batch[BAT["alpha"]], batch[BAT["sampler"]], batch[BAT["batch"]])
         name = f"{key[0]!r}:{key[1]}:{key[2]}"
         if sampling_s is not None:
             update["sampling_s"] = {**self.group.attrs.get("sampling_s", {}), name: float(sampling_s)}
@@ -255,7 +236,6 @@ def _check_creatable(url: str) -> None:
     except (ImportError, ValueError) as exc:
         raise StoreError(f"store {url}: unreachable ({type(exc).__name__}: {exc})") from None
     if fs.protocol in ("file", ("file", "local")) or "file" in fs.protocol:
-        from .lease import NAME
         if os.path.exists(path) and (not os.path.isdir(path) or set(os.listdir(path)) - {NAME}):
             raise StoreError(f"store {url}: exists and is not a lowthrust store")
         parent = os.path.dirname(os.path.abspath(path)) or "."
@@ -276,15 +256,3 @@ def _check_creatable(url: str) -> None:
     except Exception as exc:                        # noqa: BLE001 - any backend error means unreachable
         raise StoreError(f"store {url}: unreachable ({type(exc).__name__}: {exc})") from None
     raise StoreError(f"store {url}: cannot create it (bucket {path.lstrip('/').split('/')[0]!r} does not exist)")
-
-
-def solution_rows(records: dict, m0_kg: float, sampler: str, batch: int, seed: int, run: int,
-                  mask) -> np.ndarray:
-    """Store rows of search records (workers.search) selected by mask."""
-    k = int(np.sum(mask))
-    base = record_rows(records, m0_kg, mask)
-    extra = np.column_stack([np.full(k, SAMPLERS.index(sampler)), np.full(k, batch), np.full(k, seed),
-                             [STATUSES.index(s) for s in records["status"][mask]], records["sample"][mask],
-                             records["screen_violation"][mask], records["solve_s"][mask],
-                             records["iterations"][mask], records["optimal"][mask], np.full(k, run)])
-    return np.hstack([base, extra.reshape(k, 10)])

@@ -119,7 +119,7 @@ class SamplerActor:
 
     def _load(self, path: str):
         if path != self._path:
-            from workers.problem import load_problem
+            from core.problem import load_problem
             self._model = load(path)
             self._problem, self._path = load_problem(self._model.meta["problem"]), path
         return self._model

@@ -8,13 +8,12 @@ import sys
 import numpy as np
 import torch
 
-from store.zarr_store import SOLUTION_COLUMNS, SolutionStore
-from workers.problem import COSTATE_FEATURES, Problem, load_problem
+from core.problem import COSTATE_FEATURES, Problem, load_problem
+from core.records import SOL
+from store.zarr_store import SolutionStore
 
 from .rows import training_rows
 from .train import fit
-
-_COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 
 
 def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation: float | None = None,
@@ -26,7 +25,7 @@ def training_data(url: str, samplers: tuple[str, ...] = ("act",), max_violation:
     rows = training_rows(store.solutions(), samplers, max_violation, thin, exclude)
     if len(rows) == 0:
         raise ValueError(f"store {url}: no solutions from samplers {', '.join(samplers)}")
-    return rows[:, [_COL[f] for f in problem.features]], rows[:, _COL["alpha"]], rows[:, _COL["dv_mps"]], problem
+    return rows[:, [SOL[f] for f in problem.features]], rows[:, SOL["alpha"]], rows[:, SOL["dv_mps"]], problem
 
 
 def fit_store(url: str, config="small", out: str | None = None, samplers: tuple[str, ...] = ("act",),

@@ -5,21 +5,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS, by_id
-
-_COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
+from core.records import SAMPLERS, SOL, by_id
 
 
 def thin_model_rows(rows: np.ndarray, fraction: float) -> np.ndarray:
     """Mask of solution rows keeping every row of the other samplers and, per level, only the model's (sampler
     dm) rows farther than `fraction` of the costate ranges (inf-norm) from every row kept before them: a closed
     loop trained on all its own samples sharpens onto them and loses the unseen levels (docs: the campaign)."""
-    from analysis.evaluation import costate_space
-    from analysis.metrics import distinct_mask
-    model = rows[:, _COL["sampler"]] == SAMPLERS.index("dm")
+    from core.metrics import costate_space, distinct_mask
+    model = rows[:, SOL["sampler"]] == SAMPLERS.index("dm")
     keep = ~model
     free, ranges = costate_space(rows)
-    alphas = np.round(rows[:, _COL["alpha"]], 9)
+    alphas = np.round(rows[:, SOL["alpha"]], 9)
     for a in np.unique(alphas[model]):
         level = np.flatnonzero(alphas == a)
         order = level[np.argsort(model[level], kind="stable")]          # the other samplers' rows first
@@ -33,19 +30,19 @@ def off_front_model_rows(rows: np.ndarray, gap_mps: float) -> np.ndarray:
     middle of the dv-tau_s cloud and bury the front-like ACT rows (the demo store of 2026-12-24: 7-22 % of the
     model's rows within 2 m/s of their level's front against 52-76 % of ACT's), and a model trained on them
     samples the middle (docs/notes.md, "The front")."""
-    model = rows[:, _COL["sampler"]] == SAMPLERS.index("dm")
+    model = rows[:, SOL["sampler"]] == SAMPLERS.index("dm")
     return model & (front_gaps(rows) > gap_mps)
 
 
 def front_gaps(rows: np.ndarray) -> np.ndarray:
     """Each solution row's dv (m/s) above its level's Pareto front of dv against tau_s (the front of every row of
     the level; 0 on it)."""
-    from analysis.metrics import front_gap
+    from core.metrics import front_gap
     gaps = np.zeros(len(rows))
-    alphas = np.round(rows[:, _COL["alpha"]], 9)
+    alphas = np.round(rows[:, SOL["alpha"]], 9)
     for a in np.unique(alphas):
         level = np.flatnonzero(alphas == a)
-        tau, dv = rows[level, _COL["tau_s"]], rows[level, _COL["dv_mps"]]
+        tau, dv = rows[level, SOL["tau_s"]], rows[level, SOL["dv_mps"]]
         gaps[level] = front_gap(tau, dv, tau, dv)
     return gaps
 
@@ -60,8 +57,8 @@ def carry_rows(rows: np.ndarray, how: str, n: int, rng: np.random.Generator) -> 
     JITTER's 46 near-front solutions start at 0.8's), which the model's interpolation keeps only where the other
     side holds it too (docs/notes.md "The model's cheap edge")."""
     if how == "front":
-        from analysis.metrics import front_candidates
-        return rows[front_candidates(rows[:, _COL["tau_s"]], rows[:, _COL["dv_mps"]], CARRY_LAYERS, n)]
+        from core.metrics import front_candidates
+        return rows[front_candidates(rows[:, SOL["tau_s"]], rows[:, SOL["dv_mps"]], CARRY_LAYERS, n)]
     if how != "random":
         raise ValueError(f"carry_from {how!r}: allowed values: random, front")
     return rows[rng.permutation(len(rows))[:n]]
@@ -69,13 +66,13 @@ def carry_rows(rows: np.ndarray, how: str, n: int, rng: np.random.Generator) -> 
 
 def model_row_keys(rows: np.ndarray) -> np.ndarray:
     """The id (alpha, batch, sample) of each solution row (k, 3): unique among one sampler's rows of a store."""
-    return np.column_stack([np.round(rows[:, _COL["alpha"]], 9), rows[:, _COL["batch"]], rows[:, _COL["sample"]]])
+    return np.column_stack([np.round(rows[:, SOL["alpha"]], 9), rows[:, SOL["batch"]], rows[:, SOL["sample"]]])
 
 
 def excluded_mask(rows: np.ndarray, exclude: np.ndarray) -> np.ndarray:
     """Mask of the model's (sampler dm) rows whose id (model_row_keys) is one of exclude (k, 3)."""
     ids = {tuple(k) for k in np.asarray(exclude, float).reshape(-1, 3).tolist()}
-    model = rows[:, _COL["sampler"]] == SAMPLERS.index("dm")
+    model = rows[:, SOL["sampler"]] == SAMPLERS.index("dm")
     return model & np.array([tuple(k) in ids for k in model_row_keys(rows).tolist()], dtype=bool)
 
 
@@ -97,9 +94,9 @@ def training_rows(rows: np.ndarray, samplers: tuple[str, ...] = ("act",), max_vi
     max_violation; thin > 0: the model's own rows thinned as thin_model_rows does; exclude: ids (model_row_keys)
     of model rows left out after that."""
     rows = by_id(rows)
-    mask = np.isin(rows[:, _COL["sampler"]], [SAMPLERS.index(s) for s in samplers])
+    mask = np.isin(rows[:, SOL["sampler"]], [SAMPLERS.index(s) for s in samplers])
     if max_violation is not None:
-        mask &= rows[:, _COL["violation"]] <= max_violation
+        mask &= rows[:, SOL["violation"]] <= max_violation
     rows = rows[mask]
     if thin > 0 and len(rows):
         rows = rows[thin_model_rows(rows, thin)]

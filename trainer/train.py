@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from analysis.metrics import distinct_mask, novel_mask
-from workers.config import ConfigError, Section, read_yaml
-from workers.problem import COSTATE_FEATURES
-from workers.progress import report
+from core.config import ConfigError, Section, read_yaml
+from core.metrics import distinct_mask, novel_mask
+from core.problem import COSTATE_FEATURES
+from core.progress import report
 
 from . import GUIDANCE_RANGE, INTERPOLATIONS
 from .diffusion import Diffusion

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from store.zarr_store import BATCH_COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS, solution_rows
+from core.records import BATCH_COLUMNS, PATHS, SAMPLERS, SOL, solution_rows
 
 from .polish import polish_rows
 from .reference import terminal_violations
@@ -66,12 +66,11 @@ def run_batch(searcher: Searcher, spec: BatchSpec, worker: int = 0,
 def reference_violations(scenario, rows: np.ndarray) -> np.ndarray:
     """Terminal violation of solution rows (SOLUTION_COLUMNS) re-propagated with the independent DOP853
     reference (workers.reference)."""
-    c = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
     rows = np.atleast_2d(rows)
     if len(rows) == 0:
         return np.zeros(0)
-    return terminal_violations(scenario, rows[:, c["alpha"]], rows[:, c["lr1"]:c["lm"] + 1], rows[:, c["tau_s"]],
-                               rows[:, c["rf1"]:c["vf3"] + 1])
+    return terminal_violations(scenario, rows[:, SOL["alpha"]], rows[:, SOL["lr1"]:SOL["lm"] + 1], rows[:, SOL["tau_s"]],
+                               rows[:, SOL["rf1"]:SOL["vf3"] + 1])
 
 
 class SearchWorker:

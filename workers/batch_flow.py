@@ -17,7 +17,8 @@ from functools import lru_cache
 import heyoka as hy
 import numpy as np
 
-from .problem import Problem
+from core.problem import Problem
+
 from .propagator import DONE, START_FAULTS, STATE_NAMES, event_exprs, initial_throttles, optimal_rhs_exprs
 
 CHUNK = 0.25                  # chunks span at least this share of the grid: shorter ones cost more per step

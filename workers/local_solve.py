@@ -39,9 +39,10 @@ from dataclasses import dataclass
 import nlopt
 import numpy as np
 
+from core.problem import FEASIBLE_SOLVERS, SOLVER_GRADIENTS
+
 from . import cr3bp
 from .batch_flow import BatchFlow
-from .problem import FEASIBLE_SOLVERS, SOLVER_GRADIENTS
 from .propagator import OptimalFlow
 from .scenario import Scenario
 from .variational import SensitivityFlow

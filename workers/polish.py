@@ -8,13 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from store.solution_csv import HEADER, record_rows
-
-from .config import Section
+from core.config import Section
+from core.records import HDR, HEADER, record_rows
 
 from .search import Searcher, SolveSettings
-
-COL = {n: i for i, n in enumerate(HEADER)}
 
 
 @dataclass(frozen=True)
@@ -43,11 +40,11 @@ def polish_rows(searcher: Searcher, rows: np.ndarray, alpha: float, time_limit_s
     if not len(rows):
         return rows.copy(), np.zeros(0, dtype=bool)
     problem = searcher.scenario.problem
-    starts = np.column_stack([rows[:, COL["lr1"]:COL["lm"] + 1], rows[:, COL["tau_s"]], rows[:, COL["tau_f"]],
-                              rows[:, COL["rf1"]:COL["vf3"] + 1]])
+    starts = np.column_stack([rows[:, HDR["lr1"]:HDR["lm"] + 1], rows[:, HDR["tau_s"]], rows[:, HDR["tau_f"]],
+                              rows[:, HDR["rf1"]:HDR["vf3"] + 1]])
     rec = searcher.continue_from(starts, alpha, polish_settings(problem.feasibility_tolerance, time_limit_s))
     polished = record_rows(rec, problem.m0_kg)
-    better = (rec["status"] == "converged") & (polished[:, COL["dv_mps"]] <= rows[:, COL["dv_mps"]])
+    better = (rec["status"] == "converged") & (polished[:, HDR["dv_mps"]] <= rows[:, HDR["dv_mps"]])
     out = rows[:, :len(HEADER)].copy()
     out[better] = polished[better]
     return out, better & rec["optimal"]

@@ -14,7 +14,7 @@ from functools import lru_cache
 import heyoka as hy
 import numpy as np
 
-from .problem import Problem
+from core.problem import Problem
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "m", "lrx", "lry", "lrz", "lvx", "lvy", "lvz", "lm")
 DONE, IMPACT_PRIMARY, IMPACT_SECONDARY, DRY_MASS = "done", "impact_primary", "impact_secondary", "dry_mass"

@@ -7,8 +7,9 @@ from functools import lru_cache
 
 import numpy as np
 
+from core.problem import Problem, load_problem
+
 from . import orbits
-from .problem import Problem, load_problem
 from .targets import TargetSet
 
 

@@ -19,8 +19,9 @@ from functools import lru_cache
 import heyoka as hy
 import numpy as np
 
+from core.problem import Problem
+
 from .batch_flow import until_in_lanes
-from .problem import Problem
 from .propagator import STATE_NAMES, event_exprs, initial_throttle, optimal_rhs_exprs
 
 LAMBDA0_ROW = 7               # lambda_r0 is y[7]; the decision costates are rows 7 + free

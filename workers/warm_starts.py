@@ -1,5 +1,5 @@
 """Initial guesses at a thrust level from solutions stored at other levels: the baselines a user can run without a
-model. All are plain functions of arrays; `pool` rows are solution-table rows (store.zarr_store.SOLUTION_COLUMNS).
+model. All are plain functions of arrays; `pool` rows are solution-table rows (core.records.SOLUTION_COLUMNS).
 
   neighbour_levels  the two training levels around alpha (the two nearest on one side at the ends)
   us_box            the min/max box of the pool's costates (the paper's uniform-sampling baseline)
@@ -17,13 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from store.zarr_store import SOLUTION_COLUMNS, by_id
+from core.config import Section
+from core.records import SOL, by_id
 
-from .config import Section
-
-_COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
-LAM = [_COL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3", "lm")]
-START = LAM + [_COL["tau_s"], _COL["tau_f"]] + [_COL[c] for c in ("rf1", "rf2", "rf3", "vf1", "vf2", "vf3")]
+LAM = [SOL[c] for c in ("lr1", "lr2", "lr3", "lv1", "lv2", "lv3", "lm")]
+START = LAM + [SOL["tau_s"], SOL["tau_f"]] + [SOL[c] for c in ("rf1", "rf2", "rf3", "vf1", "vf2", "vf3")]
 
 
 def neighbour_levels(levels, alpha: float) -> tuple[float, float]:
@@ -41,7 +39,7 @@ def neighbour_levels(levels, alpha: float) -> tuple[float, float]:
 def neighbour_pool(rows: np.ndarray, alpha: float, exclude: tuple[float, ...] = ()) -> np.ndarray:
     """Solution rows of the two training levels around alpha (levels in `exclude` are not training levels), in
     the order of their ids: JITTER and CONTINUATION draw from the pool by position."""
-    a = np.round(rows[:, _COL["alpha"]], 9)
+    a = np.round(rows[:, SOL["alpha"]], 9)
     levels = [x for x in np.unique(a) if not np.any(np.isclose(x, exclude))]
     lo, hi = neighbour_levels(levels, alpha)
     return by_id(rows[np.isclose(a, lo) | np.isclose(a, hi)])
@@ -105,8 +103,8 @@ def walk_costates(rows: np.ndarray, span: np.ndarray, bandwidth: float, layers: 
     of them within 2 m/s of the reference front), but a step of 1e-3 of the span from a point near it stays
     feasible 65-75 % of the time and moves along it (measured there: +0.5 % hypervolume for a third of the
     distinct solutions per core-minute, so off in the shipped configs; docs/notes.md "The model's cheap edge")."""
-    from analysis.metrics import pareto_layers
-    layer = pareto_layers(rows[:, _COL["tau_s"]], rows[:, _COL["dv_mps"]], layers)
+    from core.metrics import pareto_layers
+    layer = pareto_layers(rows[:, SOL["tau_s"]], rows[:, SOL["dv_mps"]], layers)
     return jitter_costates(rows[layer >= 0], bandwidth, n, rng, span)
 
 

@@ -3,8 +3,19 @@ import numpy as np
 import pytest
 from scipy.stats import binom, poisson
 
-from analysis.metrics import (binomial_interval, distinct_mask, front_candidates, front_coverage, front_gap,
-                              hypervolume, knee_index, novel_mask, pareto_layers, pareto_mask, rate_ratio_interval)
+from core.metrics import (
+    binomial_interval,
+    distinct_mask,
+    front_candidates,
+    front_coverage,
+    front_gap,
+    hypervolume,
+    knee_index,
+    novel_mask,
+    pareto_layers,
+    pareto_mask,
+    rate_ratio_interval,
+)
 
 
 def test_distinct_merges_within_the_fraction_of_each_range_inf_norm():
@@ -74,8 +85,9 @@ def test_pareto_front_and_hypervolume_of_a_staircase():
 def test_method_metrics_count_core_seconds_and_merge_duplicates():
     """Two batches of 500 samples, CPU 30 + 30 s (wall 45 s each, as on shared cores) plus 60 s of sampling:
     2 core-minutes; three solutions, two of them duplicates, one a copy of a training solution."""
-    from analysis.evaluation import BAT, LAM, SOL, costate_space, method_metrics
-    from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS
+    from analysis.evaluation import method_metrics
+    from core.metrics import costate_space
+    from core.records import BAT, BATCH_COLUMNS, LAM, SOL, SOLUTION_COLUMNS
 
     rng = np.random.default_rng(0)
     training = np.zeros((50, len(SOLUTION_COLUMNS)))

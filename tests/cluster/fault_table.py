@@ -8,7 +8,8 @@ import json
 import os
 import time
 
-from store.zarr_store import BATCH_COLUMNS, SolutionStore
+from core.records import BATCH_COLUMNS
+from store.zarr_store import SolutionStore
 
 KEY = [BATCH_COLUMNS.index(c) for c in ("alpha", "sampler", "batch")]
 

@@ -2,9 +2,9 @@
 trainer configuration."""
 import numpy as np
 
-from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore
+from core.records import BATCH_COLUMNS, SOL, SOLUTION_COLUMNS
+from store.zarr_store import SolutionStore
 
-COL = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 TINY = {"arch": "unet", "mlp_width": 16, "mlp_depth": 2, "lr_schedule": "constant", "encoder_input_dim": 8, "encoder_dims": [8, 8, 16], "class_embedding_dims": [8, 8], "time_embedding_dim": 8,
         "diffusion_steps": 50, "batch_size": 256, "epochs": 2, "min_steps": 0, "learning_rate": 1e-3,
         "weight_decay": 0.0, "ema_decay": 0.0, "p_uncond": 0.1, "noise_level_power": 3.0, "guidance": 0.0, "sample_steps": 10, "eta": 0.0,
@@ -20,14 +20,14 @@ def make_store(path, n=400):
     rng = np.random.default_rng(0)
     for b, alpha in enumerate((0.5, 1.0)):
         rows = np.zeros((n // 2, len(SOLUTION_COLUMNS)))
-        rows[:, COL["alpha"]] = alpha
-        rows[:, COL["lr1"]] = rng.uniform(-0.55, -0.25, n // 2)
-        rows[:, COL["lr2"]] = rng.uniform(-0.01, 0.01, n // 2)
-        rows[:, COL["lv1"]] = rng.uniform(-0.005, 0.005, n // 2)
-        rows[:, COL["lv2"]] = rows[:, COL["lr1"]] / 1.3692
-        rows[:, COL["lm"]] = -1.0
-        rows[:, COL["tau_s"]] = rng.uniform(30, 70, n // 2) / alpha
-        rows[:, COL["tau_f"]] = rng.uniform(0, 4.1, n // 2)
+        rows[:, SOL["alpha"]] = alpha
+        rows[:, SOL["lr1"]] = rng.uniform(-0.55, -0.25, n // 2)
+        rows[:, SOL["lr2"]] = rng.uniform(-0.01, 0.01, n // 2)
+        rows[:, SOL["lv1"]] = rng.uniform(-0.005, 0.005, n // 2)
+        rows[:, SOL["lv2"]] = rows[:, SOL["lr1"]] / 1.3692
+        rows[:, SOL["lm"]] = -1.0
+        rows[:, SOL["tau_s"]] = rng.uniform(30, 70, n // 2) / alpha
+        rows[:, SOL["tau_f"]] = rng.uniform(0, 4.1, n // 2)
         batch = np.zeros(len(BATCH_COLUMNS))
         batch[[BATCH_COLUMNS.index("alpha"), BATCH_COLUMNS.index("batch"), BATCH_COLUMNS.index("feasible")]] = (
             alpha, b, n // 2)

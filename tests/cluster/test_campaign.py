@@ -18,16 +18,13 @@ import zarr
 
 from cluster.campaign import TRAINING_SAMPLERS, Campaign
 from cluster.campaign_config import load_campaign_config
+from core.records import BAT, BATCH_COLUMNS, LAM, SAMPLERS, SOL, by_id
 from store.table import Table
-from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore, by_id
+from store.zarr_store import SolutionStore
 from tests.cli import lowthrust
 from tests.cluster.synthetic_store import TINY
 from trainer.rows import model_row_keys, training_rows
 from workers.search import Searcher
-from workers.warm_starts import LAM
-
-B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
-S = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 
 
 def _write(d, name="campaign", evaluation_over=None, **over):
@@ -84,23 +81,23 @@ def test_every_stage_is_recorded_and_rounds_add_model_data(campaign_run):
         assert rec["training_set"] >= stages["train_0"]["samples"]
         assert 0 <= rec["novel_share"] <= 1
     # model samples per level: two rounds of 300, no batch twice
-    at = np.isclose(batches[:, B["alpha"]], 0.925) & (batches[:, B["sampler"]] == dm)
-    assert batches[at, B["samples"]].sum() == 600
-    keys = [tuple(b) for b in batches[:, [B["alpha"], B["sampler"], B["batch"]]]]
+    at = np.isclose(batches[:, BAT["alpha"]], 0.925) & (batches[:, BAT["sampler"]] == dm)
+    assert batches[at, BAT["samples"]].sum() == 600
+    keys = [tuple(b) for b in batches[:, [BAT["alpha"], BAT["sampler"], BAT["batch"]]]]
     assert len(keys) == len(set(keys))
-    assert not np.any(np.isclose(batches[batches[:, B["sampler"]] == act, B["alpha"]], 0.97))   # test level unseen
+    assert not np.any(np.isclose(batches[batches[:, BAT["sampler"]] == act, BAT["alpha"]], 0.97))   # test level unseen
     for r in (0, 1, 2):
         assert stages[f"check_{r}"]["levels"]["0.97"]["samples"] == 300
     assert stages["train_0"]["warm_start"] is None                     # retrains start from the last model
     assert [stages[f"train_{r}"]["warm_start"] for r in (1, 2)] == [cfg.url("models", f"round_{r}.pt") for r in (0, 1)]
     for method in ("act", "dm_w0"):                  # the campaign's evaluation_samples, not the evaluation's 300
         ev = SolutionStore.open(cfg.url("evaluation", "methods", method)).batches()
-        assert ev[:, B["samples"]].sum() == 240, method
+        assert ev[:, BAT["samples"]].sum() == 240, method
 
 
 def _carry_starts_expected(rows, levels, per_pair: int) -> dict:
     """Starts a carry draws for each level: up to per_pair of each adjacent level's solutions in rows."""
-    at = {a: int(np.isclose(rows[:, S["alpha"]], a).sum()) for a in levels}
+    at = {a: int(np.isclose(rows[:, SOL["alpha"]], a).sum()) for a in levels}
     out = {}
     for j, a in enumerate(levels):
         n = sum(min(per_pair, at[levels[i]]) for i in (j - 1, j + 1) if 0 <= i < len(levels))
@@ -124,11 +121,11 @@ def test_a_carry_solves_new_solutions_of_each_level_at_its_neighbours(campaign_r
         first = camp.carry(0)
         rows, batches = SolutionStore.open(url).solutions(), SolutionStore.open(url).batches()
         assert {a: v["starts"] for a, v in first["levels"].items()} == _carry_starts_expected(before, levels, 3)
-        carried = rows[rows[:, S["sampler"]] == cont]
+        carried = rows[rows[:, SOL["sampler"]] == cont]
         assert 0 < len(carried) == sum(v["solutions"] for v in first["levels"].values())
-        assert batches[batches[:, B["sampler"]] == cont, B["samples"]].sum() == sum(
+        assert batches[batches[:, BAT["sampler"]] == cont, BAT["samples"]].sum() == sum(
             v["starts"] for v in first["levels"].values())
-        assert len(carried) == int(np.sum(training_rows(rows, TRAINING_SAMPLERS)[:, S["sampler"]] == cont))
+        assert len(carried) == int(np.sum(training_rows(rows, TRAINING_SAMPLERS)[:, SOL["sampler"]] == cont))
         stages = dict(camp.group.attrs["stages"])
         del stages["carry_0"]
         camp.group.attrs["stages"] = stages
@@ -141,14 +138,14 @@ def test_a_carry_solves_new_solutions_of_each_level_at_its_neighbours(campaign_r
     finally:
         camp.release()
     after = SolutionStore.open(url).batches()
-    keys = [tuple(b) for b in after[:, [B["alpha"], B["sampler"], B["batch"]]]]
+    keys = [tuple(b) for b in after[:, [BAT["alpha"], BAT["sampler"], BAT["batch"]]]]
     assert len(keys) == len(set(keys))
 
 
 def _rescreen_at_neighbours(searcher, levels, row) -> bool:
     """Whether a solution row screens feasible at a training level next to its own, with a Searcher of this
     process (apart from the campaign's actors)."""
-    i = levels.index(next(a for a in levels if np.isclose(a, row[S["alpha"]])))
+    i = levels.index(next(a for a in levels if np.isclose(a, row[SOL["alpha"]])))
     tol = searcher.scenario.problem.feasibility_tolerance
     return any(searcher.run(row[LAM][None], levels[j], tol, None)[0]["feasible"][0]
                for j in (i - 1, i + 1) if 0 <= j < len(levels))
@@ -167,7 +164,7 @@ def test_the_overlap_guard_screens_every_model_row_training_uses_once(campaign_r
     assert "guard_0" not in stages and stages["train_0"]["excluded"] == 0     # the seed holds no model rows
     rows = SolutionStore.open(cfg.url("training")).solutions()
     thinned = training_rows(rows, TRAINING_SAMPLERS, thin=cfg.thin_fraction)
-    model = thinned[thinned[:, S["sampler"]] == SAMPLERS.index("dm")]
+    model = thinned[thinned[:, SOL["sampler"]] == SAMPLERS.index("dm")]
     assert set(map(tuple, model_row_keys(model).tolist())) == set(keys)      # every one screened, no other
     shared = verdicts[:, 3] > 0
     assert stages["train_2"]["samples"] == len(thinned) - shared.sum()
@@ -186,17 +183,17 @@ def test_the_overlap_guard_finds_model_rows_feasible_at_a_neighbour(campaign_run
     cfg = load_campaign_config(_write(tmp_path, name="planted"))
     rows = SolutionStore.open(done_cfg.url("training")).solutions()
     act, dm = SAMPLERS.index("act"), SAMPLERS.index("dm")
-    planted = rows[(rows[:, S["sampler"]] == act) & np.isclose(rows[:, S["alpha"]], 0.95)].copy()
-    planted[:, S["alpha"]], planted[:, S["sampler"]], planted[:, S["batch"]] = 0.925, dm, 0
-    planted[:, S["sample"]] = np.arange(len(planted))
-    own = rows[rows[:, S["sampler"]] == dm].copy()
-    own[:, S["batch"]] += 1000                                     # batch ids apart from the planted batch's
+    planted = rows[(rows[:, SOL["sampler"]] == act) & np.isclose(rows[:, SOL["alpha"]], 0.95)].copy()
+    planted[:, SOL["alpha"]], planted[:, SOL["sampler"]], planted[:, SOL["batch"]] = 0.925, dm, 0
+    planted[:, SOL["sample"]] = np.arange(len(planted))
+    own = rows[rows[:, SOL["sampler"]] == dm].copy()
+    own[:, SOL["batch"]] += 1000                                     # batch ids apart from the planted batch's
     store = SolutionStore.create_or_open(cfg.url("training"), "europa_dro", 1, {"test": True})
-    for batch_rows in [planted] + [own[np.isclose(own[:, S["alpha"]], a)] for a in cfg.levels]:
+    for batch_rows in [planted] + [own[np.isclose(own[:, SOL["alpha"]], a)] for a in cfg.levels]:
         if len(batch_rows):
             batch = np.zeros(len(BATCH_COLUMNS))
-            batch[[B["alpha"], B["sampler"], B["batch"], B["feasible"]]] = (
-                batch_rows[0, S["alpha"]], dm, batch_rows[0, S["batch"]], len(batch_rows))
+            batch[[BAT["alpha"], BAT["sampler"], BAT["batch"], BAT["feasible"]]] = (
+                batch_rows[0, SOL["alpha"]], dm, batch_rows[0, SOL["batch"]], len(batch_rows))
             store.append_batch(batch_rows, batch)
     campaign = Campaign(cfg, progress=None)
     try:
@@ -316,7 +313,7 @@ def _stages(store):
 KILL_WHEN = {
     "seed": lambda store: len(_committed_batches(str(store / "training"))) > 0,
     "train": lambda store: "reference" in _stages(store),
-    "round": lambda store: np.any(_committed_batches(str(store / "training"))[:, B["sampler"]]
+    "round": lambda store: np.any(_committed_batches(str(store / "training"))[:, BAT["sampler"]]
                                   == SAMPLERS.index("dm")),
     "evaluate": lambda store: len(_committed_batches(str(store / "evaluation" / "methods" / "act"))) > 0,
 }
@@ -324,7 +321,7 @@ STAGE_RECORD = {"seed": "seed", "train": "train_0", "round": "round_1", "evaluat
 
 
 def _keys(batches):
-    return sorted(map(tuple, batches[:, [B["alpha"], B["sampler"], B["batch"]]].tolist()))
+    return sorted(map(tuple, batches[:, [BAT["alpha"], BAT["sampler"], BAT["batch"]]].tolist()))
 
 
 def test_kill_minus_9_in_each_stage_then_rerun_redoes_and_loses_nothing(campaign_run, ray_address):
@@ -445,7 +442,7 @@ def test_the_model_rounds_get_the_stall_budget_and_act_the_problems(tmp_path):
 
 
 def test_round_screen_delta_reaches_the_models_runs_on_the_upper_path_and_is_refused_on_the_lower(tmp_path):
-    from workers.config import ConfigError
+    from core.config import ConfigError
     d = tmp_path
     rnd = {"new_alphas": [0.925], "samples_per_level": 300, "screen_delta": 0.01}
     c = Campaign(load_campaign_config(_write(d, name="upper", path="upper", round=rnd)), progress=None)

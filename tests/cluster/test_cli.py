@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from store.solution_csv import HEADER
+from core.records import HEADER
 from tests.cli import lowthrust
 
 LOWTHRUST = [sys.executable, "-m", "cluster.cli"]

@@ -23,11 +23,10 @@ import pytest
 from cluster.dashboard import check_host, serve_in_thread
 from cluster.pipeline import run_pipeline
 from cluster.run_config import load_run_config
-from store.zarr_store import BATCH_COLUMNS, SolutionStore
+from core.progress import report
+from core.records import BAT
+from store.zarr_store import SolutionStore
 from tests.cluster.synthetic_store import make_store
-from workers.progress import report
-
-B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 
 
 def _free_port() -> int:
@@ -82,13 +81,13 @@ def test_api_counts_equal_committed_rows_and_rise_during_the_run(watched_run):
     assert counts == sorted(counts)
     levels = {(r["alpha"], r["sampler"]): r for r in _get(port, "/api/levels")[1]}
     for a in cfg.alphas:
-        sel = batches[np.isclose(batches[:, B["alpha"]], a)]
+        sel = batches[np.isclose(batches[:, BAT["alpha"]], a)]
         lv = levels[(a, "act")]
-        assert lv["samples"] == int(sel[:, B["samples"]].sum())
+        assert lv["samples"] == int(sel[:, BAT["samples"]].sum())
         assert lv["batches"] == len(sel)
         assert lv["solutions"] == int(np.isclose(rows[:, 0], a).sum()) >= cfg.solutions_per_level
         assert lv["target"] == cfg.solutions_per_level and lv["progress"] == 1.0
-        assert lv["per_core_min"] == pytest.approx(lv["solutions"] / (sel[:, B["cpu_s"]].sum() / 60))
+        assert lv["per_core_min"] == pytest.approx(lv["solutions"] / (sel[:, BAT["cpu_s"]].sum() / 60))
     workers = _get(port, "/api/workers")[1]
     assert sum(w["batches"] for w in workers) == len(batches)
     scatter = _get(port, "/api/scatter?table=(root)")[1]

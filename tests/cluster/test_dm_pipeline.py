@@ -8,11 +8,10 @@ import yaml
 
 from cluster.pipeline import run_pipeline
 from cluster.run_config import load_run_config
-from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore
+from core.records import BAT, SAMPLERS, SOLUTION_COLUMNS
+from store.zarr_store import SolutionStore
 from tests.cluster.synthetic_store import TINY, make_store
 from trainer.actors import TrainerActor
-
-B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 
 
 def test_trainer_and_sampler_actors_close_the_loop(ray_local, tmp_path):
@@ -36,7 +35,7 @@ def test_trainer_and_sampler_actors_close_the_loop(ray_local, tmp_path):
     assert out["levels"][0]["samples"] == 100 and out["levels"][0]["batches"] == 2
     store = SolutionStore.open(cfg.store)
     batches = store.batches()
-    assert np.all(batches[:, B["sampler"]] == SAMPLERS.index("dm"))
+    assert np.all(batches[:, BAT["sampler"]] == SAMPLERS.index("dm"))
     assert np.all(store.solutions()[:, SOLUTION_COLUMNS.index("sampler")] == SAMPLERS.index("dm"))
     # the same config again resumes: nothing is redone
     again = run_pipeline(replace(cfg), progress=None)
@@ -47,9 +46,9 @@ def test_one_sampler_serves_each_model_it_is_asked_for(tmp_path):
     """Each call names its checkpoint: the actor switches models between calls (a campaign's rounds), and the
     same spec and seed give the same costates as a sampler that only ever loaded that model."""
     import trainer
+    from core.problem import load_problem
     from trainer.actors import ModelSpec, SamplerActor
     from trainer.data import costates_from_features
-    from workers.problem import load_problem
     rng = np.random.default_rng(0)
     features = ["tau_s", "tau_f", "lr1", "lr2", "lv1", "lv2"]              # the Europa problem's model features
     paths = []

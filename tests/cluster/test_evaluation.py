@@ -13,17 +13,16 @@ import pytest
 import yaml
 import zarr
 
-from analysis.metrics import front_coverage
-from cluster.evaluation import Evaluation, evaluation_tables, method_labels
+from analysis.evaluation import evaluation_tables, method_labels
+from cluster.evaluation import Evaluation
 from cluster.evaluation_config import load_evaluation_config
 from cluster.pipeline import run_pipeline
 from cluster.run_config import load_run_config
-from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, SolutionStore
+from core.metrics import front_coverage
+from core.records import BAT, SAMPLERS, SOL
+from store.zarr_store import SolutionStore
 from tests.cli import lowthrust
 from tests.cluster.synthetic_store import TINY
-
-B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
-S = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 
 
 @pytest.fixture(scope="module")
@@ -71,15 +70,15 @@ def test_every_method_gets_its_initializations_through_the_same_path(evaluated):
     assert list(table) == method_labels(cfg.methods, cfg.dm_guidance) == ["us", "act", "reuse", "jitter",
                                                                          "dm_w0", "dm_w1"]
     training = SolutionStore.open(cfg.training_store).solutions()
-    pool = int(np.sum(np.isclose(training[:, S["alpha"]], 0.95) | np.isclose(training[:, S["alpha"]], 1.0)))
+    pool = int(np.sum(np.isclose(training[:, SOL["alpha"]], 0.95) | np.isclose(training[:, SOL["alpha"]], 1.0)))
     for label, t in table.items():
         store = SolutionStore.open(f"{cfg.store}/methods/{label}")
         rows, batches = store.solutions(), store.batches()
-        assert t["initializations"] == (pool if label == "reuse" else 300) == batches[:, B["samples"]].sum()
-        assert t["feasible"] == len(rows) == batches[:, B["feasible"]].sum()
+        assert t["initializations"] == (pool if label == "reuse" else 300) == batches[:, BAT["samples"]].sum()
+        assert t["feasible"] == len(rows) == batches[:, BAT["feasible"]].sum()
         assert t["novel_distinct"] <= t["distinct"] <= t["feasible"]
-        assert np.all(np.isclose(rows[:, S["alpha"]], 0.97))
-        assert sorted(batches[:, B["batch"]].astype(int)) == list(range(len(batches)))
+        assert np.all(np.isclose(rows[:, SOL["alpha"]], 0.97))
+        assert sorted(batches[:, BAT["batch"]].astype(int)) == list(range(len(batches)))
     # the model's sampling time is recorded per batch and counted; the baselines sample nothing
     assert table["dm_w0"]["sampling_min"] > 0 and table["jitter"]["sampling_min"] == 0
     assert table["reuse"]["novel_distinct"] == 0          # a reused solution is a training solution
@@ -185,11 +184,11 @@ def test_kill_minus_9_and_rerun_finishes_without_duplicates(evaluated, training,
     for label in ("act", "jitter", "dm_w0"):
         b = SolutionStore.open(str(d / "killed.zarr" / "methods" / label)).batches()
         # 300 initializations in batches of 75 (a quarter each, two workers): none missing, none twice
-        assert sorted(b[:, B["batch"]].astype(int)) == list(range(4)), label
+        assert sorted(b[:, BAT["batch"]].astype(int)) == list(range(4)), label
     # the same seeds give the same solutions as the uninterrupted evaluation (in 2 rounds, this one in 3)
     a = SolutionStore.open(str(act)).solutions()
     ref = SolutionStore.open(f"{cfg.store}/methods/act").solutions()
-    assert np.array_equal(np.sort(a[:, S["lr1"]]), np.sort(ref[:, S["lr1"]]))
+    assert np.array_equal(np.sort(a[:, SOL["lr1"]]), np.sort(ref[:, SOL["lr1"]]))
 
 
 def test_dm_rows_are_one_per_guidance_interpolation_projection_count_and_separation_and_their_labels_say_which():
@@ -265,9 +264,9 @@ def test_the_front_walk_takes_its_share_of_a_dm_rows_budget_in_rounds_from_the_r
     assert list(tables["levels"]["0.97"]) == ["dm_w0_walk0.5"]
     st = SolutionStore.open(f"{cfg.store}/methods/dm_w0_walk0.5")
     b, rows = st.batches(), st.solutions()
-    dm, walk = (b[:, B["sampler"]] == SAMPLERS.index(s) for s in ("dm", "walk"))
-    assert b[dm, B["samples"]].sum() == 150 and b[walk, B["samples"]].sum() == 150
-    assert len(np.unique(b[walk, B["batch"]])) >= 4                      # one run per iteration at least
+    dm, walk = (b[:, BAT["sampler"]] == SAMPLERS.index(s) for s in ("dm", "walk"))
+    assert b[dm, BAT["samples"]].sum() == 150 and b[walk, BAT["samples"]].sum() == 150
+    assert len(np.unique(b[walk, BAT["batch"]])) >= 4                      # one run per iteration at least
     assert tables["levels"]["0.97"]["dm_w0_walk0.5"]["feasible"] == len(rows)
     Evaluation(cfg, progress=None).run_all()
     assert len(SolutionStore.open(f"{cfg.store}/methods/dm_w0_walk0.5").batches()) == len(b)

@@ -10,9 +10,10 @@ import pytest
 import yaml
 from oem import OrbitEphemerisMessage
 
-from analysis.metrics import pareto_mask
+from core.metrics import pareto_mask
+from core.records import BATCH_COLUMNS, solution_rows
 from store.solution_csv import read_csv
-from store.zarr_store import BATCH_COLUMNS, SolutionStore, solution_rows
+from store.zarr_store import SolutionStore
 from tests.cli import lowthrust
 from tests.cluster.synthetic_store import TINY
 from tests.cluster.synthetic_store import make_store as synthetic_store

@@ -19,12 +19,13 @@ import ray
 
 from cluster.pipeline import _actors, run_pipeline
 from cluster.run_config import load_run_config
+from core.problem import load_problem
+from core.records import BAT, SOLUTION_COLUMNS
 from store.export import export_csv
-from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore
+from store.zarr_store import SolutionStore
 from tests.cli import lowthrust
-from tests.net import wait_for_port
 from tests.cluster.fault_table import Fault
-from workers.problem import load_problem
+from tests.net import wait_for_port
 
 SMOKE = "configs/runs/smoke.yaml"
 SMOKE_TEXT = Path(SMOKE).read_text()
@@ -32,7 +33,6 @@ SMOKE_TEXT = Path(SMOKE).read_text()
 SMALL_TEXT = SMOKE_TEXT.replace("solutions_per_level: 3", "solutions_per_level: 2").replace("batch_size: 400",
                                                                                            "batch_size: 300")
 KEY_COLUMNS = [SOLUTION_COLUMNS.index(c) for c in SOLUTION_COLUMNS if c not in ("solve_s", "run")]
-B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 
 
 def _cfg(tmp_path, name, **over):
@@ -59,11 +59,11 @@ def test_run_reaches_targets_and_counts_match(reference_run, tmp_path):
     assert all(lv["solutions"] >= cfg.solutions_per_level for lv in summary["levels"])
     store = SolutionStore.open(cfg.store)
     batches = store.batches()
-    assert store.committed().solutions == len(solutions) == int(batches[:, B["feasible"]].sum())
-    keys = [(r[B["alpha"]], r[B["batch"]]) for r in batches]
+    assert store.committed().solutions == len(solutions) == int(batches[:, BAT["feasible"]].sum())
+    keys = [(r[BAT["alpha"]], r[BAT["batch"]]) for r in batches]
     assert len(keys) == len(set(keys))                                   # no duplicated batch ids
     for alpha in cfg.alphas:                                             # each level: batches 0..K-1
-        idx = sorted(r[B["batch"]] for r in batches if r[B["alpha"]] == alpha)
+        idx = sorted(r[BAT["batch"]] for r in batches if r[BAT["alpha"]] == alpha)
         assert idx == list(range(len(idx)))
     csv = tmp_path / "all.csv"
     assert export_csv(cfg.store, str(csv))["rows"] == len(solutions)
@@ -131,7 +131,7 @@ def test_kill_minus_9_loses_and_duplicates_nothing(reference_run, tmp_path, vict
     assert ray.get(target.pid.remote()) != before                       # it was killed and replaced
     assert _solution_set(cfg.store) == expected
     store = SolutionStore.open(cfg.store)
-    assert store.committed().solutions == int(store.batches()[:, B["feasible"]].sum())
+    assert store.committed().solutions == int(store.batches()[:, BAT["feasible"]].sum())
     fault.stopped("nothing: the actor is restarted, its batch retried, the run completes")
     fault.done()
 
@@ -166,7 +166,7 @@ def test_a_second_run_is_refused_then_stop_and_rerun_resumes_without_duplicates(
     assert res.returncode == 0, res.stderr
     store = SolutionStore.open(url)
     batches = store.batches()
-    keys = [(r[B["alpha"]], r[B["batch"]]) for r in batches]
+    keys = [(r[BAT["alpha"]], r[BAT["batch"]]) for r in batches]
     assert len(keys) == len(set(keys)) and len(keys) >= first
     assert _solution_set(url) == expected
     fault.done()
@@ -261,7 +261,7 @@ def test_corrupt_chunk_is_checked_repaired_and_redone_by_a_rerun(reference_run, 
     assert repair.returncode == 0, repair.stderr
     fault.stopped(check.stderr)                                          # at_stop: what the repair kept
     kept = SolutionStore.open(cfg.store).batches()
-    assert SolutionStore.open(cfg.store).committed().solutions == 0 and np.all(kept[:, B["feasible"]] == 0)
+    assert SolutionStore.open(cfg.store).committed().solutions == 0 and np.all(kept[:, BAT["feasible"]] == 0)
     run_pipeline(cfg, progress=None)
     assert _solution_set(cfg.store) == expected
     assert lowthrust("check", cfg.store).returncode == 0
@@ -296,7 +296,7 @@ def test_a_run_resumed_with_a_larger_budget_draws_exactly_the_rest(ray_local, tm
     summary = run_pipeline(replace(cfg, sample_budget_per_level=600), progress=None)
     store = SolutionStore.open(cfg.store)
     batches = store.batches()
-    assert batches[np.argsort(batches[:, B["batch"]]), B["samples"]].astype(int).tolist() == [250, 50, 250, 50]
+    assert batches[np.argsort(batches[:, BAT["batch"]]), BAT["samples"]].astype(int).tolist() == [250, 50, 250, 50]
     assert summary["levels"][0]["samples"] == 600 and not store.group.attrs.get("failed_batches")
 
 
@@ -324,8 +324,8 @@ def test_a_batch_that_keeps_failing_is_recorded_failed_and_the_run_goes_on(ray_l
     failed = store.group.attrs["failed_batches"]
     assert list(failed) == ["1.0:0:1"]
     assert ("raised 2 times: ValueError" if poison == "raises" else "killed its worker in 2 tries") in failed["1.0:0:1"]
-    bad = batches[(batches[:, B["alpha"]] == 1.0) & (batches[:, B["batch"]] == 1)][0]
-    assert bad[B["feasible"]] == 0 and bad[B["samples"]] == 300
+    bad = batches[(batches[:, BAT["alpha"]] == 1.0) & (batches[:, BAT["batch"]] == 1)][0]
+    assert bad[BAT["feasible"]] == 0 and bad[BAT["samples"]] == 300
     assert lowthrust("check", cfg.store).returncode == 0
     fault.stopped(f"failed_batches: {failed['1.0:0:1']}; the run completes")
     fault.done()
@@ -499,7 +499,7 @@ def test_an_s3_store_refuses_a_second_run_and_resumes_after_kill_minus_9(referen
     fault.recovering()
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
     assert res.returncode == 0, res.stderr
-    keys = [(r[B["alpha"]], r[B["batch"]]) for r in SolutionStore.open(url).batches()]
+    keys = [(r[BAT["alpha"]], r[BAT["batch"]]) for r in SolutionStore.open(url).batches()]
     assert len(keys) == len(set(keys))
     assert _solution_set(url) == expected
     assert lowthrust("check", url).returncode == 0

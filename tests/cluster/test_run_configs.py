@@ -4,7 +4,7 @@ from pathlib import Path
 import pytest
 
 from cluster.run_config import load_run_config
-from workers.problem import load_problem
+from core.problem import load_problem
 
 SHIPPED = sorted(p for p in Path("configs/runs").glob("*.yaml") if not p.name.startswith("_"))
 
@@ -52,7 +52,7 @@ def test_shipped_campaign_config_is_valid(path):
 def test_solver_settings_load_and_change_the_run_id_when_set(tmp_path):
     import yaml
 
-    from workers.config import ConfigError
+    from core.config import ConfigError
     base = yaml.safe_load(Path("configs/runs/gto_laptop_train.yaml").read_text())
     plain = load_run_config(_dump(tmp_path, "plain", base))
     assert (plain.solver_gradient, plain.solver_tol, plain.feasible_solver) == (None, None, None)
@@ -72,7 +72,7 @@ def test_screen_delta_sets_the_upper_paths_screening_and_is_refused_on_the_lower
     import yaml
 
     from cluster.pipeline import search_settings
-    from workers.config import ConfigError
+    from core.config import ConfigError
     gto = load_problem("gto_halo")
     base = yaml.safe_load(Path("configs/runs/gto_laptop_train.yaml").read_text())
     plain = load_run_config(_dump(tmp_path, "plain", base))

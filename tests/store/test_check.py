@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.cli import lowthrust
+from core.records import BAT, BATCH_COLUMNS, SOL, SOLUTION_COLUMNS
 from store import table
 from store.check import check_store, repair_store
-from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, SolutionStore, StoreError
+from store.errors import StoreError
+from store.zarr_store import SolutionStore
+from tests.cli import lowthrust
 
-S = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
-B = {n: i for i, n in enumerate(BATCH_COLUMNS)}
 ROWS_PER_BATCH = (3, 0, 5, 4, 6, 2, 7, 3)            # 30 solution rows; chunks of 8 rows: c/0 ... c/3
 
 
@@ -23,11 +23,11 @@ def _batch(index: int):
     rng = np.random.default_rng(index)
     k = ROWS_PER_BATCH[index]
     rows = np.zeros((k, len(SOLUTION_COLUMNS)))
-    rows[:, S["alpha"]], rows[:, S["batch"]], rows[:, S["sample"]] = 1.0, index, np.arange(k)
-    rows[:, S["lr1"]] = rng.normal(size=k)
-    rows[:, S["screen_violation"]] = np.nan                   # NaN by design outside the key columns
+    rows[:, SOL["alpha"]], rows[:, SOL["batch"]], rows[:, SOL["sample"]] = 1.0, index, np.arange(k)
+    rows[:, SOL["lr1"]] = rng.normal(size=k)
+    rows[:, SOL["screen_violation"]] = np.nan                   # NaN by design outside the key columns
     batch = np.zeros(len(BATCH_COLUMNS))
-    batch[[B["alpha"], B["batch"], B["samples"], B["feasible"]]] = (1.0, index, 100, k)
+    batch[[BAT["alpha"], BAT["batch"], BAT["samples"], BAT["feasible"]]] = (1.0, index, 100, k)
     return rows, batch
 
 
@@ -49,7 +49,7 @@ def store(tmp_path, monkeypatch):
 def _resume(url: str) -> None:
     """What a rerun of the run does: reopen for writing, append every batch not committed."""
     store = SolutionStore.create_or_open(url, "europa_dro", 1, {"test": True})
-    done = {int(r[B["batch"]]) for r in store.batches()}
+    done = {int(r[BAT["batch"]]) for r in store.batches()}
     for i in range(len(ROWS_PER_BATCH)):
         if i not in done:
             store.append_batch(*_batch(i))
@@ -102,12 +102,12 @@ def test_damage_is_named_repaired_and_the_rerun_restores_the_store(tmp_path, mon
         SolutionStore.create_or_open(url, "europa_dro", 1, {}).append_batch(*_batch(2))
     elif damage == "negative":               # a batch recorded with a negative sample count (a sizing bug did)
         batch = _batch(5)[1]
-        batch[[B["batch"], B["samples"], B["feasible"]]] = (8, -150, 0)
+        batch[[BAT["batch"], BAT["samples"], BAT["feasible"]]] = (8, -150, 0)
         SolutionStore.create_or_open(url, "europa_dro", 1, {}).append_batch(np.zeros((0, len(SOLUTION_COLUMNS))),
                                                                            batch)
     else:                                    # a commit whose rows name batch 99, its batches row batch 8
         rows, batch = _batch(5)
-        rows[:, S["batch"]], batch[B["batch"]] = 99, 8
+        rows[:, SOL["batch"]], batch[BAT["batch"]] = 99, 8
         SolutionStore.create_or_open(url, "europa_dro", 1, {}).append_batch(rows, batch)
     result = check_store(url)
     assert result.exit_code == 1

@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 import zarr
 
-from tests.cli import lowthrust
+from core.records import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, STATUSES
 from store import migrate
 from store.check import check_store
-from store.zarr_store import BATCH_COLUMNS, SAMPLERS, SOLUTION_COLUMNS, STATUSES, SolutionStore, StoreError
+from store.errors import StoreError
+from store.zarr_store import SolutionStore
+from tests.cli import lowthrust
 
 xr = pytest.importorskip("xarray")
 FIXTURE = Path(__file__).parent.parent / "data" / "schema1_smoke.zarr"

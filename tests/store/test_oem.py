@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from oem import OrbitEphemerisMessage
 
-from cluster.front import COL, write_front_oem
+from cluster.front import write_front_oem
+from core.records import HDR
 from store.oem import Segment, write_oem
 from workers import cr3bp
 from workers.propagator import OptimalFlow
@@ -48,16 +49,16 @@ def test_a_front_point_reads_back_and_re_propagates(tmp_path, europa):
     p = europa.problem
     lam = draw("act", europa, 1.0, 3000, np.random.default_rng(0))[2027]
     r = Screener(europa).screen(lam[None], 1.0)
-    row = np.zeros(len(COL))
-    row[COL["alpha"]], row[COL["lr1"]:COL["lm"] + 1] = 1.0, lam
-    row[COL["tau_s"]], row[COL["tau_f"]] = r["tau_s"][0], r["tau_f"][0]
-    row[COL["rf1"]:COL["vf3"] + 1], row[COL["m_f"]] = r["terminal"][0], r["m_f"][0] * p.m0_kg
-    row[COL["dv_mps"]] = r["dv_mps"][0]
+    row = np.zeros(len(HDR))
+    row[HDR["alpha"]], row[HDR["lr1"]:HDR["lm"] + 1] = 1.0, lam
+    row[HDR["tau_s"]], row[HDR["tau_f"]] = r["tau_s"][0], r["tau_f"][0]
+    row[HDR["rf1"]:HDR["vf3"] + 1], row[HDR["m_f"]] = r["terminal"][0], r["m_f"][0] * p.m0_kg
+    row[HDR["dv_mps"]] = r["dv_mps"][0]
     path = write_front_oem(europa, 1.0, row, tmp_path / "front.oem", EPOCH, 0.1, "primary", "test")
     segs = list(OrbitEphemerisMessage.open(path))
     assert [s.metadata["CENTER_NAME"] for s in segs] == ["JUPITER"] * len(segs)
     assert len(segs) >= 3                                  # thrust / coast arcs and the final coast
-    arc = OptimalFlow(p).propagate(europa.initial_full_state(lam), row[COL["tau_s"]], p.tmax(1.0))
+    arc = OptimalFlow(p).propagate(europa.initial_full_state(lam), row[HDR["tau_s"]], p.tmax(1.0))
     scale = np.r_[np.full(3, p.du_km), np.full(3, p.du_km / p.tu_s)]
     t0 = segs[0].useable_start_time
     ends = []
@@ -67,12 +68,12 @@ def test_a_front_point_reads_back_and_re_propagates(tmp_path, europa):
         inertial = np.array([np.r_[s.position, s.velocity] for s in states]) / scale
         rot = cr3bp.inertial_to_rotating(tau, inertial, p.mu, 0)
         ends.append((tau[-1], rot[-1]))
-        shooting = tau <= row[COL["tau_s"]] + 1e-9
+        shooting = tau <= row[HDR["tau_s"]] + 1e-9
         if shooting.all():
             np.testing.assert_allclose(rot, arc(tau)[:, 0:6], atol=2e-7)
-    tau_end, last_shooting = [e for e in ends if e[0] <= row[COL["tau_s"]] + 1e-9][-1]
-    assert tau_end == pytest.approx(row[COL["tau_s"]], abs=1e-9)
+    tau_end, last_shooting = [e for e in ends if e[0] <= row[HDR["tau_s"]] + 1e-9][-1]
+    assert tau_end == pytest.approx(row[HDR["tau_s"]], abs=1e-9)
     assert np.max(np.abs(last_shooting - r["terminal"][0])) <= 1e-4
     tau_final, end = ends[-1]
-    assert tau_final == pytest.approx(row[COL["tau_s"]] + row[COL["tau_f"]], abs=1e-9)
+    assert tau_final == pytest.approx(row[HDR["tau_s"]] + row[HDR["tau_f"]], abs=1e-9)
     np.testing.assert_allclose(end, europa.target_orbit.state, atol=1e-7)

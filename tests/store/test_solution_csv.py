@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from store.solution_csv import HEADER, read_csv, write_csv
+from core.records import HEADER
+from store.solution_csv import read_csv, write_csv
 
 
 def test_round_trip(tmp_path):

@@ -35,10 +35,10 @@ def test_commits_reserve_rows_a_chunk_ahead_and_cutting_them_loses_no_commit(tmp
     """The writer's columns grow a chunk at a time ahead of the committed rows (a commit then rewrites no
     column metadata); readers see the committed rows only, and a cut (a reopen, or StoreWriter.finish at the end
     of a run) leaves exactly them, after which commits go on where they were."""
+    from core.records import BATCH_COLUMNS, SOLUTION_COLUMNS, batch_key
     from store import table
     from store.check import check_store
     from store.writer import StoreWriter
-    from store.zarr_store import BATCH_COLUMNS, SOLUTION_COLUMNS, batch_key
 
     monkeypatch.setattr(table, "CHUNK_ROWS", 8)
     url = str(tmp_path / "s.zarr")

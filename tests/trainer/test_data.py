@@ -2,22 +2,20 @@
 per level against what was kept before them."""
 import numpy as np
 
-from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS
+from core.records import SAMPLERS, SOL, SOLUTION_COLUMNS
 from trainer.rows import thin_model_rows, training_rows
-
-C = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 
 
 def _rows(rng, alpha, sampler, lam):
     r = np.zeros((len(lam), len(SOLUTION_COLUMNS)))
-    r[:, C["alpha"]], r[:, C["sampler"]], r[:, C["lm"]] = alpha, SAMPLERS.index(sampler), -1.0
-    r[:, [C["lr1"], C["lr2"], C["lv1"], C["lv2"]]] = lam
+    r[:, SOL["alpha"]], r[:, SOL["sampler"]], r[:, SOL["lm"]] = alpha, SAMPLERS.index(sampler), -1.0
+    r[:, [SOL["lr1"], SOL["lr2"], SOL["lv1"], SOL["lv2"]]] = lam
     return r
 
 
 def test_thinning_keeps_other_samplers_and_spreads_the_model_rows(rng):
     act = _rows(rng, 0.7, "act", rng.uniform(0, 1, (200, 4)))
-    near_copies = act[:50, [C["lr1"], C["lr2"], C["lv1"], C["lv2"]]] + 1e-5          # model rows on top of ACT
+    near_copies = act[:50, [SOL["lr1"], SOL["lr2"], SOL["lv1"], SOL["lv2"]]] + 1e-5          # model rows on top of ACT
     spread = rng.uniform(2, 3, (40, 4))                                                  # far from everything
     dup = np.repeat(spread[:5], 20, axis=0) + rng.normal(0, 1e-6, (100, 4))             # a tight model cluster
     rows = np.vstack([act, _rows(rng, 0.7, "dm", near_copies), _rows(rng, 0.7, "dm", spread),
@@ -35,8 +33,8 @@ def test_training_rows_do_not_depend_on_the_stores_row_order(rng):
     lam = rng.uniform(0, 1, (300, 4))
     rows = np.vstack([_rows(rng, 0.7, "act", lam[:100]), _rows(rng, 0.7, "dm", lam[100:200] * 1e-3 + lam[:100]),
                       _rows(rng, 0.8, "dm", lam[200:])])
-    rows[:, C["batch"]] = rng.integers(0, 5, len(rows))
-    rows[:, C["sample"]] = np.arange(len(rows))
+    rows[:, SOL["batch"]] = rng.integers(0, 5, len(rows))
+    rows[:, SOL["sample"]] = np.arange(len(rows))
     shuffled = rows[rng.permutation(len(rows))]
     first = training_rows(rows, ("act", "dm"), thin=1e-2)
     assert 100 < len(first) < len(rows)                                  # the thinning dropped some model rows

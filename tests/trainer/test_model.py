@@ -6,10 +6,10 @@ import pytest
 import torch
 
 import trainer
+from core.config import ConfigError
 from trainer.mlp import MLPDenoiser
 from trainer.train import Normalizer, balance_weights, dv_ranks
 from trainer.unet1d import UNet1D
-from workers.config import ConfigError
 
 TINY = {"encoder_input_dim": 8, "encoder_dims": [8, 8, 16], "class_embedding_dims": [8, 8],
         "time_embedding_dim": 8, "diffusion_steps": 50, "epochs": 2, "min_steps": 0, "batch_size": 256,

@@ -2,17 +2,15 @@
 import numpy as np
 import pytest
 
-from analysis.metrics import pareto_layers
-from store.zarr_store import SAMPLERS, SOLUTION_COLUMNS
+from core.metrics import pareto_layers
+from core.records import SAMPLERS, SOL, SOLUTION_COLUMNS
 from trainer.rows import CARRY_LAYERS, carry_rows, off_front_model_rows
-
-C = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
 
 
 def _rows(alpha, sampler, tau, dv):
     r = np.zeros((len(tau), len(SOLUTION_COLUMNS)))
-    r[:, C["alpha"]], r[:, C["sampler"]] = alpha, SAMPLERS.index(sampler)
-    r[:, C["tau_s"]], r[:, C["dv_mps"]] = tau, dv
+    r[:, SOL["alpha"]], r[:, SOL["sampler"]] = alpha, SAMPLERS.index(sampler)
+    r[:, SOL["tau_s"]], r[:, SOL["dv_mps"]] = tau, dv
     return r
 
 
@@ -34,12 +32,12 @@ def test_a_front_carry_starts_from_the_first_pareto_layers_and_a_random_one_from
     rng = np.random.default_rng(0)
     rows = np.zeros((60, len(SOLUTION_COLUMNS)))
     tau = rng.uniform(40, 80, 60)
-    rows[:, C["tau_s"]], rows[:, C["dv_mps"]] = tau, 500 - 2 * tau + rng.uniform(0, 30, 60)
-    layer = pareto_layers(tau, rows[:, C["dv_mps"]], CARRY_LAYERS)
+    rows[:, SOL["tau_s"]], rows[:, SOL["dv_mps"]] = tau, 500 - 2 * tau + rng.uniform(0, 30, 60)
+    layer = pareto_layers(tau, rows[:, SOL["dv_mps"]], CARRY_LAYERS)
     front = carry_rows(rows, "front", 8, rng)
     assert len(front) == 8 and all(any(np.array_equal(f, r) for r in rows[layer >= 0]) for f in front)
     assert np.array_equal(carry_rows(rows, "front", 1000, rng), rows[layer >= 0][np.lexsort(
-        (rows[layer >= 0, C["dv_mps"]], layer[layer >= 0]))])
+        (rows[layer >= 0, SOL["dv_mps"]], layer[layer >= 0]))])
     drawn = carry_rows(rows, "random", 20, np.random.default_rng(1))
     assert len(drawn) == 20 and len({tuple(r) for r in drawn}) == 20
     with pytest.raises(ValueError, match="carry_from 'best'"):

@@ -335,7 +335,7 @@ def test_fixed_tau_s_optimal_mode_keeps_the_shooting_time_and_adds_mass(europa, 
 def test_polishing_a_gto_solution_keeps_tau_s_and_never_loses_mass(gto):
     """workers.polish on the GTO solution above (the problem's Levenberg-Marquardt feasible phase, then optimal
     mode at fixed tau_s with tau_f free along the manifold): still feasible, the same tau_s, dv no higher."""
-    from store.solution_csv import record_rows
+    from core.records import record_rows
     from workers.polish import polish_rows
     from workers.search import Searcher, SolveSettings
 

@@ -4,8 +4,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from workers.config import ConfigError
-from workers.problem import PROBLEM_DIR, known_problems, load_problem
+from core.config import ConfigError
+from core.problem import PROBLEM_DIR, known_problems, load_problem
 
 
 def test_known_problems():

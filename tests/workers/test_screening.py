@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
+from core.problem import load_problem
 from workers import reference
-from workers.problem import load_problem
 from workers.propagator import CoastFlow
 from workers.samplers import draw
 from workers.scenario import build_scenario

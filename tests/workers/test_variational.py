@@ -4,7 +4,6 @@ coast between two switches is shortest (S dipping just below zero: the saltation
 import dataclasses
 
 import numpy as np
-import pytest
 
 from workers.propagator import OptimalFlow
 from workers.samplers import draw

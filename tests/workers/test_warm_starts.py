@@ -2,21 +2,26 @@
 import numpy as np
 import pytest
 
-from store.zarr_store import SOLUTION_COLUMNS
+from core.records import SOL, SOLUTION_COLUMNS
 from workers.search import Searcher
-from workers.warm_starts import (continuation_starts, jitter_costates, neighbour_levels, neighbour_pool,
-                                 reuse_costates, us_box, walk_costates)
-
-C = {n: i for i, n in enumerate(SOLUTION_COLUMNS)}
+from workers.warm_starts import (
+    continuation_starts,
+    jitter_costates,
+    neighbour_levels,
+    neighbour_pool,
+    reuse_costates,
+    us_box,
+    walk_costates,
+)
 
 
 def _rows(levels, n=50, seed=0):
     rng = np.random.default_rng(seed)
     rows = np.zeros((n * len(levels), len(SOLUTION_COLUMNS)))
-    rows[:, C["alpha"]] = np.repeat(levels, n)
+    rows[:, SOL["alpha"]] = np.repeat(levels, n)
     for c in ("lr1", "lr2", "lv1", "lv2"):
-        rows[:, C[c]] = rng.normal(size=len(rows))
-    rows[:, C["lm"]] = -1.0
+        rows[:, SOL[c]] = rng.normal(size=len(rows))
+    rows[:, SOL["lm"]] = -1.0
     return rows
 
 
@@ -33,15 +38,15 @@ def test_neighbour_levels_inside_and_at_the_ends():
 def test_pool_excludes_a_held_out_level():
     rows = _rows([0.6, 0.7, 0.8])
     pool = neighbour_pool(rows, 0.7, exclude=(0.7,))
-    assert sorted(set(pool[:, C["alpha"]])) == [0.6, 0.8]
+    assert sorted(set(pool[:, SOL["alpha"]])) == [0.6, 0.8]
 
 
 def test_pool_and_jitter_do_not_depend_on_the_stores_row_order():
     """The store holds rows in the workers' commit order, which differs between two runs of one config: the pool
     comes in id order, so JITTER's draws (by position) are the same from either."""
     rows = _rows([0.6, 0.7, 0.8])
-    rows[:, C["batch"]] = np.tile(np.repeat(np.arange(5), 10), 3)
-    rows[:, C["sample"]] = np.tile(np.arange(10), 15)
+    rows[:, SOL["batch"]] = np.tile(np.repeat(np.arange(5), 10), 3)
+    rows[:, SOL["sample"]] = np.tile(np.arange(10), 15)
     shuffled = rows[np.random.default_rng(3).permutation(len(rows))]
     assert not np.array_equal(shuffled, rows)
     assert np.array_equal(neighbour_pool(shuffled, 0.75), neighbour_pool(rows, 0.75))
@@ -51,7 +56,7 @@ def test_pool_and_jitter_do_not_depend_on_the_stores_row_order():
 
 def test_reuse_box_and_jitter_keep_planar_costates_and_lambda_m():
     pool = _rows([0.8, 1.0])
-    assert np.array_equal(reuse_costates(pool), pool[:, C["lr1"]:C["lm"] + 1])
+    assert np.array_equal(reuse_costates(pool), pool[:, SOL["lr1"]:SOL["lm"] + 1])
     box = us_box(pool)
     assert box.shape == (6, 2) and np.all(box[[2, 5]] == 0)
     lam = jitter_costates(pool, 1e-2, 20_000, np.random.default_rng(1))
@@ -72,8 +77,8 @@ def test_the_front_walk_steps_from_the_first_pareto_layers_at_the_given_span():
     rows = _rows([0.9], n=60)
     tau = np.r_[np.linspace(40, 80, 10), np.linspace(41, 81, 10), rng.uniform(40, 80, 40)]
     dv = np.r_[400 - 2 * (tau[:10] - 40), 405 - 2 * (tau[10:20] - 41), rng.uniform(450, 500, 40)]
-    rows[:, C["tau_s"]], rows[:, C["dv_mps"]] = tau, dv
-    rows[20:, C["lr1"]] += 100.0                                  # the dominated cloud, far away
+    rows[:, SOL["tau_s"]], rows[:, SOL["dv_mps"]] = tau, dv
+    rows[20:, SOL["lr1"]] += 100.0                                  # the dominated cloud, far away
     span = np.zeros(7)
     span[[0, 1, 3, 4]] = [10.0, 1.0, 1.0, 1.0]
     lam = walk_costates(rows, span, 1e-2, 2, 20_000, np.random.default_rng(1))
@@ -104,5 +109,5 @@ def test_continuation_recovers_a_solution_at_a_nearby_thrust(europa):
 
 
 def _stored(records, scenario):
-    from store.zarr_store import solution_rows
+    from core.records import solution_rows
     return solution_rows(records, scenario.problem.m0_kg, "act", 0, 0, 0, np.ones(1, dtype=bool))

@@ -3,12 +3,14 @@ fraction of the feature ranges, inf-norm), novelty against a reference set, the 
 yield, the Pareto front in the (tau_s, dv) plane and its hypervolume against a fixed reference point.
 
 Distances are measured in features scaled by `ranges` (one number per feature, e.g. the span of the training
-solutions), so "closer than f" means closer than f times every feature's range."""
+solutions: `costate_space`), so "closer than f" means closer than f times every feature's range."""
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
 from scipy.stats import beta
+
+from .records import LAM
 
 
 def _scaled(x: np.ndarray, ranges: np.ndarray) -> np.ndarray:
@@ -169,3 +171,20 @@ def front_candidates(tof: np.ndarray, dv: np.ndarray, layers: int, most: int) ->
         order = front[np.argsort(tof[front])]
         return order[np.unique(np.linspace(0, len(order) - 1, most).round().astype(int))]
     return idx[:most]
+
+
+def costate_space(training: np.ndarray) -> tuple[list[int], np.ndarray]:
+    """Columns of the costates that vary in the training set, and their ranges (1st-99th percentile span)."""
+    lam = training[:, LAM]
+    free = [c for c, j in zip(LAM, range(6)) if np.ptp(lam[:, j]) > 0]
+    x = training[:, free]
+    return free, np.percentile(x, 99, axis=0) - np.percentile(x, 1, axis=0)
+
+
+def costate_span(rows: np.ndarray) -> np.ndarray:
+    """costate_space's ranges as one span per initial costate lambda0 (7,), 0 where fixed: the front walk's step
+    scale."""
+    free, ranges = costate_space(rows)
+    span = np.zeros(len(LAM) + 1)
+    span[[LAM.index(c) for c in free]] = ranges
+    return span
