@@ -16,8 +16,7 @@ round:
   new_alphas: []
   samples_per_level: 200000
   act_share: 0.1
-  carry_starts: 0                    # no carries between levels (0: off; measured on the laptop GTO campaign only,
-                                     # configs/campaigns/gto_laptop.yaml)
+  carry_starts: 0                    # no carries between levels (0: off)
   thin_fraction: 1.0e-2              # collapse guard (see europa_laptop.yaml)
   overlap_guard: false               # (see europa_laptop.yaml)
 stop:

@@ -15,14 +15,12 @@ round:
   new_alphas: []
   samples_per_level: 20000
   act_share: 0.1
-  carry_starts: 0                    # no carries between levels (0: off; measured on the laptop GTO campaign only,
-                                     # configs/campaigns/gto_laptop.yaml)
+  carry_starts: 0                    # no carries between levels (0: off)
   thin_fraction: 1.0e-2              # collapse guard (see europa_laptop.yaml)
   dm_guidance: 1
   dm_interpolation: none             # as configs/campaigns/gto_laptop.yaml
-  solver_gradient: variational       # the model's samples' solves (as in configs/evaluations/gto_laptop.yaml:
-  solver_tol: 1.0e-7                 # the same solutions: 1.4x fewer core-minutes than finite
-                                     # differences at 1e-10, 1.2-1.5x fewer again at 1e-7)
+  solver_gradient: variational       # the model's samples' solves, as in the evaluation ...
+  solver_tol: 1.0e-7                 # ... at a loose integrator tolerance
 stop:
   solutions_per_level: 27000
   min_novel_share: 0.2

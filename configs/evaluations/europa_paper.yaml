@@ -9,22 +9,17 @@ samples: 300000
 methods: [us, act, reuse, jitter, dm]
 dm_guidance: [0, 0.5, 1, 3]
 dm_interpolation: [none, linear]     # and per alpha_interpolation
-dm_projection_steps: [20, 40]        # and per Tweedie projection count K after the DDIM steps: against the
-                                     # model's K 10, on the demo's round-2 model (3,000 samples each,
-                                     # docs/dm_projection_europa.jsonl) novel distinct feasible per CPU-minute
-                                     # of sampling and screening at 0.75 w 0 linear K 10 / 20 / 40 / 80: 673 /
-                                     # 739 / 791 / 542; at 0.9 w 1 linear K 10 / 20 / 40: 1,650 / 2,261 / 2,050,
-                                     # w 0 none K 10 / 40: 1,617 / 2,072 (0.75 none: 572 / 529)
+dm_projection_steps: [20, 40]        # and per Tweedie projection count K after the DDIM steps
 dm_steps: null
 jitter_bandwidths: [3.0e-4, 1.0e-3, 3.0e-3, 1.0e-2]
 jitter_holdout: 0.5
 jitter_selection_samples: 50000
 distinct_fraction: 1.0e-3
 amortize_levels: 10
-front:                               # every method's Pareto front (dv against tau_s) made alike at each level:
-  polish:                            # its first `layers` Pareto layers, at most `max_candidates` solutions, solved in
-    layers: 2                        # optimal mode at their own tau_s (tau_f free), each re-checked with DOP853
-    max_candidates: 16
+front:                               # every method's Pareto front (dv against tau_s) polished alike per level
+  polish:
+    layers: 2                        # first Pareto layers solved in optimal mode at their own tau_s
+    max_candidates: 16               # at most this many solves per method and level
     time_limit_s: 6.0                # per solve
   coverage_eps: [0.5, 0.5]           # a reference front point is covered within [tau_s TU, dv m/s]
 hypervolume_reference: [500, 450]
@@ -32,8 +27,7 @@ path: lower
 batch_size: 2000
 workers: 64
 max_inflight: 128
-rounds: 1                            # one turn: dedicated nodes, and a share of 100-150 batches would be one wave
-                                     # of the 64 workers or less, partly idle at its end
+rounds: 1                            # one turn: dedicated nodes, no drift to share out
 store: out/evaluations/europa_paper.zarr
 report: out/evaluations/europa_paper
 seed: 0

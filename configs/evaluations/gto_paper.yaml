@@ -17,21 +17,20 @@ jitter_selection_samples: 20000
 continuation_starts: 5000
 distinct_fraction: 1.0e-3
 amortize_levels: 10
-front:                               # every method's Pareto front (dv against tau_s) made alike at each level:
-  polish:                            # its first `layers` Pareto layers, at most `max_candidates` solutions, solved in
-    layers: 2                        # optimal mode at their own tau_s (tau_f free), each re-checked with DOP853
-    max_candidates: 16
+front:                               # every method's Pareto front (dv against tau_s) polished alike per level
+  polish:
+    layers: 2                        # first Pareto layers solved in optimal mode at their own tau_s
+    max_candidates: 16               # at most this many solves per method and level
     time_limit_s: 6.0                # per solve
   coverage_eps: [0.1, 0.5]           # a reference front point is covered within [tau_s TU, dv m/s]
 hypervolume_reference: [12, 1500]
 path: upper
-solver_gradient: variational         # as configs/evaluations/gto_laptop.yaml (compiled once per node, ~1-2 min)
-solver_tol: 1.0e-7                   # as configs/evaluations/gto_laptop.yaml
+solver_gradient: variational         # as gto_laptop (compiled once per node, ~1-2 min)
+solver_tol: 1.0e-7                   # as gto_laptop
 batch_size: 1000
 workers: 64
 max_inflight: 128
-rounds: 1                            # one turn: dedicated nodes, and a share of 100-150 batches would be one wave
-                                     # of the 64 workers or less, partly idle at its end
+rounds: 1                            # one turn: dedicated nodes, no drift to share out
 store: out/evaluations/gto_paper.zarr
 report: out/evaluations/gto_paper
 seed: 0

@@ -11,9 +11,7 @@ polish:
   max_candidates: 24             # at most this many, spread over the layers' tau_s range
   time_limit_s: 8.0              # per polishing solve
 walk:                            # the front walk (lower path only), after the model: `share` of the budget.
-  share: 0.0                     # Off: at 0.85 on the demo store, 0.25 gave 50 front points against 15 but
-                                 # hypervolume 12,083 against 12,201, best dv 330.2 against 328.6, and 5.8 min
-                                 # against 3.6 (docs/notes.md "The model's cheap edge")
+  share: 0.0                     # off: on the demo store it cost more than it added
   bandwidth: 1.0e-3              # step sd as a fraction of each costate's 1-99 % span over the store
   layers: 3                      # steps start from the first Pareto layers of the candidates so far ...
   iterations: 4                  # ... recomputed this many times over the walk's share

@@ -11,14 +11,13 @@ polish:
   layers: 3                      # Pareto layers of the candidates that are polished (1: the front alone)
   max_candidates: 24             # at most this many, spread over the layers' tau_s range
   time_limit_s: 8.0              # per polishing solve
-walk:                            # the front walk: off (it steps from screened solutions; this problem takes the upper path)
+walk:                            # the front walk: off (lower path only)
   share: 0.0
   bandwidth: 1.0e-3              # step sd as a fraction of each costate's 1-99 % span over the store
   layers: 3                      # steps start from the first Pareto layers of the candidates so far ...
   iterations: 4                  # ... recomputed this many times over the walk's share
 coverage_eps: [0.1, 0.5]         # a point covers a reference one within [tau_s TU, dv m/s] (tau_s ~2-12 TU here)
-hypervolume_reference: [12, 1500]    # (tau_s [TU], dv [m/s]), as the campaign and evaluation configs; against
-                                 # the time of flight tau_s + tau_f: [12 + the largest tau_f, 1500]
+hypervolume_reference: [12, 1500]    # (tau_s [TU], dv [m/s]); against the time of flight: [12 + max tau_f, 1500]
 oem:
   epoch: "2035-01-01T00:00:00"   # TDB epoch of tau = 0 (the CR3BP has none of its own)
   step_tu: 0.01                  # ephemeris spacing [TU] (switch times are added)

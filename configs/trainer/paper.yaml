@@ -9,7 +9,7 @@ time_embedding_dim: 256
 diffusion_steps: 1000
 batch_size: 1024
 epochs: 200
-min_steps: 0              # epochs alone decide, as the paper
+min_steps: 0                   # epochs alone decide, as the paper
 learning_rate: 1.0e-3
 lr_schedule: constant          # or cosine: decay to 5 % over all optimiser steps
 weight_decay: 1.0e-4
@@ -22,13 +22,13 @@ eta: 0.0
 projection_level: 20
 projection_steps: 0
 sample_precision: float32      # or bfloat16 (autocast while sampling)
-sample_temperature: 1.0         # sd of the initial noise z_N (< 1: nearer the modes, less diverse)
-alpha_interpolation: none       # the network at the unseen alpha itself (the paper); linear: Model.condition_mix
+sample_temperature: 1.0        # sd of the initial noise z_N (< 1: nearer the modes, less diverse)
+alpha_interpolation: none      # the network at the unseen alpha itself (the paper); linear: Model.condition_mix
 normalization_percentile: 0.1
 normalization_margin: 0.05
 validation_fraction: 0.1
-checkpoint_every: 1       # every epoch
-checkpoint_min_s: 0       # seconds at least between two (its epochs are long)
+checkpoint_every: 1            # every epoch
+checkpoint_min_s: 0            # seconds at least between two (its epochs are long)
 seed: 0
 device: auto
 threads: 0

@@ -3,7 +3,7 @@ fault test appends one JSON line — the fault, what the user saw, the committed
 fault struck, when the run stopped and after recovery, duplicated batch ids, and the seconds recovery took;
 without it, nothing is written.
 
-    LOWTHRUST_FAULT_TABLE=docs/faults.jsonl .venv/bin/python -m pytest tests/cluster/test_pipeline.py"""
+    LOWTHRUST_FAULT_TABLE=out/faults.jsonl .venv/bin/python -m pytest tests/cluster/test_pipeline.py"""
 import json
 import os
 import time

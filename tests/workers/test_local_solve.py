@@ -112,7 +112,7 @@ def test_bad_starts_get_a_failed_status_not_an_exception(europa_solution, any_so
 
 
 def test_an_nlopt_failure_in_the_slsqp_hand_over_is_a_status_not_an_exception(gto):
-    """A GTO model sample at 0.8 (round-1 model of docs/campaign_gto_laptop_9, screened at delta 0.1) whose LM phase
+    """A GTO model sample at 0.8 (a round-1 model of the GTO laptop campaign, screened at delta 0.1) whose LM phase
     gets stuck and whose SLSQP phase then ends in NLopt's generic failure (nlopt.runtime_error, not a RuntimeError):
     the solve reports it as failed instead of raising out of the worker's batch."""
     x = np.array([0.36694198555879565, 0.2689482721696037, -1.0236503347662005, -0.0637858765127341,

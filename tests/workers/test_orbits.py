@@ -1,4 +1,4 @@
-"""Periodic orbits and the halo's stable manifold against design.md's measured figures."""
+"""Periodic orbits and the halo's stable manifold against the figures of docs/problems.md."""
 import numpy as np
 import pytest
 
@@ -34,7 +34,7 @@ def test_halo_orbit_energy_period_and_monodromy(gto):
 def test_seed_point_lies_on_the_halo_within_table_rounding(gto):
     man = gto.manifold
     seed = gto.problem.target_table_state
-    # The table's 4-digit seed and 4-digit energy put it 2.5e-4 from the halo (design.md).
+    # The table's 4-digit seed and 4-digit energy put it 2.5e-4 from the halo (docs/problems.md).
     assert np.linalg.norm(man.base - seed) < 3e-4
     assert np.max(np.abs(man.base[:5] - seed[:5])) < 1e-4
 

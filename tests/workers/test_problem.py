@@ -19,7 +19,7 @@ def test_europa_units_match_the_paper():
     assert p.tmax(1.0) == pytest.approx(7.0831e-4, rel=1e-4)
     assert p.thrust_n(0.1) == pytest.approx(0.4984)
     assert p.dry_mass == pytest.approx(0.4)
-    # tau_s,max = 700 m/s / (T_max / m0): 72, 131 and 479 TU (design.md)
+    # tau_s,max = 700 m/s / (T_max / m0): 72, 131 and 479 TU (docs/problems.md)
     assert [round(p.tau_s_max(a)) for a in (1.0, 0.55, 0.15)] == [72, 131, 479]
 
 

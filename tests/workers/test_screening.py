@@ -1,5 +1,5 @@
 """Preliminary screening: the refinement LP, agreement with a slow exact run, re-checks of every feasible
-sample by the reference propagator, and the feasible fractions design.md measured."""
+sample by the reference propagator, and the feasible fractions of docs/problems.md."""
 import numpy as np
 import pytest
 from scipy.optimize import linprog
@@ -118,7 +118,7 @@ def test_feasible_samples_recheck_with_reference(europa, europa_run):
 @pytest.mark.slow
 @pytest.mark.parametrize("alpha", [1.0, 0.55])
 def test_europa_feasible_fraction_and_dv(alpha):
-    """10,000 ACT samples, delta = 1e-4: about 0.1% feasible, mean dv 360-370 m/s (design.md), ~10% impacts."""
+    """10,000 ACT samples, delta = 1e-4: about 0.1% feasible, mean dv 360-370 m/s (docs/problems.md), ~10% impacts."""
     from cluster.local_search import run_search
     r = run_search("europa_dro", alpha, "act", 10_000, 0, None, 2, progress=None).screened
     ratio = r["feasible"].mean()
@@ -149,7 +149,7 @@ def test_gto_screening_passes_and_impacts(gto):
     lam = draw("act", gto, 0.5, 600, np.random.default_rng(0))
     r = Screener(gto).screen(lam, 0.5)
     assert r["feasible"].sum() >= 1
-    assert 0.25 <= r["impact"].mean() <= 0.5          # design.md: 30-43% hit the Earth
+    assert 0.25 <= r["impact"].mean() <= 0.5          # docs/problems.md: 30-43% hit the Earth
     ok = r["feasible"]
     assert np.all((r["tau_f"][ok] >= 5.0) & (r["tau_f"][ok] <= 11.0))
     assert np.all(r["delta_min"][ok] < 0.05)
