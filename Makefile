@@ -39,3 +39,4 @@ bench: setup
 	$(PY) benchmarks/screening.py --problem europa_dro --alpha 1.0 --samples 10000 --scalar
 	$(PY) benchmarks/local_solve.py --alpha 0.5 --candidates 20 --mode feasible
 	$(PY) benchmarks/service.py
+	$(PY) benchmarks/diffusion.py

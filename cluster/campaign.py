@@ -224,7 +224,7 @@ class Campaign:
         """The overlap guard before train r: each model row that would enter training (thinned) and no earlier
         guard screened, screened at the training levels next to its own; feasible at one of them, it stays out.
         The model crowds into the costates feasible at two levels 0.1 apart and loses the levels in between
-        (benchmarks/overlap_guard.py). Verdicts land in the table before the stage is recorded, so a rerun
+        (experiments/overlap_guard.py). Verdicts land in the table before the stage is recorded, so a rerun
         screens only the rows it lacks."""
         stage = f"guard_{r}"
         if not self.cfg.overlap_guard or self.done(stage):

@@ -56,7 +56,7 @@ LM_DAMPING_START = 1e-3      # a run's first LM damping is this times |c(x0)|_2^
                              # candidates (0.8: 927 against 1,158 of 1,333 converge), 1e-7 lost continuation's far starts
 LM_DAMPING_SHRINK = 0.1      # the least factor an accepted step multiplies the damping by (Nielsen's rule has 1/3,
                              # which from the same first damping converges continuation's starts at 0.8 134 against
-                             # 143 of 300, the model's 1,157 against 1,158; benchmarks/lm_damping.py)
+                             # 143 of 300, the model's 1,157 against 1,158; experiments/lm_damping.py)
 LM_DAMPING_MAX = 1e16        # a Levenberg-Marquardt damping this large: no step reduces the residual (_Stuck)
 LM_SECANT_RETRIES = 2        # rejected LM steps from an updated Jacobian before the exact one (GTO: 3 and 5 lose
                              # more solves to the stall rule; docs/notes.md "Rejected steps update the

@@ -1,5 +1,5 @@
 # The default for a 2-core CPU, chosen by novel verified solutions at a level held out of a real store
-# (benchmarks/dm_heldout.py; the measurements: docs/notes.md).
+# (experiments/dm_heldout.py; the measurements: docs/notes.md).
 arch: mlp                      # residual MLP denoiser (trainer/mlp.py)
 mlp_width: 256                 # mlp only: hidden width ...
 mlp_depth: 4                   # ... and residual blocks

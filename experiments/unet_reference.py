@@ -5,7 +5,7 @@ number of samples at every test level, screened there on the lower path (local p
 (level, sampler): feasible share, novel distinct solutions (against the training set, at the campaign's distinct
 fraction) and the sampling CPU seconds. The 50,000-sample timing of a setting is benchmarks/sampler.py's.
 
-    .venv/bin/python benchmarks/unet_reference.py --campaign configs/campaigns/europa_laptop.yaml \\
+    .venv/bin/python experiments/unet_reference.py --campaign configs/campaigns/europa_laptop.yaml \\
         --samples 3000 --fast 3:5:none
 """
 from __future__ import annotations

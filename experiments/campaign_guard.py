@@ -2,7 +2,7 @@
 on differently chosen rows of it, sampled at unseen levels and screened there (one process). One JSON line per
 variant: rows used, ACT rows among them, training seconds, feasible % per level.
 
-    .venv/bin/python benchmarks/campaign_guard.py --store out/old/campaign_noguard.zarr/training \\
+    .venv/bin/python experiments/campaign_guard.py --store out/old/campaign_noguard.zarr/training \\
         --variant all --variant act --variant act_weighted --variant thinned=0.01 --alphas 0.9 0.75
 
 Variants: all (every row), act (the seed's ACT rows only), act_weighted (ACT rows repeated to the model rows'

@@ -4,7 +4,7 @@ one after the other on a local Ray into fresh stores, and for each sampler and l
 solutions, the yield per sample and solutions per minute of wall time (DM: costate generation included), with
 DM / ACT ratios. One JSON line; --plots DIR also draws both samplers' solutions per level (PNG).
 
-    .venv/bin/python benchmarks/dm_vs_act.py [--act configs/runs/europa_lab_act.yaml]
+    .venv/bin/python experiments/dm_vs_act.py [--act configs/runs/europa_lab_act.yaml]
         [--dm configs/runs/europa_lab_dm.yaml] [--cpus 2] [--plots out/dm_vs_act]
 """
 from __future__ import annotations

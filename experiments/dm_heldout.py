@@ -4,7 +4,7 @@ problem's lower-path tolerance); beside it the baselines that need no model (REU
 bandwidths) from the same neighbouring levels. What counts is novel distinct verified-feasible solutions per
 sample at the held-out level; the validation loss is reported beside it.
 
-    .venv/bin/python benchmarks/dm_heldout.py --store out/runs/europa_laptop.zarr --holdout 0.7 \\
+    .venv/bin/python experiments/dm_heldout.py --store out/runs/europa_laptop.zarr --holdout 0.7 \\
         --variant small --variant mlp=configs/trainer/mlp.yaml,min_steps=4000 --samples 3000 [--steps 20 50]
         [--guidance 0 1] [--projection-steps 0 5 10] [--precision float32 bfloat16] [--temperature 0.8 1]
         [--interpolation none linear] [--jitter 0.001 0.003]

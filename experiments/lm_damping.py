@@ -5,7 +5,7 @@ accepted step multiplies it by SHRINK) with the evaluation's stall budgets, in l
 workers solve them. One JSON line per level, method and setting: converged and distinct solutions, propagations
 without and with the Jacobian (the solve's cost, free of this VM's CPU noise) and the solve's CPU seconds.
 
-    .venv/bin/python benchmarks/lm_damping.py --store S/training --model S/models/round_1.pt \\
+    .venv/bin/python experiments/lm_damping.py --store S/training --model S/models/round_1.pt \\
         --settings 1e-3:0.1 1e-3:0.3333 1e-2:0.1
 """
 from __future__ import annotations

@@ -3,7 +3,7 @@ it never saw, for each guidance w and each setting (none: the network at alpha; 
 training levels' noise predictions mixed, Model.condition_mix), screened at alpha on a local process pool. One
 JSON line per row (feasible share with its 95 % interval, sampling seconds), then a markdown table on stderr.
 
-    .venv/bin/python benchmarks/dm_interpolation.py --model out/campaigns/europa_laptop.zarr/models/round_2.pt \\
+    .venv/bin/python experiments/dm_interpolation.py --model out/campaigns/europa_laptop.zarr/models/round_2.pt \\
         --alpha 0.75 0.9 --guidance 0 1 [--samples 3000] [--delta problem|feasibility]
 
 --delta feasibility (default): the problem's feasibility tolerance (the lower path's test of a solution);

@@ -4,7 +4,7 @@ models/round_{R-1}.pt of several step counts beside models/round_R.pt (trained f
 sampled at the campaign's unseen test levels and screened there (local process pool, lower path). Reports
 training seconds and held-out feasibility / novel distinct solutions per model, one JSON line each.
 
-    .venv/bin/python benchmarks/warm_retrain.py --campaign configs/campaigns/europa_laptop.yaml \\
+    .venv/bin/python experiments/warm_retrain.py --campaign configs/campaigns/europa_laptop.yaml \\
         --steps 1500 3000 --samples 3000
 """
 from __future__ import annotations

@@ -6,7 +6,7 @@ feasible count, the novel distinct solutions of both stages together (against th
 campaign's distinct fraction) and the CPU seconds of sampling, screening and training, so novel distinct per
 CPU-minute compares the two ways at this sample budget.
 
-    .venv/bin/python benchmarks/dm_adapt.py --campaign configs/campaigns/europa_laptop.yaml --alpha 0.75 \\
+    .venv/bin/python experiments/dm_adapt.py --campaign configs/campaigns/europa_laptop.yaml --alpha 0.75 \\
         --first 2000 --then 4000 --steps 300 1000
 """
 from __future__ import annotations

@@ -4,7 +4,7 @@ levels; the model (`small` or --trainer) is trained twice, on all of them and wi
 also feasible at a neighbouring level, and each is sampled and screened at the unseen test levels. One JSON line
 for the screening, one per training.
 
-    .venv/bin/python benchmarks/overlap_guard.py --store out/campaigns/europa_laptop.zarr/training \\
+    .venv/bin/python experiments/overlap_guard.py --store out/campaigns/europa_laptop.zarr/training \\
         --test-alphas 0.9 0.75 --samples 1500
 """
 from __future__ import annotations

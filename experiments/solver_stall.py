@@ -8,9 +8,9 @@ a prefix of the full solve, so its solution is the full solve's). Costs: this pr
 of all samples at that delta (each delta screened on its own), plus each solve's time up to its stop; the model's
 sampling is not counted. One JSON line per method and feasible solver.
 
-    .venv/bin/python benchmarks/solver_stall.py --store out/runs/gto_laptop.zarr --model out/models/gto_laptop.pt \\
+    .venv/bin/python experiments/solver_stall.py --store out/runs/gto_laptop.zarr --model out/models/gto_laptop.pt \\
         --alpha 0.8 --methods dm us jitter --samples 1500
-    .venv/bin/python benchmarks/solver_stall.py --store S/training --model S/models/round_2.pt --alpha 0.8 \\
+    .venv/bin/python experiments/solver_stall.py --store S/training --model S/models/round_2.pt --alpha 0.8 \\
         --methods dm us jitter reuse act --deltas 0.05 0.075 0.1 --budgets 0 20 --interpolation none \\
         --gradient variational --solver-tol 1e-10 --feasible-solvers slsqp levenberg_marquardt
 """

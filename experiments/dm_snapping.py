@@ -5,7 +5,7 @@ there, not at alpha). With --blend, beside it the samples of the denoiser blende
 eps(z, n, alpha) := (1 - t) eps(z, n, a1) + t eps(z, n, a2), t = (alpha - a1) / (a2 - a1): what a denoiser
 exactly linear in alpha between the levels would give. One JSON line per level.
 
-    .venv/bin/python benchmarks/dm_snapping.py --store out/campaigns/europa_laptop.zarr/training \\
+    .venv/bin/python experiments/dm_snapping.py --store out/campaigns/europa_laptop.zarr/training \\
         --model out/campaigns/europa_laptop.zarr/models/round_2.pt --alpha 0.75 0.9 --samples 1500 --blend
 """
 from __future__ import annotations

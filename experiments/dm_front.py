@@ -7,11 +7,11 @@ solutions and for each stored method's raw rows alike: feasible, distinct, the r
 at the evaluation's reference point, best dv, and coverage of the evaluation's reference front (the union of the
 polished fronts, within its coverage_eps).
 
-    .venv/bin/python benchmarks/dm_front.py --campaign configs/campaigns/europa_laptop.yaml \\
+    .venv/bin/python experiments/dm_front.py --campaign configs/campaigns/europa_laptop.yaml \\
         --variant small --variant w128=small,mlp_width=128 [--samples 8000] [--seeds 3] [--dv-rank R ...]
         [--projection-steps 2] [--save DIR] [--load DIR] [--out results.json]
 
-A variant is NAME[=CONFIG][,key=value...] as in benchmarks/dm_heldout.py. One JSON line per row, then a markdown
+A variant is NAME[=CONFIG][,key=value...] as in experiments/dm_heldout.py. One JSON line per row, then a markdown
 table on stderr.
 """
 from __future__ import annotations
@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 import zarr
-from dm_heldout import print_results, variant_config  # benchmarks/ is on sys.path when run as a script
+from dm_heldout import print_results, variant_config  # experiments/ is on sys.path when run as a script
 
 import trainer
 from analysis.evaluation import reference_front
