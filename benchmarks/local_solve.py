@@ -102,14 +102,14 @@ def main() -> None:
     tmax = sc.problem.tmax(args.alpha)
     jac = {}
     for name, solver in solvers.items():
-        xs = [np.r_[cand["tau_s"][k], cand["tau_f"][k], cand["lam0"][k][solver.lam_idx]] for k in range(n)]
+        xs = [np.r_[cand["tau_s"][k], cand["tau_f"][k], cand["lam0"][k][solver.map.lam_idx]] for k in range(n)]
         jac[name], t0 = [], time.process_time()
         for k, x in enumerate(xs):
-            jac[name].append(solver.residuals(x, cand["lam0"][k], cand["terminal"][k], tmax, False)[2])
+            jac[name].append(solver.map.residuals(x, cand["lam0"][k], cand["terminal"][k], tmax, False)[2])
         out[name] = {"evaluation_ms": round(1e3 * (time.process_time() - t0) / n, 2)}
         t0 = time.process_time()            # a Levenberg-Marquardt trial point: the propagation alone
         for k, x in enumerate(xs):
-            solver.values(x, cand["lam0"][k], cand["terminal"][k], tmax, False)
+            solver.map.values(x, cand["lam0"][k], cand["terminal"][k], tmax, False)
         out[name]["state_only_ms"] = round(1e3 * (time.process_time() - t0) / n, 2)
     first = next(iter(solvers))
     for name, solver in solvers.items():

@@ -1,6 +1,6 @@
 """Levenberg-Marquardt's damping settings against every warm-start method's candidates at GTO levels: each
 method's starts (the model's, US, ACT, JITTER, CONTINUATION) screened once at its evaluation delta, then solved
-under each setting START:SHRINK (workers/local_solve.py: the first damping START |c(x0)|^2, the least factor an
+under each setting START:SHRINK (workers/levenberg_marquardt.py: the first damping START |c(x0)|^2, the least factor an
 accepted step multiplies it by SHRINK) with the evaluation's stall budgets, in lockstep batches of 250 as the
 workers solve them. One JSON line per level, method and setting: converged and distinct solutions, propagations
 without and with the Jacobian (the solve's cost, free of this VM's CPU noise) and the solve's CPU seconds.
@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-import workers.local_solve as local_solve
+import workers.levenberg_marquardt as levenberg_marquardt
 from core.metrics import costate_space, distinct_mask
 from core.records import LAM
 from store.zarr_store import SolutionStore
@@ -93,7 +93,7 @@ def main() -> None:
                                   time_limit=sc.problem.solver_time_limit_s, stall=STALL[method],
                                   gradient="variational", feasible_solver="levenberg_marquardt", integrator_tol=1e-7)
             for start, shrink in settings:
-                local_solve.LM_DAMPING_START, local_solve.LM_DAMPING_SHRINK = start, shrink
+                levenberg_marquardt.LM_DAMPING_START, levenberg_marquardt.LM_DAMPING_SHRINK = start, shrink
                 calls.update(values=0, residuals=0)
                 t0, found = time.process_time(), []
                 for b in batches:

@@ -29,10 +29,11 @@ from store.zarr_store import SolutionStore
 from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features
 from trainer.train import load
-from workers.local_solve import STALL_FACTOR, LocalSolver
+from workers.local_solve import LocalSolver
 from workers.samplers import draw, uniform_costates
 from workers.scenario import scenario_for
 from workers.screening import Screener
+from workers.solve_run import STALL_FACTOR
 from workers.warm_starts import jitter_costates, neighbour_pool, reuse_costates, us_box
 
 METHODS = ("dm", "us", "jitter", "reuse", "act")
@@ -69,7 +70,7 @@ def traced_solves(r: dict, alpha: float, solver: LocalSolver) -> list[dict]:
     """One {delta_min, converged, seconds, trace, elapsed, lam0} per candidate of the screening r; trace and
     elapsed: the violation and the solve's CPU seconds after each evaluation the stall rule counts, with the
     Jacobian or without."""
-    calls = {"residuals": solver.residuals, "values": solver.values}
+    calls = {"residuals": solver.map.residuals, "values": solver.map.values}
     out = []
     try:
         for k in np.flatnonzero(r["feasible"]):
@@ -86,14 +87,14 @@ def traced_solves(r: dict, alpha: float, solver: LocalSolver) -> list[dict]:
                     return value
                 return wrapped
             for name, call in calls.items():
-                setattr(solver, name, traced(call))
+                setattr(solver.map, name, traced(call))
             res = solver.solve(r["lam0"][k], r["tau_s"][k], r["tau_f"][k], r["terminal"][k], alpha, mode="feasible",
                                stall=0)
             out.append({"delta_min": float(r["delta_min"][k]), "converged": res.status == "converged",
                         "seconds": time.process_time() - t0, "trace": trace, "elapsed": elapsed, "lam0": res.lam0[:6]})
     finally:                                            # the solver's own methods back, even on an error
         for name, call in calls.items():
-            setattr(solver, name, call)
+            setattr(solver.map, name, call)
     return out
 
 

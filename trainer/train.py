@@ -9,6 +9,7 @@ from __future__ import annotations
 import copy
 import functools
 import math
+import os
 import sys
 import time
 from dataclasses import MISSING, asdict, dataclass, fields
@@ -463,6 +464,15 @@ def _warm_weights(location: str | Path, net: torch.nn.Module, ema: torch.nn.Modu
                               f"({str(exc).splitlines()[0]})") from None
 
 
+def cpu_threads(requested: int = 0) -> int:
+    """torch's intra-op threads: `requested`, or with 0 the CPUs this process was given: in a Ray actor its num_cpus
+    (Ray exports it as OMP_NUM_THREADS), else the process's CPU affinity."""
+    if requested:
+        return requested
+    given = os.environ.get("OMP_NUM_THREADS", "")
+    return int(given) if given.isdigit() and int(given) > 0 else len(os.sched_getaffinity(0))
+
+
 def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=None, problem: str | None = None,
         feature_names: list[str] | None = None, checkpoint: str | Path | None = None, resume: bool = False,
         progress=sys.stderr, epochs: int | None = None, warm_start: tuple[str | Path, int] | None = None,
@@ -482,8 +492,7 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
         raise ValueError("features and alphas must be finite")
     if cfg.dv_rank_condition and (dv is None or len(dv) != len(features) or "tau_s" not in (feature_names or [])):
         raise ValueError("dv_rank_condition needs dv (n,) beside the features and a tau_s feature to rank within")
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
+    torch.set_num_threads(cpu_threads(cfg.threads))
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     device = pick_device(cfg.device)

@@ -36,4 +36,4 @@ checkpoint_every: 10           # epochs between resumable checkpoints (and the l
 checkpoint_min_s: 30           # ... and seconds at least between two
 seed: 0
 device: auto                   # auto: CUDA if present, else CPU
-threads: 0                     # torch CPU threads; 0 leaves torch's default
+threads: 0                     # torch CPU threads; 0: the CPUs given (Ray's num_cpus in an actor, else the affinity)

@@ -3,9 +3,10 @@ feasible mode, gradients, bad input."""
 import numpy as np
 import pytest
 
-from workers.local_solve import STATUSES, LocalSolver
+from workers.local_solve import LocalSolver
 from workers.samplers import draw
 from workers.screening import Screener
+from workers.solve_run import STATUSES
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +39,7 @@ def test_feasible_mode_recovers_a_perturbed_solution(europa, europa_solution, an
     solver = any_solver
     lam, r = europa_solution
     start = _perturbed(lam, 3e-4, 1)
-    viol0 = np.max(np.abs(solver._state(r["tau_s"][0], start, europa.problem.tmax(1.0))[0:6] - r["terminal"][0]))
+    viol0 = np.max(np.abs(solver.map.state(r["tau_s"][0], start, europa.problem.tmax(1.0))[0:6] - r["terminal"][0]))
     assert viol0 > 1e-4                                         # the start is not feasible
     res = solver.solve(start, r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 1.0, mode="feasible")
     assert res.status == "converged" and res.violation <= 1e-4
@@ -64,16 +65,16 @@ def test_jacobian_matches_central_differences(europa, europa_solution, gradient)
     solver = LocalSolver(europa, compact=True, gradient=gradient)
     lam, r = europa_solution
     tmax = europa.problem.tmax(1.0)
-    x = np.r_[r["tau_s"][0], r["tau_f"][0], lam[solver.lam_idx]]
+    x = np.r_[r["tau_s"][0], r["tau_f"][0], lam[solver.map.lam_idx]]
     for free in (False, True):
-        _, _, J, gm = solver.residuals(x, lam, r["terminal"][0], tmax, free)
+        _, _, J, gm = solver.map.residuals(x, lam, r["terminal"][0], tmax, free)
         for i in range(len(x)):
             h = 1e-6 * max(1.0, abs(x[i]))
             xp, xm = x.copy(), x.copy()
             xp[i] += h
             xm[i] -= h
-            cp, mp, _, _ = solver.residuals(xp, lam, r["terminal"][0], tmax, free)
-            cm, mm, _, _ = solver.residuals(xm, lam, r["terminal"][0], tmax, free)
+            cp, mp, _, _ = solver.map.residuals(xp, lam, r["terminal"][0], tmax, free)
+            cm, mm, _, _ = solver.map.residuals(xm, lam, r["terminal"][0], tmax, free)
             if i == 1 and not free:
                 continue                                       # tau_f does not move a fixed terminal point
             np.testing.assert_allclose(J[:, i], (cp - cm) / (2 * h), rtol=2e-4, atol=1e-6)
@@ -86,7 +87,7 @@ def test_variational_solve_at_a_loose_integrator_tolerance_recovers_the_solution
     from workers.reference import terminal_violations
     lam, r = europa_solution
     solver = LocalSolver(europa, tol=1e-10, compact=True, gradient="variational")
-    assert solver.flow.ta.tol == 1e-10 and solver.sensitivity.ta.tol == 1e-10
+    assert solver.map.flow.ta.tol == 1e-10 and solver.map.sensitivity.ta.tol == 1e-10
     res = solver.solve(_perturbed(lam, 3e-4, 1), r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 1.0,
                        mode="feasible")
     assert res.status == "converged" and res.violation <= 1e-4
@@ -182,10 +183,10 @@ def test_levenberg_marquardt_feasible_phase_on_gto_candidates(gto):
         solver = LocalSolver(gto, tol=1e-10, compact=True, gradient="variational", feasible_solver=name)
         calls = {"residuals": 0, "values": 0}
         for call in calls:
-            def counted(*a, _call=getattr(solver, call), _name=call):
+            def counted(*a, _call=getattr(solver.map, call), _name=call):
                 calls[_name] += 1
                 return _call(*a)
-            setattr(solver, call, counted)
+            setattr(solver.map, call, counted)
         out[name] = res = solver.solve(lam, *args, mode="feasible")
         if name == "slsqp":
             assert calls["values"] == 0 and calls["residuals"] == res.evaluations
@@ -240,7 +241,7 @@ def test_free_tau_f_continues_a_solution_to_a_nearby_thrust(europa, europa_solut
 
 
 def test_secant_update_meets_the_secant_in_the_free_columns_only():
-    from workers.local_solve import secant_updates
+    from workers.levenberg_marquardt import secant_updates
     rng = np.random.default_rng(0)
     J, step, dc = rng.normal(size=(2, 6, 8)), rng.normal(size=(2, 7)), rng.normal(size=(2, 6))
     step[1] = 0.0                                               # a step that underflows: that J is kept
@@ -257,12 +258,12 @@ def test_secant_update_meets_the_secant_in_the_free_columns_only():
 def _count_jacobian_rows(solver) -> dict:
     """Count the decision vectors the solver's lockstep steps take exact Jacobians at, from now on."""
     rows = {"n": 0}
-    inner = solver._residuals_many
+    inner = solver.map.residuals_many
 
     def counted(xs, *args):
         rows["n"] += len(xs)
         return inner(xs, *args)
-    solver._residuals_many = counted
+    solver.map.residuals_many = counted
     return rows
 
 
