@@ -229,7 +229,7 @@ def training(view: StoreView, extra_models: tuple[str, ...] = (), old: dict | No
 
 
 def _history_from_checkpoint(location: str) -> dict | None:
-    from trainer.train import read_checkpoint  # loads torch: only for checkpoints without a history file
+    from trainer.checkpoint import read_checkpoint
     state = read_checkpoint(location)
     if state is None:
         return None

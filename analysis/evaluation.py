@@ -158,7 +158,7 @@ def training_cost_s(training_store: str, model: str) -> tuple[float, float]:
     gen = float(SolutionStore.open(training_store).batches()[:, BAT["cpu_s"]].sum())
     state = read_history(model)
     if state is None:                     # a checkpoint written before histories were kept beside it
-        from trainer.train import read_checkpoint
+        from trainer.checkpoint import read_checkpoint
         state = read_checkpoint(model)
     train = float(sum(state["history"]["epoch_s"])) if state else 0.0
     return gen, train

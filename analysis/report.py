@@ -412,6 +412,6 @@ def _plot_reverse_process(cfg: dict, alpha: float, guidance: float, interpolatio
 
 
 def _model_figures(cfg: dict, out: Path) -> list[Path]:
-    from trainer.train import read_checkpoint
+    from trainer.checkpoint import read_checkpoint
     state = read_checkpoint(cfg["model"])
     return [plot_loss(state["history"], out / "validation_loss.png")] if state else []

@@ -18,9 +18,10 @@ import torch
 
 import trainer
 from trainer import synthetic
+from trainer.config import load_config
 from trainer.diffusion import Diffusion
+from trainer.model import _net
 from trainer.schedule import CosineSchedule
-from trainer.train import _net, load_config
 
 DDIM_STEPS = (10, 20, 50)          # how much quality fewer DDIM steps cost, beside their time
 

@@ -34,7 +34,7 @@ import numpy as np
 from core.problem import FEASIBLE_SOLVERS, SOLVER_GRADIENTS
 from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features
-from trainer.train import load
+from trainer.model import load
 from workers.local_solve import LocalSolver
 from workers.reference import terminal_violations
 from workers.samplers import draw

@@ -23,8 +23,10 @@ import trainer
 from cluster.local_search import feasible_at
 from core.metrics import binomial_interval
 from core.problem import load_problem
+from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features
-from trainer.train import INTERPOLATIONS, Model, native_bfloat16
+from trainer.hardware import native_bfloat16
+from trainer.model import Model
 
 N = 50_000
 

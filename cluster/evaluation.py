@@ -266,7 +266,7 @@ class Evaluation:
         if cfg.training is not None:
             self.say(f"training data: {cfg.training.source}")
             run_pipeline(cfg.training, progress=self.progress)
-        from trainer.train import read_checkpoint
+        from trainer.checkpoint import read_checkpoint
         if read_checkpoint(cfg.model) is None:
             self.say(f"training the model ({cfg.trainer}) on {cfg.training_store}")
             from trainer.actors import fit_in_actor

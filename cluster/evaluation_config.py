@@ -217,7 +217,7 @@ def check_inputs(cfg: EvaluationConfig) -> None:
     if len(levels) < 3:
         raise ConfigError(f"{cfg.source}: the training store has levels {sorted(levels)}: at least three are needed "
                           f"(two neighbours and a holdout)")
-    from trainer.train import read_checkpoint
+    from trainer.checkpoint import read_checkpoint
     if read_checkpoint(cfg.model) is None:
         if cfg.trainer is None:
             raise ConfigError(f"{cfg.source}: key 'model' = {cfg.model!r}: no such checkpoint (and no 'trainer' "

@@ -23,7 +23,8 @@ from cluster.local_search import search_costates
 from core.metrics import costate_space
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features, training_data
-from trainer.train import fit, load
+from trainer.model import load
+from trainer.train import fit
 
 
 def main() -> None:

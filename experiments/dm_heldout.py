@@ -35,8 +35,11 @@ from core.metrics import costate_space, distinct_mask, novel_mask
 from core.problem import load_problem
 from core.records import SOL
 from store.zarr_store import SolutionStore
+from trainer import INTERPOLATIONS
+from trainer.config import CONFIG_DIR, PRECISIONS
 from trainer.data import costates_from_features
-from trainer.train import CONFIG_DIR, INTERPOLATIONS, PRECISIONS, Model, fit
+from trainer.model import Model
+from trainer.train import fit
 from workers.warm_starts import jitter_costates, neighbour_pool, reuse_costates
 
 

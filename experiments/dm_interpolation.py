@@ -22,8 +22,8 @@ import trainer
 from cluster.local_search import search_costates
 from core.metrics import binomial_interval
 from core.problem import load_problem
+from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features
-from trainer.train import INTERPOLATIONS
 
 
 def main() -> None:

@@ -21,7 +21,7 @@ from core.problem import load_problem
 from core.records import SOL
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
-from trainer.train import load
+from trainer.model import load
 from workers.warm_starts import neighbour_levels
 
 

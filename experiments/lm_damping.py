@@ -21,7 +21,7 @@ from core.metrics import costate_space, distinct_mask
 from core.records import LAM
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
-from trainer.train import load
+from trainer.model import load
 from workers.samplers import draw, uniform_costates
 from workers.scenario import scenario_for
 from workers.search import Searcher, SolveSettings, records_from_screen

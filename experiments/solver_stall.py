@@ -28,7 +28,7 @@ from core.records import LAM
 from store.zarr_store import SolutionStore
 from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features
-from trainer.train import load
+from trainer.model import load
 from workers.local_solve import LocalSolver
 from workers.samplers import draw, uniform_costates
 from workers.scenario import scenario_for

@@ -22,7 +22,7 @@ from core.problem import load_problem
 from store.zarr_store import SolutionStore
 from trainer import INTERPOLATIONS
 from trainer.data import costates_from_features, fit_store
-from trainer.train import load
+from trainer.model import load
 
 
 def fast_setting(text: str) -> tuple[int, int, str]:

@@ -21,7 +21,7 @@ from core.metrics import costate_space
 from core.problem import load_problem
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features, fit_store
-from trainer.train import load
+from trainer.model import load
 
 
 def main() -> None:

@@ -1,5 +1,5 @@
-"""Conditional diffusion model over initial costates: `fit`, `load`, `Model` (see trainer/train.py). Imported
-lazily, so that torch-free parts (trainer.history, read by the dashboard) do not load torch."""
+"""Conditional diffusion model over initial costates: `fit` (trainer/train.py), `load` and `Model`
+(trainer/model.py), `load_config` (trainer/config.py). Imported lazily, so that torch-free parts (trainer.history, read by the dashboard) do not load torch."""
 import os
 
 # torch's OpenMP threads spin while they wait for work; beside another busy process on a small machine that made a
@@ -13,8 +13,11 @@ GUIDANCE_RANGE = (-1.0, 100.0)          # classifier-free guidance w (trainer/di
                                         # model alone, the training mixture of every level
 
 
+_HOMES = {"Model": "model", "fit": "train", "load": "model", "load_config": "config"}
+
+
 def __getattr__(name):
-    if name in __all__:
-        from . import train
-        return getattr(train, name)
+    if name in _HOMES:
+        import importlib
+        return getattr(importlib.import_module(f"{__name__}.{_HOMES[name]}"), name)
     raise AttributeError(f"module 'trainer' has no attribute {name!r}")

@@ -7,8 +7,9 @@ import torch
 
 import trainer
 from core.config import ConfigError
+from trainer.balance import balance_weights, dv_ranks
 from trainer.mlp import MLPDenoiser
-from trainer.train import Normalizer, balance_weights, dv_ranks
+from trainer.model import Normalizer
 from trainer.unet1d import UNet1D
 
 TINY = {"encoder_input_dim": 8, "encoder_dims": [8, 8, 16], "class_embedding_dims": [8, 8],
@@ -61,7 +62,7 @@ def test_mlp_fit_with_cosine_schedule_resumes_and_reloads(tmp_path):
     cfg = {**TINY, "arch": "mlp", "mlp_width": 16, "mlp_depth": 2, "lr_schedule": "cosine", "epochs": 4}
     ckpt = tmp_path / "mlp.pt"
     full = trainer.fit(feats, alphas, cfg, alpha_range=(0.1, 1.0), checkpoint=ckpt, progress=None)
-    state = trainer.train.read_checkpoint(ckpt)
+    state = trainer.checkpoint.read_checkpoint(ckpt)
     assert state["config"]["arch"] == "mlp" and state["train"]["sched"]["last_epoch"] == 8   # 2 steps x 4
     part = trainer.fit(feats, alphas, cfg, alpha_range=(0.1, 1.0), checkpoint=tmp_path / "p.pt", progress=None,
                        epochs=2)
@@ -315,7 +316,7 @@ def test_auto_precision_is_bfloat16_only_where_the_hardware_has_it(tiny_model, m
     def at(prec):
         return trainer.Model(model.net, dataclasses.replace(model.config, sample_precision=prec),
                              model.normalizer, model.alpha_range, model.meta, model.history).sample(0.5, 50, seed=3)
-    monkeypatch.setattr("trainer.train.native_bfloat16", lambda device: native)
+    monkeypatch.setattr("trainer.model.native_bfloat16", lambda device: native)
     np.testing.assert_array_equal(at("auto"), at("bfloat16" if native else "float32"))
 
 
