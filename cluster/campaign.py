@@ -35,17 +35,16 @@ import numpy as np
 import ray
 import zarr
 
-from core.metrics import costate_space, hypervolume, novel_mask
+from analysis.campaign_rounds import batch_marks, in_window, round_metrics, samples_per_level, stop_reason
 from core.problem import load_problem
 from core.progress import report
-from core.records import BAT, LAMBDA0, SAMPLERS, SOL
-from store.table import Table
+from core.records import BAT, SAMPLERS, SOL
 from store.zarr_store import SolutionStore
-from trainer.rows import carry_rows, model_row_keys, neighbour_screenings, off_front_model_rows, training_rows
-from trainer.synthetic import energy_distance
+from trainer.rows import TRAINING_SAMPLERS, carry_rows, training_rows
 from workers.warm_starts import continuation_starts
 
-from .campaign_config import CampaignConfig, load_campaign_config
+from .campaign_config import CampaignConfig, load_campaign_config, stage_run_config
+from .campaign_guard import guarded, off_front, overlap_guard
 from .evaluation import Evaluation, row_slices, verify_rows
 from .evaluation_config import check_group_store, check_inputs
 from .job import lease_option, run_entry, store_session
@@ -53,8 +52,6 @@ from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
 
 VERIFY_BLOCK = 1024          # training rows per worker re-checked between two records of the verification
-GUARD_COLUMNS = ("alpha", "batch", "sample", "shared")   # a model row's id (model_row_keys) and its verdict
-TRAINING_SAMPLERS = ("act", "us", "dm", "continuation")
 
 
 class Campaign:
@@ -108,30 +105,6 @@ class Campaign:
         self.group.attrs["stages"] = stages
         return stages[stage]
 
-    def run_config(self, sampler: str, alphas, solutions: int, budget: int, store: str, model=None,
-                   seed_offset: int = 0, level_budgets: tuple[int, ...] | None = None) -> RunConfig:
-        c = self.cfg
-        # the round's solver settings serve the model's samples and the carried solutions; a carry always solves
-        # (feasible mode on the lower path), as the evaluation's continuation does
-        solving = sampler in ("dm", "continuation")
-        carry = sampler == "continuation"
-        return RunConfig(source=c.source, problem=c.problem, alphas=tuple(alphas), sampler=sampler,
-                         workers=c.workers, solutions_per_level=solutions, sample_budget_per_level=budget,
-                         batch_size=c.batch_size, max_inflight=c.max_inflight, store=store,
-                         seed=c.seed + seed_offset, path="upper" if carry else c.path,
-                         mode=c.mode or ("feasible" if carry and (c.path or self.problem.path) == "lower" else None),
-                         model=model,
-                         dm_steps=c.dm_steps if sampler == "dm" else None,
-                         dm_guidance=c.dm_guidance if sampler == "dm" else None,
-                         dm_interpolation=c.dm_interpolation if sampler == "dm" else None,
-                         dm_projection_steps=c.dm_projection_steps if sampler == "dm" else None,
-                         solver_stall_evaluations=c.dm_stall if solving else None,
-                         solver_gradient=c.dm_gradient if solving else None,
-                         feasible_solver=c.dm_feasible_solver if solving else None,
-                         solver_tol=c.dm_solver_tol if solving else None,
-                         screen_delta=c.dm_screen_delta if sampler == "dm" else None,
-                         level_budgets=level_budgets)
-
     def pipeline(self, rc: RunConfig, stage: str, source=None) -> dict:
         writer = store_writer(rc, self.problem, {"campaign": self.cfg.source, "stage": stage})
         try:
@@ -144,27 +117,16 @@ class Campaign:
         store = SolutionStore.open(self.cfg.url("training"))
         return store.solutions(), store.batches()
 
-    def batch_marks(self, batches: np.ndarray | None = None) -> dict:
-        """Next batch index per (level, sampler) of the training store (or of its batch rows already read): where a
-        round's batches begin."""
-        if batches is None:
-            _, batches = self.training_rows()
-        marks = {}
-        for b in batches:
-            key = _mark_key(b[BAT["alpha"]], b[BAT["sampler"]])
-            marks[key] = max(marks.get(key, 0), int(b[BAT["batch"]]) + 1)
-        return marks
-
     # -- stages -----------------------------------------------------------------------------------------------
     def seed(self) -> None:
         if self.done("seed"):
             return
         c = self.cfg
         self.say(f"seed: {c.seed_sampler} at {list(c.seed_alphas)}, {c.seed_solutions} solutions per level")
-        self.pipeline(self.run_config(c.seed_sampler, c.seed_alphas, c.seed_solutions, c.seed_budget,
-                                      c.url("training")), "seed")
-        self.finish("seed", {"marks": self.batch_marks(),
-                             "samples": _samples_per_level(self.training_rows()[1], c.seed_sampler)})
+        self.pipeline(stage_run_config(c, self.problem, c.seed_sampler, c.seed_alphas, c.seed_solutions,
+                                       c.seed_budget, c.url("training")), "seed")
+        self.finish("seed", {"marks": batch_marks(self.training_rows()[1]),
+                             "samples": samples_per_level(self.training_rows()[1], c.seed_sampler)})
 
     def reference(self) -> None:
         """ACT solutions at the diversity level, kept out of training: what 'the distribution' looks like."""
@@ -172,8 +134,8 @@ class Campaign:
             return
         c = self.cfg
         self.say(f"reference: {c.reference_solutions} held-out ACT solutions at alpha {c.diversity_alpha:g}")
-        self.pipeline(self.run_config("act", (c.diversity_alpha,), c.reference_solutions, c.seed_budget,
-                                      c.url("reference"), seed_offset=1), "reference")
+        self.pipeline(stage_run_config(c, self.problem, "act", (c.diversity_alpha,), c.reference_solutions,
+                                       c.seed_budget, c.url("reference"), seed_offset=1), "reference")
         self.finish("reference", {})
 
     def train(self, r: int) -> str:
@@ -183,7 +145,7 @@ class Campaign:
             self.release(sampler=bool(gpu_request()))     # the CPUs (and a GPU) the TrainerActor needs
             warm = (self.cfg.url("models", f"round_{r - 1}.pt"), self.cfg.retrain_steps) \
                 if r > 0 and self.cfg.retrain_steps else None
-            shared, off = self.guarded(), self.off_front()
+            shared, off = guarded(self.group, self.cfg), off_front(self.training_rows()[0], self.cfg)
             exclude = None if shared is None and off is None else np.concatenate(
                 [k for k in (shared, off) if k is not None])
             self.say(f"train {r}: {self.cfg.trainer} on {self.cfg.url('training')}"
@@ -201,61 +163,6 @@ class Campaign:
                                        "excluded": None if exclude is None else len(exclude)})
         return model
 
-    def guard_table(self) -> Table:
-        return Table.open_or_create(self.group, "overlap_guard", GUARD_COLUMNS, "row", {})
-
-    def guarded(self) -> np.ndarray | None:
-        """Ids (model_row_keys) of the model rows the overlap guard keeps out of training (None: no guard)."""
-        if not self.cfg.overlap_guard:
-            return None
-        t = self.guard_table()
-        rows = t.read(t.length())
-        return rows[rows[:, 3] > 0, :3]
-
-    def off_front(self) -> np.ndarray | None:
-        """Ids (model_row_keys) of the model rows the front guard keeps out of training: more than front_gap_mps
-        above their level's Pareto front (trainer.rows.off_front_model_rows; None: no guard)."""
-        if self.cfg.front_gap_mps is None:
-            return None
-        rows = training_rows(self.training_rows()[0], TRAINING_SAMPLERS)
-        return model_row_keys(rows[off_front_model_rows(rows, self.cfg.front_gap_mps)])
-
-    def guard(self, r: int) -> dict | None:
-        """The overlap guard before train r: each model row that would enter training (thinned) and no earlier
-        guard screened, screened at the training levels next to its own; feasible at one of them, it stays out.
-        The model crowds into the costates feasible at two levels 0.1 apart and loses the levels in between
-        (experiments/overlap_guard.py). Verdicts land in the table before the stage is recorded, so a rerun
-        screens only the rows it lacks."""
-        stage = f"guard_{r}"
-        if not self.cfg.overlap_guard or self.done(stage):
-            return self.done(stage)
-        c, t0 = self.cfg, time.perf_counter()
-        table = self.guard_table()
-        seen = {tuple(k) for k in table.read(table.length())[:, :3].tolist()}
-        rows = training_rows(self.training_rows()[0], TRAINING_SAMPLERS, thin=c.thin_fraction)
-        rows = rows[rows[:, SOL["sampler"]] == SAMPLERS.index("dm")]
-        keys = model_row_keys(rows)
-        new = np.array([tuple(k) not in seen for k in keys.tolist()], dtype=bool)
-        rows, keys = rows[new], keys[new]
-        shared = np.zeros(len(rows), dtype=bool)
-        jobs = []                                         # (row indices, ref of their feasibility at a neighbour)
-        for idx, neighbour in neighbour_screenings(rows[:, SOL["alpha"]], c.levels):
-            for part in np.array_split(idx, len(self.workers)):
-                if len(part):
-                    w = self.workers[len(jobs) % len(self.workers)]
-                    jobs.append((part, w.feasible_at.remote(rows[part][:, LAMBDA0], neighbour)))
-        self.say(f"guard {r}: screening {len(rows)} model rows at their neighbouring levels")
-        for n, (part, ref) in enumerate(jobs, 1):
-            shared[part] |= ray.get(ref)
-            report(self.progress, "guard", n, len(jobs), f"guard {r}: {n}/{len(jobs)} screenings", " screenings")
-        table.append(np.column_stack([keys, shared]))
-        per = {f"{a:g}": {"screened": int(at.sum()), "shared": int(shared[at].sum())}
-               for a in c.levels if (at := np.isclose(rows[:, SOL["alpha"]], a)).any()}
-        record = self.finish(stage, {"screened": len(rows), "shared": int(shared.sum()), "levels": per,
-                                     "screen_s": round(time.perf_counter() - t0, 1)})
-        self.say(f"guard {r}: {record['shared']} of {record['screened']} shared with a neighbouring level")
-        return record
-
     def check(self, r: int, model: str) -> dict:
         """The round-r model's held-out feasibility at each test level."""
         stage = f"check_{r}"
@@ -263,7 +170,8 @@ class Campaign:
             c = self.cfg
             n = c.heldout_samples
             url = c.url("heldout", f"round_{r}")
-            self.pipeline(self.run_config("dm", c.evaluation.test_alphas, n, n, url, model, seed_offset=2), stage)
+            self.pipeline(stage_run_config(c, self.problem, "dm", c.evaluation.test_alphas, n, n, url, model,
+                                           seed_offset=2), stage)
             store = SolutionStore.open(url)
             rows, batches = store.solutions(), store.batches()
             per = {}
@@ -287,21 +195,21 @@ class Campaign:
             short = [a for a in c.levels if np.isclose(rows[:, SOL["alpha"]], a).sum() < c.target]
             if not short:
                 return None
-            starts[str(r)] = {"marks": self.batch_marks(), "levels": short}
+            starts[str(r)] = {"marks": batch_marks(self.training_rows()[1]), "levels": short}
             self.group.attrs["round_starts"] = starts
         short, marks = starts[str(r)]["levels"], starts[str(r)]["marks"]    # a resumed round keeps its levels
         self.say(f"round {r}: model {model} at {short}, {c.round_samples} samples per level")
         # Cumulative budgets, so that a rerun resumes the round's own runs: a level short of the target now was
         # short in every earlier round, so it holds (r - 1) rounds of model samples already; the model's
         # solutions at a level stop at the target (a yield of tens of percent would overshoot it many times).
-        self.pipeline(self.run_config("dm", short, c.target, r * c.round_samples, c.url("training"), model,
-                                      seed_offset=10 + r), stage)
+        self.pipeline(stage_run_config(c, self.problem, "dm", short, c.target, r * c.round_samples,
+                                       c.url("training"), model, seed_offset=10 + r), stage)
         act_n = int(round(c.act_share * c.round_samples))
         seeded = self.done("seed")["samples"] if c.seed_sampler == "act" else {}
         if act_n:                     # one run: its levels' batches in parallel, each level to its own budget
             budgets = tuple(seeded.get(f"{a:.9g}", 0) + r * act_n for a in short)
-            self.pipeline(self.run_config("act", short, 10**9, max(budgets), c.url("training"),
-                                          level_budgets=budgets), stage)
+            self.pipeline(stage_run_config(c, self.problem, "act", short, 10**9, max(budgets), c.url("training"),
+                                           level_budgets=budgets), stage)
         return self.finish(stage, self.round_metrics(r, marks, short))
 
     def carry(self, r: int) -> dict | None:
@@ -317,8 +225,8 @@ class Campaign:
         begun = dict(self.group.attrs.get("carry_marks", {}))
         if str(r) not in begun:
             code = SAMPLERS.index("continuation")
-            begun[str(r)] = {"marks": self.batch_marks(batches),
-                             "samples": _samples_per_level(batches, "continuation"),
+            begun[str(r)] = {"marks": batch_marks(batches),
+                             "samples": samples_per_level(batches, "continuation"),
                              "solutions": {f"{a:.9g}": int(np.sum(np.isclose(rows[:, SOL["alpha"]], a)
                                                                   & (rows[:, SOL["sampler"]] == code)))
                                            for a in c.levels}}
@@ -326,7 +234,7 @@ class Campaign:
         now, drawn, found = (begun[str(r)][k] for k in ("marks", "samples", "solutions"))
         since = begun.get(str(r - 1), {}).get("marks", {})
         rows = training_rows(rows, TRAINING_SAMPLERS)
-        window = _in_window(rows, SOL, since, now)
+        window = in_window(rows, SOL, since, now)
         levels = list(c.levels)
         carried = {}
         for j, b in enumerate(levels):
@@ -345,7 +253,8 @@ class Campaign:
         self.say(f"carry {r}: " + ", ".join(f"{len(carried[a])} to {a:g}" for a in alphas))
         sources = {a: row_slices(carried[a], c.batch_size, now.get(f"{a:.9g}/continuation", 0))
                    for a in alphas}
-        rc = self.run_config("continuation", alphas, 10**9, max(budgets), c.url("training"), level_budgets=budgets)
+        rc = stage_run_config(c, self.problem, "continuation", alphas, 10**9, max(budgets), c.url("training"),
+                              level_budgets=budgets)
         summary = self.pipeline(rc, stage, lambda a, index, size, seed: sources[a](a, index, size, seed))
         per = {f"{lv['alpha']:g}": {"starts": len(carried[lv["alpha"]]),
                                      "solutions": lv["solutions"] - found[f"{lv['alpha']:.9g}"]}
@@ -355,37 +264,13 @@ class Campaign:
         return record
 
     def round_metrics(self, r: int, marks: dict, levels: list[float]) -> dict:
-        """What round r added: yield per level and sampler, solutions, novelty against everything earlier,
-        Pareto hypervolume per level, the energy distance of its solutions to the held-out ACT sample."""
+        """What round r added (analysis.campaign_rounds.round_metrics), said on the progress stream."""
         c = self.cfg
         rows, batches = self.training_rows()
-        new_b, new_r = _in_window(batches, BAT, marks), _in_window(rows, SOL, marks)
-        free, ranges = costate_space(rows)
-        novel = novel_mask(rows[new_r][:, free], rows[~new_r][:, free], ranges, c.distinct_fraction)
-        per = {}
-        for a in levels:
-            lv = {}
-            for s in ("dm", "act"):
-                code = SAMPLERS.index(s)
-                bm = new_b & np.isclose(batches[:, BAT["alpha"]], a) & (batches[:, BAT["sampler"]] == code)
-                rm = new_r & np.isclose(rows[:, SOL["alpha"]], a) & (rows[:, SOL["sampler"]] == code)
-                samples = int(batches[bm, BAT["samples"]].sum())
-                if samples:
-                    lv[s] = {"samples": samples, "solutions": int(rm.sum()),
-                             "yield_pct": 100 * float(rm.sum()) / samples}
-            at = np.isclose(rows[:, SOL["alpha"]], a)
-            lv["hypervolume"] = hypervolume(rows[at, SOL["tau_s"]], rows[at, SOL["dv_mps"]],
-                                            c.hypervolume_reference) if at.any() else 0.0
-            lv["solutions_total"] = int(at.sum())
-            per[f"{a:g}"] = lv
-        ref = SolutionStore.open(c.url("reference")).solutions()
-        at = new_r & np.isclose(rows[:, SOL["alpha"]], c.diversity_alpha)
-        energy = (energy_distance(rows[at][:, free] / ranges, ref[:, free] / ranges, np.random.default_rng(0))
-                  if at.sum() >= 2 and len(ref) >= 2 else None)
-        record = {"levels": per, "added": int(new_r.sum()), "training_set": len(rows),
-                  "novel_share": float(novel.mean()) if len(novel) else 0.0,
-                  "dm_yield_pct": _dm_yield_pct({"levels": per}, [a for a, v in per.items() if "dm" in v]),
-                  "energy_distance": energy, "marks": marks}
+        reference = SolutionStore.open(c.url("reference")).solutions()
+        record = round_metrics(rows, batches, marks, levels, reference, c.distinct_fraction,
+                               c.hypervolume_reference, c.diversity_alpha)
+        energy = record["energy_distance"]
         self.say(f"round {r}: added {record['added']} ({100 * record['novel_share']:.0f} % novel), model yield "
                  f"{record['dm_yield_pct']:.2f} %, training set {record['training_set']}"
                  + (f", energy distance to held-out ACT {energy:.3f}" if energy is not None else ""))
@@ -393,20 +278,8 @@ class Campaign:
 
     def stop_reason(self, r: int) -> str | None:
         c = self.cfg
-        now = self.done(f"round_{r}")
-        if now["novel_share"] < c.min_novel_share:
-            return f"round {r}: novel share {now['novel_share']:.2f} < {c.min_novel_share}"
-        before = self.done(f"round_{r - 1}") if r > 1 else None
-        # over the levels both rounds sampled: a round at other levels (a new level alone, say, once the rest
-        # reached the target) has another yield for that reason alone
-        common = [a for a, lv in now["levels"].items()
-                  if "dm" in lv and "dm" in (before or {}).get("levels", {}).get(a, {})]
-        if common:
-            y_now, y_before = (_dm_yield_pct(rec, common) for rec in (now, before))
-            if y_now < c.min_yield_ratio * y_before:
-                return (f"round {r}: model yield {y_now:.2f} % < {c.min_yield_ratio} x round {r - 1}'s "
-                        f"{y_before:.2f} % at alpha {', '.join(common)}")
-        return None
+        return stop_reason(r, self.done(f"round_{r}"), self.done(f"round_{r - 1}") if r > 1 else None,
+                           c.min_novel_share, c.min_yield_ratio)
 
     def verify(self) -> dict:
         """Every stored training solution re-checked with the DOP853 reference, recorded block by block (a stopped
@@ -454,7 +327,7 @@ class Campaign:
                         stopped = f"round {r}: every level has {c.target} solutions"
                         break
                 self.carry(r)
-                self.guard(r)
+                overlap_guard(self, r)
                 model = self.train(r)
                 self.check(r, model)
                 stopped = self.stop_reason(r)
@@ -469,35 +342,6 @@ class Campaign:
         report = write_campaign_report(c.store, c.report)
         self.say(f"report: {report}")
         return {"store": c.store, "report": str(report), "stopped": self.group.attrs["stopped"]}
-
-
-def _dm_yield_pct(record: dict, levels: list[str]) -> float:
-    """A round record's model solutions per model sample over the given levels, in percent."""
-    dm = [record["levels"][a]["dm"] for a in levels]
-    return 100 * sum(v["solutions"] for v in dm) / max(1, sum(v["samples"] for v in dm))
-
-
-def _mark_key(alpha: float, sampler_code: float) -> str:
-    """The key of a (level, sampler) in batch marks (Campaign.batch_marks)."""
-    return f"{alpha:.9g}/{SAMPLERS[int(sampler_code)]}"
-
-
-def _in_window(table: np.ndarray, col: dict, since: dict, until: dict | None = None) -> np.ndarray:
-    """Which rows of a solutions or batches table (column indices `col`) have a batch index in [since, until) of
-    their (level, sampler)'s marks (a missing mark: 0; no `until`: no end)."""
-    keys = [_mark_key(a, s) for a, s in zip(table[:, col["alpha"]], table[:, col["sampler"]])]
-    lo = np.array([since.get(k, 0) for k in keys], dtype=float)
-    hi = np.array([until.get(k, 0) for k in keys], dtype=float) if until is not None else np.inf
-    return (table[:, col["batch"]] >= lo) & (table[:, col["batch"]] < hi)
-
-
-def _samples_per_level(batches: np.ndarray, sampler: str) -> dict:
-    code = SAMPLERS.index(sampler)
-    out: dict = {}
-    for b in batches[batches[:, BAT["sampler"]] == code]:
-        key = f"{b[BAT['alpha']]:.9g}"
-        out[key] = out.get(key, 0) + int(b[BAT["samples"]])
-    return out
 
 
 def _open_root(cfg: CampaignConfig, problem) -> zarr.Group:

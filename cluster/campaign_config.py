@@ -17,7 +17,7 @@ from core.problem import (
 from trainer import GUIDANCE_RANGE, INTERPOLATIONS
 
 from .evaluation_config import EvaluationConfig, load_evaluation_config
-from .run_config import upper_path_only
+from .run_config import RunConfig, upper_path_only
 
 
 @dataclass(frozen=True)
@@ -174,3 +174,28 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         raise ConfigError(f"{ev_path}: key 'jitter_holdout' = {evaluation.jitter_holdout}: must be a seed level "
                           f"of the campaign ({list(cfg.seed_alphas)})")
     return cfg
+
+
+def stage_run_config(c: CampaignConfig, problem, sampler: str, alphas, solutions: int, budget: int, store: str,
+                     model=None, seed_offset: int = 0, level_budgets: tuple[int, ...] | None = None) -> RunConfig:
+    """The run config of one of a campaign's pipeline stages (seed, reference, round, carry)."""
+    # the round's solver settings serve the model's samples and the carried solutions; a carry always solves
+    # (feasible mode on the lower path), as the evaluation's continuation does
+    solving = sampler in ("dm", "continuation")
+    carry = sampler == "continuation"
+    return RunConfig(source=c.source, problem=c.problem, alphas=tuple(alphas), sampler=sampler,
+                     workers=c.workers, solutions_per_level=solutions, sample_budget_per_level=budget,
+                     batch_size=c.batch_size, max_inflight=c.max_inflight, store=store,
+                     seed=c.seed + seed_offset, path="upper" if carry else c.path,
+                     mode=c.mode or ("feasible" if carry and (c.path or problem.path) == "lower" else None),
+                     model=model,
+                     dm_steps=c.dm_steps if sampler == "dm" else None,
+                     dm_guidance=c.dm_guidance if sampler == "dm" else None,
+                     dm_interpolation=c.dm_interpolation if sampler == "dm" else None,
+                     dm_projection_steps=c.dm_projection_steps if sampler == "dm" else None,
+                     solver_stall_evaluations=c.dm_stall if solving else None,
+                     solver_gradient=c.dm_gradient if solving else None,
+                     feasible_solver=c.dm_feasible_solver if solving else None,
+                     solver_tol=c.dm_solver_tol if solving else None,
+                     screen_delta=c.dm_screen_delta if sampler == "dm" else None,
+                     level_budgets=level_budgets)

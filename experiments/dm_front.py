@@ -27,7 +27,6 @@ from dm_heldout import print_results, variant_config  # experiments/ is on sys.p
 
 import trainer
 from analysis.evaluation import reference_front
-from cluster.campaign import TRAINING_SAMPLERS
 from cluster.campaign_config import load_campaign_config
 from cluster.local_search import search_costates
 from core.metrics import costate_space, distinct_mask, front_coverage, hypervolume, pareto_mask
@@ -35,6 +34,7 @@ from core.problem import load_problem
 from core.records import SOL
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features, training_data
+from trainer.rows import TRAINING_SAMPLERS
 from trainer.train import fit
 
 

@@ -7,6 +7,8 @@ import numpy as np
 
 from core.records import SAMPLERS, SOL, by_id
 
+TRAINING_SAMPLERS = ("act", "us", "dm", "continuation")   # the samplers whose rows a campaign's model trains on
+
 
 def thin_model_rows(rows: np.ndarray, fraction: float) -> np.ndarray:
     """Mask of solution rows keeping every row of the other samplers and, per level, only the model's (sampler

@@ -16,14 +16,14 @@ import pytest
 import yaml
 import zarr
 
-from cluster.campaign import TRAINING_SAMPLERS, Campaign
+from cluster.campaign import Campaign
 from cluster.campaign_config import load_campaign_config
 from core.records import BAT, BATCH_COLUMNS, LAM, SAMPLERS, SOL, by_id
 from store.table import Table
 from store.zarr_store import SolutionStore
 from tests.cli import lowthrust
 from tests.cluster.synthetic_store import TINY
-from trainer.rows import model_row_keys, training_rows
+from trainer.rows import TRAINING_SAMPLERS, model_row_keys, training_rows
 from workers.search import Searcher
 
 
