@@ -287,8 +287,6 @@ def polish(inputs: FrontInputs, rows: np.ndarray, pool, progress=sys.stderr) -> 
     return np.concatenate(out), np.concatenate(optimal), cpu
 
 
-
-
 def verify(rows: np.ndarray, pool) -> tuple[np.ndarray, float]:
     """(each row's terminal violation re-propagated with the DOP853 reference, in blocks on the pool; the
     workers' CPU seconds)."""
@@ -415,7 +413,6 @@ def write_outputs(inputs: FrontInputs, result: FrontResult, candidates: np.ndarr
         print(f"front: wrote {out / 'front.csv'}, {png} and {n} OEM files under {out / 'oem'}", file=progress)
     return {"csv": str(out / "front.csv"), "png": str(png), "oem": str(out / "oem"),
             "summary": str(out / "summary.json")}
-
 
 
 def write_front_oem(scenario, alpha: float, row: np.ndarray, path: Path, epoch: dt.datetime, step: float,
