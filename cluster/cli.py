@@ -6,7 +6,7 @@ import json
 import os
 import sys
 
-from cluster.front import FrontError
+from cluster.front_config import FrontError
 from cluster.run_config import RunError
 from core.config import ConfigError
 from core.records import SAMPLERS as STORED_SAMPLERS

@@ -44,5 +44,6 @@ def cmd_report(args) -> dict:
 
 
 def cmd_front(args) -> dict:
-    from cluster.front import front, resolve_inputs
+    from cluster.front import front
+    from cluster.front_config import resolve_inputs
     return front(resolve_inputs(args.store, args.model, args.alpha, args.budget, args.config, args.out))

@@ -19,150 +19,32 @@ The store is only read. Bad input (alpha outside the problem's range, no model, 
 budget <= 0) fails before any work with one line naming it."""
 from __future__ import annotations
 
-import datetime as dt
 import json
-import re
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-from core.config import ConfigError, read_yaml
-from core.metrics import front_candidates, hypervolume, knee_index, pareto_mask
-from core.problem import Problem, load_problem
+from core.metrics import front_candidates, hypervolume, pareto_mask
+from core.problem import Problem
 from core.progress import report
 from core.records import HDR, HEADER, SOLUTION_COLUMNS, record_rows
-from store.errors import StoreError
-from store.solution_csv import write_csv
-from store.zarr_store import SolutionStore, open_root
-from workers.polish import PolishSettings, load_polish, polish_rows
+from store.zarr_store import SolutionStore
+from workers.polish import polish_rows
 from workers.search import SolveSettings
-from workers.warm_starts import WalkSettings, load_walk, walk_costates
+from workers.warm_starts import walk_costates
 
+from .front_config import SOURCES, FrontError, FrontInputs, flight_time, tof_reference
+from .front_outputs import FrontResult, write_outputs
 from .local_search import search_chunk
 from .pool import pool_map, searcher_pool
 
 POLISH_CHUNK = 4                          # rows per polishing task: the pool's workers share a front evenly
-SOURCES = ("store", "dm", "walk")         # where a candidate came from (the CSV's source column)
-CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "fronts"
-
-
-@dataclass(frozen=True)
-class FrontConfig:
-    source: str
-    problem: str
-    budget_core_min: float
-    chunk_samples: int
-    dm_steps: int | None
-    dm_guidance: float | None
-    polish_mode: str                      # auto | off
-    polish: PolishSettings
-    walk: WalkSettings                    # share 0: no front walk
-    coverage_eps: tuple[float, float]     # (tau_s [TU], dv [m/s])
-    hypervolume_reference: tuple[float, float]
-    oem_epoch: dt.datetime
-    oem_step_tu: float
-    oem_center: str                       # primary | secondary
-    workers: int
-    seed: int
-
-
-def load_front_config(path: str | Path) -> FrontConfig:
-    from trainer import GUIDANCE_RANGE
-    top = read_yaml(path)
-    known = {"problem", "budget_core_min", "chunk_samples", "dm_steps", "dm_guidance", "polish", "walk",
-             "coverage_eps", "hypervolume_reference", "oem", "workers", "seed"}
-    extra = sorted(set(top.data) - known)
-    if extra:
-        raise ConfigError(f"{path}: unknown key '{extra[0]}' (known: {', '.join(sorted(known))})")
-    polish, oem = top.section("polish"), top.section("oem")
-    steps = top.raw("dm_steps", None)
-    guidance = top.raw("dm_guidance", None)
-    epoch_text = oem.string("epoch")
-    try:
-        epoch = dt.datetime.fromisoformat(epoch_text)
-    except ValueError:
-        raise oem.fail("epoch", epoch_text, "must be an ISO date and time, e.g. 2035-01-01T00:00:00") from None
-    eps = top.vector("coverage_eps", 2)
-    if min(eps) < 0:
-        raise top.fail("coverage_eps", list(eps), "must be two numbers >= 0 ([tau_s TU, dv m/s])")
-    hv = top.vector("hypervolume_reference", 2)
-    return FrontConfig(
-        source=str(path), problem=top.string("problem"),
-        budget_core_min=top.number("budget_core_min", 0.0, 1e6, lo_open=True),
-        chunk_samples=top.integer("chunk_samples", 1, 10**7),
-        dm_steps=None if steps is None else top.integer("dm_steps", 1, 10**5),
-        dm_guidance=None if guidance is None else top.number("dm_guidance", *GUIDANCE_RANGE),
-        polish_mode=polish.string("mode", ("auto", "off")), polish=load_polish(polish),
-        walk=load_walk(top.section("walk")),
-        coverage_eps=(eps[0], eps[1]), hypervolume_reference=(hv[0], hv[1]), oem_epoch=epoch,
-        oem_step_tu=oem.number("step_tu", 0.0, 100.0, lo_open=True),
-        oem_center=oem.string("center", ("primary", "secondary")),
-        workers=top.integer("workers", 1, 1024), seed=top.integer("seed", 0, 2**32 - 1))
 
 
 # -- inputs --------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class FrontInputs:
-    problem: Problem
-    solutions: str | None               # the solution store read for candidates (None: an empty campaign)
-    model: str
-    alpha: float
-    budget_s: float                     # core-seconds of sampling and search
-    config: FrontConfig
-    out: Path
-
-
-def _latest_model(url: str) -> str | None:
-    """The last round's checkpoint models/round_R.pt of a campaign store (local paths only)."""
-    rounds = [(int(m.group(1)), p) for p in Path(url, "models").glob("round_*.pt")
-              if (m := re.fullmatch(r"round_(\d+)\.pt", p.name))]
-    return str(max(rounds)[1]) if rounds else None
-
-
-def resolve_inputs(store: str, model: str | None, alpha: float, budget_core_min: float | None,
-                   config: str | None = None, out: str | None = None) -> FrontInputs:
-    """Every input checked before any work (ConfigError / StoreError / ValueError, one line each): the store is a
-    solution, campaign or evaluation store; the model is --model or the store's own (a campaign's last round, an
-    evaluation's); it was trained for the store's problem; alpha lies in the problem's range; budget > 0."""
-    root = open_root(store, "r")
-    if root is None:
-        raise StoreError(f"store {store}: not found")
-    attrs = dict(root.attrs)
-    kind = attrs.get("kind") or ("solutions" if "committed" in attrs else None)
-    if kind is None or "problem_id" not in attrs:
-        raise StoreError(f"store {store}: not a lowthrust solution, campaign or evaluation store")
-    url = store.rstrip("/")
-    own_model, solutions = None, url
-    if kind == "campaign":
-        own_model, solutions = _latest_model(url), f"{url}/training"
-    elif kind == "evaluation":
-        own_model, solutions = attrs.get("model"), attrs.get("training_store")
-    problem = load_problem(attrs["problem_id"])
-    cfg = load_front_config(config or CONFIGS / f"{problem.id}.yaml")
-    if cfg.problem != problem.id:
-        raise ConfigError(f"{cfg.source}: key 'problem' = {cfg.problem!r}: the store {store} is for {problem.id!r}")
-    if cfg.walk.share > 0 and problem.path != "lower":
-        raise ConfigError(f"{cfg.source}: key 'walk.share' = {cfg.walk.share:g}: the front walk steps from screened "
-                          f"solutions, {problem.id} takes the upper path (set it to 0)")
-    alpha = problem.check_alpha(alpha)
-    if budget_core_min is not None and not budget_core_min > 0:
-        raise ValueError(f"--budget = {budget_core_min:g}: must be > 0 core-minutes")
-    path = model or own_model
-    if path is None:
-        raise ValueError(f"store {store} holds no model ({kind} store): give one with --model")
-    import trainer
-    meta = trainer.load(path).meta
-    if meta.get("problem") != problem.id:
-        raise ValueError(f"--model {path}: trained for problem {meta.get('problem')!r}, the store {store} is for "
-                         f"{problem.id!r}")
-    if solutions is not None and open_root(solutions, "r") is None:
-        solutions = None                                # a campaign stopped before its first commit
-    folder = Path(out) if out else Path("out", "fronts", f"{problem.id}_alpha{alpha:g}")
-    return FrontInputs(problem, solutions, path, alpha, 60.0 * (budget_core_min or cfg.budget_core_min), cfg,
-                       folder)
 
 
 # -- the stages ----------------------------------------------------------------------------------------------
@@ -250,12 +132,6 @@ def _costate_span(inputs: FrontInputs, found: np.ndarray) -> np.ndarray:
     from core.metrics import costate_span
     rows = SolutionStore.open(inputs.solutions).solutions() if inputs.solutions is not None else found
     return costate_span(rows if len(rows) > 1 else found)
-
-
-def flight_time(problem: Problem, rows: np.ndarray) -> np.ndarray | None:
-    """tau_s + tau_f where the final coast along the stable manifold is part of the flight; None where the
-    transfer ends at insertion on the target orbit (tau_f then only places the insertion point)."""
-    return rows[:, HDR["tau_s"]] + rows[:, HDR["tau_f"]] if problem.target_kind == "stable_manifold" else None
 
 
 def _polish_chunk(searcher, args):
@@ -357,89 +233,3 @@ def front(inputs: FrontInputs, progress=sys.stderr) -> dict:
     return summary
 
 
-def tof_reference(problem: Problem, cfg: FrontConfig) -> tuple[float, float]:
-    """The hypervolume reference against tau_s + tau_f: the tau_s one plus the longest final coast."""
-    return cfg.hypervolume_reference[0] + problem.target_settings["tau_f_range"][1], cfg.hypervolume_reference[1]
-
-
-class FrontError(RuntimeError):
-    """No front could be formed (nothing found or nothing re-checks): exit 1, the store untouched."""
-
-
-@dataclass
-class FrontResult:
-    problem: Problem
-    alpha: float
-    rows: np.ndarray            # front rows (HEADER columns), by tau_s
-    source: np.ndarray          # index into SOURCES
-    optimal: np.ndarray         # polished to a local mass optimum at its tau_s
-    violation: np.ndarray       # DOP853 reference's terminal violation
-    on_tau: np.ndarray          # on the front against tau_s
-    on_tof: np.ndarray          # on the front against tau_s + tau_f (manifold targets)
-
-    def marked(self) -> dict[str, int]:
-        """Row indices of the cheapest, the knee and the fastest point of the tau_s front."""
-        idx = np.flatnonzero(self.on_tau)
-        tau, dv = self.rows[idx, HDR["tau_s"]], self.rows[idx, HDR["dv_mps"]]
-        return {"cheapest": int(idx[np.argmin(dv)]), "knee": int(idx[knee_index(tau, dv)]),
-                "fastest": int(idx[np.argmin(tau)])}
-
-
-def write_outputs(inputs: FrontInputs, result: FrontResult, candidates: np.ndarray, progress=sys.stderr) -> dict:
-    from analysis.plots import plot_front
-    from workers.scenario import scenario_for
-
-    out = inputs.out
-    out.mkdir(parents=True, exist_ok=True)
-    marks = result.marked()
-    role = np.full(len(result.rows), "", dtype=object)
-    for name, i in marks.items():
-        role[i] = "+".join(filter(None, [role[i], name]))
-    n = len(result.rows)
-    extra = {"source": [SOURCES[s] for s in result.source], "optimal": result.optimal.astype(int).tolist(),
-             "reference_violation": [repr(float(v)) for v in result.violation],
-             "front_tau_s": result.on_tau.astype(int).tolist(), "front_tof": result.on_tof.astype(int).tolist(),
-             "mark": list(role), "oem": [f"oem/front_{i:03d}.oem" for i in range(n)]}
-    write_csv(out / "front.csv", result.rows, extra)
-    scenario = scenario_for(result.problem.id)
-    png = plot_front(scenario, result.alpha, candidates, result.rows, result.on_tau, result.optimal, marks,
-                     flight_time(result.problem, result.rows), result.on_tof, out / "front.png")
-    cfg = inputs.config
-    for i in range(n):
-        write_front_oem(scenario, result.alpha, result.rows[i], out / "oem" / f"front_{i:03d}.oem",
-                        cfg.oem_epoch, cfg.oem_step_tu, cfg.oem_center, f"front point {i} of {n}"
-                        + (f" ({role[i]})" if role[i] else ""))
-    if progress is not None:
-        print(f"front: wrote {out / 'front.csv'}, {png} and {n} OEM files under {out / 'oem'}", file=progress)
-    return {"csv": str(out / "front.csv"), "png": str(png), "oem": str(out / "oem"),
-            "summary": str(out / "summary.json")}
-
-
-def write_front_oem(scenario, alpha: float, row: np.ndarray, path: Path, epoch: dt.datetime, step: float,
-                    center: str, note: str) -> Path:
-    """One solution row as a CCSDS OEM: its arcs (workers.ephemeris) in the inertial frame centred on the
-    primary or secondary body, km and km/s, one segment per arc."""
-    from store.oem import Segment, write_oem
-    from workers.cr3bp import rotating_to_inertial
-    from workers.ephemeris import solution_arcs
-
-    p = scenario.problem
-    body = 0 if center == "primary" else 1
-    arcs = solution_arcs(scenario, alpha, row[HDR["lr1"]:HDR["lm"] + 1], row[HDR["tau_s"]], row[HDR["tau_f"]],
-                         row[HDR["rf1"]:HDR["vf3"] + 1], step)
-    scale = np.r_[np.full(3, p.du_km), np.full(3, p.du_km / p.tu_s)]
-    segments = [Segment(a.t * p.tu_s, rotating_to_inertial(a.t, a.states, p.mu, body) * scale,
-                        (f"{a.kind} arc, mass {a.mass[0] * p.m0_kg:.3f} -> {a.mass[-1] * p.m0_kg:.3f} kg",))
-                for a in arcs]
-    system = p.raw["system"]
-    name = system["primary"] if body == 0 else system["secondary"]
-    header = (f"lowthrust {p.id} alpha {alpha:g} (thrust {p.thrust_n(alpha):.4f} N): {note}",
-              (f"dv {row[HDR['dv_mps']]:.3f} m/s, tau_s {row[HDR['tau_s']]:.6f} TU, "
-               f"tau_f {row[HDR['tau_f']]:.6f} TU, final mass {row[HDR['m_f']]:.3f} kg"),
-              (f"CR3BP {system['name']} (mu {p.mu:.12g}, DU {p.du_km:g} km, TU {p.tu_s:g} s): inertial frame "
-               f"centred on {name}, axes those of the rotating frame at the epoch (x from {system['primary']} "
-               f"to {system['secondary']}, z along their orbit normal); ICRF names its orientation by convention "
-               "only"),
-              "states from the DOP853 reference propagation of the initial costates "
-              + " ".join(f"{v:.15g}" for v in row[HDR["lr1"]:HDR["lm"] + 1]))
-    return write_oem(path, f"LOWTHRUST-{p.id.upper()}", name.upper(), "ICRF", epoch, segments, header)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from oem import OrbitEphemerisMessage
 
-from cluster.front import write_front_oem
+from cluster.front_outputs import write_front_oem
 from core.records import HDR
 from store.oem import Segment, write_oem
 from workers import cr3bp
