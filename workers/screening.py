@@ -12,14 +12,13 @@ grid point came within the search margin of the target.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from itertools import combinations
-
 import numpy as np
 
 from .batch_flow import BatchFlow
-from .propagator import DONE, OptimalFlow, state_rate
+from .minimax import abs_max, least_squares_step, minimax_step
+from .propagator import OptimalFlow, state_rate
 from .scenario import Scenario
+from .screen_batches import Candidates, Matches, unscreened
 
 RESULT_FIELDS = ("delta_min", "tau_s", "tau_f", "m_f", "dv_mps", "impact", "feasible")
 SUB_BATCH = 64             # samples screened together: 16-64 cost ~0.5 ms each in matching, 2,048 cost 1.4
@@ -32,73 +31,6 @@ REFINE_TRUST = 1e-9        # ... or once its trust range [TU] is this small: the
 GRID_SAFETY = 1.5          # the bound uses rates at grid points; rates between them may be a little larger
 WEIGHT_FLOOR = 0.05        # share of uniform weights in the weighted 2-norm of a candidate's lower bound
 WEIGHTED_ITERS = 3         # LM steps of that norm's minimisation, from the 2-norm's minimum
-
-
-def _vertex_candidates():
-    """Index sets of the minimax LP's vertices, by which constraints are active. Interior of the box: three
-    residuals of equal magnitude, f_i = s_j f_j = s_l f_l (f_k = c_k + a_k . p; one sign fixed, as the flipped
-    system has the same p). On an edge p_e = +-box_e: two, f_i = s_k f_k. And the four corners."""
-    tri = np.array(list(combinations(range(6), 3)))
-    signs = np.array([(sj, sl) for sj in (1.0, -1.0) for sl in (1.0, -1.0)])
-    interior = (np.repeat(tri, len(signs), axis=0), np.tile(signs, (len(tri), 1)))
-    pairs = np.array(list(combinations(range(6), 2)))
-    edges = np.array([(e, side, i, k, sk) for e in (0, 1) for side in (1.0, -1.0) for i, k in pairs
-                      for sk in (1.0, -1.0)])
-    corners = np.array([(a, b) for a in (1.0, -1.0) for b in (1.0, -1.0)])
-    return interior, edges, corners
-
-
-(_TRI, _TRI_SIGNS), _EDGES, _CORNERS = _vertex_candidates()
-_I, _J, _L = _TRI.T
-_SJ, _SL = _TRI_SIGNS.T
-_E, _SIDE, _EI, _EK, _SK = _EDGES.T
-_E, _EI, _EK = _E.astype(int), _EI.astype(int), _EK.astype(int)
-_Q = 1 - _E                                            # the free variable along the edge
-
-
-def minimax_step(c: np.ndarray, A: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """argmin_p max_k |c_k + (A p)_k| subject to |p_j| <= box_j, for c (6,), A (6, 2), box (2,), or a stack of
-    them ((n, 6), (n, 6, 2), (n, 2) -> (n, 2)): a 3-variable LP (p, t) whose optimum lies at a vertex. Every
-    vertex's p is computed at once (80 interior points, each a 2x2 system by Cramer's rule; 120 edge points,
-    each one division; 4 corners) and the objective evaluated at those inside the box: the smallest is the LP's
-    optimum (204 candidates; enumerating all triples of the 16 constraints with a feasibility test each cost
-    2.5x as much)."""
-    if np.ndim(c) == 1:
-        return minimax_step(c[None], A[None], np.asarray(box)[None])[0]
-    c, box = c[:, :, None], box[:, None, :]                     # (n, 6, 1), (n, 1, 2)
-    u = A[:, _I] - _SJ[:, None] * A[:, _J]           # f_i = s_j f_j  ->  u . p = g
-    v = A[:, _I] - _SL[:, None] * A[:, _L]           # f_i = s_l f_l  ->  v . p = h
-    g, h = _SJ * c[:, _J, 0] - c[:, _I, 0], _SL * c[:, _L, 0] - c[:, _I, 0]
-    det = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
-    ok = np.abs(det) > 1e-14
-    inv = 1.0 / np.where(ok, det, 1.0)
-    interior = np.stack([(g * v[..., 1] - u[..., 1] * h) * inv, (u[..., 0] * h - g * v[..., 0]) * inv], axis=2)
-    fixed = _SIDE * box[:, 0, _E]                    # on the edge p_e = fixed: f_i = s_k f_k in the free p_q
-    coef = A[:, _EI, _Q] - _SK * A[:, _EK, _Q]
-    rhs = _SK * (c[:, _EK, 0] + A[:, _EK, _E] * fixed) - (c[:, _EI, 0] + A[:, _EI, _E] * fixed)
-    on = np.abs(coef) > 1e-14
-    q = rhs / np.where(on, coef, 1.0)
-    edge = np.where((_E == 0)[None, :, None], np.stack([fixed, q], axis=2), np.stack([q, fixed], axis=2))
-    P = np.concatenate([interior, edge, np.broadcast_to(_CORNERS * box, (len(c), 4, 2))], axis=1)
-    valid = np.concatenate([ok, on, np.ones((len(c), 4), dtype=bool)], axis=1)
-    valid &= np.all(np.abs(P) <= box * (1 + 1e-12), axis=2)
-    F = np.abs(c[:, None, :, 0] + np.einsum("nvj,nkj->nvk", P, A)).max(axis=2)
-    return P[np.arange(len(c)), np.argmin(np.where(valid, F, np.inf), axis=1)]
-
-
-@dataclass
-class Matches:
-    """The closest match found by each refinement (arrays, one entry per refined run)."""
-    delta: np.ndarray         # |residual|_inf
-    tau_s: np.ndarray
-    tau_f: np.ndarray
-    y_tau_s: np.ndarray       # (n, 14) state+costate at tau_s
-    terminal: np.ndarray      # (n, 6) target point (r_f, v_f) used
-
-    def take(self, idx: np.ndarray):
-        """(y, terminal, residual, tau_s, tau_f) of runs idx, as refine()'s iterations carry them."""
-        return (self.y_tau_s[idx].copy(), self.terminal[idx].copy(), self.y_tau_s[idx, 0:6] - self.terminal[idx],
-                self.tau_s[idx].copy(), self.tau_f[idx].copy())
 
 
 class Screener:
@@ -193,7 +125,7 @@ class Screener:
         ts0, tf0 = c.start_s[runs].astype(float), c.start_f[runs].astype(float)
         y, term, res = evaluate(np.arange(n), ts0, tf0)
         best = Matches(np.max(np.abs(res), axis=1), ts0.copy(), tf0.copy(), y.copy(), term.copy())
-        res = iterate(_least_squares_step, lambda r: np.linalg.norm(r, axis=1), np.arange(n), y, term, res, ts0,
+        res = iterate(least_squares_step, lambda r: np.linalg.norm(r, axis=1), np.arange(n), y, term, res, ts0,
                       tf0)
         near = np.flatnonzero(np.linalg.norm(res, axis=1) / np.sqrt(6) < delta)
         if first_match:
@@ -227,7 +159,7 @@ class Screener:
         # coordinate: the positions move with the velocities (in the states), the velocities with the
         # accelerations (the costly half of the rates), which are therefore computed only where the positions
         # pass (~15 % of the grid points on Europa) and at the neighbours the interpolation uses.
-        v = _abs_max(states[:, 3:6])
+        v = abs_max(states[:, 3:6])
         placed = target.near_box(states[g, 0:3], delta + half * np.maximum(v[g], v[g - 1]) + target.spacing_bound,
                                  coords=slice(0, 3))
         g = g[placed]
@@ -238,7 +170,7 @@ class Screener:
             need[g + shift] = True
         need = np.flatnonzero(need[:len(states)])
         rates[need] = self._rates(states[need], tmax)
-        speed[need] = _abs_max(rates[need, 3:6])
+        speed[need] = abs_max(rates[need, 3:6])
         margin = delta + half * np.maximum(np.maximum(v[g], v[g - 1]), np.maximum(speed[g], speed[g - 1])) \
             + target.spacing_bound
         inside = target.near_box(states[g, 0:6], margin)
@@ -385,10 +317,10 @@ class Screener:
         times = self.grid(p.tau_s_max(alpha) if tau_s_max is None else tau_s_max)
         lam0 = np.atleast_2d(np.asarray(lam0, dtype=float))
         if len(lam0) == 0:                 # a model batch whose samples were all dropped as too close
-            return _unscreened(lam0.reshape(0, 7), "")
+            return unscreened(lam0.reshape(0, 7), "")
         bad = ~np.all(np.isfinite(lam0), axis=1)
         if bad.any():                      # NaN/inf costates (from a model, say): status nan, never propagated
-            out = _unscreened(lam0, "nan")
+            out = unscreened(lam0, "nan")
             if not bad.all():
                 good = self.screen(lam0[~bad], alpha, delta, tau_s_max, first_match)
                 for k, v in good.items():
@@ -402,7 +334,7 @@ class Screener:
         c = Candidates.join([self.candidates(self.propagate(lam0[i:i + SUB_BATCH], tmax, times), times, tmax, delta)
                              for i in range(0, len(lam0), SUB_BATCH)])
         keep = np.ones(c.nruns, dtype=bool) if self.exact else c.bound < delta
-        out = _unscreened(lam0, "")
+        out = unscreened(lam0, "")
         out["coarse_min"] = c.coarse_min
         out["status"] = c.status
         out["impact"] = np.array([st.startswith("impact") for st in c.status], dtype=bool)
@@ -432,85 +364,3 @@ class Screener:
         return out
 
 
-def _least_squares_step(r: np.ndarray, A: np.ndarray, _box) -> np.ndarray:
-    """argmin_p |r + A p|_2 for stacks r (n, 6), A (n, 6, 2), by the pseudo-inverse (a flat valley leaves A near
-    rank one)."""
-    return -np.einsum("nij,nj->ni", np.linalg.pinv(A), r)
-
-
-def _abs_max(a: np.ndarray) -> np.ndarray:
-    """max |a[:, i]| over the few columns of a (elementwise: numpy's reduction along a short axis is slower)."""
-    out = np.abs(a[:, 0])
-    for i in range(1, a.shape[1]):
-        np.maximum(out, np.abs(a[:, i]), out=out)
-    return out
-
-
-def _unscreened(lam0: np.ndarray, status: str) -> dict:
-    """The screening result of samples not (yet) screened: no match, the given status."""
-    n = len(lam0)
-    out = {k: np.full(n, np.nan) for k in ("tau_s", "tau_f", "m_f", "dv_mps")}
-    out.update({"delta_min": np.full(n, np.inf), "coarse_min": np.full(n, np.inf),
-                "terminal": np.full((n, 6), np.nan), "status": np.full(n, status, dtype=object),
-                "impact": np.zeros(n, dtype=bool), "feasible": np.zeros(n, dtype=bool), "lam0": lam0.copy()})
-    return out
-
-
-class _Rows:
-    """Consecutive arrays indexed as their concatenation, by integer arrays of rows, without the copy: joining
-    the grid states of 512 of the model's samples (~100 MB) cost ~0.5 s of fresh pages on this VM, all that the
-    refinements in lockstep saved."""
-
-    def __init__(self, arrays: list[np.ndarray]):
-        self.arrays = arrays
-        self.offsets = np.cumsum([0] + [len(a) for a in arrays])
-
-    def __len__(self) -> int:
-        return int(self.offsets[-1])
-
-    def __getitem__(self, rows: np.ndarray) -> np.ndarray:
-        part = np.searchsorted(self.offsets, rows, side="right") - 1
-        out = np.empty((len(rows),) + self.arrays[0].shape[1:])
-        for p in np.unique(part):
-            here = part == p
-            out[here] = self.arrays[p][rows[here] - self.offsets[p]]
-        return out
-
-
-@dataclass
-class Candidates:
-    """The coarse pass of a batch: every sample's grid states end to end, and its valleys of candidate grid
-    points (arrays, one entry per valley, called runs)."""
-    states: np.ndarray | _Rows         # (N, 14): sample 0's grid states, then sample 1's, ...
-    start: np.ndarray                  # (n + 1,) index of each sample's first state; start[n] = N
-    status: np.ndarray                 # (n,) how each propagation ended
-    coarse_min: np.ndarray             # (n,) smallest coarse distance of a grid point searched within its
-                                       # margin (inf: none, the sample has no candidate)
-    sample: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))   # the run's sample
-    lo: np.ndarray = field(default_factory=lambda: np.zeros(0))                   # tau_s range of the run
-    hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    start_s: np.ndarray = field(default_factory=lambda: np.zeros(0))              # its nearest match
-    start_f: np.ndarray = field(default_factory=lambda: np.zeros(0))              # and its tau_f
-    bound: np.ndarray = field(default_factory=lambda: np.zeros(0))                # lower bound on its delta
-
-    @property
-    def nruns(self) -> int:
-        return len(self.sample)
-
-    @staticmethod
-    def join(parts: list["Candidates"]) -> "Candidates":
-        """The candidates of consecutive sub-batches as those of one batch."""
-        if len(parts) == 1:
-            return parts[0]
-        states = _Rows([p.states for p in parts])
-        first = np.cumsum([0] + [len(p.coarse_min) for p in parts])
-        cat = np.concatenate
-        return Candidates(states, cat([p.start[:-1] + o for p, o in zip(parts, states.offsets)]
-                                      + [states.offsets[-1:]]),
-                          cat([p.status for p in parts]), cat([p.coarse_min for p in parts]),
-                          cat([p.sample + f for p, f in zip(parts, first)]), cat([p.lo for p in parts]),
-                          cat([p.hi for p in parts]), cat([p.start_s for p in parts]), cat([p.start_f for p in parts]),
-                          cat([p.bound for p in parts]))
-
-
-__all__ = ["DONE", "RESULT_FIELDS", "Candidates", "Matches", "Screener", "minimax_step"]

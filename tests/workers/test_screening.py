@@ -6,10 +6,11 @@ from scipy.optimize import linprog
 
 from core.problem import load_problem
 from workers import reference
+from workers.minimax import minimax_step
 from workers.propagator import CoastFlow
 from workers.samplers import draw
 from workers.scenario import build_scenario
-from workers.screening import Screener, minimax_step
+from workers.screening import Screener
 
 
 def test_minimax_step_matches_linprog(rng):
