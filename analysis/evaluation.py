@@ -13,16 +13,8 @@ from __future__ import annotations
 import numpy as np
 import zarr
 
-from core.metrics import (
-    binomial_interval,
-    costate_space,
-    distinct_mask,
-    front_coverage,
-    hypervolume,
-    novel_distinct_mask,
-    novel_mask,
-    pareto_mask,
-)
+from core.metrics import (binomial_interval, costate_space, distinct_mask, front_coverage, hypervolume,
+                          novel_distinct_mask, novel_mask, pareto_mask)
 from core.records import BAT, SAMPLERS, SOL
 from store.zarr_store import SolutionStore
 

@@ -17,7 +17,7 @@ from core.metrics import rate_ratio_interval
 from .evaluation import separations
 from .report_figures import best_dm, level_figures, model_figures
 
-COLUMNS = (("initializations", "initializations", "{:d}"), ("local_over_global_pct", "local/global [%]", "{:.3g}"),
+REPORT_COLUMNS = (("initializations", "initializations", "{:d}"), ("local_over_global_pct", "local/global [%]", "{:.3g}"),
            ("converged_over_local_pct", "converged/local [%]", "{:.3g}"),
            ("feasibility_pct", "feasibility [%]", "{:.3g}"), ("feasibility_ci95_pct", "95 % interval [%]", None),
            ("runtime_min", "runtime [core-min]", "{:.2f}"), ("sampling_min", "sampling [min]", "{:.2f}"),
@@ -138,17 +138,17 @@ def write_report(url: str, out: str | Path) -> Path:
     figures = []
     for alpha_s, table in tables["levels"].items():
         alpha = float(alpha_s)
-        header = ["method"] + [c[1] for c in COLUMNS] + ["verified, all levels (DOP853)"]
+        header = ["method"] + [c[1] for c in REPORT_COLUMNS] + ["verified, all levels (DOP853)"]
         body = []
         for label, t in table.items():
             v = verification.get(label)
-            body.append([label] + [_cell(t.get(k), f) for k, _, f in COLUMNS]
+            body.append([label] + [_cell(t.get(k), f) for k, _, f in REPORT_COLUMNS]
                         + [f"{v['meet_tolerance']}/{v['solutions']}" if v else "-"])
         with (out / f"table_alpha_{alpha_s}.csv").open("w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["method"] + [c[0] for c in COLUMNS])
+            w.writerow(["method"] + [c[0] for c in REPORT_COLUMNS])
             for label, t in table.items():
-                w.writerow([label] + [t.get(k) for k, _, _ in COLUMNS])
+                w.writerow([label] + [t.get(k) for k, _, _ in REPORT_COLUMNS])
         lines += [f"## alpha = {alpha_s}", "", "| " + " | ".join(header) + " |",
                   "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in body] + [""]
         cmp_ = comparisons(table)

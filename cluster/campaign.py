@@ -25,7 +25,6 @@ batch (the pipeline resumes inside a stage).
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import sys
@@ -47,7 +46,7 @@ from .campaign_config import CampaignConfig, load_campaign_config, stage_run_con
 from .campaign_guard import guarded, off_front, overlap_guard
 from .evaluation import Evaluation, row_slices, verify_rows
 from .evaluation_config import check_group_store, check_inputs
-from .job import lease_option, run_entry, store_session
+from .job import entry_args, run_entry, store_session
 from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
 
@@ -367,12 +366,7 @@ def campaign(config: str, store: str | None = None, address: str | None = None, 
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m cluster.campaign", description=__doc__)
-    ap.add_argument("--config", required=True)
-    ap.add_argument("--store", default=None, help="override the config's campaign store URL")
-    ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
-    lease_option(ap)
-    args = ap.parse_args(argv)
+    args = entry_args("campaign", __doc__, "campaign ").parse_args(argv)
     return run_entry("lowthrust campaign",
                      lambda: campaign(args.config, args.store, args.address, wait_s=args.wait_for_lease))
 

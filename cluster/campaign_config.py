@@ -6,14 +6,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from core.config import ConfigError, Section, read_yaml
-from core.problem import (
-    FEASIBLE_SOLVERS,
-    SCREEN_DELTA_RANGE,
-    SOLVER_GRADIENTS,
-    SOLVER_TOL_RANGE,
-    known_problems,
-    load_problem,
-)
+from core.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE,
+                          problem_of)
 from trainer import GUIDANCE_RANGE, INTERPOLATIONS
 
 from .evaluation_config import EvaluationConfig, load_evaluation_config
@@ -99,10 +93,8 @@ def _only(section: Section, keys: set[str], where: str) -> None:
 def load_campaign_config(path: str | Path, store: str | None = None) -> CampaignConfig:
     top = read_yaml(path)
     _only(top, _KEYS, "the campaign")
+    p = problem_of(top)
     problem_id = top.string("problem")
-    if problem_id not in known_problems():
-        raise top.fail("problem", problem_id, f"known problems: {', '.join(known_problems())}")
-    p = load_problem(problem_id)
     lo, hi = p.alpha_range
     seed, rnd, stop = top.section("seed"), top.section("round"), top.section("stop")
     held, div = top.section("heldout"), top.section("diversity")

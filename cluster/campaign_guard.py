@@ -12,13 +12,8 @@ import zarr
 from core.progress import report
 from core.records import LAMBDA0, SAMPLERS, SOL
 from store.table import Table
-from trainer.rows import (
-    TRAINING_SAMPLERS,
-    model_row_keys,
-    neighbour_screenings,
-    off_front_model_rows,
-    training_rows,
-)
+from trainer.rows import (TRAINING_SAMPLERS, model_row_keys, neighbour_screenings, off_front_model_rows,
+                          training_rows)
 
 from .campaign_config import CampaignConfig
 

@@ -11,7 +11,7 @@ from cluster.run_config import RunError
 from core.config import ConfigError
 from core.records import SAMPLERS as STORED_SAMPLERS
 from store.errors import StoreError
-from workers.samplers import SAMPLERS
+from workers.samplers import DRAW_SAMPLERS
 
 from .cli_args import CliError, Parser, port, positive_int
 from .commands_jobs import cmd_campaign, cmd_dashboard, cmd_evaluate, cmd_front, cmd_generate, cmd_report
@@ -123,7 +123,7 @@ def _dashboard_args(p, flag: str, default) -> None:
 def _search_args(s) -> None:
     s.add_argument("--problem", required=True, help="problem id (configs/problems/<id>.yaml) or a YAML path")
     s.add_argument("--alpha", type=float, required=True, help="normalised thrust level")
-    s.add_argument("--sampler", choices=SAMPLERS, default="act")
+    s.add_argument("--sampler", choices=DRAW_SAMPLERS, default="act")
     s.add_argument("--samples", type=positive_int("--samples"), required=True)
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--delta", type=float, default=None, help="screening tolerance [NU] (default: problem's)")

@@ -13,7 +13,6 @@ not exist), the jitter bandwidth on the holdout level, the methods, the tables a
 """
 from __future__ import annotations
 
-import argparse
 import functools
 import json
 import sys
@@ -31,17 +30,11 @@ from core.records import BAT, HEADER, SAMPLERS, SOL
 from store.errors import StoreError
 from store.zarr_store import SolutionStore
 from workers.samplers import uniform_costates
-from workers.warm_starts import (
-    continuation_starts,
-    jitter_costates,
-    neighbour_pool,
-    reuse_costates,
-    us_box,
-    walk_costates,
-)
+from workers.warm_starts import (continuation_starts, jitter_costates, neighbour_pool, reuse_costates, us_box,
+                                 walk_costates)
 
 from .evaluation_config import EvaluationConfig, check_inputs, load_evaluation_config
-from .job import lease_option, run_entry, store_session
+from .job import entry_args, run_entry, store_session
 from .pipeline import model_source, run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
 
@@ -361,12 +354,8 @@ def evaluate(config: str, store: str | None = None, address: str | None = None, 
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m cluster.evaluation", description=__doc__)
-    ap.add_argument("--config", required=True)
-    ap.add_argument("--store", default=None, help="override the config's evaluation store URL")
-    ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
+    ap = entry_args("evaluation", __doc__, "evaluation ")
     ap.add_argument("--no-report", action="store_true")
-    lease_option(ap)
     args = ap.parse_args(argv)
     return run_entry("lowthrust evaluate", lambda: evaluate(args.config, args.store, args.address,
                                                              not args.no_report, wait_s=args.wait_for_lease))

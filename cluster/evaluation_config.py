@@ -6,14 +6,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from core.config import ConfigError, Section, read_yaml
-from core.problem import (
-    FEASIBLE_SOLVERS,
-    SCREEN_DELTA_RANGE,
-    SOLVER_GRADIENTS,
-    SOLVER_TOL_RANGE,
-    known_problems,
-    load_problem,
-)
+from core.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE,
+                          load_problem, problem_of)
 from store.errors import StoreError
 from store.zarr_store import SolutionStore, open_root
 from trainer import GUIDANCE_RANGE, INTERPOLATIONS
@@ -70,10 +64,8 @@ class EvaluationConfig:
 
 def load_evaluation_config(path: str | Path, store: str | None = None) -> EvaluationConfig:
     top = read_yaml(path)
+    problem = problem_of(top)
     problem_id = top.string("problem")
-    if problem_id not in known_problems():
-        raise top.fail("problem", problem_id, f"known problems: {', '.join(known_problems())}")
-    problem = load_problem(problem_id)
     lo, hi = problem.alpha_range
     training = load_run_config(top.string("training_run")) if top.has("training_run") else None
     if training is not None and training.problem != problem_id:

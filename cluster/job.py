@@ -69,6 +69,17 @@ def lease_option(parser) -> None:
                         help="wait this long for another run on the store to finish (default: refuse at once)")
 
 
+def entry_args(module: str, doc: str, what: str) -> argparse.ArgumentParser:
+    """The parser of a `python -m cluster.<module>` job entry: --config, --store (overrides the config's `what`
+    store URL), --address (default: the job's cluster), --wait-for-lease."""
+    ap = argparse.ArgumentParser(prog=f"python -m cluster.{module}", description=doc)
+    ap.add_argument("--config", required=True)
+    ap.add_argument("--store", default=None, help=f"override the config's {what}store URL")
+    ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
+    lease_option(ap)
+    return ap
+
+
 def run_entry(prog: str, run) -> int:
     """A job entry's exit: run() printed as JSON (0); bad input one line (2); a run that cannot go on one line
     (1); interrupted (130)."""
@@ -87,12 +98,7 @@ def run_entry(prog: str, run) -> int:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m cluster.job", description=__doc__)
-    ap.add_argument("--config", required=True)
-    ap.add_argument("--store", default=None, help="override the config's store URL")
-    ap.add_argument("--address", default="auto", help="Ray address (default: the job's cluster)")
-    lease_option(ap)
-    args = ap.parse_args(argv)
+    args = entry_args("job", __doc__, "").parse_args(argv)
 
     def run():
         cfg = prepare(args.config, args.store)

@@ -6,14 +6,8 @@ import json
 from dataclasses import asdict, dataclass
 
 from core.config import ConfigError, read_yaml
-from core.problem import (
-    FEASIBLE_SOLVERS,
-    SCREEN_DELTA_RANGE,
-    SOLVER_GRADIENTS,
-    SOLVER_TOL_RANGE,
-    known_problems,
-    load_problem,
-)
+from core.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE,
+                          problem_of)
 from core.records import SAMPLERS
 from trainer import GUIDANCE_RANGE, INTERPOLATIONS
 
@@ -88,10 +82,8 @@ def upper_path_only(section, key: str, value, path: str) -> None:
 
 def load_run_config(path: str, store: str | None = None) -> RunConfig:
     top = read_yaml(path)
+    p = problem_of(top)
     problem = top.string("problem")
-    if problem not in known_problems():
-        raise top.fail("problem", problem, f"known problems: {', '.join(known_problems())}")
-    p = load_problem(problem)
     lo, hi = p.alpha_range
     alphas = top.number_list("alphas", lo, hi, "thrust levels", f" for {problem}")
     cfg = RunConfig(

@@ -119,6 +119,14 @@ def _problem_path(name_or_path: str) -> Path:
     return candidate
 
 
+def problem_of(sec: Section) -> Problem:
+    """The problem a config's `problem` key names (one of the known problems), loaded."""
+    name = sec.string("problem")
+    if name not in known_problems():
+        raise sec.fail("problem", name, f"known problems: {', '.join(known_problems())}")
+    return load_problem(name)
+
+
 def load_problem(name_or_path: str) -> Problem:
     """Load and validate a problem YAML by id (configs/problems/<id>.yaml) or by path."""
     path = _problem_path(name_or_path)

@@ -15,13 +15,12 @@ import fsspec
 import numpy as np
 import zarr
 
-from core.records import BATCH_COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS, STATUSES
+from core.records import BATCH_COLUMNS, COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS, STATUSES
 
 from .check import solution_groups
 from .table import Table
 from .zarr_store import DIMENSIONS, SCHEMA_VERSION
 
-COLUMNS = {"solutions": SOLUTION_COLUMNS, "batches": BATCH_COLUMNS}
 OLD_NAMES = {"solutions": "solution_columns", "batches": "batch_columns"}     # schema 1's column attributes
 
 

@@ -21,17 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import zarr
 
-from core.records import (
-    BAT,
-    BATCH_COLUMNS,
-    COLUMNS,
-    KEY_COLUMNS,
-    PATHS,
-    SAMPLERS,
-    SOLUTION_COLUMNS,
-    STATUSES,
-    batch_key,
-)
+from core.records import (BAT, BATCH_COLUMNS, COLUMNS, KEY_COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS,
+                          STATUSES, batch_key)
 
 from .damage import table_damage
 from .errors import StoreError

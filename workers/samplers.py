@@ -7,7 +7,7 @@ import numpy as np
 from .act import ACT_NAMES, act_costates
 from .scenario import Scenario
 
-SAMPLERS = ("act", "us")
+DRAW_SAMPLERS = ("act", "us")          # the samplers `draw` knows: from the problem alone, no store or model
 LAMBDA_M0 = -1.0                                    # the free scale k of J = -k m_f
 
 
@@ -38,4 +38,4 @@ def draw(sampler: str, scenario: Scenario, alpha: float, n: int, rng: np.random.
         return uniform_costates(scenario.problem.uniform_box, n, rng)
     if sampler == "dm":
         raise ValueError("sampler 'dm' draws from a trained model: run it through the pipeline with `model:`")
-    raise ValueError(f"unknown sampler '{sampler}'; known samplers: {', '.join(SAMPLERS)}")
+    raise ValueError(f"unknown sampler '{sampler}'; known samplers: {', '.join(DRAW_SAMPLERS)}")

@@ -7,7 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-STATUSES = ("converged", "infeasible", "time_limit", "eval_limit", "nan", "roundoff", "failed", "stalled")
+from core.records import STATUSES
+
+SOLVE_STATUSES = STATUSES[1:]   # a solve's outcomes: every record status but "screened"
 STALL_FACTOR = 0.9           # the least violation must fall below this share of its value W evaluations earlier
 
 

@@ -3,19 +3,9 @@ import numpy as np
 import pytest
 from scipy.stats import binom, poisson
 
-from core.metrics import (
-    binomial_interval,
-    distinct_mask,
-    front_candidates,
-    front_coverage,
-    front_gap,
-    hypervolume,
-    knee_index,
-    novel_mask,
-    pareto_layers,
-    pareto_mask,
-    rate_ratio_interval,
-)
+from core.metrics import (binomial_interval, distinct_mask, front_candidates, front_coverage, front_gap,
+                          hypervolume, knee_index, novel_mask, pareto_layers, pareto_mask,
+                          rate_ratio_interval)
 
 
 def test_distinct_merges_within_the_fraction_of_each_range_inf_norm():

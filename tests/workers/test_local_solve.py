@@ -6,7 +6,7 @@ import pytest
 from workers.local_solve import LocalSolver
 from workers.samplers import draw
 from workers.screening import Screener
-from workers.solve_run import STATUSES
+from workers.solve_run import SOLVE_STATUSES
 
 
 @pytest.fixture(scope="module")
@@ -108,7 +108,7 @@ def test_bad_starts_get_a_failed_status_not_an_exception(europa_solution, any_so
     else:
         tau_s = value
     res = solver.solve(lam, tau_s, r["tau_f"][0], r["terminal"][0], 1.0)
-    assert res.status == status and res.status in STATUSES
+    assert res.status == status and res.status in SOLVE_STATUSES
     assert res.status != "converged"
 
 
@@ -122,14 +122,14 @@ def test_an_nlopt_failure_in_the_slsqp_hand_over_is_a_status_not_an_exception(gt
                   -1.6001461424138883, -0.1054126885330355])
     solver = LocalSolver(gto, tol=1e-7, gradient="variational", feasible_solver="levenberg_marquardt")
     res = solver.solve(x[:7], x[7], x[8], x[9:], 0.8, mode="feasible", stall=0)
-    assert res.status in STATUSES and res.status != "converged"
+    assert res.status in SOLVE_STATUSES and res.status != "converged"
 
 
 def test_hopeless_start_is_not_reported_converged(europa, any_solver):
     solver = any_solver
     lam = draw("act", europa, 1.0, 1, np.random.default_rng(99))[0]
     res = solver.solve(lam, 30.0, 1.0, europa.target.at(1.0)[0], 1.0, time_limit=3.0, max_eval=60)
-    assert res.status in STATUSES
+    assert res.status in SOLVE_STATUSES
     assert res.status != "converged" or res.violation <= 1e-4
 
 
@@ -158,7 +158,7 @@ def test_stall_budget_ends_a_hopeless_solve_and_leaves_a_good_one_unchanged(euro
     full = solver.solve(far, *args, mode="feasible", stall=0)
     cut = solver.solve(far, *args, mode="feasible", stall=20)
     assert full.status == "eval_limit" and full.evaluations > 200
-    assert cut.status == "stalled" and cut.status in STATUSES and 20 < cut.evaluations < 60
+    assert cut.status == "stalled" and cut.status in SOLVE_STATUSES and 20 < cut.evaluations < 60
     # Evaluations, not wall time: the cost the budget saves, without the noise of a shared CPU.
     assert cut.violation > 1e-4 and cut.evaluations < full.evaluations / 3
     near = _perturbed(lam, 3e-4, 2)

@@ -4,15 +4,8 @@ import pytest
 
 from core.records import SOL, SOLUTION_COLUMNS
 from workers.search import Searcher
-from workers.warm_starts import (
-    continuation_starts,
-    jitter_costates,
-    neighbour_levels,
-    neighbour_pool,
-    reuse_costates,
-    us_box,
-    walk_costates,
-)
+from workers.warm_starts import (continuation_starts, jitter_costates, neighbour_levels, neighbour_pool,
+                                 reuse_costates, us_box, walk_costates)
 
 
 def _rows(levels, n=50, seed=0):
