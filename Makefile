@@ -3,7 +3,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup demo test lint bench browser
+.PHONY: setup demo test test-fast lint bench browser
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -26,10 +26,13 @@ browser:
 	  chromium >/dev/null; }; } || echo "chromium not installed: the headless-browser test will be skipped"; }
 
 # Two pytest processes, each test file whole in one (its module fixtures built once), each with its own local Ray
-# (workers at niceness 0: tests/conftest.py): from a fresh clone on 2 cores 762-868 s (2026-12-21); one process took
-# 1,316 s and three 1,161 s (the suite waits on process and actor start-ups, and its CPU is the 2 cores).
+# (workers at niceness 0: tests/conftest.py).
 test: lint browser
 	$(PY) -m pytest -q -n 2 --dist loadfile
+
+# The Ray-free tests (core, numerics, store, model, analysis) without the slow physics checks: no cluster.
+test-fast: lint
+	$(PY) -m pytest -q -n 2 --dist loadfile -m "not slow" tests/core tests/workers tests/store tests/trainer tests/analysis
 
 # The layer contracts of pyproject.toml ([tool.importlinter]; docs/architecture.md).
 lint: setup
