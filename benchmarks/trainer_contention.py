@@ -6,8 +6,9 @@ environment anew. One JSON line per setting, then the ratios.
     .venv/bin/python benchmarks/trainer_contention.py [--epochs 300] [--repeats 2]
 
 Settings: `default` is the trainer as shipped (trainer/__init__.py: torch's threads = the CPUs this process may
-use, OpenMP threads waiting passively); `spin` the same threads with OpenMP's own wait policy (active spinning
-before sleeping: what torch does when nothing sets OMP_WAIT_POLICY).
+use, OpenMP threads waiting passively); `openmp_default` the same threads with OpenMP's own wait policy (spin a
+while, then sleep: torch when nothing sets OMP_WAIT_POLICY); `spin` threads that spin while they wait;
+`one_thread` one thread, waiting passively.
 """
 from __future__ import annotations
 
@@ -19,7 +20,8 @@ import subprocess
 import sys
 import time
 
-SETTINGS = {"default": {}, "spin": {"OMP_WAIT_POLICY": "ACTIVE"}}
+SETTINGS = {"default": {}, "openmp_default": {"OMP_WAIT_POLICY": ""}, "spin": {"OMP_WAIT_POLICY": "ACTIVE"},
+            "one_thread": {"OMP_NUM_THREADS": "1"}}
 
 
 def child(epochs: int) -> None:

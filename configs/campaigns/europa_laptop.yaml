@@ -15,7 +15,8 @@ round:
   new_alphas: [0.65]                 # a level no seed data covers: the model fills it
   samples_per_level: 1000            # model samples per level and round
   act_share: 1.0                     # as many ACT samples beside the model's (the collapse guard's yardstick)
-  carry_starts: 0                    # solutions carried to each adjacent training level per round (0: off)
+  carry_starts: 8                    # solutions carried to each adjacent training level after the seed and each round
+  carry_from: front                  # ... from each level's first Pareto layers (dv against tau_s): the cheap edge
   thin_fraction: 1.0e-2              # collapse guard: model rows train only 1 % of the ranges from earlier ones
   overlap_guard: false               # true: model rows also feasible at a neighbouring level stay out of training
   front_gap_mps: null                # front guard (m/s): model rows train only within this dv of their front
