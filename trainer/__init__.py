@@ -2,9 +2,10 @@
 (trainer/model.py), `load_config` (trainer/config.py). Imported lazily, so that torch-free parts (trainer.history, read by the dashboard) do not load torch."""
 import os
 
-# torch's OpenMP threads spin while they wait for work; beside another busy process on a small machine that made a
-# one-step epoch 13-50x slower (docs/notes.md "The trainer beside other work"). The runtime reads this when torch
-# loads, so it is set before any trainer module imports torch; a user's own setting wins.
+# torch's OpenMP threads spin while they wait for work, against any other busy process on a small machine: beside
+# one, a one-step epoch took 2.0-2.2x as long, waiting passively 1.3-1.6x (docs/notes.md "The trainer beside other
+# work"). The runtime reads this when torch loads, so it is set before any trainer module imports torch; a user's
+# own setting wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 __all__ = ["Model", "fit", "load", "load_config"]
