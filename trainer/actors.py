@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .data import costates_from_features, fit_store
-from .train import load
+from .model import load
 
 
 def gpu_request() -> int:
