@@ -17,7 +17,7 @@ import numpy as np
 
 from cluster.local_search import feasible_at
 from core.problem import load_problem
-from core.records import LAM, SAMPLERS, SOL
+from core.records import LAMBDA0, SAMPLERS, SOL
 from store.zarr_store import SolutionStore
 from trainer.data import costates_from_features
 from trainer.rows import neighbour_screenings, thin_model_rows
@@ -47,7 +47,7 @@ def main() -> None:
     t0 = time.perf_counter()
     for idx, neighbour in neighbour_screenings(alphas[model], levels):
         idx = model[idx]
-        shared[idx[feasible_at(problem, rows[idx][:, LAM], neighbour, args.workers)]] = True
+        shared[idx[feasible_at(problem, rows[idx][:, LAMBDA0], neighbour, args.workers)]] = True
     per_level = {f"{level:g}": {"model_rows": int(at.sum()), "feasible_at_a_neighbour": int(shared[at].sum())}
                  for level in levels for at in [(alphas == level) & model_rows]}
     print(json.dumps({"rows": len(rows), "shared": int(shared.sum()), "levels": per_level,

@@ -17,8 +17,9 @@ import yaml
 import zarr
 
 from cluster.campaign import Campaign
-from cluster.campaign_config import load_campaign_config
-from core.records import BAT, BATCH_COLUMNS, LAM, SAMPLERS, SOL, by_id
+from cluster.campaign_config import load_campaign_config, stage_run_config
+from cluster.campaign_guard import guarded, overlap_guard
+from core.records import BAT, BATCH_COLUMNS, LAMBDA0, SAMPLERS, SOL, by_id
 from store.table import Table
 from store.zarr_store import SolutionStore
 from tests.cli import lowthrust
@@ -147,7 +148,7 @@ def _rescreen_at_neighbours(searcher, levels, row) -> bool:
     process (apart from the campaign's actors)."""
     i = levels.index(next(a for a in levels if np.isclose(a, row[SOL["alpha"]])))
     tol = searcher.scenario.problem.feasibility_tolerance
-    return any(searcher.run(row[LAM][None], levels[j], tol, None)[0]["feasible"][0]
+    return any(searcher.run(row[LAMBDA0][None], levels[j], tol, None)[0]["feasible"][0]
                for j in (i - 1, i + 1) if 0 <= j < len(levels))
 
 
@@ -197,8 +198,8 @@ def test_the_overlap_guard_finds_model_rows_feasible_at_a_neighbour(campaign_run
             store.append_batch(batch_rows, batch)
     campaign = Campaign(cfg, progress=None)
     try:
-        record = campaign.guard(1)
-        assert campaign.guard(1) == record                         # recorded: not screened again
+        record = overlap_guard(campaign, 1)
+        assert overlap_guard(campaign, 1) == record             # recorded: not screened again
     finally:
         campaign.release()
     table = Table(zarr.open_group(cfg.store, mode="r")["overlap_guard"])
@@ -214,7 +215,7 @@ def test_the_overlap_guard_finds_model_rows_feasible_at_a_neighbour(campaign_run
     searcher = Searcher(europa)
     for k, verdict in list(zip(map(tuple, verdicts[~at, :3].tolist()), verdicts[~at, 3] > 0))[:8]:
         assert _rescreen_at_neighbours(searcher, list(cfg.levels), by_key[k]) == verdict, k
-    assert len(campaign.guarded()) == int(np.sum(verdicts[:, 3] > 0))
+    assert len(guarded(campaign.group, campaign.cfg)) == int(np.sum(verdicts[:, 3] > 0))
 
 
 def test_every_training_solution_rechecks_with_the_reference(campaign_run):
@@ -429,13 +430,14 @@ def test_the_model_rounds_get_the_stall_budget_and_act_the_problems(tmp_path):
                                                  "solver_gradient": "variational", "solver_tol": 1e-10,
                                                  "feasible_solver": "levenberg_marquardt"})
     c = Campaign(load_campaign_config(path), progress=None)
-    dm, act = c.run_config("dm", [0.9], 10, 10, "x", "m.pt"), c.run_config("act", [0.9], 10, 10, "x")
+    dm = stage_run_config(c.cfg, c.problem, "dm", [0.9], 10, 10, "x", "m.pt")
+    act = stage_run_config(c.cfg, c.problem, "act", [0.9], 10, 10, "x")
     assert (dm.solver_stall_evaluations, dm.dm_interpolation, dm.dm_projection_steps) == (20, "none", 0)
     assert (dm.solver_gradient, dm.solver_tol, dm.feasible_solver) == ("variational", 1e-10, "levenberg_marquardt")
     assert (act.solver_stall_evaluations, act.dm_interpolation, act.solver_gradient, act.solver_tol,
             act.dm_projection_steps, act.feasible_solver) == (None,) * 6
     plain = Campaign(load_campaign_config(_write(tmp_path, name="plain")), progress=None)
-    plain_dm = plain.run_config("dm", [0.9], 10, 10, "x", "m.pt")
+    plain_dm = stage_run_config(plain.cfg, plain.problem, "dm", [0.9], 10, 10, "x", "m.pt")
     assert (plain_dm.dm_interpolation, plain_dm.dm_projection_steps) == (None, None)
     gto = load_campaign_config("configs/campaigns/gto_laptop.yaml")
     assert (gto.dm_stall, gto.dm_interpolation) == (20, "none")
@@ -446,7 +448,7 @@ def test_round_screen_delta_reaches_the_models_runs_on_the_upper_path_and_is_ref
     d = tmp_path
     rnd = {"new_alphas": [0.925], "samples_per_level": 300, "screen_delta": 0.01}
     c = Campaign(load_campaign_config(_write(d, name="upper", path="upper", round=rnd)), progress=None)
-    assert c.run_config("dm", [0.9], 10, 10, "x", "m.pt").screen_delta == 0.01
-    assert c.run_config("act", [0.9], 10, 10, "x").screen_delta is None
+    assert stage_run_config(c.cfg, c.problem, "dm", [0.9], 10, 10, "x", "m.pt").screen_delta == 0.01
+    assert stage_run_config(c.cfg, c.problem, "act", [0.9], 10, 10, "x").screen_delta is None
     with pytest.raises(ConfigError, match=r"key 'round.screen_delta' = 0.01: applies to the upper path only"):
         load_campaign_config(_write(d, name="lower", round=rnd))
