@@ -5,10 +5,11 @@ environment anew. One JSON line per setting, then the ratios.
 
     .venv/bin/python benchmarks/trainer_contention.py [--epochs 300] [--repeats 2]
 
-Settings: `default` is the trainer as shipped (trainer/__init__.py: torch's threads = the CPUs this process may
-use, OpenMP threads waiting passively); `openmp_default` the same threads with OpenMP's own wait policy (spin a
-while, then sleep: torch when nothing sets OMP_WAIT_POLICY); `spin` threads that spin while they wait;
-`one_thread` one thread, waiting passively.
+Settings: `default` is the trainer as shipped (trainer/__init__.py: OpenMP threads waiting passively;
+trainer.hardware.ThreadTuner: the CPUs this process may use, fewer where they are faster, probed every
+`thread_probe_every` epochs); `no_probe` the CPUs given throughout; `openmp_default` that with OpenMP's own wait
+policy (spin a while, then sleep: torch when nothing sets OMP_WAIT_POLICY); `spin` threads that spin while they
+wait; `one_thread` one thread, waiting passively.
 """
 from __future__ import annotations
 
@@ -20,8 +21,9 @@ import subprocess
 import sys
 import time
 
-SETTINGS = {"default": {}, "openmp_default": {"OMP_WAIT_POLICY": ""}, "spin": {"OMP_WAIT_POLICY": "ACTIVE"},
-            "one_thread": {"OMP_NUM_THREADS": "1"}}
+NO_PROBE = {"LOWTHRUST_BENCH_CONFIG": json.dumps({"thread_probe_every": 0})}
+SETTINGS = {"default": {}, "no_probe": NO_PROBE, "openmp_default": {**NO_PROBE, "OMP_WAIT_POLICY": ""},
+            "spin": {**NO_PROBE, "OMP_WAIT_POLICY": "ACTIVE"}, "one_thread": {"OMP_NUM_THREADS": "1"}}
 
 
 def child(epochs: int) -> None:
@@ -32,11 +34,11 @@ def child(epochs: int) -> None:
     rng = np.random.default_rng(0)
     alphas = np.repeat([0.6, 0.7, 0.8, 1.0], 60)
     features = np.concatenate([sample(a, 60, rng) for a in (0.6, 0.7, 0.8, 1.0)])
-    import torch
-    model = trainer.fit(features, alphas, {"epochs": epochs, "min_steps": 0, "checkpoint_every": 10**6},
+    overrides = json.loads(os.environ.get("LOWTHRUST_BENCH_CONFIG", "{}"))
+    model = trainer.fit(features, alphas, {"epochs": epochs, "min_steps": 0, "checkpoint_every": 10**6, **overrides},
                         progress=open(os.devnull, "w"))
     epoch_s = model.history["epoch_s"][5:]                       # the first epochs warm the caches up
-    print(json.dumps({"epoch_s_median": statistics.median(epoch_s), "threads": torch.get_num_threads(),
+    print(json.dumps({"epoch_s_median": statistics.median(epoch_s), "threads": model.meta["threads"],
                       "wait_policy": os.environ.get("OMP_WAIT_POLICY")}))
 
 

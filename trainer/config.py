@@ -63,6 +63,7 @@ class TrainConfig:
     balance_bins: int = 10              # ... in this many equal-width bins of the level's range
     dv_rank_condition: bool = False     # condition on each row's dv rank (dv_ranks) beside alpha ...
     sample_dv_rank: float = 1.0         # ... and sample at ranks uniform in [0, this] (1: the data's own spread)
+    thread_probe_every: int = 0         # epochs between ThreadTuner's probes of fewer threads (0: never)
     normalization_fence: float = 0.0    # > 0: the bounds no farther than this many 1-99 % spans beyond the 1st
                                         # and 99th percentiles (Normalizer.fit)
 
@@ -108,11 +109,19 @@ def _parse(sec: Section) -> TrainConfig:
         balance_bins=sec.integer("balance_bins", 1, 10_000, default=10),
         dv_rank_condition=sec.boolean("dv_rank_condition", default=False),
         sample_dv_rank=sec.number("sample_dv_rank", 0, 1, default=1.0),
-        normalization_fence=sec.number("normalization_fence", 0, 100, default=0.0))
+        normalization_fence=sec.number("normalization_fence", 0, 100, default=0.0),
+        thread_probe_every=_probe_every(sec))
     if cfg.projection_level > cfg.diffusion_steps:
         raise sec.fail("projection_level", cfg.projection_level,
                        f"must be at most diffusion_steps = {cfg.diffusion_steps}")
     return cfg
+
+
+def _probe_every(sec: Section) -> int:
+    v = sec.integer("thread_probe_every", 0, 10**9, default=0)
+    if 0 < v < 10:                      # a probe window is 3 epochs per candidate: up to 9 on a many-core node
+        raise sec.fail("thread_probe_every", v, "must be 0 (never probe) or at least 10 epochs")
+    return v
 
 
 def _optional_name(sec: Section, key: str) -> str | None:

@@ -22,7 +22,7 @@ from .balance import balance_weights, dv_ranks
 from .checkpoint import read_checkpoint, write_checkpoint
 from .config import load_config
 from .diffusion import Diffusion
-from .hardware import cpu_threads, pick_device
+from .hardware import ThreadTuner, cpu_threads, pick_device
 from .history import write_history
 from .model import Model, Normalizer, _net, _warm_weights
 from .schedule import CosineSchedule
@@ -50,10 +50,12 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
         raise ValueError("features and alphas must be finite")
     if cfg.dv_rank_condition and (dv is None or len(dv) != len(features) or "tau_s" not in (feature_names or [])):
         raise ValueError("dv_rank_condition needs dv (n,) beside the features and a tau_s feature to rank within")
-    torch.set_num_threads(cpu_threads(cfg.threads))
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     device = pick_device(cfg.device)
+    # a fixed `threads`, or a GPU doing the work: no probing
+    tuner = ThreadTuner(cpu_threads(cfg.threads),
+                        cfg.thread_probe_every if cfg.threads == 0 and device.type == "cpu" else 0)
     norm = Normalizer.fit(features, cfg.normalization_percentile, cfg.normalization_margin, cfg.normalization_fence)
     keep = norm.inside(features)
     alpha_range = tuple(alpha_range) if alpha_range is not None else (float(alphas.min()), float(alphas.max()))
@@ -115,6 +117,7 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
         sched.load_state_dict(state["train"]["sched"])
     saved_at = shown_at = time.perf_counter()
     for epoch in range(start, total):
+        torch.set_num_threads(tuner.threads(epoch))
         t0 = time.perf_counter()
         net.train()
         order = (torch.randperm(len(zt), device="cpu") if draw_weights is None
@@ -141,6 +144,7 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
         history["val_loss"].append(vl)
         history["val_loss_ma50"].append(float(np.mean(history["val_loss"][-50:])))
         history["epoch_s"].append(time.perf_counter() - t0)
+        tuner.timed(epoch, history["epoch_s"][-1])
         report(progress, "train", epoch + 1, total, f"epoch {epoch + 1}/{total}: train "
                f"{history['train_loss'][-1]:.4f} val {vl:.4f} (ma50 {history['val_loss_ma50'][-1]:.4f}), "
                f"{history['epoch_s'][-1]:.1f} s", " epochs")
@@ -160,4 +164,5 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     final = ema if ema is not None else net
     if math.isnan(history["val_loss"][-1] if history["val_loss"] else 0.0):
         raise RuntimeError("training diverged (NaN validation loss)")
+    meta["threads"] = tuner.chosen
     return Model(final, cfg, norm, alpha_range, meta, history)
