@@ -343,6 +343,18 @@ def small_disk(tmp_path):
     subprocess.run(["umount", "-l", str(mnt)], check=False)
 
 
+def _remount_read_only(mnt: Path, patience_s: float = 30.0) -> None:
+    """Remount mnt read-only; the kernel refuses (EBUSY, mount's exit 32) while a file is open for writing, as
+    one is for the moment the writer writes a chunk, so try again until it takes."""
+    deadline = time.time() + patience_s
+    while True:
+        res = subprocess.run(["mount", "-o", "remount,ro", str(mnt)], capture_output=True, text=True, check=False)
+        if res.returncode == 0:
+            return
+        assert res.returncode == 32 and time.time() < deadline, res.stderr
+        time.sleep(0.05)
+
+
 def _fill(path: Path) -> None:
     with open(path, "wb") as fh:
         try:
@@ -368,7 +380,7 @@ def test_store_read_only_or_full_mid_run_stops_with_one_line_and_loses_nothing(r
                 "the store's disk full mid-run (2 MiB tmpfs)", url)
     row.struck()
     if fault == "read_only":
-        subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True)
+        _remount_read_only(small_disk)
     else:
         _fill(small_disk / "filler")
     _, err = proc.communicate(timeout=300)
