@@ -192,13 +192,16 @@ def _sampler_sentence(cfg: dict) -> str:
 def _upper_path_sentence(cfg: dict) -> str:
     """The per-method upper-path settings that differ from the problem's: stall budgets, screening delta."""
     out = ""
-    if cfg.get("solver_stall"):
+    solver = cfg.get("solver") or {}                  # method -> its SolverOverrides as a mapping
+    stall = {m: o["solver_stall_evaluations"] for m, o in solver.items() if o["solver_stall_evaluations"] is not None}
+    delta = {m: o["screen_delta"] for m, o in solver.items() if o["screen_delta"] is not None}
+    if stall:
         out += (" SLSQP stall budget (a feasible phase ends when its least violation has not fallen 10 % in that "
                 "many evaluations; 0: off, absent: the problem's): "
-                + ", ".join(f"{m} {w}" for m, w in cfg["solver_stall"].items()) + ".")
-    if cfg.get("screen_delta"):
+                + ", ".join(f"{m} {w}" for m, w in stall.items()) + ".")
+    if delta:
         out += (" Screening tolerance delta [NU] (absent: the problem's): "
-                + ", ".join(f"{m} {d:g}" for m, d in cfg["screen_delta"].items()) + ".")
+                + ", ".join(f"{m} {d:g}" for m, d in delta.items()) + ".")
     return out
 
 

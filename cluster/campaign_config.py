@@ -6,12 +6,11 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from core.config import ConfigError, Section, read_yaml
-from core.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE,
-                          problem_of)
-from trainer import GUIDANCE_RANGE, INTERPOLATIONS
+from core.problem import problem_of
 
 from .evaluation_config import EvaluationConfig, load_evaluation_config
-from .run_config import RunConfig, upper_path_only
+from .overrides import DM_KEYS, SOLVER_KEYS, DMSampling, SolverOverrides
+from .run_config import RunConfig
 
 
 @dataclass(frozen=True)
@@ -40,20 +39,11 @@ class CampaignConfig:
                                           # and findings")
     front_gap_mps: float | None           # front guard: the model's rows enter training only within this dv of
                                           # their level's Pareto front (dv against tau_s; None: off)
-    dm_steps: int | None
-    dm_guidance: float
-    dm_interpolation: str | None      # the model's alpha_interpolation in the rounds and checks (None: its own)
-    dm_projection_steps: int | None   # ... and its Tweedie projections K after sampling (None: its own)
+    dm: DMSampling                        # the model's sampling in the rounds and checks (guidance: 0 unless set)
     retrain_steps: int | None             # retrains from round 1 on start from the last model's weights and take
                                           # this many optimiser steps (None: each from scratch, min_steps)
-    dm_stall: int | None                  # upper path: SLSQP stall budget of the model's samples (None: the
-                                          # problem's search.solver_stall_evaluations)
-    dm_gradient: str | None               # upper path: SLSQP gradient of the model's samples (None: the
-                                          # problem's search.solver_gradient)
-    dm_feasible_solver: str | None        # upper path: their feasible phase (None: search.feasible_solver)
-    dm_solver_tol: float | None           # upper path: their solves' integrator tolerance (None: search.solver_tol)
-    dm_screen_delta: float | None         # upper path: the screening tolerance of the model's samples in the rounds
-                                          # and checks (None: search.delta)
+    solver: SolverOverrides               # upper path: the solves of the model's samples and of the carries (its
+                                          # screen_delta: the model's samples only)
     target: int                           # solutions per level (all samplers): a level that has them is left out
     min_novel_share: float                # stop after a round whose new solutions are less novel than this
     min_yield_ratio: float                # stop after a round whose model yield fell below this x the last one
@@ -100,8 +90,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     held, div = top.section("heldout"), top.section("diversity")
     _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
     _only(rnd, {"new_alphas", "samples_per_level", "act_share", "carry_starts", "carry_from", "thin_fraction",
-                "overlap_guard", "front_gap_mps", "dm_steps", "dm_guidance", "dm_interpolation", "dm_projection_steps", "solver_stall_evaluations",
-                "solver_gradient", "feasible_solver", "solver_tol", "screen_delta", "retrain_steps"}, "round")
+                "overlap_guard", "front_gap_mps", "retrain_steps", *DM_KEYS, *SOLVER_KEYS}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
     _only(held, {"samples"}, "heldout")
     _only(div, {"alpha", "reference_solutions", "distinct_fraction", "hypervolume_reference"}, "diversity")
@@ -127,22 +116,10 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         overlap_guard=rnd.boolean("overlap_guard", default=False),
         front_gap_mps=(rnd.number("front_gap_mps", 0.0, 1e4) if rnd.raw("front_gap_mps", None) is not None
                        else None),
-        dm_guidance=rnd.number("dm_guidance", *GUIDANCE_RANGE, default=0.0),
-        dm_interpolation=(rnd.string("dm_interpolation", INTERPOLATIONS) if rnd.has("dm_interpolation")
-                          else None),
-        dm_steps=rnd.integer("dm_steps", 1, 100_000) if rnd.has("dm_steps") else None,
-        dm_projection_steps=(rnd.integer("dm_projection_steps", 0, 1000) if rnd.has("dm_projection_steps")
-                             else None),
+        dm=_round_sampling(rnd),
         retrain_steps=(rnd.integer("retrain_steps", 1, 10**7) if rnd.raw("retrain_steps", None) is not None
                        else None),
-        dm_stall=(rnd.integer("solver_stall_evaluations", 0, 1_000_000) if rnd.has("solver_stall_evaluations")
-                  else None),
-        dm_gradient=rnd.string("solver_gradient", SOLVER_GRADIENTS) if rnd.has("solver_gradient") else None,
-        dm_feasible_solver=(rnd.string("feasible_solver", FEASIBLE_SOLVERS) if rnd.has("feasible_solver")
-                            else None),
-        dm_solver_tol=rnd.number("solver_tol", *SOLVER_TOL_RANGE) if rnd.has("solver_tol") else None,
-        dm_screen_delta=(rnd.number("screen_delta", *SCREEN_DELTA_RANGE, lo_open=True) if rnd.has("screen_delta")
-                         else None),
+        solver=SolverOverrides.read(rnd, top.raw("path", None) or p.path),
         target=stop.integer("solutions_per_level", 1),
         min_novel_share=stop.number("min_novel_share", 0.0, 1.0, default=0.0),
         min_yield_ratio=stop.number("min_yield_ratio", 0.0, 1.0, default=0.0),
@@ -155,7 +132,6 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         mode=top.string("mode", ("feasible", "optimal")) if top.has("mode") else None,
         workers=top.integer("workers", 1, 10_000), batch_size=top.integer("batch_size", 1, 1_000_000),
         max_inflight=top.integer("max_inflight", 1, 100_000), seed=top.integer("rng_seed", 0, 2**63 - 1))
-    upper_path_only(rnd, "screen_delta", cfg.dm_screen_delta, cfg.path or p.path)
     overlap = [a for a in evaluation.test_alphas if any(abs(a - b) < 1e-9 for b in cfg.levels)]
     if overlap:
         raise ConfigError(f"{ev_path}: key 'test_alphas' = {list(evaluation.test_alphas)}: {overlap} is a training "
@@ -166,6 +142,12 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         raise ConfigError(f"{ev_path}: key 'jitter_holdout' = {evaluation.jitter_holdout}: must be a seed level "
                           f"of the campaign ({list(cfg.seed_alphas)})")
     return cfg
+
+
+def _round_sampling(rnd: Section) -> DMSampling:
+    """round.dm_*: the model's sampling in the rounds; its guidance w 0 unless set (the runs' ids hold it)."""
+    dm = DMSampling.read(rnd)
+    return dm if dm.dm_guidance is not None else replace(dm, dm_guidance=0.0)
 
 
 def stage_run_config(c: CampaignConfig, problem, sampler: str, alphas, solutions: int, budget: int, store: str,
@@ -181,13 +163,7 @@ def stage_run_config(c: CampaignConfig, problem, sampler: str, alphas, solutions
                      seed=c.seed + seed_offset, path="upper" if carry else c.path,
                      mode=c.mode or ("feasible" if carry and (c.path or problem.path) == "lower" else None),
                      model=model,
-                     dm_steps=c.dm_steps if sampler == "dm" else None,
-                     dm_guidance=c.dm_guidance if sampler == "dm" else None,
-                     dm_interpolation=c.dm_interpolation if sampler == "dm" else None,
-                     dm_projection_steps=c.dm_projection_steps if sampler == "dm" else None,
-                     solver_stall_evaluations=c.dm_stall if solving else None,
-                     solver_gradient=c.dm_gradient if solving else None,
-                     feasible_solver=c.dm_feasible_solver if solving else None,
-                     solver_tol=c.dm_solver_tol if solving else None,
-                     screen_delta=c.dm_screen_delta if sampler == "dm" else None,
+                     dm=c.dm if sampler == "dm" else DMSampling(),
+                     solver=(SolverOverrides() if not solving
+                             else c.solver if sampler == "dm" else replace(c.solver, screen_delta=None)),
                      level_budgets=level_budgets)

@@ -17,7 +17,7 @@ import functools
 import json
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 import numpy as np
 import ray
@@ -36,6 +36,7 @@ from workers.warm_starts import (continuation_starts, jitter_costates, neighbour
 from .evaluation_config import EvaluationConfig, check_inputs, load_evaluation_config
 from .job import entry_args, run_entry, store_session
 from .pipeline import model_source, run_pipeline, sampler_actor, search_workers, store_writer
+from .overrides import DMSampling
 from .run_config import RunConfig
 
 
@@ -102,12 +103,9 @@ class Evaluation:
                        store=f"{cfg.store.rstrip('/')}/{group}/{label}", seed=cfg.seed,
                        path="upper" if solving else cfg.path,
                        mode=cfg.mode or ("feasible" if solving and cfg.path == "lower" else None),
-                       model=cfg.model if sampler == "dm" else None, dm_steps=cfg.dm_steps, dm_guidance=guidance,
-                       dm_projection_steps=projection_steps,
-                       solver_stall_evaluations=cfg.solver_stall.get(sampler),
-                       solver_gradient=cfg.solver_gradient.get(sampler), solver_tol=cfg.solver_tol.get(sampler),
-                       feasible_solver=cfg.feasible_solver.get(sampler),
-                       screen_delta=None if solving else cfg.screen_delta.get(sampler))
+                       model=cfg.model if sampler == "dm" else None,
+                       dm=DMSampling(cfg.dm_steps, guidance, None, projection_steps),
+                       solver=replace(cfg.solver[sampler], screen_delta=None) if solving else cfg.solver[sampler])
         if _committed_samples(rc.store, alpha, sampler) >= upto:   # done before (a rerun): start no actor for it
             return
         writer = store_writer(rc, self.problem, {"method": label, "evaluation": cfg.source})

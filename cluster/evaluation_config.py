@@ -6,15 +6,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from core.config import ConfigError, Section, read_yaml
-from core.problem import (FEASIBLE_SOLVERS, SCREEN_DELTA_RANGE, SOLVER_GRADIENTS, SOLVER_TOL_RANGE,
-                          load_problem, problem_of)
+from core.problem import load_problem, problem_of
 from store.errors import StoreError
 from store.zarr_store import SolutionStore, open_root
-from trainer import GUIDANCE_RANGE, INTERPOLATIONS
 from workers.polish import PolishSettings, load_polish
 from workers.warm_starts import WalkSettings, load_walk
 
-from .run_config import RunConfig, load_run_config, upper_path_only
+from .overrides import READERS, SOLVER_KEYS, SolverOverrides, read_list, read_value, upper_path_only
+from .run_config import RunConfig, load_run_config
 
 METHODS = ("us", "act", "reuse", "jitter", "continuation", "dm")
 
@@ -44,11 +43,8 @@ class EvaluationConfig:
     continuation_starts: int
     path: str
     mode: str | None                    # upper path: the solver's mode (None: the problem's)
-    solver_stall: dict                  # upper path: method -> stall budget in evaluations (absent: the problem's)
-    solver_gradient: dict               # upper path: method -> SLSQP gradient (absent: the problem's)
-    feasible_solver: dict               # upper path: method -> the feasible phase's algorithm (absent: the problem's)
-    solver_tol: dict                    # upper path: method -> the solve's integrator tolerance (absent: the problem's)
-    screen_delta: dict                  # upper path: method -> screening tolerance delta [NU] (absent: search.delta)
+    solver: dict[str, SolverOverrides]  # upper path: method -> its solver overrides (YAML: each of their keys at
+                                        # top, one value for every method or a mapping method -> value)
     distinct_fraction: float
     amortize_levels: int
     hypervolume_reference: tuple[float, float]
@@ -81,10 +77,12 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         test_alphas=top.number_list("test_alphas", lo, hi, "thrust levels"),
         samples=top.integer("samples", 1, 10**9),
         methods=_choice_list(top, "methods", METHODS),
-        dm_guidance=top.number_list("dm_guidance", *GUIDANCE_RANGE) if top.has("dm_guidance") else (0.0,),
-        dm_interpolation=_interpolations(top),
-        dm_steps=top.integer("dm_steps", 1, 100_000) if top.raw("dm_steps", None) is not None else None,
-        dm_projection_steps=_projections(top),
+        dm_guidance=read_list(top, "dm_guidance") if top.has("dm_guidance") else (0.0,),
+        # absent: the checkpoint config's, one row
+        dm_interpolation=read_list(top, "dm_interpolation") if top.has("dm_interpolation") else (None,),
+        dm_steps=read_value(top, "dm_steps"),
+        dm_projection_steps=(read_list(top, "dm_projection_steps") if top.raw("dm_projection_steps", None) is not None
+                             else (None,)),
         dm_separation=(top.number_list("dm_separation", 0, 0.1) if isinstance(top.raw("dm_separation", 0), list)
                        else (top.number("dm_separation", 0, 0.1, default=0.0),)),
         dm_walk_share=(top.number_list("dm_walk_share", 0, 0.9) if top.has("dm_walk_share") else (0.0,)),
@@ -95,12 +93,7 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         jitter_selection_samples=top.integer("jitter_selection_samples", 1, 10**9),
         continuation_starts=top.integer("continuation_starts", 1, 10**9, default=100),
         path=path_kind, mode=top.string("mode", ("feasible", "optimal")) if top.has("mode") else None,
-        solver_stall=_per_method(top, "solver_stall", lambda sec, key: sec.integer(key, 0, 1_000_000)),
-        solver_gradient=_per_method(top, "solver_gradient", lambda sec, key: sec.string(key, SOLVER_GRADIENTS)),
-        feasible_solver=_per_method(top, "feasible_solver", lambda sec, key: sec.string(key, FEASIBLE_SOLVERS)),
-        solver_tol=_per_method(top, "solver_tol", lambda sec, key: sec.number(key, *SOLVER_TOL_RANGE)),
-        screen_delta=_per_method(top, "screen_delta",
-                                 lambda sec, key: sec.number(key, *SCREEN_DELTA_RANGE, lo_open=True)),
+        solver=_solver_overrides(top, path_kind),
         distinct_fraction=top.number("distinct_fraction", 0, 0.5, lo_open=True),
         amortize_levels=top.integer("amortize_levels", 1, 10**6),
         hypervolume_reference=top.vector("hypervolume_reference", 2),
@@ -109,14 +102,14 @@ def load_evaluation_config(path: str | Path, store: str | None = None) -> Evalua
         max_inflight=top.integer("max_inflight", 1, 100_000), rounds=top.integer("rounds", 1, 1000),
         store=store or top.string("store"),
         report=top.string("report"), seed=top.integer("seed", 0, 2**63 - 1))
-    upper_path_only(top, "screen_delta", top.raw("screen_delta", None), path_kind)
     if max(cfg.dm_walk_share) > 0 and cfg.dm_walk is None:
         raise top.fail("dm_walk_share", list(cfg.dm_walk_share), "> 0 needs a `dm_walk` section (bandwidth, layers, "
                                                                    "iterations)")
     if max(cfg.dm_walk_share) > 0 and path_kind != "lower":
         raise top.fail("dm_walk_share", list(cfg.dm_walk_share), "the front walk steps from screened solutions: "
                                                                    "lower path only")
-    known = set(EvaluationConfig.__dataclass_fields__) - {"source", "training"} | {"training_run"}
+    known = set(EvaluationConfig.__dataclass_fields__) - {"source", "training", "solver"} | {"training_run",
+                                                                                             *SOLVER_KEYS}
     unknown = set(top.data) - known
     if unknown:
         raise ConfigError(f"{path}: unknown key(s): {', '.join(sorted(unknown))}")
@@ -142,28 +135,6 @@ def _front(top: Section) -> FrontSettings:
     return FrontSettings(polish, (eps[0], eps[1]))
 
 
-def _interpolations(top: Section) -> tuple[str | None, ...]:
-    """`dm_interpolation`: the model's alpha_interpolation values to sweep, one DM row per guidance w and value
-    (absent: the checkpoint config's, one row per w)."""
-    if not top.has("dm_interpolation"):
-        return (None,)
-    return _choice_list(top, "dm_interpolation", INTERPOLATIONS)
-
-
-def _projections(top: Section) -> tuple[int | None, ...]:
-    """`dm_projection_steps`: the Tweedie projection counts K to sweep after the DDIM steps (0: none), one DM row
-    per guidance w, alpha_interpolation and K (absent: the checkpoint config's, one row)."""
-    values = top.raw("dm_projection_steps", None)
-    if values is None:
-        return (None,)
-    if not isinstance(values, list) or not values:
-        raise top.fail("dm_projection_steps", values, "must be a non-empty list of integers in [0, 1000]")
-    for i, v in enumerate(values):
-        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 1000:
-            raise top.fail(f"dm_projection_steps[{i}]", v, "allowed: integers in [0, 1000]")
-    return tuple(dict.fromkeys(values))
-
-
 def _choice_list(top: Section, key: str, choices: tuple[str, ...]) -> tuple[str, ...]:
     """A non-empty list of values from choices, duplicates dropped, in config order."""
     values = top.raw(key)
@@ -175,19 +146,23 @@ def _choice_list(top: Section, key: str, choices: tuple[str, ...]) -> tuple[str,
     return tuple(dict.fromkeys(values))
 
 
-def _per_method(top: Section, key: str, read) -> dict:
-    """An upper-path setting (`solver_stall`, `solver_gradient`, `feasible_solver`, `solver_tol`, `screen_delta`):
-    one value for every method, or a mapping method -> value (methods left out: the problem's search.<key, delta
-    or solver_stall_evaluations>); read(section, key) validates one value."""
-    if not top.has(key):
-        return {}
-    if not isinstance(top.raw(key), dict):
-        return dict.fromkeys(METHODS, read(top, key))
-    sec = top.section(key)
-    for m in sec.data:
-        if m not in METHODS:
-            raise sec.fail(m, sec.data[m], f"not a method; allowed: {', '.join(METHODS)}")
-    return {m: read(sec, m) for m in sec.data}
+def _solver_overrides(top: Section, path: str) -> dict[str, SolverOverrides]:
+    """Each method's SolverOverrides: every key of SOLVER_KEYS one value for every method, or a mapping method ->
+    value (methods left out: the problem's search section)."""
+    per_key = {}
+    for key in SOLVER_KEYS:
+        if not top.has(key):
+            per_key[key] = {}
+        elif not isinstance(top.raw(key), dict):
+            per_key[key] = dict.fromkeys(METHODS, READERS[key](top, key))
+        else:
+            sec = top.section(key)
+            for m in sec.data:
+                if m not in METHODS:
+                    raise sec.fail(m, sec.data[m], f"not a method; allowed: {', '.join(METHODS)}")
+            per_key[key] = {m: READERS[key](sec, m) for m in sec.data}
+    upper_path_only(top, "screen_delta", top.raw("screen_delta", None), path)
+    return {m: SolverOverrides(**{key: per_key[key].get(m) for key in SOLVER_KEYS}) for m in METHODS}
 
 
 def check_inputs(cfg: EvaluationConfig) -> None:

@@ -17,6 +17,8 @@ from store.zarr_store import open_root
 from workers.polish import PolishSettings, load_polish
 from workers.warm_starts import WalkSettings, load_walk
 
+from .overrides import read_value
+
 SOURCES = ("store", "dm", "walk")         # where a candidate came from (the CSV's source column)
 CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "fronts"
 
@@ -42,7 +44,6 @@ class FrontConfig:
 
 
 def load_front_config(path: str | Path) -> FrontConfig:
-    from trainer import GUIDANCE_RANGE
     top = read_yaml(path)
     known = {"problem", "budget_core_min", "chunk_samples", "dm_steps", "dm_guidance", "polish", "walk",
              "coverage_eps", "hypervolume_reference", "oem", "workers", "seed"}
@@ -50,8 +51,6 @@ def load_front_config(path: str | Path) -> FrontConfig:
     if extra:
         raise ConfigError(f"{path}: unknown key '{extra[0]}' (known: {', '.join(sorted(known))})")
     polish, oem = top.section("polish"), top.section("oem")
-    steps = top.raw("dm_steps", None)
-    guidance = top.raw("dm_guidance", None)
     epoch_text = oem.string("epoch")
     try:
         epoch = dt.datetime.fromisoformat(epoch_text)
@@ -65,8 +64,7 @@ def load_front_config(path: str | Path) -> FrontConfig:
         source=str(path), problem=top.string("problem"),
         budget_core_min=top.number("budget_core_min", 0.0, 1e6, lo_open=True),
         chunk_samples=top.integer("chunk_samples", 1, 10**7),
-        dm_steps=None if steps is None else top.integer("dm_steps", 1, 10**5),
-        dm_guidance=None if guidance is None else top.number("dm_guidance", *GUIDANCE_RANGE),
+        dm_steps=read_value(top, "dm_steps"), dm_guidance=read_value(top, "dm_guidance"),
         polish_mode=polish.string("mode", ("auto", "off")), polish=load_polish(polish),
         walk=load_walk(top.section("walk")),
         coverage_eps=(eps[0], eps[1]), hypervolume_reference=(hv[0], hv[1]), oem_epoch=epoch,

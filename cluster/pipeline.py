@@ -2,7 +2,8 @@
 commits them. The driver keeps at most `max_inflight` batches in flight (ray.wait backpressure) and commits each
 level's batches in index order, stopping the level at the first batch that brings it to its solution target or
 sample budget. Batch seeds are derived from (run seed, alpha, sampler, index), so with in-order commits a
-resumed or retried run stores exactly the batches an uninterrupted run would.
+resumed or retried run stores exactly the batches an uninterrupted run would. A batch's solution rows go from its
+worker to the writer by object reference; the driver reads only the batch's counts (its `batches` row).
 
 Faults: every actor restarts up to `actor_restarts` times and Ray retries a call on a restarted actor up to
 `batch_tries` - 1 times; a worker killed mid-batch has the batch redone, a writer killed mid-commit reopens the
@@ -14,7 +15,8 @@ queued on it, so a batch it killed would take the others down with it: each batc
 alone on an idle worker, and only deaths in such lone runs count as its tries. An actor that cannot be created or
 has used its restarts, a commit the store refuses (read-only, disk full), or a worker that answers no health
 check for `unreachable_s` (its node gone and no room for its restart, where Ray would wait forever) stops the
-run with a RunError: one line naming the actor, its node and the cause."""
+run with a RunError: one line naming the actor, its node and the cause. A batch whose rows were lost before their
+commit (their node went) runs again."""
 from __future__ import annotations
 
 import re
@@ -24,7 +26,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import ray
-from ray.exceptions import ActorDiedError, ActorUnavailableError, GetTimeoutError, RayActorError, RayTaskError
+from ray.exceptions import (ActorDiedError, ActorUnavailableError, GetTimeoutError, ObjectLostError, RayActorError,
+                            RayTaskError)
 
 from core.problem import Problem, load_problem
 from core.progress import report
@@ -170,7 +173,8 @@ def _code_version() -> str:
 @dataclass
 class Try:
     """A batch in flight: its level, spec, costates (or their ref), sampling seconds, worker and failed tries;
-    alone: it runs with nothing else queued on its worker (after a death failed it among others)."""
+    alone: it runs with nothing else queued on its worker (after a death failed it among others); rows: the ref
+    of its solution rows once submitted."""
     level: Level
     spec: BatchSpec
     lam: object
@@ -178,6 +182,7 @@ class Try:
     worker: int
     tries: int = 0
     alone: bool = False
+    rows: object = None
 
 
 def _failed_batch(t: Try) -> tuple[np.ndarray, np.ndarray]:
@@ -213,10 +218,11 @@ def search_settings(cfg: RunConfig, problem: Problem) -> tuple[float, SolveSetti
     and solves nothing."""
     if (cfg.path or problem.path) != "upper":
         return problem.feasibility_tolerance, None
+    o = cfg.solver
     solve = SolveSettings(cfg.mode or problem.solver_mode, problem.feasibility_tolerance, problem.solver_time_limit_s,
-                          stall=cfg.solver_stall_evaluations, gradient=cfg.solver_gradient,
-                          integrator_tol=cfg.solver_tol, feasible_solver=cfg.feasible_solver)
-    return (problem.delta if cfg.screen_delta is None else cfg.screen_delta), solve
+                          stall=o.solver_stall_evaluations, gradient=o.solver_gradient, integrator_tol=o.solver_tol,
+                          feasible_solver=o.feasible_solver)
+    return (problem.delta if o.screen_delta is None else o.screen_delta), solve
 
 
 def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) -> dict:
@@ -230,8 +236,8 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
     delta, solve = search_settings(cfg, problem)
     writer, workers, *sampler = actors or _actors(cfg, problem)
     if source is None and sampler:
-        source = model_source(sampler[0], cfg.model, cfg.dm_steps, cfg.dm_guidance, cfg.dm_interpolation,
-                              cfg.dm_projection_steps)
+        source = model_source(sampler[0], cfg.model, cfg.dm.dm_steps, cfg.dm.dm_guidance, cfg.dm.dm_interpolation,
+                              cfg.dm.dm_projection_steps)
     state = _call(writer.state.remote, f"StoreWriter of store {cfg.store}", cfg.unreachable_s)
     run = state["run"]
     levels = []
@@ -270,7 +276,8 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
         return True
 
     def submit(t: Try) -> None:
-        pending[workers[t.worker].run_batch.remote(t.spec, t.lam)] = t
+        t.rows, counts = workers[t.worker].run_batch.options(num_returns=2).remote(t.spec, t.lam)
+        pending[counts] = t
 
     def submit_alone() -> None:
         """The batches a death failed, each on a worker with nothing queued, which takes no other until done."""
@@ -297,8 +304,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
         health.seen[t.worker] = time.monotonic()
         lv = t.level
         try:
-            rows, batch = ray.get(ready[0])
-            failure = None
+            rows, batch, failure = t.rows, ray.get(ready[0]), None
         except RayTaskError as exc:                  # run_batch raised: the driver retries it
             t.tries += 1
             if t.tries < cfg.batch_tries:
@@ -316,15 +322,18 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
         if failure and progress is not None:
             print(f"{cfg.sampler} alpha {lv.alpha:g}: batch {t.spec.index} {failure}; recorded as failed, the run "
                   f"goes on", file=progress, flush=True)
-        lv.done[t.spec.index] = (rows, batch, t.sampling_s, failure)
+        lv.done[t.spec.index] = (rows, batch, failure, t)
         while lv.next_commit in lv.done:
-            rows, batch, sampling_s, failure = lv.done.pop(lv.next_commit)
-            lv.in_flight -= int(batch[BAT["samples"]])
+            rows, batch, failure, done = lv.done.pop(lv.next_commit)
             if not lv.finished:
-                _call(lambda: writer.commit.remote(rows, batch, sampling_s, failure),
-                      f"StoreWriter of store {cfg.store} (committing alpha {lv.alpha:g} batch {lv.next_commit}; "
-                      f"every earlier batch is committed)", cfg.unreachable_s)
-                lv.solutions += len(rows)
+                try:
+                    _call(lambda: writer.commit.remote(rows, batch, done.sampling_s, failure),
+                          f"StoreWriter of store {cfg.store} (committing alpha {lv.alpha:g} batch {lv.next_commit}; "
+                          f"every earlier batch is committed)", cfg.unreachable_s)
+                except ObjectLostError:              # its rows went with their node: the batch runs again
+                    submit(done)
+                    break
+                lv.solutions += int(batch[BAT["feasible"]])
                 lv.samples += int(batch[BAT["samples"]])
                 lv.batches += 1
                 lv.finished = (lv.solutions >= cfg.solutions_per_level
@@ -336,6 +345,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
                        f"{cfg.sampler} alpha {lv.alpha:g}: batch {lv.next_commit} committed, {lv.solutions}/"
                        f"{cfg.solutions_per_level} solutions, {lv.samples}/{lv.budget} "
                        f"samples{' (done)' if lv.finished else ''}", " levels")
+            lv.in_flight -= int(batch[BAT["samples"]])
             lv.next_commit += 1
         if all(lv.finished for lv in levels):
             for ref in pending:

@@ -47,8 +47,8 @@ def main() -> None:
     def draw(model, n: int, seed: int):
         """(costates of the feasible samples, their feature rows, sampling + screening CPU s)."""
         c0 = time.process_time()
-        lam = costates_from_features(problem, model.sample(args.alpha, n, steps=cfg.dm_steps,
-                                                           guidance=cfg.dm_guidance, seed=seed))
+        lam = costates_from_features(problem, model.sample(args.alpha, n, steps=cfg.dm.dm_steps,
+                                                           guidance=cfg.dm.dm_guidance, seed=seed))
         sampling = time.process_time() - c0
         run = search_costates(problem.id, lam, args.alpha, problem.feasibility_tolerance, args.workers,
                               progress=None)

@@ -49,7 +49,7 @@ def main() -> None:
     for label, (model, wall) in models.items():
         h = model.history
         for alpha in cfg.evaluation.test_alphas:
-            x = model.sample(alpha, args.samples, steps=cfg.dm_steps, guidance=cfg.dm_guidance, seed=args.seed)
+            x = model.sample(alpha, args.samples, steps=cfg.dm.dm_steps, guidance=cfg.dm.dm_guidance, seed=args.seed)
             lam = costates_from_features(problem, x)
             ok = feasible_at(problem, lam, alpha, args.workers)
             novel = novel_distinct_count(lam[ok], training, space, cfg.distinct_fraction)

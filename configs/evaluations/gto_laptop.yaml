@@ -26,7 +26,7 @@ front:                               # every method's Pareto front (dv against t
 hypervolume_reference: [12, 1500]
 path: upper
 mode: feasible
-solver_stall: {us: 30, act: 45, reuse: 30, jitter: 30, continuation: 30, dm: 10}   # feasible-phase stall budgets
+solver_stall_evaluations: {us: 30, act: 45, reuse: 30, jitter: 30, continuation: 30, dm: 10}   # feasible-phase stall budgets
 solver_gradient: variational         # the variational Jacobian, accurate at a loose integrator tolerance
 solver_tol: 1.0e-7                   # the solves' integrator tolerance (feasibility tolerance 1e-3 NU)
 screen_delta: {us: 0.1, act: 0.075, jitter: 0.075, dm: 0.05}   # screening tolerance delta [NU] per method

@@ -19,6 +19,7 @@ import zarr
 from cluster.campaign import Campaign
 from cluster.campaign_config import load_campaign_config, stage_run_config
 from cluster.campaign_guard import guarded, overlap_guard
+from cluster.overrides import DMSampling, SolverOverrides
 from core.records import BAT, BATCH_COLUMNS, LAMBDA0, SAMPLERS, SOL, by_id
 from store.table import Table
 from store.zarr_store import SolutionStore
@@ -432,15 +433,15 @@ def test_the_model_rounds_get_the_stall_budget_and_act_the_problems(tmp_path):
     c = Campaign(load_campaign_config(path), progress=None)
     dm = stage_run_config(c.cfg, c.problem, "dm", [0.9], 10, 10, "x", "m.pt")
     act = stage_run_config(c.cfg, c.problem, "act", [0.9], 10, 10, "x")
-    assert (dm.solver_stall_evaluations, dm.dm_interpolation, dm.dm_projection_steps) == (20, "none", 0)
-    assert (dm.solver_gradient, dm.solver_tol, dm.feasible_solver) == ("variational", 1e-10, "levenberg_marquardt")
-    assert (act.solver_stall_evaluations, act.dm_interpolation, act.solver_gradient, act.solver_tol,
-            act.dm_projection_steps, act.feasible_solver) == (None,) * 6
+    assert (dm.solver.solver_stall_evaluations, dm.dm.dm_interpolation, dm.dm.dm_projection_steps) == (20, "none", 0)
+    assert (dm.solver.solver_gradient, dm.solver.solver_tol, dm.solver.feasible_solver) == (
+        "variational", 1e-10, "levenberg_marquardt")
+    assert act.solver == SolverOverrides() and act.dm == DMSampling()
     plain = Campaign(load_campaign_config(_write(tmp_path, name="plain")), progress=None)
     plain_dm = stage_run_config(plain.cfg, plain.problem, "dm", [0.9], 10, 10, "x", "m.pt")
-    assert (plain_dm.dm_interpolation, plain_dm.dm_projection_steps) == (None, None)
+    assert (plain_dm.dm.dm_interpolation, plain_dm.dm.dm_projection_steps) == (None, None)
     gto = load_campaign_config("configs/campaigns/gto_laptop.yaml")
-    assert (gto.dm_stall, gto.dm_interpolation) == (20, "none")
+    assert (gto.solver.solver_stall_evaluations, gto.dm.dm_interpolation) == (20, "none")
 
 
 def test_round_screen_delta_reaches_the_models_runs_on_the_upper_path_and_is_refused_on_the_lower(tmp_path):
@@ -448,7 +449,7 @@ def test_round_screen_delta_reaches_the_models_runs_on_the_upper_path_and_is_ref
     d = tmp_path
     rnd = {"new_alphas": [0.925], "samples_per_level": 300, "screen_delta": 0.01}
     c = Campaign(load_campaign_config(_write(d, name="upper", path="upper", round=rnd)), progress=None)
-    assert stage_run_config(c.cfg, c.problem, "dm", [0.9], 10, 10, "x", "m.pt").screen_delta == 0.01
-    assert stage_run_config(c.cfg, c.problem, "act", [0.9], 10, 10, "x").screen_delta is None
+    assert stage_run_config(c.cfg, c.problem, "dm", [0.9], 10, 10, "x", "m.pt").solver.screen_delta == 0.01
+    assert stage_run_config(c.cfg, c.problem, "act", [0.9], 10, 10, "x").solver.screen_delta is None
     with pytest.raises(ConfigError, match=r"key 'round.screen_delta' = 0.01: applies to the upper path only"):
         load_campaign_config(_write(d, name="lower", round=rnd))

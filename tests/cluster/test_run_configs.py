@@ -55,11 +55,11 @@ def test_solver_settings_load_and_change_the_run_id_when_set(tmp_path):
     from core.config import ConfigError
     base = yaml.safe_load(Path("configs/runs/gto_laptop_train.yaml").read_text())
     plain = load_run_config(_dump(tmp_path, "plain", base))
-    assert (plain.solver_gradient, plain.solver_tol, plain.feasible_solver) == (None, None, None)
+    assert (plain.solver.solver_gradient, plain.solver.solver_tol, plain.solver.feasible_solver) == (None, None, None)
     tuned = load_run_config(_dump(tmp_path, "tuned", {**base, "solver_gradient": "variational", "solver_tol": 1e-10}))
-    assert (tuned.solver_gradient, tuned.solver_tol) == ("variational", 1e-10) and tuned.run_id != plain.run_id
+    assert (tuned.solver.solver_gradient, tuned.solver.solver_tol) == ("variational", 1e-10) and tuned.run_id != plain.run_id
     lm = load_run_config(_dump(tmp_path, "lm", {**base, "feasible_solver": "levenberg_marquardt"}))
-    assert lm.feasible_solver == "levenberg_marquardt" and lm.run_id not in (plain.run_id, tuned.run_id)
+    assert lm.solver.feasible_solver == "levenberg_marquardt" and lm.run_id not in (plain.run_id, tuned.run_id)
     from cluster.pipeline import search_settings
     assert search_settings(lm, load_problem("gto_halo"))[1].feasible_solver == "levenberg_marquardt"
     with pytest.raises(ConfigError, match=r"key 'solver_gradient' = 'adjoint': allowed values: variational"):

@@ -210,15 +210,15 @@ def test_the_gto_evaluations_loose_solve_tolerance_gives_verified_solutions(gto)
     from cluster.evaluation_config import load_evaluation_config
     from workers.reference import terminal_violations
     cfg = load_evaluation_config("configs/evaluations/gto_laptop.yaml")
-    assert cfg.solver_gradient["dm"] == "variational"
+    assert cfg.solver["dm"].solver_gradient == "variational"
     lam = draw("act", gto, 0.5, 2000, np.random.default_rng(0))[1077]
     r = Screener(gto).screen(lam[None], 0.5)
-    solver = LocalSolver(gto, tol=cfg.solver_tol["dm"], compact=True, gradient="variational",
+    solver = LocalSolver(gto, tol=cfg.solver["dm"].solver_tol, compact=True, gradient="variational",
                          feasible_solver="levenberg_marquardt")
-    res = solver.solve(lam, r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 0.5, stall=cfg.solver_stall["act"])
+    res = solver.solve(lam, r["tau_s"][0], r["tau_f"][0], r["terminal"][0], 0.5, stall=cfg.solver["act"].solver_stall_evaluations)
     start = res.lam0.copy()
     start[:6] *= 1 + 1e-3 * np.random.default_rng(3).normal(size=6)
-    again = solver.solve(start, res.tau_s, res.tau_f, res.terminal, 0.5, stall=cfg.solver_stall["dm"])
+    again = solver.solve(start, res.tau_s, res.tau_f, res.terminal, 0.5, stall=cfg.solver["dm"].solver_stall_evaluations)
     for s in (res, again):
         assert s.status == "converged" and s.violation <= 1e-3
         assert terminal_violations(gto, 0.5, s.lam0, s.tau_s, s.terminal)[0] <= 1e-3
