@@ -36,7 +36,7 @@ from workers.warm_starts import (continuation_starts, jitter_costates, neighbour
 from .evaluation_config import EvaluationConfig, check_inputs, load_evaluation_config
 from .job import entry_args, run_entry, store_session
 from .pipeline import model_source, run_pipeline, sampler_actor, search_workers, store_writer
-from .overrides import DMSampling
+from .overrides import DMSampling, SolverOverrides
 from .run_config import RunConfig
 
 
@@ -97,6 +97,7 @@ class Evaluation:
         r, rounds = share
         batches = -(-budget // size)
         upto = min(budget, -(-batches * r // rounds) * size)
+        solver = cfg.solver.get(sampler, SolverOverrides())      # the front walk's steps: the problem's
         rc = RunConfig(source=cfg.source, problem=cfg.problem, alphas=(alpha,), sampler=sampler,
                        workers=cfg.workers, solutions_per_level=upto, sample_budget_per_level=upto,
                        batch_size=size, max_inflight=cfg.max_inflight,
@@ -105,7 +106,7 @@ class Evaluation:
                        mode=cfg.mode or ("feasible" if solving and cfg.path == "lower" else None),
                        model=cfg.model if sampler == "dm" else None,
                        dm=DMSampling(cfg.dm_steps, guidance, None, projection_steps),
-                       solver=replace(cfg.solver[sampler], screen_delta=None) if solving else cfg.solver[sampler])
+                       solver=replace(solver, screen_delta=None) if solving else solver)
         if _committed_samples(rc.store, alpha, sampler) >= upto:   # done before (a rerun): start no actor for it
             return
         writer = store_writer(rc, self.problem, {"method": label, "evaluation": cfg.source})
