@@ -4,6 +4,7 @@ from __future__ import annotations
 import functools
 import os
 import statistics
+import time
 
 import torch
 
@@ -50,40 +51,34 @@ class ThreadTuner:
     """torch's thread count while training, re-chosen as the machine's load changes. The CPUs given are the most
     it uses; beside other busy work fewer can be faster: on 2 cores beside one busy process two threads wait on
     each other at every step (1.3-1.6x the quiet epoch), one thread does not (1.0-1.3x; docs/notes.md "The trainer
-    beside other work"). Every `every` epochs it runs `probe` epochs on each candidate (the CPUs given, half of
-    them, one) and keeps the fastest by median epoch time; fewer threads must be `margin` faster to be kept, so
-    that a quiet machine keeps the CPUs given and a fit stays reproducible there (the thread count changes the
-    weights at float rounding, ~1e-8). every = 0, or one CPU: the CPUs given throughout."""
+    beside other work"). Every `every` epochs, `retune` times `probe` runs of a training step's compute on each
+    candidate (the CPUs given, half of them, one) and keeps the fastest; fewer threads must be `margin` faster to
+    be kept. The step it times works on a scratch copy, and the thread count changes a fit's weights at float
+    rounding (~1e-8), so on a machine where the CPUs given stay the faster a fit is the same, to the bit, as
+    without the tuner. every = 0, or one CPU: the CPUs given throughout."""
 
-    def __init__(self, most: int, every: int, probe: int = 3, margin: float = 0.1):
+    def __init__(self, most: int, every: int, probe: int = 5, margin: float = 0.2):
         self.candidates = sorted({most, max(1, most // 2), 1}, reverse=True) if every and most > 1 else [most]
         self.every, self.probe, self.margin = every, probe, margin
         self.chosen = most
-        self._times: dict[int, list[float]] = {}
 
-    def _window(self, epoch: int) -> int | None:
-        """The candidate index that epoch probes, or None outside a probe window."""
-        if len(self.candidates) == 1:
-            return None
-        k = (epoch % self.every) // self.probe
-        return k if k < len(self.candidates) else None
+    def due(self, epoch: int) -> bool:
+        return len(self.candidates) > 1 and epoch % self.every == 0
 
-    def threads(self, epoch: int) -> int:
-        """The thread count for this epoch (call before it; torch.set_num_threads is the caller's)."""
-        k = self._window(epoch)
-        if k == 0 and (epoch % self.every) == 0:
-            self._times = {}
-        return self.candidates[k] if k is not None else self.chosen
-
-    def timed(self, epoch: int, seconds: float) -> None:
-        """That epoch took `seconds`; at a window's end the fastest candidate is chosen."""
-        k = self._window(epoch)
-        if k is None:
-            return
-        self._times.setdefault(self.candidates[k], []).append(seconds)
-        if k == len(self.candidates) - 1 and (epoch % self.every) % self.probe == self.probe - 1:
-            medians = {t: statistics.median(v) for t, v in self._times.items()}
-            self.chosen = max(medians)                       # the most threads probed ...
-            for t in sorted(medians, reverse=True):          # ... unless fewer are clearly faster
-                if medians[t] < (1 - self.margin) * medians[self.chosen]:
-                    self.chosen = t
+    def retune(self, step) -> int:
+        """Time step() `probe` times on each candidate, set and return the thread count kept."""
+        medians = {}
+        for t in self.candidates:
+            torch.set_num_threads(t)
+            times = []
+            for _ in range(self.probe):
+                t0 = time.perf_counter()
+                step()
+                times.append(time.perf_counter() - t0)
+            medians[t] = statistics.median(times)
+        self.chosen = self.candidates[0]
+        for t in self.candidates[1:]:                 # fewer threads only where clearly faster
+            if medians[t] < (1 - self.margin) * medians[self.chosen]:
+                self.chosen = t
+        torch.set_num_threads(self.chosen)
+        return self.chosen

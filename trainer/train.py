@@ -31,6 +31,19 @@ HISTORY_EVERY_S = 1.0               # the live history (progress, dashboard) is 
                                     # 240 rows an epoch is one step, and its JSON grows with every epoch
 
 
+def _probe_step(diffusion: Diffusion, z: torch.Tensor, a: torch.Tensor, cfg):
+    """One optimiser step's compute (loss and backward at the run's batch size) on a scratch copy of the
+    denoiser, for ThreadTuner to time: nothing the run computes changes."""
+    scratch = Diffusion(copy.deepcopy(diffusion.net), diffusion.schedule, diffusion.p_uncond)
+    z, a = z[:cfg.batch_size], a[:cfg.batch_size]
+    generator = torch.Generator().manual_seed(0)
+
+    def step():
+        scratch.loss(z, a, generator, power=cfg.noise_level_power).backward()
+        scratch.net.zero_grad(set_to_none=True)
+    return step
+
+
 def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=None, problem: str | None = None,
         feature_names: list[str] | None = None, checkpoint: str | Path | None = None, resume: bool = False,
         progress=sys.stderr, epochs: int | None = None, warm_start: tuple[str | Path, int] | None = None,
@@ -116,8 +129,11 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     if state is not None and sched is not None:
         sched.load_state_dict(state["train"]["sched"])
     saved_at = shown_at = time.perf_counter()
+    torch.set_num_threads(tuner.chosen)
     for epoch in range(start, total):
-        torch.set_num_threads(tuner.threads(epoch))
+        if tuner.due(epoch):
+            with torch.random.fork_rng(devices=[]):
+                tuner.retune(_probe_step(diffusion, zt, at, cfg))
         t0 = time.perf_counter()
         net.train()
         order = (torch.randperm(len(zt), device="cpu") if draw_weights is None
@@ -144,7 +160,6 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
         history["val_loss"].append(vl)
         history["val_loss_ma50"].append(float(np.mean(history["val_loss"][-50:])))
         history["epoch_s"].append(time.perf_counter() - t0)
-        tuner.timed(epoch, history["epoch_s"][-1])
         report(progress, "train", epoch + 1, total, f"epoch {epoch + 1}/{total}: train "
                f"{history['train_loss'][-1]:.4f} val {vl:.4f} (ma50 {history['val_loss_ma50'][-1]:.4f}), "
                f"{history['epoch_s'][-1]:.1f} s", " epochs")

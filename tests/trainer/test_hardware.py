@@ -1,5 +1,7 @@
 """What the trainer runs on: its CPU threads, fixed or re-chosen by ThreadTuner as the load changes."""
 
+import time
+
 import numpy as np
 import pytest
 import torch
@@ -10,37 +12,27 @@ from tests.trainer.tiny import TINY
 from trainer.hardware import ThreadTuner, cpu_threads
 
 
-def run(tuner: ThreadTuner, epochs: range, seconds) -> list[int]:
-    """Drive the tuner over epochs, each taking seconds(threads); the thread count of every epoch."""
-    used = []
-    for e in epochs:
-        n = tuner.threads(e)
-        used.append(n)
-        tuner.timed(e, seconds(n))
-    return used
+def step_taking(seconds: dict):
+    """A training step that takes seconds[threads] at torch's current thread count."""
+    return lambda: time.sleep(seconds[torch.get_num_threads()])
 
 
-def test_the_tuner_keeps_the_cpus_given_on_a_quiet_machine_and_drops_to_fewer_beside_busy_work():
+def test_the_tuner_keeps_the_cpus_given_unless_fewer_are_clearly_faster():
     tuner = ThreadTuner(2, every=20, probe=3)
-    assert tuner.candidates == [2, 1]
-    quiet = run(tuner, range(40), lambda n: {2: 0.033, 1: 0.036}[n])
-    assert quiet[:6] == [2, 2, 2, 1, 1, 1] and set(quiet[6:20]) == {2} and tuner.chosen == 2
-    # one thread 5 % faster: within the margin, so the CPUs given stay (and a quiet fit stays reproducible)
-    run(tuner, range(40, 60), lambda n: {2: 0.040, 1: 0.038}[n])
-    assert tuner.chosen == 2
-    busy = run(tuner, range(60, 80), lambda n: {2: 0.061, 1: 0.040}[n])
-    assert tuner.chosen == 1 and set(busy[6:]) == {1}
-    run(tuner, range(80, 100), lambda n: {2: 0.033, 1: 0.036}[n])            # the busy work left
-    assert tuner.chosen == 2
+    assert tuner.candidates == [2, 1] and tuner.due(0) and tuner.due(40) and not tuner.due(7)
+    assert tuner.retune(step_taking({2: 0.010, 1: 0.011})) == 2 and torch.get_num_threads() == 2
+    # one thread 10 % faster: within the margin, so the CPUs given stay (and the fit stays what it was)
+    assert tuner.retune(step_taking({2: 0.020, 1: 0.018})) == 2
+    assert tuner.retune(step_taking({2: 0.030, 1: 0.015})) == 1 and torch.get_num_threads() == 1   # busy work
+    assert tuner.retune(step_taking({2: 0.010, 1: 0.012})) == 2                                    # ... gone
 
 
 def test_the_tuner_probes_half_the_cpus_on_a_larger_node_and_never_with_one_cpu_or_every_zero():
-    tuner = ThreadTuner(8, every=50)
+    tuner = ThreadTuner(8, every=50, probe=1)
     assert tuner.candidates == [8, 4, 1]
-    run(tuner, range(50), lambda n: {8: 0.1, 4: 0.06, 1: 0.2}[n])
-    assert tuner.chosen == 4
+    assert tuner.retune(step_taking({8: 0.02, 4: 0.01, 1: 0.03})) == 4
     for fixed in (ThreadTuner(1, every=50), ThreadTuner(8, every=0)):
-        assert set(run(fixed, range(120), lambda n: 1.0)) == {fixed.candidates[0]}
+        assert fixed.candidates == [fixed.chosen] and not any(fixed.due(e) for e in range(120))
 
 
 def test_cpu_threads_is_the_request_else_ray_s_num_cpus_else_the_affinity(monkeypatch):
@@ -49,6 +41,22 @@ def test_cpu_threads_is_the_request_else_ray_s_num_cpus_else_the_affinity(monkey
     assert cpu_threads() == 1
     monkeypatch.delenv("OMP_NUM_THREADS")
     assert cpu_threads() == len(__import__("os").sched_getaffinity(0))
+
+
+def test_probing_changes_nothing_the_fit_computes(monkeypatch):
+    """Where the CPUs given stay the faster (here: fewer threads are never kept), a fit that probes every 10
+    epochs ends with the weights of one that never probes, to the bit: the probe's steps run on a scratch copy
+    and draw from their own generator."""
+    rng = np.random.default_rng(0)
+    feats, alphas = rng.normal(size=(300, 6)), np.repeat([0.2, 1.0], 150)
+    cfg = {**TINY, "epochs": 25, "threads": 0}
+    plain = trainer.fit(feats, alphas, {**cfg, "thread_probe_every": 0}, progress=None)
+    init = ThreadTuner.__init__
+    monkeypatch.setattr(ThreadTuner, "__init__", lambda self, most, every: init(self, most, every, margin=1.0))
+    probed = trainer.fit(feats, alphas, {**cfg, "thread_probe_every": 10}, progress=None)
+    for a, b in zip(plain.net.parameters(), probed.net.parameters()):
+        assert torch.equal(a, b)
+    assert plain.history["val_loss"] == probed.history["val_loss"]
 
 
 def test_a_fit_records_its_threads_and_a_fixed_count_is_kept():
