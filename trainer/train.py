@@ -91,7 +91,7 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
     # fused: one kernel for all parameters instead of ~a dozen small ops per tensor (a 2-thread CPU step of
     # `small`: 52 -> 31 ms; the per-tensor loop was a third of it)
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay, fused=True)
-    history = {"train_loss": [], "val_loss": [], "val_loss_ma50": [], "epoch_s": []}
+    history = {"train_loss": [], "val_loss": [], "val_loss_ma50": [], "epoch_s": [], "threads": []}
     start = 0
     state = read_checkpoint(checkpoint) if resume and checkpoint else None
     min_steps = cfg.min_steps
@@ -160,6 +160,7 @@ def fit(features: np.ndarray, alphas: np.ndarray, config="small", alpha_range=No
         history["val_loss"].append(vl)
         history["val_loss_ma50"].append(float(np.mean(history["val_loss"][-50:])))
         history["epoch_s"].append(time.perf_counter() - t0)
+        history.setdefault("threads", []).append(tuner.chosen)       # (a checkpoint from before lacks it)
         report(progress, "train", epoch + 1, total, f"epoch {epoch + 1}/{total}: train "
                f"{history['train_loss'][-1]:.4f} val {vl:.4f} (ma50 {history['val_loss_ma50'][-1]:.4f}), "
                f"{history['epoch_s'][-1]:.1f} s", " epochs")

@@ -32,4 +32,4 @@ checkpoint_min_s: 0            # seconds at least between two (its epochs are lo
 seed: 0
 device: auto
 threads: 0
-thread_probe_every: 100        # epochs between probes of fewer threads (faster beside busy work); 0: never
+thread_probe_every: 100        # epochs between probes of fewer threads (faster beside busy work); 0: never (bitwise reruns)

@@ -37,4 +37,4 @@ checkpoint_min_s: 30           # ... and seconds at least between two
 seed: 0
 device: auto                   # auto: CUDA if present, else CPU
 threads: 0                     # torch CPU threads; 0: the CPUs given (Ray's num_cpus in an actor, else the affinity)
-thread_probe_every: 100        # epochs between probes of fewer threads (faster beside busy work); 0: never
+thread_probe_every: 100        # epochs between probes of fewer threads (faster beside busy work); 0: never (bitwise reruns)

@@ -63,7 +63,7 @@ def test_a_fit_records_its_threads_and_a_fixed_count_is_kept():
     rng = np.random.default_rng(0)
     feats, alphas = rng.normal(size=(300, 6)), np.repeat([0.2, 1.0], 150)
     model = trainer.fit(feats, alphas, {**TINY, "epochs": 12, "threads": 1}, progress=None)
-    assert model.meta["threads"] == 1 and torch.get_num_threads() == 1
+    assert model.meta["threads"] == 1 and torch.get_num_threads() == 1 and model.history["threads"] == [1] * 12
     model = trainer.fit(feats, alphas, {**TINY, "epochs": 12, "thread_probe_every": 10}, progress=None)
     assert model.meta["threads"] in {cpu_threads(), max(1, cpu_threads() // 2), 1}
 
