@@ -148,7 +148,13 @@ def test_a_second_run_is_refused_then_stop_and_rerun_resumes_without_duplicates(
     # a second run on the same store while the first writes it: refused, naming the first, nothing written
     concurrent = Fault("a second `generate` on the store while the first writes", url)
     concurrent.struck()
-    second = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+    # the first held still meanwhile (its lease stays: its process lives), so that it cannot finish before the
+    # second has started (it did once under load: rc 0 instead of 2)
+    proc.send_signal(signal.SIGSTOP)
+    try:
+        second = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+    finally:
+        proc.send_signal(signal.SIGCONT)
     assert second.returncode == 2 and len(second.stderr.strip().splitlines()) == 1, second.stderr
     assert f"written by another run: lowthrust generate --config {small}" in second.stderr
     assert f"pid {proc.pid}" in second.stderr
