@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import ConfigError, Section, read_yaml
+from .pilot_settings import PilotSettings, pilot_settings
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 PROBLEM_DIR = CONFIG_DIR / "problems"
@@ -24,6 +25,7 @@ FEASIBLE_SOLVERS = ("levenberg_marquardt", "slsqp")          # the feasible phas
 SOLVER_TOL_RANGE = (1e-16, 1e-6)                             # allowed integrator tolerances of the solves
 SCREEN_DELTA_RANGE = (0.0, 1.0)                              # upper path: allowed screening tolerances delta [NU]
                                                              # (open below)
+ORBIT_FAMILIES = ("dro", "lyapunov", "halo")                # periodic orbits a seed state is corrected to (workers/orbits.py)
 # columns of the solution table a diffusion model may learn (configs/problems/*.yaml `model.features`)
 MODEL_FEATURES = ("tau_s", "tau_f", "lr1", "lr2", "lr3", "lv1", "lv2", "lv3")
 COSTATE_FEATURES = MODEL_FEATURES[2:]                        # lambda_r0, lambda_v0 among them
@@ -50,10 +52,11 @@ class Problem:
     t_per_alpha_n: float
     planar: bool
     initial_table_state: np.ndarray
-    correct_initial: bool
+    initial_orbit: dict | None              # the periodic orbit the initial state lies on (None: a fixed state):
+                                            # family, table_period / table_energy where given
     target_kind: str                        # periodic_orbit | stable_manifold
     target_table_state: np.ndarray
-    target_settings: dict
+    target_settings: dict                   # family, samples, table_period / table_energy, manifold settings
     delta: float
     feasibility_tolerance: float
     solver_time_limit_s: float
@@ -69,9 +72,10 @@ class Problem:
     horizon_rule: str
     horizon_value: float
     grid_dt: float
-    act_box: dict                           # name -> (low, high)
+    act_box: dict | None                    # name -> (low, high); None: act: auto (the pilot's, workers/ranges.py)
     act_s_shifted: bool                     # act_box['S'] holds S0 - lambda_m0 m0 / c
-    uniform_box: np.ndarray                 # (6, 2) bounds of lambda_r, lambda_v
+    uniform_box: np.ndarray | None          # (6, 2) bounds of lambda_r, lambda_v; None: uniform: auto
+    pilot: PilotSettings                    # the pilot search's settings (configs/pilot.yaml + `pilot:`)
     tol: float
     fast_math: bool
     lanes: int                              # SIMD lanes of the screening's batch integrator (1: scalar)
@@ -168,16 +172,16 @@ def load_problem(name_or_path: str) -> Problem:
     planar = top.boolean("planar")
     init = top.section("initial")
     initial_table_state = np.array(init.vector("table_state", 6))
-    correct_initial = init.boolean("correct_to_periodic_orbit")
+    init_kind = init.string("kind", ("state", "periodic_orbit"))
+    initial_orbit = _orbit_settings(init, planar) if init_kind == "periodic_orbit" else None
 
     tg = top.section("target")
     kind = tg.string("kind", ("periodic_orbit", "stable_manifold"))
     target_state = np.array(tg.vector("table_state", 6))
-    settings = {"samples": tg.integer("samples", 1000, 10_000_000)}
-    if kind == "periodic_orbit":
-        settings["table_period"] = tg.number("table_period", 0.0, lo_open=True)
-    else:
-        settings["table_energy"] = tg.number("table_energy")
+    settings = {"samples": tg.integer("samples", 1000, 10_000_000), **_orbit_settings(tg, planar)}
+    if kind == "stable_manifold":
+        if "table_energy" not in settings:
+            raise tg.fail("family", settings["family"], "a stable manifold's orbit needs 'table_energy' (halo)")
         settings["tau_f_range"] = tg.interval("tau_f_range", 0.0, 1000.0)
         settings["epsilon"] = tg.number("epsilon", 0.0, 1e-2, lo_open=True)
         settings["branch"] = tg.string("branch", ("interior", "exterior"))
@@ -201,24 +205,9 @@ def load_problem(name_or_path: str) -> Problem:
                      else hz.number("tau_s_max", 0.0, 1e4, lo_open=True))
     grid_dt = search.number("grid_dt", 0.0, 1.0, lo_open=True)
 
-    act = top.section("act")
-    box = {name: act.interval(name, -1e3, 1e3) for name in ("phi", "phi_dot", "beta", "beta_dot", "S_dot")}
-    if act.has("S") == act.has("S_shifted"):
-        raise ConfigError(f"{path}: key 'act' needs exactly one of 'S' (S0) or 'S_shifted' (S0 - lambda_m0 m0/c)")
-    s_shifted = act.has("S_shifted")
-    box["S"] = act.interval("S_shifted" if s_shifted else "S", -1e3, 1e3)
-    if planar and (box["beta"] != (0.0, 0.0) or box["beta_dot"] != (0.0, 0.0)):
-        raise act.fail("beta", list(box["beta"]), "a planar problem needs beta = beta_dot = [0, 0]")
-
-    uni = top.section("uniform")
-    ubox = []
-    for key in ("lambda_r", "lambda_v"):
-        rows = uni.raw(key)
-        if not isinstance(rows, list) or len(rows) != 3:
-            raise uni.fail(key, rows, "must be three [low, high] pairs")
-        for i, row in enumerate(rows):
-            lo_hi = Section({"pair": row}, str(path), f"uniform.{key}[{i}]").interval("pair")
-            ubox.append(lo_hi)
+    box, s_shifted = (None, False) if top.raw("act") == "auto" else _act_box(top.section("act"), planar, path)
+    ubox = None if top.raw("uniform") == "auto" else _uniform_box(top.section("uniform"), path)
+    pilot = pilot_settings(top.section("pilot") if top.has("pilot") else None, CONFIG_DIR)
 
     model = top.section("model")
     features = model.raw("features")
@@ -240,12 +229,47 @@ def load_problem(name_or_path: str) -> Problem:
     return Problem(
         id=pid, version=version, source=str(path), mu=mu, du_km=du_km, tu_s=tu_s, radii=radii, m0_kg=m0,
         dry_mass=dry / m0, c=c, alpha_range=alpha_range, t_at_alpha0_n=t0, t_per_alpha_n=t1, planar=planar,
-        initial_table_state=initial_table_state, correct_initial=correct_initial, target_kind=kind,
+        initial_table_state=initial_table_state, initial_orbit=initial_orbit, target_kind=kind,
         target_table_state=target_state, target_settings=settings, delta=delta, feasibility_tolerance=feas,
         solver_time_limit_s=time_limit, solver_mode=mode, solver_gradient=gradient,
         feasible_solver=feasible_solver, solver_tol=solver_tol,
         solver_max_evaluations=max_evaluations, solver_stall_evaluations=stall_evaluations,
         solver_lanes=solver_lanes, solver_shared_jacobians=shared_jacobians, path=path_kind,
         horizon_rule=rule, horizon_value=horizon_value, grid_dt=grid_dt, act_box=box, act_s_shifted=s_shifted,
-        uniform_box=np.array(ubox), tol=tol, fast_math=fast_math, lanes=lanes, features=tuple(features), raw=top.data,
+        uniform_box=ubox, pilot=pilot, tol=tol, fast_math=fast_math, lanes=lanes, features=tuple(features), raw=top.data,
     )
+
+
+def _orbit_settings(sec: Section, planar: bool) -> dict:
+    """A periodic orbit given by a seed state: its family and the period or energy the table gives."""
+    family = sec.string("family", ORBIT_FAMILIES)
+    if family == "halo" and planar:
+        raise sec.fail("family", family, "a planar problem's orbits are planar: dro or lyapunov")
+    out = {"family": family}
+    if sec.has("table_period"):
+        out["table_period"] = sec.number("table_period", 0.0, 1e4, lo_open=True)
+    if family == "halo":
+        out["table_energy"] = sec.number("table_energy")
+    return out
+
+
+def _act_box(act: Section, planar: bool, path) -> tuple[dict, bool]:
+    box = {name: act.interval(name, -1e3, 1e3) for name in ("phi", "phi_dot", "beta", "beta_dot", "S_dot")}
+    if act.has("S") == act.has("S_shifted"):
+        raise ConfigError(f"{path}: key 'act' needs exactly one of 'S' (S0) or 'S_shifted' (S0 - lambda_m0 m0/c)")
+    s_shifted = act.has("S_shifted")
+    box["S"] = act.interval("S_shifted" if s_shifted else "S", -1e3, 1e3)
+    if planar and (box["beta"] != (0.0, 0.0) or box["beta_dot"] != (0.0, 0.0)):
+        raise act.fail("beta", list(box["beta"]), "a planar problem needs beta = beta_dot = [0, 0]")
+    return box, s_shifted
+
+
+def _uniform_box(uni: Section, path) -> np.ndarray:
+    ubox = []
+    for key in ("lambda_r", "lambda_v"):
+        rows = uni.raw(key)
+        if not isinstance(rows, list) or len(rows) != 3:
+            raise uni.fail(key, rows, "must be three [low, high] pairs")
+        for i, row in enumerate(rows):
+            ubox.append(Section({"pair": row}, str(path), f"uniform.{key}[{i}]").interval("pair"))
+    return np.array(ubox)

@@ -1,5 +1,7 @@
-"""Periodic orbits and invariant manifolds: differential correction of planar DROs (x fixed, Newton on vy) and
-of 3-D halo orbits at fixed energy, monodromy matrices, stable eigenvectors and stable-manifold arcs."""
+"""Periodic orbits and invariant manifolds: differential correction of planar x-axis-symmetric orbits (DROs,
+Lyapunov orbits: x fixed, Newton on vy) and of 3-D halo orbits at fixed energy, the checks that a seed state
+corrected to an orbit of the family asked for, monodromy matrices, stable eigenvectors and stable-manifold
+arcs."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -9,6 +11,16 @@ from scipy.optimize import minimize_scalar
 
 from . import cr3bp
 from .propagator import CoastFlow, CoastSTM
+
+
+CLOSURE_TOL = 1e-8          # |x(T) - x(0)|_inf of a corrected orbit
+SEED_SHIFT = 0.25           # the correction may move the seed's vy (or halo x0, z0, vy0) this share, no more
+PERIOD_SHARE = 0.05         # a table period may differ from the corrected one by this share
+STABLE_MARGIN = 0.99        # a stable manifold needs a monodromy eigenvalue of modulus below this
+
+
+class OrbitError(ValueError):
+    """A seed state that does not correct to a usable periodic orbit; the message says why."""
 
 
 @dataclass(frozen=True)
@@ -40,7 +52,7 @@ def _half_period(stm: CoastSTM, state, t_max):
     return t, xf, dxf
 
 
-def correct_dro(table_state, mu: float, t_max: float = 20.0, tol: float = 1e-14, iters: int = 30) -> PeriodicOrbit:
+def correct_planar(table_state, mu: float, t_max: float = 20.0, tol: float = 1e-14, iters: int = 30) -> PeriodicOrbit:
     """Planar orbit symmetric about the x-axis through (x0, 0, 0, 0, vy0, 0): x0 fixed, Newton on vy0 until the
     next y = 0 crossing is perpendicular (vx = 0)."""
     stm = CoastSTM(mu, tol)
@@ -50,7 +62,7 @@ def correct_dro(table_state, mu: float, t_max: float = 20.0, tol: float = 1e-14,
         if abs(xf[3]) < 1e-13:
             return PeriodicOrbit(x, 2 * t, mu)
         x[4] -= xf[3] / dxf[3, 4]
-    raise RuntimeError(f"DRO correction did not converge (vx at half period {xf[3]:.3e})")
+    raise OrbitError(f"the correction did not converge in {iters} iterations (vx at the half period {xf[3]:.3e})")
 
 
 def correct_halo(seed, energy: float, mu: float, t_max: float = 10.0, tol: float = 1e-14,
@@ -71,7 +83,46 @@ def correct_halo(seed, energy: float, mu: float, t_max: float = 10.0, tol: float
         dE = np.array([-(g[0] - 2 * x[4]), -g[2], x[4]])   # dE/d(x0, z0, vy0) with vx = vz = 0
         J = np.vstack([dxf[3, free], dxf[5, free], dE])
         x[free] -= np.linalg.solve(J, res)
-    raise RuntimeError(f"halo correction did not converge (residual {np.max(np.abs(res)):.3e})")
+    raise OrbitError(f"the halo correction did not converge in {iters} iterations "
+                     f"(residual {np.max(np.abs(res)):.3e})")
+
+
+def correct_orbit(family: str, seed, mu: float, table_energy: float | None = None,
+                  table_period: float | None = None) -> PeriodicOrbit:
+    """The periodic orbit of `family` (dro, lyapunov, halo) through a seed state, checked: the correction
+    converges without moving the seed far, the orbit closes, a DRO is retrograde about the secondary, a halo
+    leaves the plane, a table period matches. Raises OrbitError saying which failed."""
+    seed = np.asarray(seed, dtype=float)
+    try:
+        if family == "halo":
+            orbit = correct_halo(seed, table_energy, mu)
+            # the seed need not be a crossing: its distance to the orbit against the orbit's size
+            states, _ = orbit.sample(2000)
+            moved = np.min(np.max(np.abs(states - seed), axis=1)) / np.ptp(states[:, 0:3], axis=0).max()
+            if abs(orbit.state[2]) < 1e-6:
+                raise OrbitError("the halo correction converged to a planar orbit (z0 = 0): family lyapunov?")
+        else:
+            if np.any(np.abs(seed[[1, 2, 3, 5]]) > 0):
+                raise OrbitError("the seed of a planar symmetric orbit is an x-axis crossing (x, 0, 0, 0, vy, 0)")
+            orbit = correct_planar(seed, mu)
+            moved = np.abs(orbit.state[4] - seed[4]) / max(abs(seed[4]), 1e-9)
+            dx = orbit.state[0] - (1 - mu)
+            if family == "dro" and dx * orbit.state[4] >= 0:
+                raise OrbitError(f"the corrected orbit (x0 = {orbit.state[0]:.6g}, vy0 = {orbit.state[4]:.6g}) "
+                                 "is not retrograde about the secondary: not a DRO")
+    except RuntimeError as exc:           # the propagation found no crossing: no orbit near the seed
+        raise OrbitError(f"the correction failed ({exc}): the seed is far from any periodic orbit") from None
+    if np.max(moved) > SEED_SHIFT:
+        raise OrbitError(f"the correction moved the seed by {100 * np.max(moved):.0f} % (more than "
+                         f"{100 * SEED_SHIFT:.0f} %): the seed is far from any periodic {family} orbit")
+    err = orbit.closure_error()
+    if not err < CLOSURE_TOL:
+        raise OrbitError(f"the corrected orbit does not close: |x(T) - x(0)| = {err:.2e} after one period "
+                         f"T = {orbit.period:.6g} (tolerance {CLOSURE_TOL:g})")
+    if table_period is not None and abs(orbit.period - table_period) > PERIOD_SHARE * orbit.period:
+        raise OrbitError(f"the corrected orbit's period is {orbit.period:.6g}, not the table's {table_period:g} "
+                         f"(more than {100 * PERIOD_SHARE:.0f} % off): the seed corrected to another orbit")
+    return orbit
 
 
 def closest_point(orbit: PeriodicOrbit, point, n: int = 20000) -> tuple[float, np.ndarray]:
@@ -115,4 +166,7 @@ class Manifold:
 def stable_manifold(orbit: PeriodicOrbit, seed, epsilon: float, branch: str) -> Manifold:
     phase, base = closest_point(orbit, np.asarray(seed, dtype=float))
     lam, vs = stable_direction(orbit.monodromy(start=base), branch)
+    if not abs(lam) < STABLE_MARGIN:
+        raise OrbitError(f"the orbit has no stable manifold to target: its smallest monodromy eigenvalue has "
+                         f"modulus {abs(lam):.4f} (a stable orbit; needs < {STABLE_MARGIN})")
     return Manifold(orbit, base, phase, lam, vs, epsilon)

@@ -26,7 +26,7 @@ def unscreened(lam0: np.ndarray, status: str) -> dict:
     """The screening result of samples not (yet) screened: no match, the given status."""
     n = len(lam0)
     out = {k: np.full(n, np.nan) for k in ("tau_s", "tau_f", "m_f", "dv_mps")}
-    out.update({"delta_min": np.full(n, np.inf), "coarse_min": np.full(n, np.inf),
+    out.update({"delta_min": np.full(n, np.inf), "coarse_min": np.full(n, np.inf), "closest": np.full(n, np.inf),
                 "terminal": np.full((n, 6), np.nan), "status": np.full(n, status, dtype=object),
                 "impact": np.zeros(n, dtype=bool), "feasible": np.zeros(n, dtype=bool), "lam0": lam0.copy()})
     return out
@@ -68,6 +68,7 @@ class Candidates:
     start_s: np.ndarray = field(default_factory=lambda: np.zeros(0))              # its nearest match
     start_f: np.ndarray = field(default_factory=lambda: np.zeros(0))              # and its tau_f
     bound: np.ndarray = field(default_factory=lambda: np.zeros(0))                # lower bound on its delta
+    closest: np.ndarray | None = None  # (n,) closest grid point to the target set, unbounded (if asked for)
 
     @property
     def nruns(self) -> int:
@@ -86,4 +87,5 @@ class Candidates:
                           cat([p.status for p in parts]), cat([p.coarse_min for p in parts]),
                           cat([p.sample + f for p, f in zip(parts, first)]), cat([p.lo for p in parts]),
                           cat([p.hi for p in parts]), cat([p.start_s for p in parts]), cat([p.start_f for p in parts]),
-                          cat([p.bound for p in parts]))
+                          cat([p.bound for p in parts]),
+                          None if parts[0].closest is None else cat([p.closest for p in parts]))

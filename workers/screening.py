@@ -142,9 +142,10 @@ class Screener:
         return [self.flow.grid(y0, times, tmax)[:3] for y0 in y0s]
 
     def candidates(self, arcs: list[tuple[np.ndarray, float, str]], times: np.ndarray, tmax: float,
-                   delta: float) -> Candidates:
+                   delta: float, closest: bool = False) -> Candidates:
         """The runs of grid points of every propagated sample that could hide a match below delta (coarse
-        distance minus the grid's discretisation bound), over the whole batch at once."""
+        distance minus the grid's discretisation bound), over the whole batch at once. closest: also each
+        sample's closest grid point to the target set, searched without bound (the pilot search's score)."""
         target = self.scenario.target
         n = len(arcs)
         lens = np.array([len(a[0]) for a in arcs], dtype=int)
@@ -153,6 +154,10 @@ class Screener:
         sample_of = np.repeat(np.arange(n), lens)
         local = np.arange(len(states)) - start[sample_of]             # grid index of each state
         cand = Candidates(states, start, np.array([a[2] for a in arcs], dtype=object), np.full(n, np.inf))
+        if closest:
+            cand.closest = np.full(n, np.inf)
+            if len(states):
+                np.minimum.at(cand.closest, sample_of, target.query(states[:, 0:6])[0])
         g = np.flatnonzero(local >= 1)                                 # tau_s > 0
         half = GRID_SAFETY * self.grid_dt / 2
         # A match between grid points i-1/2 and i+1/2 is at most this much closer than grid point i, per
@@ -304,11 +309,12 @@ class Screener:
 
     # -- batches ---------------------------------------------------------------------------------------------
     def screen(self, lam0: np.ndarray, alpha: float, delta: float | None = None,
-               tau_s_max: float | None = None, first_match: bool = False) -> dict:
+               tau_s_max: float | None = None, first_match: bool = False, closest: bool = False) -> dict:
         """Screen initial costates lam0 (n, 7) at thrust level alpha; returns a dict of arrays. first_match (the
         upper path, where a solve follows): a sample's refinement stops at its first match below delta, so
         delta_min is that match, not the least; the feasible set is the same (a sample above delta is refined as
-        before). GTO, the model's samples at delta 0.1 (a /tmp script, the screening then the lockstep solves):
+        before). closest: out["closest"] holds each sample's closest coarse approach to the target set (inf-norm
+        over (r, v), unbounded; workers.pilot). GTO, the model's samples at delta 0.1 (a /tmp script, the screening then the lockstep solves):
         the screening 1.0-1.4 -> 0.6-0.75 ms per sample, the solves as costly (more evaluations at 0.5, the same
         at 0.8), converged per CPU-minute 1.07-1.26x at 0.5 and 1.15-1.17x at 0.8."""
         p = self.problem
@@ -322,20 +328,22 @@ class Screener:
         if bad.any():                      # NaN/inf costates (from a model, say): status nan, never propagated
             out = unscreened(lam0, "nan")
             if not bad.all():
-                good = self.screen(lam0[~bad], alpha, delta, tau_s_max, first_match)
+                good = self.screen(lam0[~bad], alpha, delta, tau_s_max, first_match, closest)
                 for k, v in good.items():
                     out[k][~bad] = v
             return out
         if len(lam0) > REFINE_GROUP:
-            parts = [self.screen(lam0[i:i + REFINE_GROUP], alpha, delta, tau_s_max, first_match)
+            parts = [self.screen(lam0[i:i + REFINE_GROUP], alpha, delta, tau_s_max, first_match, closest)
                      for i in range(0, len(lam0), REFINE_GROUP)]
             return {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
         # the candidate search's arrays stay in cache in sub-batches
-        c = Candidates.join([self.candidates(self.propagate(lam0[i:i + SUB_BATCH], tmax, times), times, tmax, delta)
-                             for i in range(0, len(lam0), SUB_BATCH)])
+        c = Candidates.join([self.candidates(self.propagate(lam0[i:i + SUB_BATCH], tmax, times), times, tmax, delta,
+                                             closest) for i in range(0, len(lam0), SUB_BATCH)])
         keep = np.ones(c.nruns, dtype=bool) if self.exact else c.bound < delta
         out = unscreened(lam0, "")
         out["coarse_min"] = c.coarse_min
+        if closest:
+            out["closest"] = c.closest
         out["status"] = c.status
         out["impact"] = np.array([st.startswith("impact") for st in c.status], dtype=bool)
         # Each sample's runs from the lowest bound up, a run skipped once the sample's best match is below its

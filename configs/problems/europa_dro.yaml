@@ -35,11 +35,13 @@ planar: true                         # ACT uses beta = beta_dot = 0; features ar
 
 initial:
   # The +x-axis crossing farther from Jupiter; the 4-digit state is corrected (x fixed, Newton on vy).
+  kind: periodic_orbit
+  family: dro
   table_state: [1.0752, 0.0, 0.0, 0.0, -0.1499, 0.0]
-  correct_to_periodic_orbit: true
 
 target:
   kind: periodic_orbit
+  family: dro
   table_state: [1.0306, 0.0, 0.0, 0.0, -0.0727, 0.0]   # tau_f = 0: insertion at this +x-axis crossing
   table_period: 4.1055                                 # from 4-digit data; the corrected period is used
   samples: 2000                     # orbit points in the k-d tree (seeds tau_f, refined on the continuous arc)

@@ -34,11 +34,12 @@ planar: false
 initial:
   # End of the fixed tangential spiral from the GTO (its 2,082 m/s are not in the reported dv).
   table_state: [0.0763, -0.2786, -0.0445, 0.9971, 0.7897, -0.2632]
-  table_energy: -2.5517             # E = v^2/2 - Omega (paper's "specific energy")
-  correct_to_periodic_orbit: false
+  table_energy: -2.5517             # E = v^2/2 - Omega (paper's "specific energy"); not a periodic orbit:
+  kind: state                       # the state is taken as it is
 
 target:
   kind: stable_manifold
+  family: halo
   table_state: [0.8380, 0.0579, 0.0110, 0.0427, 0.0464, -0.0507]  # seed point on the halo
   table_energy: -1.5842
   tau_f_range: [5.0, 11.0]          # final coast along the manifold [TU]

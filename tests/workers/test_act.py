@@ -4,7 +4,7 @@ import pytest
 
 from workers.act import act_costates, thrust_angles
 from workers.propagator import OptimalFlow
-from workers.samplers import act_box_samples
+from workers.ranges import act_controls, problem_ranges
 
 
 def _round_trip(scenario, alpha, controls):
@@ -27,16 +27,14 @@ def _round_trip(scenario, alpha, controls):
 
 
 def test_act_round_trip_europa(europa, rng):
-    box = dict(europa.problem.act_box)
-    box["S"] = (0.01, 0.2)              # S0 away from 0 so the finite differences stay on one thrust arc
-    _round_trip(europa, 1.0, act_box_samples(box, 8, rng))
+    ranges = problem_ranges(europa)
+    ranges.act_low[0, 4] = 0.01         # S0 away from 0 so the finite differences stay on one thrust arc
+    _round_trip(europa, 1.0, act_controls(ranges, 1.0, 8, rng))
 
 
 def test_act_round_trip_gto_3d(gto, rng):
-    p = gto.problem
-    box = dict(p.act_box)
-    ctrl = act_box_samples(box, 8, rng)
-    ctrl[:, 4] -= 1.0 / p.c                     # the table gives S0 - lambda_m0 m0 / c
+    ctrl = act_controls(problem_ranges(gto), 0.5, 8, rng)      # S0: the table's S0 - lambda_m0 m0 / c shifted
+    assert np.all(ctrl[:, 4] < 0.4 - 1.0 / gto.problem.c + 1e-12)
     ctrl = ctrl[np.abs(ctrl[:, 4]) > 0.01]
     _round_trip(gto, 0.5, ctrl)
 
@@ -44,7 +42,7 @@ def test_act_round_trip_gto_3d(gto, rng):
 def test_europa_act_reproduces_the_papers_linear_costate_relation(europa, rng):
     """lambda_r0,1 = (1.3692 +- 0.0225) lambda_v0,2 for the Europa ACT box (the paper's derivation)."""
     p = europa.problem
-    lam = act_costates(act_box_samples(p.act_box, 2000, rng), europa.x0, p.tmax(1.0), p.c, p.mu)
+    lam = act_costates(act_controls(problem_ranges(europa), 1.0, 2000, rng), europa.x0, p.tmax(1.0), p.c, p.mu)
     slope = lam[:, 0] / lam[:, 4]
     assert slope.min() > 1.3692 - 0.0225 - 0.01 and slope.max() < 1.3692 + 0.0225 + 0.01
     assert np.all(lam[:, 6] == -1.0)
