@@ -106,6 +106,19 @@ def write_campaign_report(url: str, out_dir: str) -> Path:
         lines += [f"Every training solution re-propagated with the DOP853 reference: {ver['meet_tolerance']} of "
                   f"{ver['checked']} meet {ver.get('tolerance', '')} (largest violation {ver['violation_max']:.3g}).",
                   ""]
+    ranges = store.sampling_ranges
+    if ranges and ranges["source"] == "pilot":
+        lines += ["## Sampling ranges found by the pilot search", "",
+                  "The problem writes no ACT ranges (`act: auto`): the pilot searched each seed level first "
+                  "(docs/problems.md). Per level: feasible samples of the pilot, its samples and CPU seconds, and "
+                  "the box found (S as S0).", "", "| alpha | feasible | samples | core-s | " +
+                  " | ".join(ranges["act_names"]) + " |", "|---" * (4 + len(ranges["act_names"])) + "|"]
+        boxes = {a: (lo, hi) for a, lo, hi in zip(ranges["alphas"], ranges["act_low"], ranges["act_high"])}
+        for lv in ranges["pilot"]:
+            lo, hi = boxes.get(lv["alpha"], ([np.nan] * 6, [np.nan] * 6))
+            lines.append(f"| {lv['alpha']:g} | {lv['feasible']} | {lv['samples']} | {lv['cpu_s']:.0f} | "
+                         + " | ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(lo, hi)) + " |")
+        lines.append("")
     lines += ["## Rounds", "",
               "Round 0 is the seed. Model yield: solutions per model sample over the round's levels; novel: share "
               f"of the round's solutions farther than {cfg['distinct_fraction']} of the costate ranges from every "

@@ -166,4 +166,4 @@ def stage_run_config(c: CampaignConfig, problem, sampler: str, alphas, solutions
                      dm=c.dm if sampler == "dm" else DMSampling(),
                      solver=(SolverOverrides() if not solving
                              else c.solver if sampler == "dm" else replace(c.solver, screen_delta=None)),
-                     level_budgets=level_budgets)
+                     level_budgets=level_budgets, ranges_store=c.url("training"))

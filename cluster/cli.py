@@ -15,7 +15,7 @@ from workers.samplers import DRAW_SAMPLERS
 
 from .cli_args import CliError, Parser, port, positive_int
 from .commands_jobs import cmd_campaign, cmd_dashboard, cmd_evaluate, cmd_front, cmd_generate, cmd_report
-from .commands_local import cmd_refine, cmd_screen, cmd_search, cmd_verify
+from .commands_local import cmd_ranges, cmd_refine, cmd_screen, cmd_search, cmd_verify
 from .commands_model import cmd_sample, cmd_train
 from .commands_store import CheckResult, cmd_check, cmd_export, cmd_migrate
 
@@ -33,6 +33,13 @@ def _build_parser() -> argparse.ArgumentParser:
     g.add_argument("--tolerance", type=float, default=None, help="feasibility tolerance [NU]")
     g.add_argument("--time-limit", type=float, default=None, help="seconds per solve (default: problem's)")
     g.add_argument("--free-tau-f", action="store_true", help="let tau_f move along the target set")
+    rg = sub.add_parser("ranges", help="the pilot search: ACT and uniform sampling ranges found from the problem "
+                                       "(act: auto), printed beside the problem's own")
+    rg.add_argument("--problem", required=True, help="problem id (configs/problems/<id>.yaml) or a YAML path")
+    rg.add_argument("--alphas", type=float, nargs="+", default=None,
+                    help="thrust levels to search (default: the pilot's `levels`, evenly over the alpha range)")
+    rg.add_argument("--out", default=None, help="ranges file (default: out/ranges/<problem>.yaml)")
+    rg.add_argument("--workers", type=positive_int("--workers"), default=os.cpu_count() or 1)
     r = sub.add_parser("refine", help="re-solve solutions at tighter feasibility tolerances")
     r.add_argument("--problem", required=True)
     r.add_argument("--csv", required=True, help="solution CSV (lowthrust search/screen/export)")
@@ -129,9 +136,11 @@ def _search_args(s) -> None:
     s.add_argument("--delta", type=float, default=None, help="screening tolerance [NU] (default: problem's)")
     s.add_argument("--workers", type=positive_int("--workers"), default=os.cpu_count() or 1)
     s.add_argument("--csv", required=True, help="output solution CSV")
+    s.add_argument("--ranges", default=None, help="sampling ranges of `lowthrust ranges` (default: the problem's, "
+                                                  "or for act: auto the pilot's, found first)")
 
 
-COMMANDS = {"screen": cmd_screen, "search": cmd_search, "refine": cmd_refine, "verify": cmd_verify,
+COMMANDS = {"screen": cmd_screen, "search": cmd_search, "ranges": cmd_ranges, "refine": cmd_refine, "verify": cmd_verify,
             "generate": cmd_generate, "evaluate": cmd_evaluate, "campaign": cmd_campaign,
             "report": cmd_report, "export": cmd_export, "train": cmd_train, "sample": cmd_sample,
             "dashboard": cmd_dashboard, "check": cmd_check, "front": cmd_front,

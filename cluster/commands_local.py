@@ -26,13 +26,68 @@ def _write_records(args, problem, records, mask) -> None:
     write_csv(args.csv, record_rows(records, problem.m0_kg, mask), extra)
 
 
+def read_ranges(path: str):
+    """Sampling ranges from a file `lowthrust ranges` wrote."""
+    import yaml
+
+    from workers.ranges import SamplingRanges
+
+    try:
+        return SamplingRanges.from_dict(yaml.safe_load(Path(path).read_text()))
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
+        raise CliError(f"{path}: not a ranges file of `lowthrust ranges` ({type(exc).__name__}: {exc})") from None
+
+
+def _ranges(args, problem, alpha: float) -> tuple:
+    """(the sampling ranges of a screen or search at alpha, the pilot's cost for the summary): --ranges (the
+    pilot run at alpha too if its file has not searched it), else the problem's own, else the pilot's at alpha,
+    found now."""
+    from cluster.local_search import find_ranges_locally
+
+    from workers.ranges import missing_levels
+
+    known = read_ranges(args.ranges) if args.ranges else None
+    if problem.act_box is not None or (known is not None and not missing_levels(known, [alpha])):
+        return known, {}
+    ranges, wall = find_ranges_locally(args.problem, args.workers, alphas=[alpha], known=known)
+    return ranges, {"pilot_samples": ranges.pilot_samples, "pilot_cpu_s": round(ranges.pilot_cpu_s, 1),
+                    "pilot_wall_s": round(wall, 1)}
+
+
+def cmd_ranges(args) -> dict:
+    """The pilot search (whether or not the problem writes its ranges), the ranges found printed beside the
+    problem's own, written to --out."""
+    import yaml
+
+    from cluster.local_search import find_ranges_locally
+    from workers.ranges import problem_ranges
+    from workers.scenario import scenario_for
+
+    problem = load_problem(args.problem)
+    ranges, wall = find_ranges_locally(args.problem, args.workers, alphas=args.alphas and [
+        problem.check_alpha(a) for a in args.alphas])
+    out = Path(args.out or f"out/ranges/{problem.id}.yaml")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(yaml.safe_dump(ranges.to_dict(), sort_keys=False))
+    print(f"ranges found by the pilot ({ranges.pilot_samples} samples, {ranges.pilot_cpu_s:.0f} s CPU):",
+          file=sys.stderr)
+    print(ranges.table(), file=sys.stderr)
+    if problem.act_box is not None:
+        print(f"ranges written in {problem.source}:", file=sys.stderr)
+        print(problem_ranges(scenario_for(args.problem)).table(), file=sys.stderr)
+    return {"problem": problem.id, "out": str(out), "levels": list(ranges.pilot), "pilot_samples": ranges.pilot_samples,
+            "pilot_cpu_s": round(ranges.pilot_cpu_s, 1), "wall_s": round(wall, 1)}
+
+
 def cmd_screen(args) -> dict:
     from cluster.local_search import run_search
 
     problem = load_problem(args.problem)
     alpha = problem.check_alpha(args.alpha)
     check_open_interval("--delta", args.delta, 0, 1)
-    run = run_search(args.problem, alpha, args.sampler, args.samples, args.seed, args.delta, args.workers)
+    ranges, pilot = _ranges(args, problem, alpha)
+    run = run_search(args.problem, alpha, args.sampler, args.samples, args.seed, args.delta, args.workers,
+                     ranges=ranges)
     rec = run.records
     _write_records(args, problem, rec, np.ones(len(rec["status"]), dtype=bool))
     if args.plots:
@@ -42,7 +97,7 @@ def cmd_screen(args) -> dict:
     return {"samples": args.samples, "passed": passed, "ratio": passed / args.samples,
             "impacts": int(run.screened["impact"].sum()), "wall_s": round(run.wall_s, 3),
             "samples_per_s": round(args.samples / run.wall_s, 1),
-            "dv_mean_mps": round(float(rec["dv_mps"].mean()), 2) if passed else None}
+            "dv_mean_mps": round(float(rec["dv_mps"].mean()), 2) if passed else None, **pilot}
 
 
 def cmd_search(args) -> dict:
@@ -63,14 +118,16 @@ def cmd_search(args) -> dict:
                               free_tau_f=args.free_tau_f)
     delta = args.delta if args.delta is not None else (problem.delta if path == "upper"
                                                        else problem.feasibility_tolerance)
-    run = run_search(args.problem, alpha, args.sampler, args.samples, args.seed, delta, args.workers, solve)
+    ranges, pilot = _ranges(args, problem, alpha)
+    run = run_search(args.problem, alpha, args.sampler, args.samples, args.seed, delta, args.workers, solve,
+                     ranges=ranges)
     rec = run.records
     stats = search_stats(args.samples, rec, solve is not None)
     _write_records(args, problem, rec, rec["status"] == ("converged" if solve else "screened"))
     out = {"samples": args.samples, "path": path, "local_over_global": stats["local_over_global"],
            "converged_over_local": stats["converged_over_local"], "feasibility_ratio": stats["feasibility_ratio"],
            "solve_s_median": stats["solve_s_median"], "wall_s": round(run.wall_s, 3), "dv_mean": stats["dv_mean"],
-           "local": stats["local"], "converged": stats["converged"]}
+           "local": stats["local"], "converged": stats["converged"], **pilot}
     if solve:
         out["statuses"] = {s: int(np.sum(rec["status"] == s)) for s in sorted(set(rec["status"]))}
     return out

@@ -106,7 +106,8 @@ class Evaluation:
                        mode=cfg.mode or ("feasible" if solving and cfg.path == "lower" else None),
                        model=cfg.model if sampler == "dm" else None,
                        dm=DMSampling(cfg.dm_steps, guidance, None, projection_steps),
-                       solver=replace(solver, screen_delta=None) if solving else solver)
+                       solver=replace(solver, screen_delta=None) if solving else solver,
+                       ranges_store=cfg.training_store)
         if _committed_samples(rc.store, alpha, sampler) >= upto:   # done before (a rerun): start no actor for it
             return
         writer = store_writer(rc, self.problem, {"method": label, "evaluation": cfg.source})

@@ -12,6 +12,8 @@ import numpy as np
 
 from cluster.pool import process_map
 from core.progress import report
+from workers.pilot import LevelRange, level_range
+from workers.ranges import SamplingRanges, find_ranges
 from workers.samplers import draw
 from workers.scenario import scenario_for
 from workers.search import Searcher, SolveSettings, concat_records
@@ -38,10 +40,35 @@ class SearchRun:
 
 
 def run_search(problem: str, alpha: float, sampler: str, samples: int, seed: int, delta: float | None,
-               workers: int, solve: SolveSettings | None = None, progress=sys.stderr) -> SearchRun:
+               workers: int, solve: SolveSettings | None = None, progress=sys.stderr,
+               ranges: SamplingRanges | None = None) -> SearchRun:
+    """The search of `samples` costates drawn from a sampler (ranges: its sampling ranges, default the
+    problem's own)."""
     scenario = scenario_for(problem)
-    lam = draw(sampler, scenario, alpha, samples, np.random.default_rng(seed))
+    lam = draw(sampler, scenario, alpha, samples, np.random.default_rng(seed), ranges)
     return search_costates(problem, lam, alpha, delta, workers, solve, progress)
+
+
+def _pilot_level(searcher: Searcher, task: tuple) -> LevelRange:
+    alpha, seed, start = task
+    return level_range(searcher.screener, alpha, searcher.scenario.problem.pilot, seed, start)
+
+
+def find_ranges_locally(problem: str, workers: int, progress=sys.stderr, alphas=None,
+                        known: SamplingRanges | None = None) -> tuple[SamplingRanges, float]:
+    """The pilot search (workers.ranges.find_ranges) at the given levels (default: the pilot's levels), one level
+    per local process: (the ranges found, wall seconds)."""
+    t0 = time.perf_counter()
+
+    def run_levels(tasks):
+        out = []
+        for lv in process_map(problem, _pilot_level, tasks, min(workers, len(tasks))):
+            out.append(lv)
+            report(progress, "pilot", len(out), len(tasks), f"alpha {lv.alpha:g}: {lv.feasible} feasible of "
+                   f"{lv.samples} samples, {lv.generations} generations, {lv.cpu_s:.0f} s CPU", " levels")
+        return out
+
+    return find_ranges(scenario_for(problem), run_levels, alphas, known), time.perf_counter() - t0
 
 
 def search_costates(problem: str, lam: np.ndarray, alpha: float, delta: float | None, workers: int,

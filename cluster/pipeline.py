@@ -32,8 +32,13 @@ from ray.exceptions import (ActorDiedError, ActorUnavailableError, GetTimeoutErr
 from core.problem import Problem, load_problem
 from core.progress import report
 from core.records import BAT, BATCH_COLUMNS, PATHS, SAMPLERS, SOLUTION_COLUMNS, batch_key
+from store.errors import StoreError
 from store.writer import StoreWriter
+from store.zarr_store import SolutionStore
 from workers.actor import BatchSpec, SearchWorker, batch_seed
+from workers.ranges import SamplingRanges, find_ranges, missing_levels, problem_ranges
+from workers.samplers import DRAW_SAMPLERS
+from workers.scenario import scenario_for
 from workers.search import SolveSettings
 
 from .run_config import RunConfig, RunError
@@ -225,6 +230,46 @@ def search_settings(cfg: RunConfig, problem: Problem) -> tuple[float, SolveSetti
     return (problem.delta if o.screen_delta is None else o.screen_delta), solve
 
 
+def sampling_ranges(cfg: RunConfig, problem: Problem, state: dict, writer, workers: list,
+                    progress=sys.stderr) -> SamplingRanges | None:
+    """The ranges an ACT or US run draws from where the problem leaves them to be found (act: auto or uniform:
+    auto): the store's, else those of cfg.ranges_store (a campaign's training store), with the pilot run now
+    (one level per worker) at each of the run's levels none of them searched; recorded in the store. None: the
+    problem's own, which every worker reads itself."""
+    if cfg.sampler not in DRAW_SAMPLERS or (problem.act_box is not None and problem.uniform_box is not None):
+        return None
+    own = state.get("sampling_ranges")
+    known = own
+    if known is None and cfg.ranges_store:
+        try:
+            known = SolutionStore.open(cfg.ranges_store).sampling_ranges
+        except StoreError:                    # not made yet (the training store of a campaign's seed stage)
+            pass
+    known = SamplingRanges.from_dict(known) if known else None
+    scenario = scenario_for(cfg.problem)
+    if problem.act_box is not None:
+        ranges = known or problem_ranges(scenario)
+    elif missing := missing_levels(known, cfg.alphas):
+        def run_levels(tasks):
+            refs = [workers[i % len(workers)].pilot_level.remote(*task) for i, task in enumerate(tasks)]
+            pending, done = set(refs), 0
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                pending.discard(ready[0])
+                lv, done = ray.get(ready[0]), done + 1
+                report(progress, f"pilot {cfg.run_id}", done, len(tasks), f"pilot alpha {lv.alpha:g}: "
+                       f"{lv.feasible} feasible of {lv.samples} samples, {lv.cpu_s:.0f} s CPU", " levels")
+            return ray.get(refs)
+
+        ranges = find_ranges(scenario, run_levels, missing, known)
+    else:
+        ranges = known
+    if own != ranges.to_dict():
+        _call(lambda: writer.record_sampling_ranges.remote(ranges.to_dict()), f"StoreWriter of store {cfg.store}",
+              cfg.unreachable_s)
+    return ranges
+
+
 def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) -> dict:
     """Run (or resume) cfg to completion on the connected Ray cluster; returns a summary per level.
 
@@ -240,6 +285,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
                               cfg.dm.dm_projection_steps)
     state = _call(writer.state.remote, f"StoreWriter of store {cfg.store}", cfg.unreachable_s)
     run = state["run"]
+    ranges = sampling_ranges(cfg, problem, state, writer, workers, progress)
     levels = []
     for alpha in cfg.alphas:
         lvl = Level(alpha, cfg.budget(alpha))
@@ -266,7 +312,8 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
         lv = open_levels[turn % len(open_levels)]
         size = min(cfg.batch_size, lv.budget - lv.samples - lv.in_flight)
         spec = BatchSpec(cfg.problem, lv.alpha, cfg.sampler, lv.next_submit, size,
-                         batch_seed(cfg.seed, lv.alpha, cfg.sampler, lv.next_submit), run, path, delta, solve)
+                         batch_seed(cfg.seed, lv.alpha, cfg.sampler, lv.next_submit), run, path, delta, solve,
+                         ranges)
         # Costates from a source (e.g. the SamplerActor) reach the worker as a resolved argument.
         lam, sampling_s = source(lv.alpha, lv.next_submit, size, spec.seed) if source else (None, None)
         submit(Try(lv, spec, lam, sampling_s, shared[turn % len(shared)]))

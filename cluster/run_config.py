@@ -36,6 +36,8 @@ class RunConfig:
     solver: SolverOverrides = SolverOverrides()     # upper path: over the problem's search (YAML: keys at top)
     level_budgets: tuple[int, ...] | None = None    # per alpha instead of sample_budget_per_level (a campaign's
                                                     # ACT guard: one run over levels seeded unequally); not YAML
+    ranges_store: str | None = None     # act: auto / uniform: auto: the store whose sampling ranges this run
+                                        # takes when its own has none (a campaign's training store); not YAML
     actor_restarts: int = 20        # restarts of each actor (a killed process) before the run fails
     batch_tries: int = 3            # tries of a batch that raises or kills its worker before it is recorded failed
     unreachable_s: float = 300.0    # a worker that answers no health check this long (its node gone, no room
@@ -54,6 +56,7 @@ class RunConfig:
         d.pop("unreachable_s")
         d.update(d.pop("dm"))                       # flat, as the keys are in YAML (and were in this record)
         d.update(d.pop("solver"))
+        d.pop("ranges_store")                       # where the ranges come from: the store records them
         for key in ("solver_stall_evaluations", "level_budgets", "dm_interpolation", "solver_gradient",
                     "solver_tol", "screen_delta", "dm_projection_steps", "feasible_solver"):
             if d[key] is None:                      # keys added later stay out of the id when unset
@@ -93,7 +96,7 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
     )
     if cfg.sampler == "dm" and cfg.model is None:
         raise ConfigError(f"{path}: sampler 'dm' needs key 'model' (a checkpoint from `lowthrust train`)")
-    known = set(RunConfig.__dataclass_fields__) - {"source", "level_budgets", "dm", "solver"} | {*DM_KEYS, *SOLVER_KEYS}
+    known = set(RunConfig.__dataclass_fields__) - {"source", "level_budgets", "dm", "solver", "ranges_store"} | {*DM_KEYS, *SOLVER_KEYS}
     unknown = set(top.data) - known
     if unknown:
         raise ConfigError(f"{path}: unknown key(s): {', '.join(sorted(unknown))}")

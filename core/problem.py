@@ -124,10 +124,14 @@ def _problem_path(name_or_path: str) -> Path:
 
 
 def problem_of(sec: Section) -> Problem:
-    """The problem a config's `problem` key names (one of the known problems), loaded."""
+    """The problem a config's `problem` key names (one of the known problems, or a problem YAML's path), loaded."""
     name = sec.string("problem")
+    if name.endswith((".yaml", ".yml")):
+        if not Path(name).is_file():
+            raise sec.fail("problem", name, "no such problem file")
+        return load_problem(name)
     if name not in known_problems():
-        raise sec.fail("problem", name, f"known problems: {', '.join(known_problems())}")
+        raise sec.fail("problem", name, f"known problems: {', '.join(known_problems())} (or a problem YAML's path)")
     return load_problem(name)
 
 
@@ -180,8 +184,6 @@ def load_problem(name_or_path: str) -> Problem:
     target_state = np.array(tg.vector("table_state", 6))
     settings = {"samples": tg.integer("samples", 1000, 10_000_000), **_orbit_settings(tg, planar)}
     if kind == "stable_manifold":
-        if "table_energy" not in settings:
-            raise tg.fail("family", settings["family"], "a stable manifold's orbit needs 'table_energy' (halo)")
         settings["tau_f_range"] = tg.interval("tau_f_range", 0.0, 1000.0)
         settings["epsilon"] = tg.number("epsilon", 0.0, 1e-2, lo_open=True)
         settings["branch"] = tg.string("branch", ("interior", "exterior"))

@@ -16,7 +16,7 @@ class StoreWriter:
         self.done = self.store.committed_batches()
 
     def state(self) -> dict:
-        """Committed batch ids and per-(alpha, sampler) totals: what a resumed run needs."""
+        """Committed batch ids, per-(alpha, sampler) totals and the sampling ranges: what a resumed run needs."""
         levels: dict = {}
         b = self.store.batches()
         for row in b:
@@ -25,7 +25,11 @@ class StoreWriter:
             lvl["batches"].append(int(row[BAT["batch"]]))
             lvl["solutions"] += int(row[BAT["feasible"]])
             lvl["samples"] += int(row[BAT["samples"]])
-        return {"run": self.run, "levels": levels}
+        return {"run": self.run, "levels": levels, "sampling_ranges": self.store.sampling_ranges}
+
+    def record_sampling_ranges(self, ranges: dict) -> None:
+        """The sampling ranges the pilot found for this store's runs (kept: a resumed run draws from them)."""
+        self.store.record_sampling_ranges(ranges)
 
     def commit(self, solutions: np.ndarray, batch: np.ndarray, sampling_s: float | None = None,
                failure: str | None = None) -> bool:

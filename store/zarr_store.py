@@ -156,6 +156,14 @@ class SolutionStore:
         return {batch_key(r[BAT["alpha"]], r[BAT["sampler"]], r[BAT["batch"]]) for r in b}
 
     # -- writing (one writer) ---------------------------------------------------------------------------------
+    @property
+    def sampling_ranges(self) -> dict | None:
+        """The sampling ranges the store's runs drew from (workers.ranges.SamplingRanges.to_dict), if recorded."""
+        return self.group.attrs.get("sampling_ranges")
+
+    def record_sampling_ranges(self, ranges: dict) -> None:
+        self.group.attrs["sampling_ranges"] = json.loads(json.dumps(ranges))
+
     def register_run(self, run_id: str, config: dict) -> int:
         """Index of run_id in the store's run list (added with its config on first use)."""
         runs = dict(self.group.attrs.get("runs", {}))

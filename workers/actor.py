@@ -10,7 +10,9 @@ import numpy as np
 
 from core.records import BATCH_COLUMNS, PATHS, SAMPLERS, SOL, solution_rows
 
+from .pilot import LevelRange, level_range
 from .polish import polish_rows
+from .ranges import SamplingRanges
 from .reference import terminal_violations
 from .samplers import draw
 from .scenario import scenario_for
@@ -29,6 +31,7 @@ class BatchSpec:
     path: str
     delta: float
     solve: SolveSettings | None
+    ranges: SamplingRanges | None = None      # the ACT / US sampling ranges (None: the problem's own)
 
 
 def batch_seed(run_seed: int, alpha: float, sampler: str, index: int) -> int:
@@ -48,7 +51,7 @@ def run_batch(searcher: Searcher, spec: BatchSpec, worker: int = 0,
         passed = len(records["status"])
     else:
         if lam0 is None:
-            lam = draw(spec.sampler, scenario, spec.alpha, spec.size, np.random.default_rng(spec.seed))
+            lam = draw(spec.sampler, scenario, spec.alpha, spec.size, np.random.default_rng(spec.seed), spec.ranges)
         else:
             lam = np.asarray(lam0, dtype=float)
         screened, records = searcher.run(lam, spec.alpha, spec.delta, spec.solve)
@@ -96,6 +99,10 @@ class SearchWorker:
         tolerance (the test a stored solution passed at its own level)."""
         problem = self.searcher.scenario.problem
         return self.searcher.run(np.asarray(lam, float), alpha, problem.feasibility_tolerance, None)[0]["feasible"]
+
+    def pilot_level(self, alpha: float, seed: int, start=None) -> LevelRange:
+        """The pilot search at one thrust level (workers.pilot)."""
+        return level_range(self.searcher.screener, alpha, self.searcher.scenario.problem.pilot, seed, start)
 
     def pid(self) -> int:
         return os.getpid()

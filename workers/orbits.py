@@ -90,8 +90,8 @@ def correct_halo(seed, energy: float, mu: float, t_max: float = 10.0, tol: float
 def correct_orbit(family: str, seed, mu: float, table_energy: float | None = None,
                   table_period: float | None = None) -> PeriodicOrbit:
     """The periodic orbit of `family` (dro, lyapunov, halo) through a seed state, checked: the correction
-    converges without moving the seed far, the orbit closes, a DRO is retrograde about the secondary, a halo
-    leaves the plane, a table period matches. Raises OrbitError saying which failed."""
+    converges without moving the seed far, the orbit closes, a DRO circles the secondary retrograde, a
+    Lyapunov orbit does not, a halo leaves the plane, a table period matches. Raises OrbitError saying which failed."""
     seed = np.asarray(seed, dtype=float)
     try:
         if family == "halo":
@@ -107,9 +107,14 @@ def correct_orbit(family: str, seed, mu: float, table_energy: float | None = Non
             orbit = correct_planar(seed, mu)
             moved = np.abs(orbit.state[4] - seed[4]) / max(abs(seed[4]), 1e-9)
             dx = orbit.state[0] - (1 - mu)
-            if family == "dro" and dx * orbit.state[4] >= 0:
-                raise OrbitError(f"the corrected orbit (x0 = {orbit.state[0]:.6g}, vy0 = {orbit.state[4]:.6g}) "
-                                 "is not retrograde about the secondary: not a DRO")
+            x_half = CoastFlow(mu)(orbit.state, orbit.period / 2)[0]
+            encircles = dx * (x_half - (1 - mu)) < 0          # its two x-axis crossings straddle the secondary
+            where = f"(crossings at x = {orbit.state[0]:.6g} and {x_half:.6g}, vy0 = {orbit.state[4]:.6g})"
+            if family == "dro" and not (encircles and dx * orbit.state[4] < 0):
+                raise OrbitError(f"the corrected orbit {where} does not circle the secondary retrograde: not a DRO")
+            if family == "lyapunov" and encircles:
+                raise OrbitError(f"the corrected orbit {where} circles the secondary: not a Lyapunov orbit "
+                                 f"(family dro?)")
     except RuntimeError as exc:           # the propagation found no crossing: no orbit near the seed
         raise OrbitError(f"the correction failed ({exc}): the seed is far from any periodic orbit") from None
     if np.max(moved) > SEED_SHIFT:

@@ -7,7 +7,8 @@ nearer primary, uniform in asinh(rate / (rate_floor omega)): every decade of rat
 same share, since the rates that reach a target span decades between problems: Europa's hand-tuned phi_dot is
 within 0.01 omega, GTO's up to 3 omega); each generation screens its samples, scores each by its closest approach to the target
 set (the inf-norm over (r, v) the screening's delta measures) and fits a Gaussian to the best share, until
-enough samples screen feasible. The range at that level is the box of the central feasible samples, padded. A search
+enough samples screen feasible. The range at that level is the box of the central feasible samples, padded, and of the last generation's
+mean +- one standard deviation. A search
 that stalls with none restarts from a prior widened `widen` times. The cost (samples, CPU seconds) is counted.
 """
 from __future__ import annotations
@@ -36,6 +37,7 @@ class LevelRange:
     samples: int              # samples screened
     cpu_s: float
     generations: int
+    controls: np.ndarray | None = None    # (feasible, 6) the feasible samples' controls
 
     @property
     def found(self) -> bool:
@@ -73,9 +75,19 @@ class Prior:
         x[:, self.RATES] = self.floor * np.sinh(x[:, self.RATES])
         return x
 
+    def z_of(self, controls: np.ndarray) -> np.ndarray:
+        """The inverse of controls (pinned coordinates give 0)."""
+        x = np.array(controls, dtype=float, ndmin=2)
+        x[:, self.RATES] = np.arcsinh(x[:, self.RATES] / self.floor)
+        width = np.where(self.free, self.high - self.low, 1.0)
+        return np.where(self.free, (x - self.low) / width, 0.0)
 
-def level_range(screener: Screener, alpha: float, settings: PilotSettings, seed: int) -> LevelRange:
-    """The pilot search at one thrust level (module docstring)."""
+
+def level_range(screener: Screener, alpha: float, settings: PilotSettings, seed: int,
+                start: tuple[np.ndarray, np.ndarray] | None = None) -> LevelRange:
+    """The pilot search at one thrust level (module docstring). start: a box (low, high) of controls to begin
+    from instead of the prior (a level between levels that found solutions: their ranges interpolated); the
+    restarts begin from the prior."""
     scenario = screener.scenario
     p = scenario.problem
     rng = np.random.default_rng(seed)
@@ -86,6 +98,9 @@ def level_range(screener: Screener, alpha: float, settings: PilotSettings, seed:
         prior = Prior(scenario, settings, settings.widen ** attempt)
         free = prior.free
         mean, std, seen_z, seen_score = None, None, None, None
+        if start is not None and attempt == 0:
+            ends = prior.z_of(np.array(start))
+            mean, std = ends.mean(axis=0), np.maximum(np.abs(ends[1] - ends[0]) / 2, 1e-3)
         for _ in range(settings.generations):
             generations += 1
             if mean is None:
@@ -122,8 +137,14 @@ def level_range(screener: Screener, alpha: float, settings: PilotSettings, seed:
         nan = np.full(len(ACT_NAMES), np.nan)
         return LevelRange(alpha, nan, nan, 0, samples, cpu, generations)
     lo, hi = feasible_box(feasible, settings.quantile, settings.pad)
+    if mean is not None:
+        # with the last generation's mean +- one sd: a level that found few (Europa's 0.15: one in 10,240)
+        # would otherwise get a box of zero width, one family's duplicates
+        ends = prior.controls(np.array([mean - std, mean + std]))
+        ends[:, PHI] += 2 * np.pi * np.round((lo[PHI] + hi[PHI] - ends[:, PHI].sum()) / (4 * np.pi))
+        lo, hi = np.minimum(lo, ends.min(axis=0)), np.maximum(hi, ends.max(axis=0))
     lo[~free], hi[~free] = 0.0, 0.0
-    return LevelRange(alpha, lo, hi, len(feasible), samples, cpu, generations)
+    return LevelRange(alpha, lo, hi, len(feasible), samples, cpu, generations, feasible)
 
 
 def feasible_box(controls: np.ndarray, quantile: float, pad: float) -> tuple[np.ndarray, np.ndarray]:

@@ -20,7 +20,7 @@ S_COLUMN = ACT_NAMES.index("S")
 
 @dataclass(frozen=True)
 class SamplingRanges:
-    alphas: tuple[float, ...]        # the knots of the ACT box
+    alphas: tuple[float, ...]        # the knots of the ACT box (the pilot's: the levels where it found solutions)
     act_low: np.ndarray              # (knots, 6) in ACT_NAMES order
     act_high: np.ndarray
     uniform: np.ndarray              # (6, 2) bounds of lambda_r0, lambda_v0
@@ -29,8 +29,9 @@ class SamplingRanges:
     pilot: tuple[dict, ...] = field(default=())   # per level searched: alpha, feasible, samples, cpu_s
 
     def act_box(self, alpha: float) -> tuple[np.ndarray, np.ndarray]:
-        """(low, high) of the ACT controls at alpha: the knots' boxes interpolated linearly, the end knots'
-        beyond them."""
+        """(low, high) of the ACT controls at alpha: a knot's own box at its level, between knots their boxes
+        interpolated linearly (a fallback: the pilot searches the levels a run draws at), the end knots' beyond
+        them."""
         if len(self.alphas) == 1:
             return self.act_low[0], self.act_high[0]
         interp = [(np.interp(alpha, self.alphas, lo), np.interp(alpha, self.alphas, hi))
@@ -78,12 +79,13 @@ def act_controls(ranges: SamplingRanges, alpha: float, n: int, rng: np.random.Ge
 
 
 def uniform_image(scenario: Scenario, ranges: SamplingRanges, settings: PilotSettings) -> np.ndarray:
-    """`uniform: auto`: the image of the ACT box over the alpha range, padded (as the hand-written boxes)."""
+    """`uniform: auto`: the image of the ACT box, padded (as the hand-written boxes): a written box's over the
+    alpha range, the pilot's over the levels it searched (each box at its own level)."""
     p = scenario.problem
     rng = np.random.default_rng(0)
+    alphas = ranges.alphas if ranges.source == "pilot" else np.linspace(*p.alpha_range, settings.uniform_alphas)
     lam = np.concatenate([act_costates(act_controls(ranges, a, settings.uniform_samples, rng), scenario.x0,
-                                       p.tmax(a), p.c, p.mu)[:, :6]
-                          for a in np.linspace(*p.alpha_range, settings.uniform_alphas)])
+                                       p.tmax(a), p.c, p.mu)[:, :6] for a in alphas])
     lo, hi = lam.min(axis=0), lam.max(axis=0)
     pad = settings.uniform_pad * (hi - lo)
     return np.stack([lo - pad, hi + pad], axis=1)
@@ -104,29 +106,74 @@ def problem_ranges(scenario: Scenario) -> SamplingRanges:
     return SamplingRanges(ranges.alphas, lo, hi, uniform, "problem", ranges.s_offset)
 
 
-def pilot_levels(problem: Problem) -> list[float]:
-    return [float(a) for a in np.linspace(*problem.alpha_range, problem.pilot.levels)]
+PILOT_SEED = 0              # the pilot's seeds: a problem's ranges are the same on every run and machine
 
 
-def combine_levels(scenario: Scenario, levels: list[LevelRange]) -> SamplingRanges:
-    """The ranges of the levels the pilot searched: the knots where it found solutions (phi unwrapped to
-    follow the previous knot, so that interpolation does not cross the circle). No level found: the thrust
-    range never reaches the target, a config error naming it."""
+def pilot_tasks(problem: Problem, alphas=None) -> list[tuple[float, int]]:
+    """(alpha, seed) of each level the pilot searches: the given levels, or `levels` evenly over the alpha
+    range, ends included. A level's seed depends on its alpha alone."""
+    if alphas is None:
+        alphas = np.linspace(*problem.alpha_range, problem.pilot.levels)
+    return [(float(a), int(np.random.SeedSequence([PILOT_SEED, round(a * 1e9)]).generate_state(1)[0] // 2))
+            for a in alphas]
+
+
+def missing_levels(ranges: SamplingRanges | None, alphas) -> list[float]:
+    """The levels among alphas the pilot has not searched yet."""
+    have = () if ranges is None else [lv["alpha"] for lv in ranges.pilot]
+    return [float(a) for a in alphas if not any(abs(a - h) < 1e-9 for h in have)]
+
+
+def find_ranges(scenario: Scenario, run_levels, alphas=None, known: SamplingRanges | None = None) -> SamplingRanges:
+    """The pilot at each level (default: the pilot's `levels`), then once more at each level that found fewer
+    than `min_feasible`, starting from the other levels' ranges (interpolated; beyond them the nearest), the
+    better of its two searches kept (more feasible samples); merged with the ranges known before (the levels a
+    store's earlier runs searched). A second search from elsewhere helps where the prior's search settled in a
+    poor basin (Europa at 0.15 found one feasible sample in 10,240 near the direct full-thrust arc). run_levels(
+    tasks) runs (alpha, seed, start box or None) tasks, in parallel where it can, and returns their LevelRanges."""
+    tasks = pilot_tasks(scenario.problem, alphas)
+    levels = run_levels([(a, seed, None) for a, seed in tasks])
+    weak = [k for k, lv in enumerate(levels) if lv.feasible < scenario.problem.pilot.min_feasible]
+    starts = {}
+    for k in weak:
+        others = [lv for j, lv in enumerate(levels) if j != k and lv.found]
+        if others or known is not None:
+            starts[k] = combine_levels(scenario, others, known).act_box(levels[k].alpha)
+    if starts:
+        again = run_levels([(levels[k].alpha, tasks[k][1] + 1, start) for k, start in starts.items()])
+        for k, lv in zip(starts, again):
+            first = levels[k]
+            best = lv if lv.feasible > first.feasible else first
+            levels[k] = LevelRange(best.alpha, best.low, best.high, best.feasible, first.samples + lv.samples,
+                                   first.cpu_s + lv.cpu_s, first.generations + lv.generations, best.controls)
+    return combine_levels(scenario, levels, known)
+
+
+def combine_levels(scenario: Scenario, levels: list[LevelRange], known: SamplingRanges | None = None) -> SamplingRanges:
+    """The ranges of the levels the pilot searched (with those known before): a knot at each level where it
+    found solutions (phi unwrapped to follow the previous knot, so that interpolation does not cross the
+    circle). No level found: the thrust range never reaches the target, a config error naming it."""
     p = scenario.problem
-    found = sorted((lv for lv in levels if lv.found), key=lambda lv: lv.alpha)
-    if not found:
+    boxes = {} if known is None else {a: (lo, hi) for a, lo, hi in zip(known.alphas, known.act_low, known.act_high)}
+    report = {} if known is None else {lv["alpha"]: lv for lv in known.pilot}
+    for lv in levels:
+        report[lv.alpha] = {"alpha": lv.alpha, "feasible": lv.feasible, "samples": lv.samples,
+                            "cpu_s": round(lv.cpu_s, 3), "generations": lv.generations}
+        if lv.found:
+            boxes[lv.alpha] = (lv.low, lv.high)
+    if not boxes:
         spent = sum(lv.samples for lv in levels)
         raise ConfigError(f"{p.source}: key 'thrust.alpha_range' = {list(p.alpha_range)}: the pilot search found "
                           f"no trajectory reaching the target at alpha {', '.join(f'{lv.alpha:g}' for lv in levels)} "
                           f"({spent} samples, horizon {p.tau_s_max(p.alpha_range[1]):.3g} TU at the top)")
-    lo = np.array([lv.low for lv in found])
-    hi = np.array([lv.high for lv in found])
-    for k in range(1, len(found)):
+    alphas = sorted(boxes)
+    lo = np.array([boxes[a][0] for a in alphas], dtype=float)
+    hi = np.array([boxes[a][1] for a in alphas], dtype=float)
+    for k in range(1, len(alphas)):
         shift = 2 * np.pi * np.round(((lo[k - 1, PHI] + hi[k - 1, PHI]) - (lo[k, PHI] + hi[k, PHI])) / (4 * np.pi))
         lo[k, PHI] += shift
         hi[k, PHI] += shift
-    report = tuple({"alpha": lv.alpha, "feasible": lv.feasible, "samples": lv.samples, "cpu_s": round(lv.cpu_s, 3),
-                    "generations": lv.generations} for lv in sorted(levels, key=lambda lv: lv.alpha))
-    ranges = SamplingRanges(tuple(lv.alpha for lv in found), lo, hi, np.zeros((6, 2)), "pilot", 0.0, report)
+    pilot = tuple(report[a] for a in sorted(report))
+    ranges = SamplingRanges(tuple(alphas), lo, hi, np.zeros((6, 2)), "pilot", 0.0, pilot)
     uniform = p.uniform_box if p.uniform_box is not None else uniform_image(scenario, ranges, p.pilot)
-    return SamplingRanges(ranges.alphas, lo, hi, uniform, "pilot", 0.0, report)
+    return SamplingRanges(ranges.alphas, lo, hi, uniform, "pilot", 0.0, pilot)
