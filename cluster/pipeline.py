@@ -285,7 +285,8 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
                               cfg.dm.dm_projection_steps)
     state = _call(writer.state.remote, f"StoreWriter of store {cfg.store}", cfg.unreachable_s)
     run = state["run"]
-    ranges = sampling_ranges(cfg, problem, state, writer, workers, progress)
+    # costates from a source (the model, stored solutions, the evaluation's US box) need no sampling ranges
+    ranges = None if source is not None else sampling_ranges(cfg, problem, state, writer, workers, progress)
     levels = []
     for alpha in cfg.alphas:
         lvl = Level(alpha, cfg.budget(alpha))

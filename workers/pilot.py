@@ -1,15 +1,15 @@
 """The pilot search behind `act: auto`: ACT ranges found from the problem itself, level by level.
 
-At one thrust level, a cross-entropy search over the ACT controls (phi, phi_dot, beta, beta_dot, S, S_dot):
-the first generation is uniform in a wide prior box scaled by the initial state (angles over their whole
-range, S in units of 1 / c, rates up to a few times the initial state's angular rate omega = |v| / r about the
-nearer primary, uniform in asinh(rate / (rate_floor omega)): every decade of rate down to the floor gets the
-same share, since the rates that reach a target span decades between problems: Europa's hand-tuned phi_dot is
-within 0.01 omega, GTO's up to 3 omega); each generation screens its samples, scores each by its closest approach to the target
-set (the inf-norm over (r, v) the screening's delta measures) and fits a Gaussian to the best share, until
-enough samples screen feasible. The range at that level is the box of the central feasible samples, padded, and of the last generation's
-mean +- one standard deviation. A search
-that stalls with none restarts from a prior widened `widen` times. The cost (samples, CPU seconds) is counted.
+At one thrust level, a cross-entropy search over the ACT controls (phi, phi_dot, beta, beta_dot, S, S_dot). The
+first generation is uniform in a wide prior box scaled by the initial state: the angles over their whole range,
+S in units of 1 / c, the rates up to a few times the initial state's angular rate omega = |v| / r about the
+nearer primary, uniform in asinh(rate / (rate_floor omega)), so that every decade of rate above the floor gets
+the same share (the rates that reach a target span decades between problems: Europa's hand-tuned phi_dot is
+within 0.01 omega, GTO's up to 3 omega). Each generation screens its samples, scores each by its closest
+approach to the target set (the inf-norm over (r, v) the screening's delta measures) and fits a Gaussian to the
+best share, until enough samples screen feasible. The range at that level is the box of the central feasible
+samples, padded, and of the last generation's mean +- one standard deviation. A search that stalls with none
+restarts from a prior widened `widen` times. The cost (samples, CPU seconds) is counted.
 """
 from __future__ import annotations
 
