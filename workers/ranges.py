@@ -3,7 +3,7 @@ costate box (US), as a problem YAML writes them or as the pilot search finds the
 `uniform: auto`). They travel with the batch specs and are written into a store's attributes."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -102,8 +102,8 @@ def problem_ranges(scenario: Scenario) -> SamplingRanges:
     # a box written as S0 - lambda_m0 m0 / c (m0 = 1, lambda_m0 = -1) is shifted after sampling, as always
     ranges = SamplingRanges((float(np.mean(p.alpha_range)),), lo, hi, np.zeros((6, 2)), "problem",
                             -1.0 / p.c if p.act_s_shifted else 0.0)
-    uniform = p.uniform_box if p.uniform_box is not None else uniform_image(scenario, ranges, p.pilot)
-    return SamplingRanges(ranges.alphas, lo, hi, uniform, "problem", ranges.s_offset)
+    return replace(ranges, uniform=p.uniform_box if p.uniform_box is not None
+                   else uniform_image(scenario, ranges, p.pilot))
 
 
 PILOT_SEED = 0              # the pilot's seeds: a problem's ranges are the same on every run and machine
@@ -175,5 +175,5 @@ def combine_levels(scenario: Scenario, levels: list[LevelRange], known: Sampling
         hi[k, PHI] += shift
     pilot = tuple(report[a] for a in sorted(report))
     ranges = SamplingRanges(tuple(alphas), lo, hi, np.zeros((6, 2)), "pilot", 0.0, pilot)
-    uniform = p.uniform_box if p.uniform_box is not None else uniform_image(scenario, ranges, p.pilot)
-    return SamplingRanges(ranges.alphas, lo, hi, uniform, "pilot", 0.0, pilot)
+    return replace(ranges, uniform=p.uniform_box if p.uniform_box is not None
+                   else uniform_image(scenario, ranges, p.pilot))
