@@ -80,6 +80,8 @@ def _build_parser() -> argparse.ArgumentParser:
     m.add_argument("--steps", type=int, default=None, help="DDIM steps (default: the model config's; 0: DDPM)")
     m.add_argument("--guidance", type=float, default=None)
     m.add_argument("--seed", type=int, default=0)
+    m.add_argument("--problem", default=None,
+                   help="carry lam0 to this problem through the ACT controls (default: the model's own)")
     m.add_argument("--out", required=True, help=".npz with features, lam0 and alpha")
     ev = sub.add_parser("evaluate", help="compare every method at unseen thrust levels (configs/evaluations/)")
     ev.add_argument("--config", required=True, help="configs/evaluations/*.yaml")

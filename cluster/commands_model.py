@@ -48,12 +48,23 @@ def cmd_sample(args) -> dict:
     model = trainer.load(args.model)
     problem = load_problem(model.meta["problem"])
     alpha = problem.check_alpha(args.alpha)
+    target = None if args.problem is None else load_problem(args.problem)
+    if target is not None:
+        target.check_alpha(alpha)
+        from workers.scenario import scenario_for
+        from workers.transfer import check_carry
+        check_carry(scenario_for(problem.id), scenario_for(args.problem))
     steps = ... if args.steps is None else (None if args.steps == 0 else args.steps)
     t0 = time.perf_counter()
     x = model.sample(alpha, args.n, steps=steps, guidance=args.guidance, seed=args.seed, progress=sys.stderr)
     wall = time.perf_counter() - t0
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(out, features=x, feature_names=np.array(problem.features), alpha=alpha,
-             lam0=costates_from_features(problem, x))
-    return {"out": str(out), "samples": args.n, "alpha": alpha, "wall_s": round(wall, 2)}
+    lam0 = costates_from_features(problem, x)
+    if target is not None:
+        from workers.transfer import carry_costates
+        lam0 = carry_costates(lam0, scenario_for(problem.id), scenario_for(args.problem), alpha)
+    np.savez(out, features=x, feature_names=np.array(problem.features), alpha=alpha, lam0=lam0,
+             problem=(target or problem).id)
+    return {"out": str(out), "samples": args.n, "alpha": alpha, "problem": (target or problem).id,
+            "wall_s": round(wall, 2)}

@@ -28,7 +28,15 @@ def prepare(config: str, store: str | None):
     SolutionStore.check(cfg.store, problem.id, problem.version)
     if cfg.model is not None:
         import trainer
-        trainer.load(cfg.model, problem=problem.id, features=list(problem.features), device="cpu")
+        own = None if cfg.transfer else problem     # transfer: another problem's model, checked by check_carry
+        model = trainer.load(cfg.model, problem=own and own.id, features=own and list(own.features), device="cpu")
+        if cfg.transfer:
+            from workers.scenario import scenario_for
+            from workers.transfer import check_carry
+            try:
+                check_carry(scenario_for(model.meta["problem"]), scenario_for(cfg.problem))
+            except ConfigError as exc:
+                raise ConfigError(f"{cfg.source}: key 'transfer' = true: {exc}") from None
     return cfg
 
 

@@ -167,6 +167,13 @@ def model_source(sampler, model: str, steps: int | None = None, guidance: float 
     return source
 
 
+def model_problem(model: str) -> str:
+    """The problem a checkpoint was trained on: that of the costates it gives (a transfer run's workers carry them
+    to the run's problem, workers.transfer)."""
+    from trainer.checkpoint import read_checkpoint
+    return read_checkpoint(model)["meta"]["problem"]
+
+
 def _code_version() -> str:
     try:
         from importlib.metadata import version
@@ -287,6 +294,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
     run = state["run"]
     # costates from a source (the model, stored solutions, the evaluation's US box) need no sampling ranges
     ranges = None if source is not None else sampling_ranges(cfg, problem, state, writer, workers, progress)
+    carry_from = model_problem(cfg.model) if cfg.transfer else None
     levels = []
     for alpha in cfg.alphas:
         lvl = Level(alpha, cfg.budget(alpha))
@@ -314,7 +322,7 @@ def run_pipeline(cfg: RunConfig, progress=sys.stderr, actors=None, source=None) 
         size = min(cfg.batch_size, lv.budget - lv.samples - lv.in_flight)
         spec = BatchSpec(cfg.problem, lv.alpha, cfg.sampler, lv.next_submit, size,
                          batch_seed(cfg.seed, lv.alpha, cfg.sampler, lv.next_submit), run, path, delta, solve,
-                         ranges)
+                         ranges, carry_from)
         # Costates from a source (e.g. the SamplerActor) reach the worker as a resolved argument.
         lam, sampling_s = source(lv.alpha, lv.next_submit, size, spec.seed) if source else (None, None)
         submit(Try(lv, spec, lam, sampling_s, shared[turn % len(shared)]))

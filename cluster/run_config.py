@@ -33,6 +33,8 @@ class RunConfig:
     mode: str | None = None
     model: str | None = None            # checkpoint for sampler dm
     dm: DMSampling = DMSampling()       # sampler dm: the model's sampling over its config (YAML: its keys at top)
+    transfer: bool = False              # sampler dm with a model of another problem: its costates carried to this
+                                        # one through the ACT controls (workers.transfer)
     solver: SolverOverrides = SolverOverrides()     # upper path: over the problem's search (YAML: keys at top)
     level_budgets: tuple[int, ...] | None = None    # per alpha instead of sample_budget_per_level (a campaign's
                                                     # ACT guard: one run over levels seeded unequally); not YAML
@@ -57,6 +59,8 @@ class RunConfig:
         d.update(d.pop("dm"))                       # flat, as the keys are in YAML (and were in this record)
         d.update(d.pop("solver"))
         d.pop("ranges_store")                       # where the ranges come from: the store records them
+        if not d["transfer"]:                       # added later: out of the id when off
+            d.pop("transfer")
         for key in ("solver_stall_evaluations", "level_budgets", "dm_interpolation", "solver_gradient",
                     "solver_tol", "screen_delta", "dm_projection_steps", "feasible_solver"):
             if d[key] is None:                      # keys added later stay out of the id when unset
@@ -89,6 +93,7 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
         path=top.string("path", ("lower", "upper"), default=None) if top.has("path") else None,
         mode=top.string("mode", ("feasible", "optimal"), default=None) if top.has("mode") else None,
         model=top.string("model") if top.has("model") else None,
+        transfer=top.boolean("transfer", default=False),
         dm=DMSampling.read(top), solver=SolverOverrides.read(top, top.raw("path", None) or p.path),
         actor_restarts=top.integer("actor_restarts", 0, 10_000, default=20),
         batch_tries=top.integer("batch_tries", 1, 100, default=3),
@@ -96,6 +101,8 @@ def load_run_config(path: str, store: str | None = None) -> RunConfig:
     )
     if cfg.sampler == "dm" and cfg.model is None:
         raise ConfigError(f"{path}: sampler 'dm' needs key 'model' (a checkpoint from `lowthrust train`)")
+    if cfg.transfer and cfg.sampler != "dm":
+        raise ConfigError(f"{path}: key 'transfer' = true: applies to sampler 'dm' only, not {cfg.sampler!r}")
     known = set(RunConfig.__dataclass_fields__) - {"source", "level_budgets", "dm", "solver", "ranges_store"} | {*DM_KEYS, *SOLVER_KEYS}
     unknown = set(top.data) - known
     if unknown:

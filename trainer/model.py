@@ -198,7 +198,8 @@ def load(path: str | Path, problem: str | None = None, features: list[str] | Non
         raise ConfigError(f"{path}: not a lowthrust checkpoint of version {CHECKPOINT_VERSION}")
     meta = state["meta"]
     if problem is not None and meta.get("problem") != problem:
-        raise ConfigError(f"{path}: checkpoint is for problem {meta.get('problem')!r}, not {problem!r}")
+        raise ConfigError(f"{path}: checkpoint is for problem {meta.get('problem')!r}, not {problem!r} (a run "
+                          f"config's `transfer: true` carries its costates to another problem)")
     if features is not None and list(meta.get("features") or []) != list(features):
         raise ConfigError(f"{path}: checkpoint features {meta.get('features')} do not match {list(features)}")
     missing = {f.name for f in fields(TrainConfig) if f.default is MISSING} - set(state["config"])

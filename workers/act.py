@@ -1,6 +1,6 @@
 """Adjoint control transformation (ACT): physical control variables at t0 (phi, phi_dot, beta, beta_dot, S,
-S_dot) -> initial costates (lambda_r0, lambda_v0), with lambda_m0 = -1, and the inverse map from a state and
-costate back to (phi, beta, S).
+S_dot) -> initial costates (lambda_r0, lambda_v0), with lambda_m0 = -1; its inverse (act_controls_of), and the map
+from a state and costate back to (phi, beta, S).
 
 Spacecraft frame: v_hat = v/|v|, h_hat = (r x v)/|r x v| (r about the barycentre), w_hat = h_hat x v_hat;
 R = [v_hat | w_hat | h_hat] maps spacecraft-frame vectors to the CR3BP frame. phi is the in-plane angle from
@@ -66,3 +66,32 @@ def thrust_angles(y: np.ndarray, mu: float, tmax: float, c: float):
     beta = np.arcsin(np.clip(u_sc[..., 2], -1, 1))
     phi = np.mod(np.arctan2(u_sc[..., 1], u_sc[..., 0]), 2 * np.pi)
     return phi, beta, cr3bp.switching_function(y, c)
+
+
+def act_controls_of(lam0: np.ndarray, x0: np.ndarray, tmax: float, c: float, mu: float,
+                    m0: float = 1.0) -> np.ndarray:
+    """The inverse of act_costates: controls (n, 6) in ACT_NAMES order (phi in [0, 2 pi)) of initial costates
+    lam0 (n, 7) at the state x0 (6,). The rates come from the costate equations at t0, lambda_v_dot = -lambda_r -
+    H lambda_v, with the throttle from the sign of S, as in act_costates."""
+    lam0 = np.atleast_2d(np.asarray(lam0, dtype=float))
+    n = len(lam0)
+    lam_r, lam_v, lam_m = lam0[:, 0:3], lam0[:, 3:6], lam0[:, 6]
+    r, v = np.broadcast_to(x0[0:3], (n, 3)), np.broadcast_to(x0[3:6], (n, 3))
+    lv_norm = np.linalg.norm(lam_v, axis=1)
+    S = lv_norm + lam_m * m0 / c
+    T = np.where(S > 0, tmax, 0.0)
+    u_hat = -lam_v / lv_norm[:, None]
+    R, Rdot = frame(r, v, cr3bp.gravity(r, v, mu) + (T / m0)[:, None] * u_hat)
+    lam_v_dot = -lam_r - lam_v @ cr3bp.H_CORIOLIS
+    lv_norm_dot = np.sum(lam_v * lam_v_dot, axis=1) / lv_norm
+    u_hat_dot = -lam_v_dot / lv_norm[:, None] + lam_v * (lv_norm_dot / lv_norm**2)[:, None]
+    u_sc = np.einsum("nji,nj->ni", R, u_hat)
+    u_sc_dot = np.einsum("nji,nj->ni", R, u_hat_dot - np.einsum("nij,nj->ni", Rdot, u_sc))
+    beta = np.arcsin(np.clip(u_sc[:, 2], -1, 1))
+    phi = np.mod(np.arctan2(u_sc[:, 1], u_sc[:, 0]), 2 * np.pi)
+    in_plane = u_sc[:, 0] ** 2 + u_sc[:, 1] ** 2
+    phid = (u_sc[:, 0] * u_sc_dot[:, 1] - u_sc[:, 1] * u_sc_dot[:, 0]) / in_plane
+    betad = u_sc_dot[:, 2] / np.sqrt(in_plane)
+    mdot, lmdot = -T / c, -lv_norm * T / m0**2
+    Sd = lv_norm_dot + lam_m * mdot / c + lmdot * m0 / c
+    return np.stack([phi, phid, beta, betad, S, Sd], axis=1)

@@ -17,6 +17,7 @@ from .reference import terminal_violations
 from .samplers import draw
 from .scenario import scenario_for
 from .search import Searcher, SolveSettings
+from .transfer import carry_costates
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,7 @@ class BatchSpec:
     delta: float
     solve: SolveSettings | None
     ranges: SamplingRanges | None = None      # the ACT / US sampling ranges (None: the problem's own)
+    carry_from: str | None = None   # the given costates are this problem's: carried to the batch's (workers.transfer)
 
 
 def batch_seed(run_seed: int, alpha: float, sampler: str, index: int) -> int:
@@ -54,6 +56,8 @@ def run_batch(searcher: Searcher, spec: BatchSpec, worker: int = 0,
             lam = draw(spec.sampler, scenario, spec.alpha, spec.size, np.random.default_rng(spec.seed), spec.ranges)
         else:
             lam = np.asarray(lam0, dtype=float)
+            if spec.carry_from is not None:
+                lam = carry_costates(lam, scenario_for(spec.carry_from), scenario, spec.alpha)
         screened, records = searcher.run(lam, spec.alpha, spec.delta, spec.solve)
         passed = int(screened["feasible"].sum())
     good = records["status"] == ("converged" if spec.solve else "screened")

@@ -3,15 +3,19 @@ SearchWorkers as sampler dm, and the batches land in the store recorded as dm.""
 from dataclasses import replace
 
 import numpy as np
+import pytest
 import ray
 import yaml
 
 from cluster.pipeline import run_pipeline
 from cluster.run_config import load_run_config
-from core.records import BAT, SAMPLERS, SOLUTION_COLUMNS
+from core.config import ConfigError
+from core.records import BAT, LAMBDA0, SAMPLERS, SOLUTION_COLUMNS
 from store.zarr_store import SolutionStore
 from tests.cluster.synthetic_store import TINY, make_store
 from trainer.actors import TrainerActor
+from workers.scenario import scenario_for
+from workers.transfer import carry_costates
 
 
 def test_trainer_and_sampler_actors_close_the_loop(ray_local, tmp_path):
@@ -94,3 +98,57 @@ def test_one_sampler_serves_each_model_it_is_asked_for(tmp_path):
     x = model.sample(0.75, 20, steps=5, seed=7, projection=(0, 0))
     np.testing.assert_array_equal(bare, costates_from_features(load_problem("europa_dro"), x))
     assert not np.allclose(bare, second)
+
+
+def _titan_run(tmp_path, **keys) -> str:
+    """A Titan run config naming a (tiny, one-epoch) Europa model, with keys over the defaults (None: left out)."""
+    import trainer
+    model = tmp_path / "europa.pt"
+    if not model.exists():
+        x = np.random.default_rng(0).normal(size=(40, 6)) * 0.01 + np.array([50, 2, -0.4, 0, 0, -0.3])
+        trainer.fit(x, np.repeat([0.5, 1.0], 20), {**TINY, "epochs": 1}, problem="europa_dro",
+                    feature_names=["tau_s", "tau_f", "lr1", "lr2", "lv1", "lv2"], progress=None).save(model)
+    run = {"problem": "titan_dro", "alphas": [0.8], "sampler": "dm", "workers": 1, "solutions_per_level": 10,
+           "sample_budget_per_level": 100, "batch_size": 50, "max_inflight": 1, "store": str(tmp_path / "t.zarr"),
+           "seed": 0, "model": str(model), **keys}
+    path = tmp_path / "run.yaml"
+    path.write_text(yaml.safe_dump({k: v for k, v in run.items() if v is not None}))
+    return str(path)
+
+
+def test_a_run_takes_another_problems_model_only_with_transfer(tmp_path):
+    """A Titan run naming a Europa model: refused without `transfer: true` (the message names the key), refused
+    with it for a sampler other than dm or a problem of other dimension, taken for Titan."""
+    from cluster.job import prepare
+    with pytest.raises(ConfigError, match="problem 'europa_dro', not 'titan_dro'.*`transfer: true`"):
+        prepare(_titan_run(tmp_path), None)
+    with pytest.raises(ConfigError, match="key 'transfer' = true: applies to sampler 'dm' only, not 'act'"):
+        prepare(_titan_run(tmp_path, transfer=True, sampler="act"), None)
+    with pytest.raises(ConfigError, match="key 'transfer' = true: a model of europa_dro \\(planar\\) cannot be "
+                                          "carried to gto_halo"):
+        prepare(_titan_run(tmp_path, transfer=True, problem="gto_halo", alphas=[0.5]), None)
+    cfg = prepare(_titan_run(tmp_path, transfer=True), None)
+    assert cfg.transfer and cfg.run_id != prepare(_titan_run(tmp_path, model=None, sampler="act"), None).run_id
+
+
+def test_a_transfer_run_screens_the_carried_costates_on_ray(ray_local, tmp_path):
+    """The Titan run with the Europa model on Ray: its batches go through the workers, which carry the model's
+    costates (a worker's batch of given costates with carry_from is the batch of the carried ones)."""
+    from workers.actor import BatchSpec, run_batch
+    from workers.search import Searcher
+    cfg = load_run_config(_titan_run(tmp_path, transfer=True))
+    out = run_pipeline(cfg, progress=None)
+    assert out["levels"][0]["samples"] == 100 and out["levels"][0]["batches"] == 2
+    batches = SolutionStore.open(cfg.store).batches()
+    assert SolutionStore.open(cfg.store).problem_id == "titan_dro"
+    assert np.all(batches[:, BAT["sampler"]] == SAMPLERS.index("dm")) and batches[:, BAT["samples"]].sum() == 100
+    europa, titan = scenario_for("europa_dro"), scenario_for("titan_dro")
+    lam = np.array([[1.1, -0.4, 0, 0.3, -0.5, 0, -1.0]]) * np.linspace(0.5, 1.5, 8)[:, None]
+    lam[:, 6] = -1.0
+    searcher = Searcher(titan)
+    spec = BatchSpec("titan_dro", 0.8, "dm", 0, 8, 0, 0, "lower", 10.0, None, carry_from="europa_dro")
+    rows, _ = run_batch(searcher, spec, lam0=lam)
+    direct, _ = run_batch(searcher, replace(spec, carry_from=None), lam0=carry_costates(lam, europa, titan, 0.8))
+    assert len(rows) == 8                                       # delta 10: every sample passes
+    np.testing.assert_array_equal(rows[:, LAMBDA0], direct[:, LAMBDA0])
+    assert not np.allclose(rows[:, LAMBDA0], lam, rtol=0.1)

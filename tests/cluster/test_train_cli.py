@@ -11,6 +11,8 @@ from analysis.dashboard_data import StoreView, training
 from store.zarr_store import SolutionStore
 from tests.cluster.synthetic_store import TINY
 from tests.cluster.synthetic_store import make_store as _store
+from workers.scenario import scenario_for
+from workers.transfer import carry_costates
 
 
 def _cli(*args):
@@ -46,6 +48,17 @@ def test_train_then_sample(tmp_path):
     assert np.allclose(lam[:, 0], out["features"][:, 2])
     res = _cli("sample", "--model", str(model), "--alpha", "1.5", "-n", "5", "--out", str(tmp_path / "y.npz"))
     assert res.returncode == 2 and "outside its range" in res.stderr
+    # --problem: the same samples, their costates carried to Titan through the ACT controls
+    res = _cli("sample", "--model", str(model), "--alpha", "0.75", "-n", "500", "--steps", "5", "--problem",
+               "titan_dro", "--out", str(tmp_path / "t.npz"))
+    assert res.returncode == 0, res.stderr
+    carried = np.load(tmp_path / "t.npz")
+    assert str(carried["problem"]) == "titan_dro" and np.array_equal(carried["features"], out["features"])
+    np.testing.assert_allclose(carried["lam0"], carry_costates(lam, scenario_for("europa_dro"),
+                                                               scenario_for("titan_dro"), 0.75), atol=1e-14)
+    res = _cli("sample", "--model", str(model), "--alpha", "0.75", "-n", "5", "--problem", "gto_halo", "--out",
+               str(tmp_path / "g.npz"))
+    assert res.returncode == 2 and "cannot be carried to gto_halo" in res.stderr
 
 
 def test_train_in_a_trainer_actor_on_a_ray_cluster(ray_local, tmp_path):
