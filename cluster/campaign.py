@@ -46,8 +46,8 @@ from .campaign_config import CampaignConfig, load_campaign_config, stage_run_con
 from .campaign_guard import guarded, off_front, overlap_guard
 from .evaluation import Evaluation, row_slices, verify_rows
 from .evaluation_config import check_group_store, check_inputs
-from .job import entry_args, run_entry, store_session
-from .pipeline import run_pipeline, sampler_actor, search_workers, store_writer
+from .job import check_model, entry_args, run_entry, store_session
+from .pipeline import model_problem, run_pipeline, sampler_actor, search_workers, store_writer
 from .run_config import RunConfig
 
 VERIFY_BLOCK = 1024          # training rows per worker re-checked between two records of the verification
@@ -121,9 +121,12 @@ class Campaign:
         if self.done("seed"):
             return
         c = self.cfg
-        self.say(f"seed: {c.seed_sampler} at {list(c.seed_alphas)}, {c.seed_solutions} solutions per level")
+        model = f" of {c.seed_model}" if c.seed_model else ""
+        self.say(f"seed: {c.seed_sampler}{model} at {list(c.seed_alphas)}, {c.seed_solutions} solutions per level")
+        transfer = c.seed_model is not None and model_problem(c.seed_model) != self.problem.id
         self.pipeline(stage_run_config(c, self.problem, c.seed_sampler, c.seed_alphas, c.seed_solutions,
-                                       c.seed_budget, c.url("training")), "seed")
+                                       c.seed_budget, c.url("training"), model=c.seed_model, transfer=transfer),
+                      "seed")
         self.finish("seed", {"marks": batch_marks(self.training_rows()[1]),
                              "samples": samples_per_level(self.training_rows()[1], c.seed_sampler)})
 
@@ -361,6 +364,9 @@ def campaign(config: str, store: str | None = None, address: str | None = None, 
     check_group_store(cfg.store, "campaign", problem.id, problem.version)
     from trainer import load_config
     load_config(cfg.trainer)
+    if cfg.seed_model is not None:
+        check_model(cfg.seed_model, cfg.problem, model_problem(cfg.seed_model) != problem.id,
+                    f"{cfg.source}: key 'seed.model' = {cfg.seed_model!r}")
     with store_session(cfg.store, address, cfg.workers, wait_s):
         return Campaign(cfg, progress).run()
 

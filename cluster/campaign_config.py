@@ -19,7 +19,7 @@ class CampaignConfig:
     problem: str
     store: str                            # the campaign's root: training/, heldout/, reference/, models/, evaluation/
     report: str                           # directory of report.md (the evaluation's report goes to report/evaluation)
-    seed_sampler: str                     # act or us
+    seed_sampler: str                     # act, us, or dm: seed_model's costates
     seed_alphas: tuple[float, ...]
     seed_solutions: int                   # per level
     seed_budget: int                      # samples per level at most
@@ -60,6 +60,8 @@ class CampaignConfig:
     batch_size: int
     max_inflight: int
     seed: int
+    seed_model: str | None = None         # seed sampler dm: a checkpoint, usually of another problem (its costates
+                                          # carried to this one through the ACT controls, workers.transfer)
 
     @property
     def levels(self) -> tuple[float, ...]:
@@ -88,7 +90,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     lo, hi = p.alpha_range
     seed, rnd, stop = top.section("seed"), top.section("round"), top.section("stop")
     held, div = top.section("heldout"), top.section("diversity")
-    _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level"}, "seed")
+    _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level", "model"}, "seed")
     _only(rnd, {"new_alphas", "samples_per_level", "act_share", "carry_starts", "carry_from", "thin_fraction",
                 "overlap_guard", "front_gap_mps", "retrain_steps", *DM_KEYS, *SOLVER_KEYS}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
@@ -105,7 +107,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         evaluation = replace(evaluation, samples=top.integer("evaluation_samples", 1, 10**9))
     cfg = CampaignConfig(
         source=str(path), problem=problem_id, store=store, report=top.string("report"),
-        seed_sampler=seed.string("sampler", ("act", "us"), default="act"), seed_alphas=seed_alphas,
+        seed_sampler=seed.string("sampler", ("act", "us", "dm"), default="act"), seed_alphas=seed_alphas,
+        seed_model=seed.string("model") if seed.has("model") else None,
         seed_solutions=seed.integer("solutions_per_level", 1), seed_budget=seed.integer("sample_budget_per_level", 1),
         trainer=top.string("trainer"), rounds=top.integer("rounds", 0, 1000),
         new_alphas=new_alphas, round_samples=rnd.integer("samples_per_level", 1),
@@ -132,6 +135,9 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         mode=top.string("mode", ("feasible", "optimal")) if top.has("mode") else None,
         workers=top.integer("workers", 1, 10_000), batch_size=top.integer("batch_size", 1, 1_000_000),
         max_inflight=top.integer("max_inflight", 1, 100_000), seed=top.integer("rng_seed", 0, 2**63 - 1))
+    if (cfg.seed_sampler == "dm") != (cfg.seed_model is not None):
+        raise ConfigError(f"{path}: key 'seed.model': needed by seed sampler 'dm' and by it alone (sampler "
+                          f"{cfg.seed_sampler!r}, model {cfg.seed_model!r})")
     overlap = [a for a in evaluation.test_alphas if any(abs(a - b) < 1e-9 for b in cfg.levels)]
     if overlap:
         raise ConfigError(f"{ev_path}: key 'test_alphas' = {list(evaluation.test_alphas)}: {overlap} is a training "
@@ -151,8 +157,10 @@ def _round_sampling(rnd: Section) -> DMSampling:
 
 
 def stage_run_config(c: CampaignConfig, problem, sampler: str, alphas, solutions: int, budget: int, store: str,
-                     model=None, seed_offset: int = 0, level_budgets: tuple[int, ...] | None = None) -> RunConfig:
-    """The run config of one of a campaign's pipeline stages (seed, reference, round, carry)."""
+                     model=None, seed_offset: int = 0, level_budgets: tuple[int, ...] | None = None,
+                     transfer: bool = False) -> RunConfig:
+    """The run config of one of a campaign's pipeline stages (seed, reference, round, carry); transfer: model is
+    another problem's."""
     # the round's solver settings serve the model's samples and the carried solutions; a carry always solves
     # (feasible mode on the lower path), as the evaluation's continuation does
     solving = sampler in ("dm", "continuation")
@@ -162,7 +170,7 @@ def stage_run_config(c: CampaignConfig, problem, sampler: str, alphas, solutions
                      batch_size=c.batch_size, max_inflight=c.max_inflight, store=store,
                      seed=c.seed + seed_offset, path="upper" if carry else c.path,
                      mode=c.mode or ("feasible" if carry and (c.path or problem.path) == "lower" else None),
-                     model=model,
+                     model=model, transfer=transfer,
                      dm=c.dm if sampler == "dm" else DMSampling(),
                      solver=(SolverOverrides() if not solving
                              else c.solver if sampler == "dm" else replace(c.solver, screen_delta=None)),

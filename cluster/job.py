@@ -27,17 +27,24 @@ def prepare(config: str, store: str | None):
     problem = load_problem(cfg.problem)
     SolutionStore.check(cfg.store, problem.id, problem.version)
     if cfg.model is not None:
-        import trainer
-        own = None if cfg.transfer else problem     # transfer: another problem's model, checked by check_carry
-        model = trainer.load(cfg.model, problem=own and own.id, features=own and list(own.features), device="cpu")
-        if cfg.transfer:
-            from workers.scenario import scenario_for
-            from workers.transfer import check_carry
-            try:
-                check_carry(scenario_for(model.meta["problem"]), scenario_for(cfg.problem))
-            except ConfigError as exc:
-                raise ConfigError(f"{cfg.source}: key 'transfer' = true: {exc}") from None
+        check_model(cfg.model, cfg.problem, cfg.transfer, f"{cfg.source}: key 'transfer' = true")
     return cfg
+
+
+def check_model(model: str, problem: str, transfer: bool, where: str) -> None:
+    """ConfigError unless model is a checkpoint for problem (a name or YAML path) or, with transfer, one whose
+    costates can be carried to it (workers.transfer; the error then starts with where)."""
+    import trainer
+    p = load_problem(problem)
+    own = None if transfer else p               # transfer: another problem's model, checked by check_carry
+    m = trainer.load(model, problem=own and own.id, features=own and list(own.features), device="cpu")
+    if transfer:
+        from workers.scenario import scenario_for
+        from workers.transfer import check_carry
+        try:
+            check_carry(scenario_for(m.meta["problem"]), scenario_for(problem))
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
 
 
 @contextmanager
