@@ -365,8 +365,7 @@ def campaign(config: str, store: str | None = None, address: str | None = None, 
     from trainer import load_config
     load_config(cfg.trainer)
     if cfg.seed_model is not None:
-        check_model(cfg.seed_model, cfg.problem, model_problem(cfg.seed_model) != problem.id,
-                    f"{cfg.source}: key 'seed.model' = {cfg.seed_model!r}")
+        check_model(cfg.seed_model, cfg.problem, None, f"{cfg.source}: key 'seed.model' = {cfg.seed_model!r}")
     with store_session(cfg.store, address, cfg.workers, wait_s):
         return Campaign(cfg, progress).run()
 

@@ -27,24 +27,27 @@ def prepare(config: str, store: str | None):
     problem = load_problem(cfg.problem)
     SolutionStore.check(cfg.store, problem.id, problem.version)
     if cfg.model is not None:
-        check_model(cfg.model, cfg.problem, cfg.transfer, f"{cfg.source}: key 'transfer' = true")
+        check_model(cfg.model, cfg.problem, cfg.transfer, f"{cfg.source}: key 'model' = {cfg.model!r}")
     return cfg
 
 
-def check_model(model: str, problem: str, transfer: bool, where: str) -> None:
-    """ConfigError unless model is a checkpoint for problem (a name or YAML path) or, with transfer, one whose
-    costates can be carried to it (workers.transfer; the error then starts with where)."""
+def check_model(model: str, problem: str, transfer: bool | None, where: str) -> None:
+    """ConfigError, starting with where, unless model is a checkpoint for problem (a name or YAML path) or, with
+    transfer, one whose costates can be carried to it (workers.transfer); transfer None: whichever the
+    checkpoint's problem asks for."""
     import trainer
+    from workers.scenario import scenario_for
+    from workers.transfer import check_carry
     p = load_problem(problem)
-    own = None if transfer else p               # transfer: another problem's model, checked by check_carry
-    m = trainer.load(model, problem=own and own.id, features=own and list(own.features), device="cpu")
-    if transfer:
-        from workers.scenario import scenario_for
-        from workers.transfer import check_carry
-        try:
+    try:
+        m = trainer.load(model, device="cpu")
+        carried = m.meta["problem"] != p.id if transfer is None else transfer
+        if carried:
             check_carry(scenario_for(m.meta["problem"]), scenario_for(problem))
-        except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
+        else:
+            trainer.load(model, problem=p.id, features=list(p.features), device="cpu")
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
 
 
 @contextmanager

@@ -398,6 +398,10 @@ def test_the_yield_rule_compares_the_levels_both_rounds_sampled(tmp_path):
      "key 'round.solver_gradient' = 'adjoint': allowed values: variational, finite_differences"),
     ({"round": {"new_alphas": [0.925], "samples_per_level": 300, "feasible_solver": "newton"}},
      "key 'round.feasible_solver' = 'newton': allowed values: levenberg_marquardt, slsqp"),
+    ({"seed": {"sampler": "dm", "alphas": [0.9, 0.95, 1.0], "solutions_per_level": 4, "sample_budget_per_level": 10}},
+     "key 'seed.model': needed by seed sampler 'dm' and by it alone"),
+    ({"seed": {"sampler": "dm", "alphas": [0.9, 0.95, 1.0], "solutions_per_level": 4, "sample_budget_per_level": 10,
+               "model": "nowhere.pt"}}, "key 'seed.model' = 'nowhere.pt': nowhere.pt: no such checkpoint"),
 ])
 def test_bad_campaign_config_is_one_line_exit_2_and_writes_nothing(tmp_path, change, message):
     path = _write(tmp_path, name="bad", **change)

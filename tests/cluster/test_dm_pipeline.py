@@ -124,7 +124,7 @@ def test_a_run_takes_another_problems_model_only_with_transfer(tmp_path):
         prepare(_titan_run(tmp_path), None)
     with pytest.raises(ConfigError, match="key 'transfer' = true: applies to sampler 'dm' only, not 'act'"):
         prepare(_titan_run(tmp_path, transfer=True, sampler="act"), None)
-    with pytest.raises(ConfigError, match="key 'transfer' = true: a model of europa_dro \\(planar\\) cannot be "
+    with pytest.raises(ConfigError, match="key 'model' = .*: a model of europa_dro \\(planar\\) cannot be "
                                           "carried to gto_halo"):
         prepare(_titan_run(tmp_path, transfer=True, problem="gto_halo", alphas=[0.5]), None)
     cfg = prepare(_titan_run(tmp_path, transfer=True), None)
