@@ -120,13 +120,16 @@ def front_metrics(front: dict, reference: tuple[np.ndarray, np.ndarray], eps: tu
 
 
 def level_rows(store: SolutionStore, alpha: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """(solution rows, batches rows, sampling seconds) of one level of a method's store."""
+    """(solution rows, batches rows, sampling seconds) of one level of a method's store; the sampling seconds
+    include the pilot search that found the level's sampling ranges (act: auto) where the store ran it."""
     rows, batches = store.solutions(), store.batches()
     rows = rows[np.isclose(rows[:, SOL["alpha"]], alpha)]
     at = np.isclose(batches[:, BAT["alpha"]], alpha)
     keys = {(round(float(alpha), 9), int(b[BAT["sampler"]]), int(b[BAT["batch"]])) for b in batches[at]}
     sampling = sum(v for key, v in store.sampling_seconds().items() if key in keys)
-    return rows, batches[at], float(sampling)
+    ranges = store.sampling_ranges or {}
+    pilot = sum(lv["cpu_s"] for lv in ranges.get("pilot", ()) if np.isclose(lv["alpha"], alpha)) if at.any() else 0
+    return rows, batches[at], float(sampling + pilot)
 
 
 def sampler_of(batches: np.ndarray) -> str | None:

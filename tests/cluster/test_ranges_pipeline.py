@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from analysis.evaluation import level_rows
 from cluster.pipeline import run_pipeline
 from cluster.run_config import load_run_config
 from core.problem import PROBLEM_DIR
@@ -66,3 +67,7 @@ def test_a_run_finds_records_and_reuses_its_ranges(ray_local, tmp_path):
     run_pipeline(more, progress=log3)
     assert "pilot" not in log3.getvalue()
     assert SolutionStore.open(cfg.store).sampling_ranges == both
+    # the evaluation charges each level's pilot CPU to the ACT it served (ACT's own draws cost the workers' CPU)
+    cost = {lv["alpha"]: lv["cpu_s"] for lv in both["pilot"]}
+    for alpha in (0.95, 1.0):
+        assert level_rows(SolutionStore.open(cfg.store), alpha)[2] == cost[alpha] > 0
