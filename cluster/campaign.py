@@ -124,9 +124,13 @@ class Campaign:
         model = f" of {c.seed_model}" if c.seed_model else ""
         self.say(f"seed: {c.seed_sampler}{model} at {list(c.seed_alphas)}, {c.seed_solutions} solutions per level")
         transfer = c.seed_model is not None and model_problem(c.seed_model) != self.problem.id
-        self.pipeline(stage_run_config(c, self.problem, c.seed_sampler, c.seed_alphas, c.seed_solutions,
-                                       c.seed_budget, c.url("training"), model=c.seed_model, transfer=transfer),
-                      "seed")
+        rc = stage_run_config(c, self.problem, c.seed_sampler, c.seed_alphas, c.seed_solutions, c.seed_budget,
+                              c.url("training"), model=c.seed_model, transfer=transfer)
+        if c.seed_screen_delta is not None:
+            # another system's samples land near this one's feasible set, seldom in it: screened loosely, solved
+            rc = dataclasses.replace(rc, path="upper", mode="feasible",
+                                     solver=dataclasses.replace(rc.solver, screen_delta=c.seed_screen_delta))
+        self.pipeline(rc, "seed")
         self.finish("seed", {"marks": batch_marks(self.training_rows()[1]),
                              "samples": samples_per_level(self.training_rows()[1], c.seed_sampler)})
 

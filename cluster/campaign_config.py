@@ -62,6 +62,8 @@ class CampaignConfig:
     seed: int
     seed_model: str | None = None         # seed sampler dm: a checkpoint, usually of another problem (its costates
                                           # carried to this one through the ACT controls, workers.transfer)
+    seed_screen_delta: float | None = None  # another problem's model: its carried samples' screening delta; they
+                                          # are solved in feasible mode (upper path), as the carries are
 
     @property
     def levels(self) -> tuple[float, ...]:
@@ -90,7 +92,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     lo, hi = p.alpha_range
     seed, rnd, stop = top.section("seed"), top.section("round"), top.section("stop")
     held, div = top.section("heldout"), top.section("diversity")
-    _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level", "model"}, "seed")
+    _only(seed, {"sampler", "alphas", "solutions_per_level", "sample_budget_per_level", "model", "screen_delta"},
+          "seed")
     _only(rnd, {"new_alphas", "samples_per_level", "act_share", "carry_starts", "carry_from", "thin_fraction",
                 "overlap_guard", "front_gap_mps", "retrain_steps", *DM_KEYS, *SOLVER_KEYS}, "round")
     _only(stop, {"solutions_per_level", "min_novel_share", "min_yield_ratio"}, "stop")
@@ -109,6 +112,7 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
         source=str(path), problem=problem_id, store=store, report=top.string("report"),
         seed_sampler=seed.string("sampler", ("act", "us", "dm"), default="act"), seed_alphas=seed_alphas,
         seed_model=seed.string("model") if seed.has("model") else None,
+        seed_screen_delta=seed.number("screen_delta", 0.0, 1.0, lo_open=True) if seed.has("screen_delta") else None,
         seed_solutions=seed.integer("solutions_per_level", 1), seed_budget=seed.integer("sample_budget_per_level", 1),
         trainer=top.string("trainer"), rounds=top.integer("rounds", 0, 1000),
         new_alphas=new_alphas, round_samples=rnd.integer("samples_per_level", 1),
@@ -138,6 +142,8 @@ def load_campaign_config(path: str | Path, store: str | None = None) -> Campaign
     if (cfg.seed_sampler == "dm") != (cfg.seed_model is not None):
         raise ConfigError(f"{path}: key 'seed.model': needed by seed sampler 'dm' and by it alone (sampler "
                           f"{cfg.seed_sampler!r}, model {cfg.seed_model!r})")
+    if cfg.seed_screen_delta is not None and cfg.seed_model is None:
+        raise seed.fail("screen_delta", cfg.seed_screen_delta, "applies to a seed from a model (seed.model) only")
     overlap = [a for a in evaluation.test_alphas if any(abs(a - b) < 1e-9 for b in cfg.levels)]
     if overlap:
         raise ConfigError(f"{ev_path}: key 'test_alphas' = {list(evaluation.test_alphas)}: {overlap} is a training "

@@ -1,12 +1,13 @@
 # Titan's closed loop seeded by the Europa model (`make demo`'s last) instead of ACT: its costates carried to Titan
-# through the ACT controls seed four levels; then as titan_laptop.yaml (train, two rounds with the ACT guard from
-# the pilot's ranges, the evaluation at the unseen 0.9 and 0.75).
+# through the ACT controls, screened at 5e-4 and solved, seed four levels; then as titan_laptop.yaml (train, two
+# rounds with the ACT guard from the pilot's ranges, the evaluation at the unseen 0.9 and 0.75).
 problem: titan_dro
 store: out/campaigns/titan_from_europa.zarr
 report: out/campaigns/titan_from_europa
 seed:
   sampler: dm
   model: out/campaigns/europa_laptop.zarr/models/round_2.pt
+  screen_delta: 5.0e-4               # the carried samples land near Titan's feasible set: screened loosely, solved
   alphas: [0.6, 0.7, 0.8, 1.0]
   solutions_per_level: 100
   sample_budget_per_level: 20000
@@ -22,6 +23,9 @@ round:
   overlap_guard: false               # true: model rows also feasible at a neighbouring level stay out of training
   front_gap_mps: null                # front guard (m/s): model rows train only within this dv of their front
   dm_steps: 20
+  solver_gradient: variational       # the seed's solves of the carried samples (feasible mode)
+  feasible_solver: levenberg_marquardt
+  solver_tol: 1.0e-10
   dm_guidance: 0
   retrain_steps: null                # null: retrain from scratch; N: from the last model's weights, N steps
 stop:

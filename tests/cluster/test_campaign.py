@@ -402,6 +402,8 @@ def test_the_yield_rule_compares_the_levels_both_rounds_sampled(tmp_path):
      "key 'seed.model': needed by seed sampler 'dm' and by it alone"),
     ({"seed": {"sampler": "dm", "alphas": [0.9, 0.95, 1.0], "solutions_per_level": 4, "sample_budget_per_level": 10,
                "model": "nowhere.pt"}}, "key 'seed.model' = 'nowhere.pt': nowhere.pt: no such checkpoint"),
+    ({"seed": {"sampler": "act", "alphas": [0.9, 0.95, 1.0], "solutions_per_level": 4, "sample_budget_per_level": 10,
+               "screen_delta": 1e-3}}, "key 'seed.screen_delta' = 0.001: applies to a seed from a model"),
 ])
 def test_bad_campaign_config_is_one_line_exit_2_and_writes_nothing(tmp_path, change, message):
     path = _write(tmp_path, name="bad", **change)
