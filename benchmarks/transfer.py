@@ -106,7 +106,7 @@ def main() -> None:
     args = ap.parse_args()
     model = trainer.load(args.model, device="cpu")
     source, target = scenario_for(model.meta["problem"]), scenario_for(args.problem)
-    check_carry(source, target)
+    check_carry(source.problem, target.problem)
     p = target.problem
     own = (SolveSettings(p.solver_mode, p.feasibility_tolerance, p.solver_time_limit_s), p.delta) \
         if p.path == "upper" else (None, p.feasibility_tolerance)

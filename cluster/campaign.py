@@ -123,9 +123,10 @@ class Campaign:
         c = self.cfg
         model = f" of {c.seed_model}" if c.seed_model else ""
         self.say(f"seed: {c.seed_sampler}{model} at {list(c.seed_alphas)}, {c.seed_solutions} solutions per level")
-        transfer = c.seed_model is not None and model_problem(c.seed_model) != self.problem.id
         rc = stage_run_config(c, self.problem, c.seed_sampler, c.seed_alphas, c.seed_solutions, c.seed_budget,
-                              c.url("training"), model=c.seed_model, transfer=transfer)
+                              c.url("training"), model=c.seed_model)
+        if c.seed_model is not None and model_problem(c.seed_model) != self.problem.id:
+            rc = dataclasses.replace(rc, transfer=True)
         if c.seed_screen_delta is not None:
             # another system's samples land near this one's feasible set, seldom in it: screened loosely, solved
             rc = dataclasses.replace(rc, path="upper", mode="feasible",

@@ -163,10 +163,8 @@ def _round_sampling(rnd: Section) -> DMSampling:
 
 
 def stage_run_config(c: CampaignConfig, problem, sampler: str, alphas, solutions: int, budget: int, store: str,
-                     model=None, seed_offset: int = 0, level_budgets: tuple[int, ...] | None = None,
-                     transfer: bool = False) -> RunConfig:
-    """The run config of one of a campaign's pipeline stages (seed, reference, round, carry); transfer: model is
-    another problem's."""
+                     model=None, seed_offset: int = 0, level_budgets: tuple[int, ...] | None = None) -> RunConfig:
+    """The run config of one of a campaign's pipeline stages (seed, reference, round, carry)."""
     # the round's solver settings serve the model's samples and the carried solutions; a carry always solves
     # (feasible mode on the lower path), as the evaluation's continuation does
     solving = sampler in ("dm", "continuation")
@@ -176,7 +174,7 @@ def stage_run_config(c: CampaignConfig, problem, sampler: str, alphas, solutions
                      batch_size=c.batch_size, max_inflight=c.max_inflight, store=store,
                      seed=c.seed + seed_offset, path="upper" if carry else c.path,
                      mode=c.mode or ("feasible" if carry and (c.path or problem.path) == "lower" else None),
-                     model=model, transfer=transfer,
+                     model=model,
                      dm=c.dm if sampler == "dm" else DMSampling(),
                      solver=(SolverOverrides() if not solving
                              else c.solver if sampler == "dm" else replace(c.solver, screen_delta=None)),

@@ -50,10 +50,10 @@ def cmd_sample(args) -> dict:
     alpha = problem.check_alpha(args.alpha)
     target = None if args.problem is None else load_problem(args.problem)
     if target is not None:
-        target.check_alpha(alpha)
         from workers.scenario import scenario_for
-        from workers.transfer import check_carry
-        check_carry(scenario_for(problem.id), scenario_for(args.problem))
+        from workers.transfer import carry_costates, check_carry
+        target.check_alpha(alpha)
+        check_carry(problem, target)
     steps = ... if args.steps is None else (None if args.steps == 0 else args.steps)
     t0 = time.perf_counter()
     x = model.sample(alpha, args.n, steps=steps, guidance=args.guidance, seed=args.seed, progress=sys.stderr)
@@ -62,7 +62,6 @@ def cmd_sample(args) -> dict:
     out.parent.mkdir(parents=True, exist_ok=True)
     lam0 = costates_from_features(problem, x)
     if target is not None:
-        from workers.transfer import carry_costates
         lam0 = carry_costates(lam0, scenario_for(problem.id), scenario_for(args.problem), alpha)
     np.savez(out, features=x, feature_names=np.array(problem.features), alpha=alpha, lam0=lam0,
              problem=(target or problem).id)

@@ -36,14 +36,12 @@ def check_model(model: str, problem: str, transfer: bool | None, where: str) -> 
     transfer, one whose costates can be carried to it (workers.transfer); transfer None: whichever the
     checkpoint's problem asks for."""
     import trainer
-    from workers.scenario import scenario_for
     from workers.transfer import check_carry
     p = load_problem(problem)
     try:
-        m = trainer.load(model, device="cpu")
-        carried = m.meta["problem"] != p.id if transfer is None else transfer
-        if carried:
-            check_carry(scenario_for(m.meta["problem"]), scenario_for(problem))
+        source = p.id if transfer is False else trainer.load(model, device="cpu").meta["problem"]
+        if transfer or source != p.id:
+            check_carry(load_problem(source), p)
         else:
             trainer.load(model, problem=p.id, features=list(p.features), device="cpu")
     except ConfigError as exc:

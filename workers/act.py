@@ -13,6 +13,7 @@ import numpy as np
 from . import cr3bp
 
 ACT_NAMES = ("phi", "phi_dot", "beta", "beta_dot", "S", "S_dot")
+PHI, PHI_DOT, BETA, BETA_DOT, S, S_DOT = range(len(ACT_NAMES))      # their positions in a controls array
 
 
 def frame(r: np.ndarray, v: np.ndarray, vdot: np.ndarray):

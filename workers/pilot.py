@@ -20,11 +20,10 @@ import numpy as np
 
 from core.pilot_settings import PilotSettings
 
-from .act import ACT_NAMES, act_costates
+from .act import ACT_NAMES, BETA_DOT, PHI, PHI_DOT, S_DOT, act_costates
 from .scenario import Scenario
 from .screening import Screener
 
-PHI, PHI_DOT, BETA, BETA_DOT, S, S_DOT = range(len(ACT_NAMES))
 
 
 @dataclass(frozen=True)

@@ -11,11 +11,10 @@ from core.config import ConfigError
 from core.pilot_settings import PilotSettings
 from core.problem import Problem
 
-from .act import ACT_NAMES, act_costates
-from .pilot import PHI, LevelRange
+from .act import ACT_NAMES, PHI, S, act_costates
+from .pilot import LevelRange
 from .scenario import Scenario
 
-S_COLUMN = ACT_NAMES.index("S")
 
 
 @dataclass(frozen=True)
@@ -62,7 +61,7 @@ class SamplingRanges:
         head = "control   " + "".join(f"alpha {a:<22g}" for a in self.alphas)
         lines = [head]
         for i, name in enumerate(ACT_NAMES):
-            off = self.s_offset if i == S_COLUMN else 0.0
+            off = self.s_offset if i == S else 0.0
             cells = "".join(f"[{lo + off:9.4g}, {hi + off:9.4g}]  " for lo, hi in zip(self.act_low[:, i],
                                                                                     self.act_high[:, i]))
             lines.append(f"{name:<10}{cells}")
@@ -74,7 +73,7 @@ def act_controls(ranges: SamplingRanges, alpha: float, n: int, rng: np.random.Ge
     lo, hi = ranges.act_box(alpha)
     controls = lo + (hi - lo) * rng.random((n, len(ACT_NAMES)))
     if ranges.s_offset:
-        controls[:, S_COLUMN] += ranges.s_offset
+        controls[:, S] += ranges.s_offset
     return controls
 
 

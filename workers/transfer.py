@@ -15,16 +15,15 @@ import numpy as np
 
 from core.config import ConfigError
 
-from .act import act_controls_of, act_costates
+from core.problem import Problem
+
+from .act import S, S_DOT, act_controls_of, act_costates
 from .scenario import Scenario
 
-S, S_DOT = 4, 5            # ACT_NAMES positions of the switching function and its rate
 
-
-def check_carry(source: Scenario, target: Scenario) -> None:
-    """ConfigError unless costates of source can be carried to target: both planar or both spatial, the same
-    model features."""
-    s, t = source.problem, target.problem
+def check_carry(s: Problem, t: Problem) -> None:
+    """ConfigError unless costates of problem s can be carried to problem t: both planar or both spatial, the
+    same model features."""
     if s.planar != t.planar:
         raise ConfigError(f"a model of {s.id} ({'planar' if s.planar else 'spatial'}) cannot be carried to "
                           f"{t.id} ({'planar' if t.planar else 'spatial'})")

@@ -69,6 +69,6 @@ def test_carried_costates_fly_the_source_problems_control_program(europa, titan,
 
 
 def test_a_planar_model_is_not_carried_to_a_spatial_problem(europa, gto, titan):
-    check_carry(europa, titan)
+    check_carry(europa.problem, titan.problem)
     with pytest.raises(ConfigError, match="europa_dro \\(planar\\) cannot be carried to gto_halo \\(spatial\\)"):
-        check_carry(europa, gto)
+        check_carry(europa.problem, gto.problem)
