@@ -16,7 +16,6 @@ from .pilot import LevelRange
 from .scenario import Scenario
 
 
-
 @dataclass(frozen=True)
 class SamplingRanges:
     alphas: tuple[float, ...]        # the knots of the ACT box (the pilot's: the levels where it found solutions)
